@@ -1,0 +1,61 @@
+"""Speed of the ROS-free core: control law and plant per step, simulate versus real time.
+
+Run: .venv/bin/python bench/core_speed.py [--repeat N]
+Targets: law <= 10 us/step, plant <= 50 us per 1 ms step, simulate >= 20x real time.
+Each figure is the best of N repeats (the least disturbed by other load on the machine).
+"""
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+from scara_smc import build, parameters
+from scara_smc.core import dynamics
+from scara_smc.core.dynamics import ArmState
+from scara_smc.simulate import simulate
+
+
+def best_of(repeat: int, function, count: int) -> float:
+    """Best time per call of ``function`` (called ``count`` times per repeat), seconds."""
+    best = float('inf')
+    for _ in range(repeat):
+        started = time.perf_counter()
+        for _ in range(count):
+            function()
+        best = min(best, (time.perf_counter() - started) / count)
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--repeat', type=int, default=5)
+    args = parser.parse_args()
+    values = parameters.graph_values()
+    law = build.control_law(values['controller'])
+    plant = build.plant_parameters(values['plant'])
+    start = build.initial_state(values['plant'])
+    moving = ArmState(start.q, (0.8, -0.6))
+    setpoint, velocity = (-0.29, 0.31), (0.3, 0.05)
+    period = values['plant']['period']
+
+    law_s = best_of(args.repeat, lambda: law.update(start.q, (0.8, -0.6), setpoint, velocity),
+                    20000)
+    plant_s = best_of(args.repeat, lambda: dynamics.step(plant, moving, (10.0, 2.0), period),
+                      5000)
+    rest_s = best_of(args.repeat, lambda: dynamics.step(plant, start, (1.0, 0.5), period), 5000)
+    duration = build.path(values['trajectory']).duration
+    sim_s = best_of(args.repeat, lambda: simulate(values), 1)
+
+    print(f'machine: {platform.processor() or platform.machine()}, '
+          f'Python {platform.python_version()}')
+    print(f'control law (chattering_free_smc): {law_s * 1e6:7.2f} us/step   (target <= 10)')
+    print(f'plant, sliding, {plant.substeps} RK4 sub-steps:  {plant_s * 1e6:7.2f} us/step   '
+          '(target <= 50)')
+    print(f'plant, at rest (stick test):        {rest_s * 1e6:7.2f} us/step')
+    print(f'simulate {duration:g} s experiment: {sim_s:.3f} s = {duration / sim_s:5.1f}x real time '
+          '(target >= 20)')
+
+
+if __name__ == '__main__':
+    main()

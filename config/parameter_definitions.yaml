@@ -1,0 +1,226 @@
+# Definitions of every scara_smc parameter, declared once: type, unit, allowed values, which
+# nodes declare it and whether it may change while the node runs. The values themselves live
+# in scara_smc.yaml. Each node builds its ROS ParameterDescriptors and its validation from
+# this file, and so does the ROS-free simulator.
+#
+# Keys: type (double | integer | bool | string | double_array | string_array), nodes,
+# description, unit, length (arrays), greater_than / at_least / at_most (scalars and array
+# elements), choices (strings), tunable (may be set at runtime; default false).
+
+joint_names:
+  type: string_array
+  nodes: [plant, controller]
+  length: 2
+  description: Names of the base and elbow joints, in that order.
+period:
+  type: double
+  nodes: [plant, trajectory, controller]
+  unit: s
+  greater_than: 0.0
+  at_most: 0.1
+  description: Servo sample period T.
+time_mode:
+  type: string
+  nodes: [plant, trajectory, controller]
+  choices: [lock_step, real_time]
+  description: >-
+    lock_step: the plant publishes simulated time on /clock and advances a period only when
+    the command answering the last state has arrived. real_time: wall-clock periods.
+
+arm.p1:
+  type: double
+  nodes: [plant, controller]
+  unit: kg m^2
+  greater_than: 0.0
+  at_most: 1000.0
+  description: Inertia parameter p1 of M(q), eq. (38).
+arm.p2:
+  type: double
+  nodes: [plant, controller]
+  unit: kg m^2
+  greater_than: 0.0
+  at_most: 1000.0
+  description: Inertia parameter p2 of M(q), eq. (38).
+arm.p3:
+  type: double
+  nodes: [plant, controller]
+  unit: kg m^2
+  at_least: 0.0
+  at_most: 1000.0
+  description: Inertia parameter p3 of M(q), eq. (38).
+arm.link1_length:
+  type: double
+  nodes: [plant, trajectory, controller]
+  unit: m
+  greater_than: 0.0
+  at_most: 10.0
+  description: Length L1 of link 1 (base to elbow).
+arm.link2_length:
+  type: double
+  nodes: [plant, trajectory, controller]
+  unit: m
+  greater_than: 0.0
+  at_most: 10.0
+  description: Length L2 of link 2 (elbow to tip).
+
+path.start:
+  type: double_array
+  nodes: [plant, trajectory]
+  length: 2
+  unit: m
+  at_least: -20.0
+  at_most: 20.0
+  description: Start point (x, y) of the straight-line path in base_link.
+path.end:
+  type: double_array
+  nodes: [plant, trajectory]
+  length: 2
+  unit: m
+  at_least: -20.0
+  at_most: 20.0
+  description: End point (x, y) of the straight-line path in base_link.
+path.ramp_up_duration:
+  type: double
+  nodes: [plant, trajectory]
+  unit: s
+  greater_than: 0.0
+  at_most: 3600.0
+  description: Duration of the 1 - cos acceleration ramp.
+path.cruise_duration:
+  type: double
+  nodes: [plant, trajectory]
+  unit: s
+  at_least: 0.0
+  at_most: 3600.0
+  description: Duration of the constant-speed segment.
+path.ramp_down_duration:
+  type: double
+  nodes: [plant, trajectory]
+  unit: s
+  greater_than: 0.0
+  at_most: 3600.0
+  description: Duration of the 1 - cos deceleration ramp.
+path.hold_duration:
+  type: double
+  nodes: [plant, trajectory]
+  unit: s
+  at_least: 0.0
+  at_most: 86400.0
+  description: Time the tip holds the end point; the experiment lasts ramps + cruise + hold.
+path.workspace_margin:
+  type: double
+  nodes: [plant, trajectory]
+  unit: m
+  at_least: 0.0
+  at_most: 1.0
+  description: >-
+    Smallest distance the path may come to the boundary of the reachable annulus
+    |L1 - L2| <= r <= L1 + L2, where the arm is singular.
+
+coulomb_friction:
+  type: double_array
+  nodes: [plant]
+  length: 2
+  unit: N m
+  at_least: 0.0
+  at_most: 1000.0
+  description: Coulomb friction torques f1, f2 of the base and elbow joints.
+torque_limits:
+  type: double_array
+  nodes: [plant]
+  length: 2
+  unit: N m
+  greater_than: 0.0
+  at_most: 10000.0
+  description: Amplifier saturation of the base and elbow torques.
+encoder_counts_per_revolution:
+  type: integer
+  nodes: [plant]
+  at_least: 1
+  at_most: 1000000000
+  description: Encoder counts per joint revolution; the position quantum is 2 pi / N rad.
+integration_substeps:
+  type: integer
+  nodes: [plant]
+  at_least: 1
+  at_most: 1000
+  description: RK4 sub-steps per period (friction reversals are resolved to one sub-step).
+initial_pose:
+  type: string
+  nodes: [plant]
+  choices: [from_path, joint_positions]
+  description: >-
+    from_path: start at rest with the tip on path.start (inverse kinematics, branch
+    elbow_sign). joint_positions: start at rest at initial_joint_positions.
+elbow_sign:
+  type: integer
+  nodes: [plant]
+  choices: [-1, 1]
+  description: Inverse-kinematics branch, the sign of q2.
+initial_joint_positions:
+  type: double_array
+  nodes: [plant]
+  length: 2
+  unit: rad
+  at_least: -6.283185307179586
+  at_most: 6.283185307179586
+  description: Initial joint angles when initial_pose is joint_positions.
+tip_disturbance_force:
+  type: double_array
+  nodes: [plant]
+  length: 2
+  unit: N
+  at_least: -10000.0
+  at_most: 10000.0
+  description: Constant external force the environment applies to the tip (base_link frame).
+
+control_law:
+  type: string
+  nodes: [controller]
+  choices: [chattering_free_smc]
+  description: The control law the controller runs.
+nominal_configuration:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: rad
+  at_least: -6.283185307179586
+  at_most: 6.283185307179586
+  description: >-
+    Joint angles where the nominal inertia Mn is the diagonal of the task-space inertia
+    (eq. 57); the paper uses (0, pi/2). Must not be singular.
+chattering_free_smc.sliding_slope:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: 1/s
+  greater_than: 0.0
+  at_most: 10000.0
+  tunable: true
+  description: c11, c22, slopes of the sliding lines, G1 = diag(c11, c22) (eq. 54).
+chattering_free_smc.lyapunov_rate:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: 1/s
+  greater_than: 0.0
+  at_most: 10000.0
+  tunable: true
+  description: d11, d22, the diagonal of D in V' = -sigma^T D sigma (eq. 7).
+chattering_free_smc.update_gain:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  greater_than: 0.0
+  at_most: 10.0
+  tunable: true
+  description: k11, k22, the diagonal tuning gain K (dimensionless).
+chattering_free_smc.force_limit:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: Bound of the saturation sat[.] on each axis of F (eq. 17).

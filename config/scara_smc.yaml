@@ -1,0 +1,46 @@
+# scara_smc: the experiment of Erbatur, Sabanovic and Kaynak (1996), "Robot Trajectory
+# Control in Cartesian Space with Sliding Modes", Section IV.
+#
+# A ROS 2 parameter file: `--ros-args --params-file config/scara_smc.yaml`. Values under /**
+# are read by every node that declares them; each node section holds that node's own values.
+# Types, units and allowed ranges of every entry: parameter_definitions.yaml beside this file.
+/**:
+  ros__parameters:
+    joint_names: [base_joint, elbow_joint]
+    period: 0.001                       # T, s: the DSP's servo period
+    time_mode: lock_step                # lock_step (simulated /clock) | real_time (wall clock)
+    arm:                                # the arm as known to the controller and the plant
+      p1: 3.1877                        # kg m^2, eq. (38)
+      p2: 0.1168                        # kg m^2
+      p3: 0.1630                        # kg m^2
+      link1_length: 0.359               # L1, m (not legible in the paper; see MODEL)
+      link2_length: 0.24                # L2, m
+    path:                               # Figs. 4-5: straight line, "1 - cos" speed ramps
+      start: [-0.30, 0.30]              # m, base_link frame
+      end: [0.30, 0.40]                 # m
+      ramp_up_duration: 0.5             # s
+      cruise_duration: 1.0              # s
+      ramp_down_duration: 0.5           # s
+      hold_duration: 0.5                # s; the experiment lasts the sum: 2.5 s
+      workspace_margin: 0.02            # m kept from the singular boundary of the workspace
+
+plant:
+  ros__parameters:
+    coulomb_friction: [3.0, 1.67]       # f1, f2, N m (Table 1, best reading)
+    torque_limits: [245.0, 39.2]        # amplifier saturation, N m (Table 1)
+    encoder_counts_per_revolution: 153600
+    integration_substeps: 4             # RK4 sub-steps per period
+    initial_pose: from_path             # from_path (IK of path.start) | joint_positions
+    elbow_sign: 1                       # IK branch: +1 for q2 > 0, -1 for q2 < 0
+    initial_joint_positions: [0.0, 1.5707963267948966]  # rad, used with joint_positions
+    tip_disturbance_force: [0.0, 0.0]   # N, external force on the tip, base_link frame
+
+controller:
+  ros__parameters:
+    control_law: chattering_free_smc
+    nominal_configuration: [0.0, 1.5707963267948966]  # rad: Mn = diag of Lambda here (eq. 57)
+    chattering_free_smc:                # eq. (60)
+      sliding_slope: [100.0, 80.0]      # c11, c22, 1/s
+      lyapunov_rate: [1.5, 15.0]        # d11, d22, 1/s
+      update_gain: [0.050, 0.065]       # k11, k22
+      force_limit: [150.0, 150.0]       # N, bound of sat[.] on Fx, Fy

@@ -1,0 +1,127 @@
+"""Core objects from parameter values (the dotted names of parameter_definitions.yaml).
+
+The one place where parameter names meet the ROS-free core: the nodes and the simulator both
+call these builders, so a value means the same thing everywhere. Every error is a
+ParameterError that names the parameter.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from scara_smc.core.arm import (
+    ArmParameters, UnreachableError, inverse_kinematics, nominal_task_inertia)
+from scara_smc.core.control import ChatteringFreeGains, ChatteringFreeSlidingMode
+from scara_smc.core.dynamics import ArmState, PlantParameters
+from scara_smc.core.encoder import Encoder
+from scara_smc.core.trajectory import StraightLinePath, check_reachable
+from scara_smc.parameters import ParameterError
+
+Values = Mapping[str, Any]
+
+# |sin q2| below which a configuration counts as singular (det J = L1 L2 sin q2).
+SINGULARITY_TOLERANCE = 1e-6
+
+
+def _pair(values: Values, name: str) -> tuple[float, float]:
+    return (values[name][0], values[name][1])
+
+
+def _reraise(error: ValueError) -> ParameterError:
+    return error if isinstance(error, ParameterError) else ParameterError(str(error))
+
+
+def arm_parameters(values: Values) -> ArmParameters:
+    """ArmParameters from ``arm.*``."""
+    try:
+        return ArmParameters(values['arm.p1'], values['arm.p2'], values['arm.p3'],
+                             values['arm.link1_length'], values['arm.link2_length'])
+    except ValueError as error:
+        raise _reraise(error) from None
+
+
+def path(values: Values) -> StraightLinePath:
+    """The straight-line path from ``path.*``, checked against the workspace of ``arm.*``."""
+    try:
+        line = StraightLinePath(_pair(values, 'path.start'), _pair(values, 'path.end'),
+                                values['path.ramp_up_duration'], values['path.cruise_duration'],
+                                values['path.ramp_down_duration'], values['path.hold_duration'])
+        check_reachable(line, values['arm.link1_length'], values['arm.link2_length'],
+                        values['path.workspace_margin'])
+    except ValueError as error:
+        raise _reraise(error) from None
+    sample_count(values['period'], line.duration)
+    return line
+
+
+def sample_count(period: float, duration: float) -> int:
+    """Number of periods in the experiment; the run has sample_count + 1 samples (0..N)."""
+    periods = duration / period
+    count = round(periods)
+    if count < 1 or abs(periods - count) > 1e-6 * max(1.0, periods):
+        raise ParameterError(
+            f"parameter 'period' = {period}: the experiment duration {duration} s "
+            '(sum of the path durations) must be a whole number of periods')
+    return count
+
+
+def sample_time(k: int, period: float) -> float:
+    """Time of sample k, s: k T."""
+    return k * period
+
+
+def encoder(values: Values) -> Encoder:
+    """The joint encoders from ``encoder_counts_per_revolution``."""
+    return Encoder(values['encoder_counts_per_revolution'])
+
+
+def plant_parameters(values: Values) -> PlantParameters:
+    """The plant from ``arm.*``, friction, torque limits, sub-steps and disturbance."""
+    try:
+        return PlantParameters(arm_parameters(values), _pair(values, 'coulomb_friction'),
+                               _pair(values, 'torque_limits'), values['integration_substeps'],
+                               _pair(values, 'tip_disturbance_force'))
+    except ValueError as error:
+        raise _reraise(error) from None
+
+
+def initial_state(values: Values) -> ArmState:
+    """The arm at rest at its initial pose (``initial_pose``)."""
+    if values['initial_pose'] == 'joint_positions':
+        q = _pair(values, 'initial_joint_positions')
+    else:
+        try:
+            q = inverse_kinematics(arm_parameters(values), path(values).start,
+                                   values['elbow_sign'])
+        except UnreachableError as error:
+            raise ParameterError(f"parameter 'path.start': {error}") from None
+    return ArmState(q, (0.0, 0.0))
+
+
+def chattering_free_gains(values: Values) -> ChatteringFreeGains:
+    """Gains of the chattering-free law from ``chattering_free_smc.*``."""
+    prefix = 'chattering_free_smc.'
+    try:
+        return ChatteringFreeGains(*(_pair(values, prefix + name) for name in (
+            'sliding_slope', 'lyapunov_rate', 'update_gain', 'force_limit')))
+    except ValueError as error:
+        raise _reraise(error) from None
+
+
+def nominal_inertia(values: Values) -> tuple[float, float]:
+    """Mn (eq. 57) at ``nominal_configuration`` for the nominal arm ``arm.*``, kg."""
+    arm = arm_parameters(values)
+    q = _pair(values, 'nominal_configuration')
+    if abs(math.sin(q[1])) < SINGULARITY_TOLERANCE:
+        raise ParameterError(
+            f"parameter 'nominal_configuration' = {list(q)}: singular (sin q2 = 0); "
+            'the task-space inertia is unbounded there')
+    return nominal_task_inertia(arm, q)
+
+
+def control_law(values: Values) -> ChatteringFreeSlidingMode:
+    """The controller's law (``control_law``) with its gains."""
+    if values['control_law'] != 'chattering_free_smc':
+        raise ParameterError(f"parameter 'control_law' = {values['control_law']!r}: unknown")
+    return ChatteringFreeSlidingMode(arm_parameters(values), nominal_inertia(values),
+                                     chattering_free_gains(values), values['period'])

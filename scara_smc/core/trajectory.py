@@ -1,0 +1,134 @@
+"""Straight-line Cartesian path with "1 - cos" speed ramps (paper Section IV, Figs. 4-5).
+
+The tip moves from ``start`` to ``end`` along the straight line. Its path speed is::
+
+    ramp up    0  <= t < t1:  v(t) = V/2 (1 - cos(pi t / t1))
+    cruise     t1 <= t < t2:  v(t) = V
+    ramp down  t2 <= t < t3:  v(t) = V/2 (1 + cos(pi (t - t2) / (t3 - t2)))
+    hold       t3 <= t:       v(t) = 0 (the tip rests at ``end``)
+
+so velocity and acceleration are continuous and the acceleration is zero at t = 0: the
+commanded force does not jump at the start. The peak speed follows from the path length L:
+``V = L / (t2 - t1 + (t1 + t3 - t2) / 2)``. Before t = 0 the tip rests at ``start``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from scara_smc.core.arm import Vec2
+
+
+@dataclass(frozen=True)
+class PathSample:
+    """Desired tip position (m), velocity (m/s) and acceleration (m/s^2) at one instant."""
+
+    position: Vec2
+    velocity: Vec2
+    acceleration: Vec2
+
+
+@dataclass(frozen=True)
+class StraightLinePath:
+    """Line from ``start`` to ``end`` (m) with the four phase durations in seconds."""
+
+    start: Vec2
+    end: Vec2
+    ramp_up_duration: float
+    cruise_duration: float
+    ramp_down_duration: float
+    hold_duration: float
+
+    def __post_init__(self) -> None:
+        for name in ('ramp_up_duration', 'ramp_down_duration'):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f'path.{name} = {getattr(self, name)}: must be > 0 s')
+        for name in ('cruise_duration', 'hold_duration'):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f'path.{name} = {getattr(self, name)}: must be >= 0 s')
+        if self.length == 0.0:
+            raise ValueError(f'path.start = path.end = {self.start}: the path has zero length')
+
+    @property
+    def length(self) -> float:
+        """Path length, m."""
+        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+
+    @property
+    def motion_duration(self) -> float:
+        """Time from start of motion to rest at ``end``, s."""
+        return self.ramp_up_duration + self.cruise_duration + self.ramp_down_duration
+
+    @property
+    def duration(self) -> float:
+        """Whole experiment: motion plus hold, s."""
+        return self.motion_duration + self.hold_duration
+
+    @property
+    def peak_speed(self) -> float:
+        """Cruise speed V, m/s."""
+        return self.length / (self.cruise_duration
+                              + 0.5 * (self.ramp_up_duration + self.ramp_down_duration))
+
+    def progress(self, t: float) -> tuple[float, float, float]:
+        """Arc length s (m), speed s' (m/s) and s'' (m/s^2) along the path at time t (s)."""
+        v = self.peak_speed
+        t1 = self.ramp_up_duration
+        t2 = t1 + self.cruise_duration
+        t3 = t2 + self.ramp_down_duration
+        if t <= 0.0:
+            return 0.0, 0.0, 0.0
+        if t < t1:
+            w = math.pi / t1
+            return (0.5 * v * (t - math.sin(w * t) / w), 0.5 * v * (1.0 - math.cos(w * t)),
+                    0.5 * v * w * math.sin(w * t))
+        s1 = 0.5 * v * t1
+        if t < t2:
+            return s1 + v * (t - t1), v, 0.0
+        s2 = s1 + v * (t2 - t1)
+        if t < t3:
+            w = math.pi / (t3 - t2)
+            tau = t - t2
+            return (s2 + 0.5 * v * (tau + math.sin(w * tau) / w),
+                    0.5 * v * (1.0 + math.cos(w * tau)), -0.5 * v * w * math.sin(w * tau))
+        return self.length, 0.0, 0.0
+
+    def sample(self, t: float) -> PathSample:
+        """Desired position, velocity and acceleration of the tip at time t (s)."""
+        s, sd, sdd = self.progress(t)
+        length = self.length
+        ux = (self.end[0] - self.start[0]) / length
+        uy = (self.end[1] - self.start[1]) / length
+        return PathSample((self.start[0] + s * ux, self.start[1] + s * uy),
+                          (sd * ux, sd * uy), (sdd * ux, sdd * uy))
+
+
+def closest_approach_to_base(path: StraightLinePath) -> float:
+    """Smallest distance from the base axis to any point of the segment, m."""
+    (ax, ay), (bx, by) = path.start, path.end
+    dx, dy = bx - ax, by - ay
+    lam = min(max(-(ax * dx + ay * dy) / (dx * dx + dy * dy), 0.0), 1.0)
+    return math.hypot(ax + lam * dx, ay + lam * dy)
+
+
+def check_reachable(path: StraightLinePath, link1_length: float, link2_length: float,
+                    margin: float) -> None:
+    """Raise ValueError unless the whole segment stays ``margin`` metres inside the annulus.
+
+    The reachable set is |L1 - L2| <= r <= L1 + L2; its two boundary circles are the singular
+    configurations q2 = pi and q2 = 0, where J loses rank and Lambda is unbounded.
+    """
+    inner = abs(link1_length - link2_length) + margin
+    outer = link1_length + link2_length - margin
+    for name, point in (('path.start', path.start), ('path.end', path.end)):
+        r = math.hypot(*point)
+        if r > outer:
+            raise ValueError(
+                f'{name} = [{point[0]}, {point[1]}]: radius {r:.4f} m exceeds the reach '
+                f'L1 + L2 - path.workspace_margin = {outer:.4f} m')
+    closest = closest_approach_to_base(path)
+    if closest < inner:
+        raise ValueError(
+            f'path.start/path.end = {list(path.start)} -> {list(path.end)}: the line passes '
+            f'{closest:.4f} m from the base, inside |L1 - L2| + path.workspace_margin = '
+            f'{inner:.4f} m (near the folded singularity q2 = pi)')

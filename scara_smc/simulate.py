@@ -1,0 +1,102 @@
+"""ROS-free closed-loop run of the experiment, built from the same core objects as the nodes.
+
+Timing at sample k (t_k = k T), exactly as the node graph runs in lock-step:
+
+1. the encoders are read at the true joint angles q(t_k) (quantised angles, backward-difference
+   velocities);
+2. the law computes F(k) and tau(k) from that reading and the setpoint x_d(t_k), x_d'(t_k);
+3. the plant holds saturate(tau(k)) over [t_k, t_k+1) and integrates to q(t_k+1).
+
+There is no transport delay: the command computed from sample k acts from t_k on, as the DSP
+did (its computation took a small fraction of the 1 ms period).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from scara_smc import build
+from scara_smc.core import dynamics, metrics
+from scara_smc.core.arm import forward_kinematics
+from scara_smc.core.encoder import JointEncoders
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run, one row per sample k = 0..N (arrays of shape (N+1,) or (N+1, 2)).
+
+    t: sample times, s. q, qd: true joint angles (rad) and velocities (rad/s).
+    q_measured, qd_measured: what the encoders reported. x: true tip position, m.
+    x_desired, v_desired: setpoint position (m) and velocity (m/s).
+    error: x_desired - x with the true tip, m (evaluation). measured_error: the law's e, m.
+    sliding: sigma, m/s. force: F, N. torque: commanded tau, N m. applied_torque: the torque the
+    plant held over [t_k, t_k+1) after saturation, N m (zero at the last sample).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_measured: np.ndarray
+    qd_measured: np.ndarray
+    x: np.ndarray
+    x_desired: np.ndarray
+    v_desired: np.ndarray
+    error: np.ndarray
+    measured_error: np.ndarray
+    sliding: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+    applied_torque: np.ndarray
+    parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
+    """Run the experiment from resolved parameter values of each node.
+
+    ``values`` maps 'plant', 'trajectory' and 'controller' to their parameter values, as
+    scara_smc.parameters.graph_values() returns them.
+    """
+    plant_values, path_values = values['plant'], values['trajectory']
+    plant = build.plant_parameters(plant_values)
+    state = build.initial_state(plant_values)
+    period = plant_values['period']
+    encoders = JointEncoders(build.encoder(plant_values), period, state.q)
+    line = build.path(path_values)
+    law = build.control_law(values['controller'])
+    count = build.sample_count(path_values['period'], line.duration) + 1
+
+    names = ('q', 'qd', 'q_measured', 'qd_measured', 'x', 'x_desired', 'v_desired',
+             'measured_error', 'sliding', 'force', 'torque', 'applied_torque')
+    rows: dict[str, list] = {name: [] for name in names}
+    t = [build.sample_time(k, path_values['period']) for k in range(count)]
+    for k in range(count):
+        q_measured, qd_measured = encoders.read(state.q)
+        setpoint = line.sample(t[k])
+        out = law.update(q_measured, qd_measured, setpoint.position, setpoint.velocity)
+        for name, value in (('q', state.q), ('qd', state.qd), ('q_measured', q_measured),
+                            ('qd_measured', qd_measured),
+                            ('x', forward_kinematics(plant.arm, state.q)),
+                            ('x_desired', setpoint.position), ('v_desired', setpoint.velocity),
+                            ('measured_error', out.error), ('sliding', out.sliding),
+                            ('force', out.force), ('torque', out.torque)):
+            rows[name].append(value)
+        if k + 1 < count:
+            state, applied = dynamics.step(plant, state, out.torque, period)
+        else:
+            applied = (0.0, 0.0)
+        rows['applied_torque'].append(applied)
+    arrays = {name: np.array(rows[name], dtype=float).reshape(count, 2) for name in names}
+    return SimulationResult(t=np.array(t), error=arrays['x_desired'] - arrays['x'],
+                            parameters={n: dict(v) for n, v in values.items()}, **arrays)
+
+
+def experiment_metrics(result: SimulationResult,
+                       cutoff: float = metrics.DEFAULT_HIGH_FREQUENCY_CUTOFF) -> metrics.RunMetrics:
+    """Metrics of a run: true-tip tracking error, commanded force and torque."""
+    path_values = result.parameters['trajectory']
+    cruise_start = path_values['path.ramp_up_duration']
+    cruise = (cruise_start, cruise_start + path_values['path.cruise_duration'])
+    return metrics.run_metrics(result.t, result.error, result.force, result.torque, cruise,
+                               cutoff)

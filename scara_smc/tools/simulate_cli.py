@@ -1,0 +1,52 @@
+"""`simulate`: run the experiment in the ROS-free reference simulator and print its metrics."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from scara_smc import parameters
+from scara_smc.simulate import experiment_metrics, simulate
+from scara_smc.tools.cli import add_parameter_arguments
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='simulate', description='Run the paper experiment without ROS (the reference the '
+        'node graph reproduces) and print tracking, effort and chattering metrics.')
+    add_parameter_arguments(parser)
+    parser.add_argument('--json', metavar='FILE', help='also write the metrics to FILE')
+    args = parser.parse_args(argv)
+    try:
+        values = parameters.graph_values(args.params_file, dict(args.overrides))
+    except (parameters.ParameterError, FileNotFoundError) as error:
+        print(f'simulate: {error}', file=sys.stderr)
+        return 2
+    started = time.perf_counter()
+    result = simulate(values)
+    elapsed = time.perf_counter() - started
+    metrics = experiment_metrics(result).as_dict()
+    duration = float(result.t[-1])
+    metrics['simulated_duration_s'] = duration
+    metrics['real_time_factor'] = duration / elapsed
+    tracking, cruise = metrics['tracking_error_m'], metrics['tracking_error_cruise_m']
+    print(f'simulated {duration:.3f} s ({len(result.t)} samples) in {elapsed:.3f} s '
+          f'({duration / elapsed:.1f}x real time)')
+    print(f"tracking error |e|: RMS {tracking['rms'] * 1e3:.3f} mm, max "
+          f"{tracking['max'] * 1e3:.3f} mm (cruise: RMS {cruise['rms'] * 1e3:.3f} mm, max "
+          f"{cruise['max'] * 1e3:.3f} mm)")
+    print('peak |F|: {:.1f}, {:.1f} N   peak |tau|: {:.2f}, {:.2f} N m'.format(
+        *metrics['peak_abs_force_N'], *metrics['peak_abs_torque_Nm']))
+    print('torque total variation: {:.0f}, {:.0f} N m/s   power above {:g} Hz: '
+          '{:.1%}, {:.1%}'.format(*metrics['torque_total_variation_Nm_per_s'],
+                                  metrics['high_frequency_cutoff_Hz'],
+                                  *metrics['torque_power_share_above_cutoff']))
+    if args.json:
+        with open(args.json, 'w') as stream:
+            json.dump(metrics, stream, indent=2)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,29 @@
+"""ament_python build of scara_smc (colcon build, or pip install into a virtual environment)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'scara_smc'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='scara_smc maintainers',
+    maintainer_email='maintainers@scara-smc.invalid',
+    description='Chattering-free sliding-mode control of a direct-drive SCARA arm as a '
+                'ROS 2 node graph',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'simulate = scara_smc.tools.simulate_cli:main',
+        ],
+    },
+)
