@@ -23,6 +23,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'plant = scara_smc.nodes.plant_node:main',
+            'trajectory = scara_smc.nodes.trajectory_node:main',
+            'controller = scara_smc.nodes.controller_node:main',
+            'composed = scara_smc.nodes.composed:main',
             'simulate = scara_smc.tools.simulate_cli:main',
         ],
     },

@@ -26,6 +26,26 @@ time_mode:
   description: >-
     lock_step: the plant publishes simulated time on /clock and advances a period only when
     the command answering the last state has arrived. real_time: wall-clock periods.
+command_interface:
+  type: string
+  nodes: [plant, controller]
+  choices: [joint_state, float64_multi_array]
+  description: >-
+    joint_state: sensor_msgs/JointState with names and effort on joint_commands, stamped with
+    the state it answers. float64_multi_array: std_msgs/Float64MultiArray on
+    effort_controller/commands in joint_names order, as a ros2_control
+    JointGroupEffortController takes it.
+frame_id:
+  type: string
+  nodes: [trajectory, controller]
+  description: Frame of the setpoints and of the task-space force (the arm's base).
+diagnostics_period:
+  type: double
+  nodes: [plant, trajectory, controller]
+  unit: s
+  greater_than: 0.0
+  at_most: 3600.0
+  description: Wall-clock interval between loop statistics on /diagnostics.
 
 arm.p1:
   type: double
@@ -173,6 +193,44 @@ tip_disturbance_force:
   at_least: -10000.0
   at_most: 10000.0
   description: Constant external force the environment applies to the tip (base_link frame).
+autostart:
+  type: bool
+  nodes: [plant]
+  description: >-
+    Start the experiment by itself once the controller and trajectory are connected. When
+    false, the plant waits for a call of its ~/start service (std_srvs/Trigger).
+start_settle_time:
+  type: double
+  nodes: [plant]
+  unit: s
+  at_least: 0.0
+  at_most: 60.0
+  description: With autostart, wall time to wait after the graph is connected before sample 0.
+lock_step_timeout:
+  type: double
+  nodes: [plant]
+  unit: s
+  greater_than: 0.0
+  at_most: 3600.0
+  description: >-
+    lock_step: wall time the plant waits for the command answering a state; past it the
+    experiment is aborted with an error (exit code 1) instead of waiting forever.
+late_period_tolerance:
+  type: double
+  nodes: [plant]
+  at_least: 0.0
+  at_most: 100.0
+  description: >-
+    real_time: a period counts as late when it lasts longer than (1 + this fraction) periods.
+
+lookahead_samples:
+  type: integer
+  nodes: [trajectory]
+  at_least: 1
+  at_most: 100000
+  description: >-
+    Setpoints are published this many samples ahead of the clock, so the controller always
+    holds the setpoint of the state it receives and no per-step hop is added.
 
 control_law:
   type: string

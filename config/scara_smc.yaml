@@ -9,6 +9,9 @@
     joint_names: [base_joint, elbow_joint]
     period: 0.001                       # T, s: the DSP's servo period
     time_mode: lock_step                # lock_step (simulated /clock) | real_time (wall clock)
+    command_interface: joint_state      # joint_state | float64_multi_array (ros2_control)
+    frame_id: base_link
+    diagnostics_period: 1.0             # s of wall time between /diagnostics
     arm:                                # the arm as known to the controller and the plant
       p1: 3.1877                        # kg m^2, eq. (38)
       p2: 0.1168                        # kg m^2
@@ -34,6 +37,14 @@ plant:
     elbow_sign: 1                       # IK branch: +1 for q2 > 0, -1 for q2 < 0
     initial_joint_positions: [0.0, 1.5707963267948966]  # rad, used with joint_positions
     tip_disturbance_force: [0.0, 0.0]   # N, external force on the tip, base_link frame
+    autostart: true                     # start once connected (false: wait for ~/start)
+    start_settle_time: 0.5              # s after the graph is connected
+    lock_step_timeout: 5.0              # s of wall time for a command before aborting
+    late_period_tolerance: 0.5          # real_time: late if a period lasts > 1.5 T
+
+trajectory:
+  ros__parameters:
+    lookahead_samples: 50               # setpoints published ahead of the clock
 
 controller:
   ros__parameters:

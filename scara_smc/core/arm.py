@@ -48,10 +48,12 @@ class ArmParameters:
         # (its determinant is p2 (p1 - p2) - p3^2 cos^2 q2 and its trace is positive).
         if not (self.p2 > 0.0 and self.p1 > self.p2 and self.p2 * (self.p1 - self.p2) > self.p3 ** 2):
             raise ValueError(
-                f'arm.p1/p2/p3 = {self.p1}, {self.p2}, {self.p3}: the mass matrix must be '
+                f"parameter 'arm.p1' = {self.p1} (with arm.p2 = {self.p2}, arm.p3 = {self.p3}): "
+                'the mass matrix must be '
                 'positive definite for every q2, which needs p1 > p2 > 0 and p2 (p1 - p2) > p3^2')
         if not (self.link1_length > 0.0 and self.link2_length > 0.0):
-            raise ValueError('arm.link1_length and arm.link2_length must be > 0 m')
+            raise ValueError(f"parameter 'arm.link1_length' = {self.link1_length} (with "
+                             f'arm.link2_length = {self.link2_length}): both must be > 0 m')
 
     @property
     def reach_min(self) -> float:
@@ -153,7 +155,7 @@ def inverse_kinematics(arm: ArmParameters, point: Vec2, elbow_sign: int = 1) -> 
     Raises UnreachableError when the point lies outside |L1 - L2| <= r <= L1 + L2.
     """
     if elbow_sign not in (1, -1):
-        raise ValueError(f'elbow_sign = {elbow_sign}: must be +1 or -1')
+        raise ValueError(f"parameter 'elbow_sign' = {elbow_sign}: must be +1 or -1")
     a, b = arm.link1_length, arm.link2_length
     x, y = point
     cos_q2 = (x * x + y * y - a * a - b * b) / (2.0 * a * b)

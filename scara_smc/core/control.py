@@ -81,7 +81,7 @@ class ChatteringFreeGains:
         for name in ('sliding_slope', 'lyapunov_rate', 'update_gain', 'force_limit'):
             value = getattr(self, name)
             if not (len(value) == 2 and min(value) > 0.0):
-                raise ValueError(f'chattering_free_smc.{name} = {list(value)}: '
+                raise ValueError(f"parameter 'chattering_free_smc.{name}' = {list(value)}: "
                                  'must be two values > 0')
 
 
@@ -111,14 +111,18 @@ class ChatteringFreeSlidingMode:
         self._previous_sliding: Vec2 | None = None
         self._previous_force: Vec2 = (0.0, 0.0)
 
-    def update(self, q: Vec2, qd: Vec2, desired_position: Vec2,
-               desired_velocity: Vec2) -> ControlOutput:
-        """Run one sample from measured joints q (rad), qd (rad/s) and the setpoint."""
+    def update(self, q: Vec2, qd: Vec2, desired_position: Vec2, desired_velocity: Vec2,
+               elapsed: float | None = None) -> ControlOutput:
+        """Run one sample from measured joints q (rad), qd (rad/s) and the setpoint.
+
+        ``elapsed`` is the time since the previous sample (s), the T of eq. (59); it defaults
+        to the nominal period and differs from it only in real-time runs.
+        """
         g = self.gains
         track = tracking_state(self.arm, q, qd, desired_position, desired_velocity)
         sigma = sliding_surface(g.sliding_slope, track.error, track.error_rate)
         previous = sigma if self._previous_sliding is None else self._previous_sliding
-        inv_t = 1.0 / self.period
+        inv_t = 1.0 / (self.period if elapsed is None else elapsed)
         mn, k, d, f = self.nominal_inertia, g.update_gain, g.lyapunov_rate, self._previous_force
         force = clamp_force(
             (f[0] + mn[0] * k[0] * (d[0] * sigma[0] + (sigma[0] - previous[0]) * inv_t),

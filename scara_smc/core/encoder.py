@@ -21,7 +21,8 @@ class Encoder:
 
     def __post_init__(self) -> None:
         if self.counts_per_revolution < 1:
-            raise ValueError(f'encoder_counts_per_revolution = {self.counts_per_revolution}: '
+            raise ValueError(f"parameter 'encoder_counts_per_revolution' = "
+                             f'{self.counts_per_revolution}: '
                              'must be >= 1')
 
     @property
@@ -61,11 +62,16 @@ class JointEncoders:
         self.period = period
         self._previous = (encoder.counts(initial_angles[0]), encoder.counts(initial_angles[1]))
 
-    def read(self, angles: Vec2) -> tuple[Vec2, Vec2]:
-        """Sample the encoders at true joint angles ``angles`` (rad)."""
+    def read(self, angles: Vec2, elapsed: float | None = None) -> tuple[Vec2, Vec2]:
+        """Sample the encoders at true joint angles ``angles`` (rad).
+
+        ``elapsed`` is the time since the previous sample (s); it defaults to the period and
+        differs from it only when samples are not evenly spaced (real-time runs).
+        """
         enc, quantum = self.encoder, self.encoder.quantum
+        interval = self.period if elapsed is None else elapsed
         counts = (enc.counts(angles[0]), enc.counts(angles[1]))
-        velocity = tuple(backward_difference_velocity(n, p, quantum, self.period)
+        velocity = tuple(backward_difference_velocity(n, p, quantum, interval)
                          for n, p in zip(counts, self._previous))
         self._previous = counts
         return (enc.angle(counts[0]), enc.angle(counts[1])), velocity

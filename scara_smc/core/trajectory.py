@@ -42,12 +42,12 @@ class StraightLinePath:
     def __post_init__(self) -> None:
         for name in ('ramp_up_duration', 'ramp_down_duration'):
             if not getattr(self, name) > 0.0:
-                raise ValueError(f'path.{name} = {getattr(self, name)}: must be > 0 s')
+                raise ValueError(f"parameter 'path.{name}' = {getattr(self, name)}: must be > 0 s")
         for name in ('cruise_duration', 'hold_duration'):
             if not getattr(self, name) >= 0.0:
-                raise ValueError(f'path.{name} = {getattr(self, name)}: must be >= 0 s')
+                raise ValueError(f"parameter 'path.{name}' = {getattr(self, name)}: must be >= 0 s")
         if self.length == 0.0:
-            raise ValueError(f'path.start = path.end = {self.start}: the path has zero length')
+            raise ValueError(f"parameter 'path.end' = {list(self.end)}: equals path.start; the path has zero length")
 
     @property
     def length(self) -> float:
@@ -124,11 +124,12 @@ def check_reachable(path: StraightLinePath, link1_length: float, link2_length: f
         r = math.hypot(*point)
         if r > outer:
             raise ValueError(
-                f'{name} = [{point[0]}, {point[1]}]: radius {r:.4f} m exceeds the reach '
+                f"parameter '{name}' = [{point[0]}, {point[1]}]: radius {r:.4f} m exceeds the reach "
                 f'L1 + L2 - path.workspace_margin = {outer:.4f} m')
     closest = closest_approach_to_base(path)
     if closest < inner:
         raise ValueError(
-            f'path.start/path.end = {list(path.start)} -> {list(path.end)}: the line passes '
+            f"parameter 'path.end' = {list(path.end)} (from path.start = {list(path.start)}): "
+            'the line passes '
             f'{closest:.4f} m from the base, inside |L1 - L2| + path.workspace_margin = '
             f'{inner:.4f} m (near the folded singularity q2 = pi)')

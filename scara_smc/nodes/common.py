@@ -1,0 +1,248 @@
+"""What every scara_smc node shares: parameter declaration from the definitions, QoS, topic
+names, stamps, diagnostics and the process entry point."""
+from __future__ import annotations
+
+import array
+import math
+import sys
+from typing import Any, Callable, Iterable
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
+
+from scara_smc import parameters
+from scara_smc.parameters import ParameterDefinition, ParameterError
+
+# Topic names, relative so that a namespace or a remap moves the whole graph.
+JOINT_STATES = 'joint_states'
+TRUE_JOINT_STATES = 'plant/true_joint_states'
+SETPOINT_POSE = 'setpoint/pose'
+SETPOINT_TWIST = 'setpoint/twist'
+JOINT_COMMANDS = 'joint_commands'
+EFFORT_CONTROLLER_COMMANDS = 'effort_controller/commands'
+FORCE = 'controller/force'
+SLIDING_SURFACE = 'controller/sliding_surface'
+TRACKING_ERROR = 'controller/tracking_error'
+CLOCK = '/clock'
+DIAGNOSTICS = '/diagnostics'
+
+COMMAND_TOPICS = {'joint_state': JOINT_COMMANDS,
+                  'float64_multi_array': EFFORT_CONTROLLER_COMMANDS}
+
+_ROS_TYPES = {
+    'double': ParameterType.PARAMETER_DOUBLE, 'integer': ParameterType.PARAMETER_INTEGER,
+    'bool': ParameterType.PARAMETER_BOOL, 'string': ParameterType.PARAMETER_STRING,
+    'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
+    'integer_array': ParameterType.PARAMETER_INTEGER_ARRAY,
+    'string_array': ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def stream_qos(time_mode: str) -> QoSProfile:
+    """QoS of the per-period topics.
+
+    lock_step: reliable and KEEP_ALL. No sample is ever dropped from a writer's history:
+    a subscriber that falls behind (a recorder) slows the publisher down instead of losing
+    messages, which is what makes a lock-step bag complete. Fast DDS bounds the history
+    (5000 samples); a subscriber that stops acknowledging makes publish() fail after ~100 ms
+    rather than block forever.
+    real_time: reliable, KEEP_LAST 100 (0.1 s at 1 ms): a stalled subscriber must never
+    block the 1 kHz loop, so old samples are overwritten instead.
+    Both are volatile: the graph starts only when every endpoint is matched.
+    """
+    if time_mode == 'lock_step':
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def steady_clock() -> Clock:
+    """Monotonic wall clock, for watchdogs that must run whatever /clock does."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+# --- stamps ------------------------------------------------------------------------------
+
+def period_ns(period: float) -> int:
+    """Sample period in integer nanoseconds (stamps are exact multiples of it)."""
+    return round(period * 1e9)
+
+
+def to_time(ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def to_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+# --- parameters --------------------------------------------------------------------------
+
+def _descriptor(definition: ParameterDefinition, dynamic: bool) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(
+        name=definition.name, description=' '.join(definition.description.split()),
+        additional_constraints='allowed: ' + definition.allowed(),
+        read_only=not definition.tunable and not dynamic)
+    if dynamic:
+        descriptor.dynamic_typing = True
+        return descriptor
+    descriptor.type = _ROS_TYPES[definition.type]
+    low = definition.at_least if definition.at_least is not None else definition.greater_than
+    if not definition.is_array and low is not None and definition.at_most is not None:
+        if definition.type == 'double':
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(definition.at_most))]
+        elif definition.type == 'integer':
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(low), to_value=int(definition.at_most), step=1)]
+    return descriptor
+
+
+def plain(value: Any) -> Any:
+    """Parameter value with arrays as lists (rclpy may hand out array.array)."""
+    return list(value) if isinstance(value, (array.array, tuple)) else value
+
+
+def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
+    """Declare the parameters of node ``kind`` from the definitions and return their values.
+
+    Defaults come from the package's config/scara_smc.yaml (``/**`` and the ``kind`` section);
+    --params-file and -p overrides apply on top, as usual in ROS. Every value is checked
+    against its definition before it is used (ParameterError names the first bad one); then
+    each parameter gets its typed, ranged, read-only-unless-tunable descriptor.
+    """
+    sections = parameters.read_parameter_file(
+        parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
+    defaults = {**sections.get('/**', {}), **sections.get(kind, {})}
+    declared = parameters.definitions_for(kind)
+    for name, definition in declared.items():
+        if name not in defaults:
+            raise ParameterError(f"parameter '{name}': no default in the package's parameter file")
+        node.declare_parameter(name, defaults[name], _descriptor(definition, dynamic=True))
+    values = {name: plain(node.get_parameter(name).value) for name in declared}
+    for name, definition in declared.items():
+        definition.check(values[name])
+    for name, definition in declared.items():
+        node.set_descriptor(name, _descriptor(definition, dynamic=False))
+    return values
+
+
+def check_parameter_changes(kind: str, changes: Iterable[Parameter],
+                            validate: Callable[[dict[str, Any]], None] | None = None
+                            ) -> SetParametersResult:
+    """on-set-parameters check: each new value against its definition, then ``validate``."""
+    declared = parameters.definitions_for(kind)
+    new_values = {}
+    try:
+        for change in changes:
+            definition = declared.get(change.name)
+            if definition is None:
+                continue
+            value = plain(change.value)
+            definition.check(value)
+            new_values[change.name] = value
+        if validate is not None:
+            validate(new_values)
+    except ParameterError as error:
+        return SetParametersResult(successful=False, reason=str(error))
+    return SetParametersResult(successful=True)
+
+
+# --- diagnostics -------------------------------------------------------------------------
+
+def diagnostic_array(stamp: Time, statuses: Iterable[tuple[str, int, str, dict]]) -> DiagnosticArray:
+    """DiagnosticArray of (name, level, message, key-values) statuses."""
+    return DiagnosticArray(header=Header(stamp=stamp), status=[
+        DiagnosticStatus(level=level, name=name, message=message, hardware_id='scara_smc',
+                         values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])
+        for name, level, message, values in statuses])
+
+
+def _text(value: Any) -> str:
+    return f'{value:.6g}' if isinstance(value, float) else str(value)
+
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+# --- entry point -------------------------------------------------------------------------
+
+# Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
+_SPIN_TIMEOUT = 0.1
+
+
+def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Create nodes and spin them on one EventsExecutor until shutdown; return an exit code.
+
+    A ParameterError while constructing a node prints one line and returns 2. A node may set
+    ``exit_code`` and call ``request_shutdown()`` to stop the process with that code.
+    """
+    rclpy.init(args=args)
+    nodes: list[Node] = []
+    try:
+        for factory in factories:
+            nodes.append(factory())
+    except ParameterError as error:
+        name = getattr(factory, 'default_name', 'scara_smc')
+        print(f'{name}: {error}', file=sys.stderr, flush=True)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        # EventsExecutor.spin() of rclpy 7.1 does not run timers and ignores SIGINT; its
+        # spin_once() does both, so the loop is driven from here.
+        while rclpy.ok(context=executor.context):
+            executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        code = max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def apply_time_mode(node: Node, time_mode: str) -> None:
+    """lock_step runs every node on simulated time from /clock; real_time on the wall clock."""
+    node.set_parameters([Parameter('use_sim_time', value=time_mode == 'lock_step')])
+
+
+class MessageError(ValueError):
+    """A received message cannot be used; the text says why."""
+
+
+def ordered_joint_values(names: Iterable[str], values: Iterable[float],
+                         joint_names: list[str], field: str) -> tuple[float, float]:
+    """The values of a JointState field in ``joint_names`` order; MessageError if unusable."""
+    names, values = list(names), list(values)
+    if len(values) != len(names):
+        raise MessageError(f'{len(names)} names but {len(values)} {field} values')
+    try:
+        ordered = tuple(values[names.index(joint)] for joint in joint_names)
+    except ValueError:
+        raise MessageError(f'joint names {names} do not contain {joint_names}') from None
+    if not all(math.isfinite(v) for v in ordered):
+        raise MessageError(f'non-finite {field}: {ordered}')
+    return ordered

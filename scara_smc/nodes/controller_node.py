@@ -1,0 +1,197 @@
+"""controller: the Cartesian sliding-mode law, once per joint state.
+
+Subscribes
+  joint_states (sensor_msgs/JointState)           measured angles and velocities
+  setpoint/pose (geometry_msgs/PoseStamped)       desired tip position
+  setpoint/twist (geometry_msgs/TwistStamped)     desired tip velocity
+Publishes (one message per joint state, stamped with the state's stamp)
+  joint_commands (sensor_msgs/JointState)         names + effort    (command_interface: joint_state)
+  effort_controller/commands (std_msgs/Float64MultiArray)           (float64_multi_array)
+  controller/force (geometry_msgs/WrenchStamped)  task-space force F, N
+  controller/sliding_surface (geometry_msgs/Vector3Stamped)  sigma, m/s (z = 0)
+  controller/tracking_error (geometry_msgs/Vector3Stamped)   e = x_d - x from the encoders, m
+  /diagnostics (diagnostic_msgs/DiagnosticArray)  loop statistics
+The gains chattering_free_smc.* can be changed while running (ros2 param set); a value
+outside its definition is refused with the reason.
+"""
+from __future__ import annotations
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from scara_smc import build
+from scara_smc.nodes.common import (
+    COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
+    SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, MessageError, apply_time_mode,
+    check_parameter_changes, declare_node_parameters, diagnostic_array,
+    ordered_joint_values, plain, run_nodes, steady_clock, stream_qos, to_ns)
+from scara_smc.setpoints import SetpointBuffer
+
+_GAIN_PREFIX = 'chattering_free_smc.'
+
+
+class ControllerNode(Node):
+    """Runs the control law on every joint state and publishes the effort command."""
+
+    default_name = 'controller'
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(self.default_name, **kwargs)
+        values = declare_node_parameters(self, 'controller')
+        self._values = values
+        self._law = build.control_law(values)
+        self._joint_names = list(values['joint_names'])
+        self._lock_step = values['time_mode'] == 'lock_step'
+        apply_time_mode(self, values['time_mode'])
+
+        qos = stream_qos(values['time_mode'])
+        interface = values['command_interface']
+        if interface == 'joint_state':
+            self._command_pub = self.create_publisher(JointState, COMMAND_TOPICS[interface], qos)
+            self._command = JointState(name=self._joint_names)
+        else:
+            self._command_pub = self.create_publisher(Float64MultiArray,
+                                                      COMMAND_TOPICS[interface], qos)
+            self._command = Float64MultiArray()
+        self._joint_state_command = interface == 'joint_state'
+        self._force_pub = self.create_publisher(WrenchStamped, FORCE, qos)
+        self._sliding_pub = self.create_publisher(Vector3Stamped, SLIDING_SURFACE, qos)
+        self._error_pub = self.create_publisher(Vector3Stamped, TRACKING_ERROR, qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos)
+        self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos)
+        self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos)
+        self.add_on_set_parameters_callback(self._check_gains)
+        self.add_post_set_parameters_callback(self._apply_gains)
+
+        self._setpoints = SetpointBuffer()
+        self._pending = None  # (stamp, msg) waiting for its setpoint (lock_step)
+        self._previous_stamp: int | None = None
+        frame = values['frame_id']
+        self._force = WrenchStamped()
+        self._sliding = Vector3Stamped()
+        self._error = Vector3Stamped()
+        for msg in (self._force, self._sliding, self._error):
+            msg.header.frame_id = frame
+        self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
+                           held_setpoints=0, no_setpoint=0, gain_changes=0)
+        self._compute_s = []
+        self._last_rejection = ''
+        self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
+                          clock=steady_clock())
+        self.get_logger().info(f"{values['control_law']} in {values['time_mode']}; commands on "
+                               f'{COMMAND_TOPICS[interface]} ({interface})')
+
+    # --- gains --------------------------------------------------------------------------
+
+    def _check_gains(self, changes):
+        return check_parameter_changes(
+            'controller', changes,
+            lambda new: build.chattering_free_gains({**self._values, **new}))
+
+    def _apply_gains(self, changes) -> None:
+        changed = {p.name: plain(p.value) for p in changes if p.name.startswith(_GAIN_PREFIX)}
+        if changed:
+            self._values = {**self._values, **changed}
+            self._law.gains = build.chattering_free_gains(self._values)
+            self._stats['gain_changes'] += 1
+            self.get_logger().info(f'gains changed: {changed}')
+
+    # --- inputs -------------------------------------------------------------------------
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        self._setpoints.add_position(to_ns(msg.header.stamp),
+                                     (msg.pose.position.x, msg.pose.position.y))
+        self._serve_pending()
+
+    def _on_twist(self, msg: TwistStamped) -> None:
+        self._setpoints.add_velocity(to_ns(msg.header.stamp),
+                                     (msg.twist.linear.x, msg.twist.linear.y))
+        self._serve_pending()
+
+    def _serve_pending(self) -> None:
+        if self._pending is not None:
+            stamp, msg = self._pending
+            setpoint = self._setpoints.exact(stamp)
+            if setpoint is not None:
+                self._pending = None
+                self._control(msg, setpoint)
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        stamp = to_ns(msg.header.stamp)
+        if self._lock_step:
+            setpoint = self._setpoints.exact(stamp)
+            if setpoint is None:
+                self._stats['waited_for_setpoint'] += 1
+                self._pending = (stamp, msg)
+                return
+        else:
+            setpoint = self._setpoints.interpolated(stamp)
+            if setpoint is None:
+                self._stats['no_setpoint'] += 1
+                return
+            if setpoint.held:
+                self._stats['held_setpoints'] += 1
+        self._control(msg, setpoint)
+
+    # --- the law ------------------------------------------------------------------------
+
+    def _control(self, msg: JointState, setpoint) -> None:
+        started = time.perf_counter()
+        try:
+            q = ordered_joint_values(msg.name, msg.position, self._joint_names, 'position')
+            qd = ordered_joint_values(msg.name, msg.velocity, self._joint_names, 'velocity')
+        except MessageError as error:
+            self._stats['rejected_states'] += 1
+            if str(error) != self._last_rejection:
+                self.get_logger().warn(f'joint state rejected: {error}')
+                self._last_rejection = str(error)
+            return
+        stamp = msg.header.stamp
+        stamp_ns = to_ns(stamp)
+        elapsed = None  # lock_step: exactly the period
+        if not self._lock_step and self._previous_stamp is not None:
+            elapsed = (stamp_ns - self._previous_stamp) * 1e-9
+        self._previous_stamp = stamp_ns
+        out = self._law.update(q, qd, setpoint.position, setpoint.velocity, elapsed)
+        if self._joint_state_command:
+            self._command.header.stamp = stamp
+            self._command.effort = out.torque
+        else:
+            self._command.data = out.torque
+        self._command_pub.publish(self._command)
+        self._force.header.stamp = self._sliding.header.stamp = self._error.header.stamp = stamp
+        self._force.wrench.force.x, self._force.wrench.force.y = out.force
+        self._sliding.vector.x, self._sliding.vector.y = out.sliding
+        self._error.vector.x, self._error.vector.y = out.error
+        self._force_pub.publish(self._force)
+        self._sliding_pub.publish(self._sliding)
+        self._error_pub.publish(self._error)
+        self._setpoints.discard_before(stamp_ns)
+        self._stats['samples'] += 1
+        self._compute_s.append(time.perf_counter() - started)
+
+    def _publish_diagnostics(self) -> None:
+        stats = dict(self._stats)
+        if self._compute_s:
+            stats['compute_mean_us'] = 1e6 * sum(self._compute_s) / len(self._compute_s)
+            stats['compute_max_us'] = 1e6 * max(self._compute_s)
+            self._compute_s = self._compute_s[-1:]
+        stats.update({name: str(self._values[name]) for name in self._values
+                      if name.startswith(_GAIN_PREFIX)})
+        level = WARN if stats['rejected_states'] else OK
+        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
+            ('controller: loop', level, f"{self._values['control_law']}", stats)]))
+
+
+def main(args=None) -> int:
+    return run_nodes([ControllerNode], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

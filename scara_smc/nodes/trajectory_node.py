@@ -1,0 +1,114 @@
+"""trajectory: the straight-line Cartesian reference, published ahead of the clock.
+
+Publishes
+  setpoint/pose (geometry_msgs/PoseStamped)     desired tip position, z = 0, identity
+                                                orientation, frame ``frame_id``
+  setpoint/twist (geometry_msgs/TwistStamped)   desired tip velocity, same stamp
+Subscribes
+  /clock (rosgraph_msgs/Clock)                  lock_step: on clock k, publish up to sample
+                                                k + lookahead_samples
+  joint_states (sensor_msgs/JointState)         real_time: the first state fixes t = 0
+
+Sample k is stamped k T (lock_step) or t0 + k T (real_time) and carries the path at t = k T,
+so the controller can pair each joint state with the setpoint of its own stamp.
+"""
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from scara_smc import build
+from scara_smc.nodes.common import (
+    CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, JOINT_STATES, OK, SETPOINT_POSE, SETPOINT_TWIST,
+    apply_time_mode, declare_node_parameters, diagnostic_array, period_ns, run_nodes,
+    steady_clock, stream_qos, to_ns, to_time)
+
+
+class TrajectoryNode(Node):
+    """Publishes the path's position and velocity references sample by sample."""
+
+    default_name = 'trajectory'
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(self.default_name, **kwargs)
+        values = declare_node_parameters(self, 'trajectory')
+        self._path = build.path(values)
+        self._period = values['period']
+        self._period_ns = period_ns(self._period)
+        self._last_sample = build.sample_count(self._period, self._path.duration)
+        self._lookahead = values['lookahead_samples']
+        self._lock_step = values['time_mode'] == 'lock_step'
+        apply_time_mode(self, values['time_mode'])
+
+        qos = stream_qos(values['time_mode'])
+        self._pose_pub = self.create_publisher(PoseStamped, SETPOINT_POSE, qos)
+        self._twist_pub = self.create_publisher(TwistStamped, SETPOINT_TWIST, qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self._pose = PoseStamped()
+        self._pose.header.frame_id = values['frame_id']
+        self._pose.pose.orientation.w = 1.0
+        self._twist = TwistStamped()
+        self._twist.header.frame_id = values['frame_id']
+        self._next = 0  # next sample to publish
+        self._origin_ns = 0
+        self._timer = None
+        if self._lock_step:
+            self.create_subscription(Clock, CLOCK, self._on_clock, qos)
+        else:
+            self._first_state = self.create_subscription(
+                JointState, JOINT_STATES, self._on_first_state,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
+                          clock=steady_clock())
+
+    def publish_through(self, sample: int) -> None:
+        """Publish every sample up to ``sample`` (bounded by the end of the experiment)."""
+        last = min(sample, self._last_sample)
+        while self._next <= last:
+            k = self._next
+            setpoint = self._path.sample(build.sample_time(k, self._period))
+            stamp = to_time(self._origin_ns + k * self._period_ns)
+            self._pose.header.stamp = stamp
+            self._pose.pose.position.x, self._pose.pose.position.y = setpoint.position
+            self._twist.header.stamp = stamp
+            self._twist.twist.linear.x, self._twist.twist.linear.y = setpoint.velocity
+            self._pose_pub.publish(self._pose)
+            self._twist_pub.publish(self._twist)
+            self._next += 1
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.publish_through(to_ns(msg.clock) // self._period_ns + self._lookahead)
+
+    def _on_first_state(self, msg: JointState) -> None:
+        if self._timer is not None:
+            return
+        self._origin_ns = to_ns(msg.header.stamp)
+        self.destroy_subscription(self._first_state)
+        self.publish_through(self._lookahead)
+        self._timer = self.create_timer(self._period, self._on_tick, clock=steady_clock())
+
+    def _on_tick(self) -> None:
+        # catch up with the wall clock if ticks came late, keeping the lookahead
+        now = self.get_clock().now().nanoseconds
+        self.publish_through((now - self._origin_ns) // self._period_ns + self._lookahead)
+        if self._next > self._last_sample:
+            self._timer.cancel()
+
+    def _publish_diagnostics(self) -> None:
+        stats = dict(published=self._next, last_sample=self._last_sample,
+                     lookahead_samples=self._lookahead)
+        done = self._next > self._last_sample
+        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
+            ('trajectory: setpoints', OK, 'complete' if done else 'running', stats)]))
+
+
+def main(args=None) -> int:
+    return run_nodes([TrajectoryNode], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,178 @@
+"""A node that watches an experiment graph: waits until it is connected, starts the plant,
+collects every message of the experiment's topics and tells when the run is complete.
+
+Used by the recorder, the orchestrator and the tests. It subscribes with the graph's own
+stream QoS (reliable, KEEP_ALL in lock-step), so it receives every message.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from scara_smc.nodes import common
+
+
+@dataclass(frozen=True)
+class Stream:
+    """A per-period topic of the experiment: name and message type."""
+
+    topic: str
+    type: type
+
+
+def experiment_streams(command_interface: str, lock_step: bool) -> list[Stream]:
+    """Every per-period topic of the graph (one message per sample each)."""
+    command_type = JointState if command_interface == 'joint_state' else Float64MultiArray
+    streams = [Stream(common.JOINT_STATES, JointState),
+               Stream(common.TRUE_JOINT_STATES, JointState),
+               Stream(common.SETPOINT_POSE, PoseStamped),
+               Stream(common.SETPOINT_TWIST, TwistStamped),
+               Stream(common.COMMAND_TOPICS[command_interface], command_type),
+               Stream(common.FORCE, WrenchStamped),
+               Stream(common.SLIDING_SURFACE, Vector3Stamped),
+               Stream(common.TRACKING_ERROR, Vector3Stamped)]
+    if lock_step:
+        streams.append(Stream(common.CLOCK, Clock))
+    return streams
+
+
+class GraphTimeout(RuntimeError):
+    """The graph did not connect, start or finish in time; the text says what is missing."""
+
+
+class ExperimentObserver(Node):
+    """Subscribes to the experiment's streams and drives its start.
+
+    ``on_message(topic, msg)`` is called for every message (raw CDR bytes when ``raw``);
+    without it, messages are kept in ``messages[topic]``.
+    """
+
+    def __init__(self, streams: list[Stream], time_mode: str, *, raw: bool = False,
+                 on_message: Callable[[str, Any], None] | None = None,
+                 plant_name: str = '/plant', name: str = 'experiment_observer') -> None:
+        super().__init__(name)
+        self.streams = streams
+        self.messages: dict[str, list] = {s.topic: [] for s in streams}
+        self.counts: dict[str, int] = {s.topic: 0 for s in streams}
+        self._on_message = on_message
+        self._lock = threading.Lock()
+        qos = common.stream_qos(time_mode)
+        self._stream_subs = {
+            s.topic: self.create_subscription(s.type, s.topic, self._handler(s.topic), qos,
+                                              raw=raw)
+            for s in streams}
+        self._start_client = self.create_client(Trigger, f'{plant_name}/start')
+        self.diagnostics: list[DiagnosticArray] = []
+        self.create_subscription(DiagnosticArray, common.DIAGNOSTICS, self._on_diagnostics,
+                                 common.DIAGNOSTICS_QOS)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        with self._lock:
+            self.diagnostics.append(msg)
+
+    def latest_status(self, name: str) -> dict[str, str] | None:
+        """Key-values of the newest diagnostic status called ``name`` (None if none yet)."""
+        with self._lock:
+            for array in reversed(self.diagnostics):
+                for status in array.status:
+                    if status.name == name:
+                        return {kv.key: kv.value for kv in status.values} | {
+                            '_message': status.message, '_level': status.level}
+        return None
+
+    def _handler(self, topic: str):
+        def handle(msg) -> None:
+            with self._lock:
+                self.counts[topic] += 1
+                if self._on_message is None:
+                    self.messages[topic].append(msg)
+            if self._on_message is not None:
+                self._on_message(topic, msg)
+        return handle
+
+    def resolved_topic(self, topic: str) -> str:
+        return self._stream_subs[topic].topic_name
+
+    def missing_connections(self) -> list[str]:
+        """What is not connected yet: streams without a publisher, the plant's service."""
+        missing = [s.topic for s in self.streams
+                   if self._stream_subs[s.topic].get_publisher_count() < 1]
+        if not self._start_client.service_is_ready():
+            missing.append(self._start_client.srv_name)
+        return missing
+
+    def count(self, topic: str) -> int:
+        with self._lock:
+            return self.counts[topic]
+
+
+class ObserverRunner:
+    """Spins an observer (and any other nodes) in a background thread."""
+
+    def __init__(self, nodes: list[Node], spin_timeout: float = 0.05) -> None:
+        from rclpy.experimental import EventsExecutor
+        self._executor = EventsExecutor()
+        for node in nodes:
+            self._executor.add_node(node)
+        self._stop = threading.Event()
+        self._spin_timeout = spin_timeout
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and rclpy.ok():
+            self._executor.spin_once(timeout_sec=self._spin_timeout)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+
+def wait_until(condition: Callable[[], bool], timeout: float, what: Callable[[], str],
+               poll: float = 0.02, alive: Callable[[], None] | None = None) -> None:
+    """Poll ``condition`` until true; GraphTimeout with ``what()`` after ``timeout`` s.
+
+    ``alive`` is called on every poll and may raise to abort the wait (a dead process).
+    """
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if alive is not None:
+            alive()
+        if time.monotonic() > deadline:
+            raise GraphTimeout(what())
+        time.sleep(poll)
+
+
+def start_experiment(observer: ExperimentObserver, connect_timeout: float, settle: float,
+                     alive: Callable[[], None] | None = None) -> None:
+    """Wait until every stream and the plant's ~/start are connected, settle, then start.
+
+    The plant refuses ~/start until its own controller and trajectory links are matched;
+    the request is repeated until it is accepted or ``connect_timeout`` runs out.
+    """
+    wait_until(lambda: not observer.missing_connections(), connect_timeout,
+               lambda: 'graph not connected after {:g} s; missing: {}'.format(
+                   connect_timeout, ', '.join(observer.missing_connections())), alive=alive)
+    time.sleep(settle)
+    deadline = time.monotonic() + connect_timeout
+    while True:
+        future = observer._start_client.call_async(Trigger.Request())
+        wait_until(future.done, connect_timeout, lambda: 'plant did not answer ~/start',
+                   alive=alive)
+        response = future.result()
+        if response.success:
+            return
+        if time.monotonic() > deadline:
+            raise GraphTimeout(f'plant refused to start: {response.message}')
+        time.sleep(settle / 4 + 0.01)

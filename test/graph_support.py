@@ -1,0 +1,107 @@
+"""Helpers to run the node graph in tests: processes, a parameter file, an observer."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from scara_smc.tools.observer import (
+    ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+
+BIN = Path(sys.executable).parent
+SEPARATE = ('plant', 'trajectory', 'controller')
+
+
+def parameter_file(path: Path, shared: dict | None = None, **nodes: dict) -> Path:
+    """A ROS parameter file with ``shared`` under /** and one section per node keyword."""
+    body = {}
+    if shared:
+        body['/**'] = {'ros__parameters': shared}
+    for node, values in nodes.items():
+        body[node] = {'ros__parameters': values}
+    path.write_text(yaml.safe_dump(body))
+    return path
+
+
+class GraphProcesses:
+    """Node processes, each in its own process group; stopped with SIGINT, then SIGKILL."""
+
+    def __init__(self, executables, params_file: Path, log_dir: Path) -> None:
+        self.procs = {}
+        for name in executables:
+            log = open(log_dir / f'{name}.log', 'w')
+            self.procs[name] = subprocess.Popen(
+                [str(BIN / name), '--ros-args', '--params-file', str(params_file)],
+                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.log_dir = log_dir
+
+    def check_alive(self) -> None:
+        for name, proc in self.procs.items():
+            if proc.poll() is not None:
+                raise RuntimeError(f'{name} exited with {proc.returncode}:\n' + self.log(name))
+
+    def log(self, name: str) -> str:
+        return (self.log_dir / f'{name}.log').read_text()
+
+    def stop(self, timeout: float = 10.0) -> dict:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        codes = {}
+        for name, proc in self.procs.items():
+            try:
+                codes[name] = proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                codes[name] = proc.wait()
+        return codes
+
+
+@contextmanager
+def running_graph(executables, params_file: Path, log_dir: Path):
+    graph = GraphProcesses(executables, params_file, log_dir)
+    try:
+        yield graph
+    finally:
+        graph.stop()
+
+
+def run_experiment(executables, params_file: Path, log_dir: Path, samples: int,
+                   command_interface: str = 'joint_state', timeout: float = 120.0):
+    """Run the graph to completion; return the observer's messages by topic and exit codes."""
+    observer = ExperimentObserver(experiment_streams(command_interface, lock_step=True),
+                                  'lock_step')
+    runner = ObserverRunner([observer])
+    graph = GraphProcesses(executables, params_file, log_dir)
+    try:
+        start_experiment(observer, connect_timeout=30.0, settle=0.2, alive=graph.check_alive)
+        command_topic = experiment_streams(command_interface, True)[4].topic
+        wait_until(lambda: observer.count(command_topic) >= samples, timeout,
+                   lambda: f'{observer.counts} after {timeout} s', alive=graph.check_alive)
+        wait_until(lambda: all(n >= samples for n in observer.counts.values()), 10.0,
+                   lambda: f'incomplete: {observer.counts}')
+    finally:
+        codes = graph.stop()
+        runner.stop()
+        observer.destroy_node()
+    return observer.messages, codes
+
+
+def joint_arrays(messages, field: str) -> np.ndarray:
+    return np.array([list(getattr(m, field)) for m in messages])
+
+
+def xy(messages, attribute: str) -> np.ndarray:
+    out = []
+    for m in messages:
+        v = m
+        for part in attribute.split('.'):
+            v = getattr(v, part)
+        out.append((v.x, v.y))
+    return np.array(out)

@@ -1,0 +1,209 @@
+"""Node behaviour: parameter errors, live gain changes, real-time mode, colcon install."""
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from rcl_interfaces.msg import ParameterType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
+
+from graph_support import BIN, GraphProcesses, parameter_file, xy
+from scara_smc import build, parameters
+from scara_smc.core.arm import forward_kinematics
+from scara_smc.nodes.common import stream_qos, to_ns, to_time
+from scara_smc.tools.observer import (
+    ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope='module', autouse=True)
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize('executable, argument, name', [
+    ('plant', 'period:=0.0', 'period'),
+    ('plant', 'torque_limits:=[245.0]', 'torque_limits'),
+    ('plant', 'encoder_counts_per_revolution:=-5', 'encoder_counts_per_revolution'),
+    ('trajectory', 'path.end:=[0.6, 0.0]', 'path.end'),
+    ('controller', 'control_law:=pid', 'control_law'),
+    ('controller', 'chattering_free_smc.sliding_slope:=[100.0, nan]',
+     'chattering_free_smc.sliding_slope'),
+])
+def test_bad_parameter_stops_the_node_with_one_line_naming_it(executable, argument, name):
+    proc = subprocess.run([str(BIN / executable), '--ros-args', '-p', argument],
+                          capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert f"parameter '{name}'" in lines[0]
+    assert name in lines[0] and ('allowed' in lines[0] or 'must' in lines[0]
+                                 or 'exceeds' in lines[0] or 'unknown' in lines[0])
+
+
+class Probe(Node):
+    """Feeds a controller one joint state at a time and reads back its force."""
+
+    def __init__(self):
+        super().__init__('controller_probe')
+        qos = stream_qos('lock_step')
+        self.states = self.create_publisher(JointState, 'joint_states', qos)
+        self.poses = self.create_publisher(PoseStamped, 'setpoint/pose', qos)
+        self.twists = self.create_publisher(TwistStamped, 'setpoint/twist', qos)
+        self.forces = []
+        self.create_subscription(WrenchStamped, 'controller/force', self.forces.append, qos)
+
+
+def test_live_gain_change_takes_effect_and_out_of_bounds_is_refused(tmp_path):
+    graph = GraphProcesses(['controller'], parameter_file(tmp_path / 'p.yaml'), tmp_path)
+    probe = Probe()
+    client = AsyncParameterClient(probe, 'controller')
+    runner = ObserverRunner([probe])
+    try:
+        wait_until(lambda: probe.states.get_subscription_count() >= 1
+                   and probe.poses.get_subscription_count() >= 1
+                   and probe.twists.get_subscription_count() >= 1
+                   and len(probe.forces) == 0 and probe.count_publishers('controller/force'),
+                   30.0, lambda: 'controller not connected', alive=graph.check_alive)
+        time.sleep(0.3)
+        arm = build.arm_parameters(parameters.node_values('controller'))
+        q = (1.7, 1.6)
+        x = forward_kinematics(arm, q)
+        for k in range(2):
+            pose = PoseStamped()
+            pose.header.stamp = to_time(k * 1_000_000)
+            pose.pose.position.x, pose.pose.position.y = x[0] + 1e-3, x[1] - 1e-3
+            twist = TwistStamped()
+            twist.header.stamp = pose.header.stamp
+            probe.poses.publish(pose)
+            probe.twists.publish(twist)
+
+        def step(k):
+            probe.states.publish(JointState(header=pose.header.__class__(stamp=to_time(
+                k * 1_000_000)), name=['base_joint', 'elbow_joint'], position=list(q),
+                velocity=[0.0, 0.0], effort=[0.0, 0.0]))
+            wait_until(lambda: len(probe.forces) > k, 10.0, lambda: f'no force for {k}')
+
+        step(0)
+        first = xy(probe.forces, 'wrench.force')[0]
+        assert np.all(np.abs(first) > 0)
+
+        future = client.set_parameters([Parameter('chattering_free_smc.update_gain',
+                                                  value=[0.1, 0.13])])
+        wait_until(future.done, 10.0, lambda: 'set_parameters unanswered')
+        assert future.result().results[0].successful
+
+        step(1)
+        second = xy(probe.forces, 'wrench.force')[1]
+        # same error, so sigma' = 0: F(1) - F(0) = Mn K' D sigma = 2 x (F(0) - 0)
+        assert (second - first) / first == pytest.approx([2.0, 2.0], rel=1e-9)
+
+        future = client.set_parameters([Parameter('chattering_free_smc.update_gain',
+                                                  value=[0.1, -0.5])])
+        wait_until(future.done, 10.0, lambda: 'set_parameters unanswered')
+        result = future.result().results[0]
+        assert not result.successful
+        assert "parameter 'chattering_free_smc.update_gain'" in result.reason
+        assert 'allowed' in result.reason
+        future = client.set_parameters([Parameter('period', value=0.002)])
+        wait_until(future.done, 10.0, lambda: 'set_parameters unanswered')
+        assert not future.result().results[0].successful  # read-only
+
+        future = client.get_parameters(['chattering_free_smc.update_gain'])
+        wait_until(future.done, 10.0, lambda: 'get_parameters unanswered')
+        value = future.result().values[0]
+        assert value.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+        assert list(value.double_array_value) == [0.1, 0.13]
+    finally:
+        runner.stop()
+        probe.destroy_node()
+        assert graph.stop()['controller'] == 0
+
+
+def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
+    params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time'},
+                            plant={'autostart': False})
+    values = parameters.node_values('plant', [params])
+    samples = build.sample_count(values['period'], build.path(values).duration) + 1
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False), 'real_time')
+    runner = ObserverRunner([observer])
+    graph = GraphProcesses(['composed'], params, tmp_path)
+    try:
+        start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
+        wait_until(lambda: (observer.latest_status('plant: loop') or {}).get('_message')
+                   == 'complete', 60.0, lambda: f'not complete: {observer.counts}',
+                   alive=graph.check_alive)
+    finally:
+        codes = graph.stop()
+        runner.stop()
+    assert codes == {'composed': 0}
+    stats = observer.latest_status('plant: loop')
+    assert int(stats['sample']) == samples - 1  # the plant published every sample
+    # real_time streams are KEEP_LAST (a stalled reader must not block the loop): an observer
+    # sharing the machine's two cores with the graph may miss samples; judge what arrived
+    states = observer.messages['plant/true_joint_states']
+    assert states and to_ns(states[-1].header.stamp) > to_ns(states[0].header.stamp)
+    for key in ('latency_p50_us', 'latency_p99_us', 'period_mean_us', 'late_periods',
+                'in_time_share'):
+        assert key in stats
+    assert float(stats['in_time_share']) > 0.5
+    # the trajectory's t = 0 is the first state's stamp; compare the true tip with the path
+    path = build.path(values)
+    arm = build.arm_parameters(values)
+    origin = to_ns(states[0].header.stamp)
+    error = []
+    for msg in states:
+        desired = path.sample((to_ns(msg.header.stamp) - origin) * 1e-9).position
+        tip = forward_kinematics(arm, tuple(msg.position))
+        error.append(np.hypot(desired[0] - tip[0], desired[1] - tip[1]))
+    error = np.array(error)
+    # real time depends on how the machine keeps 1 kHz: only require a stable, tracking loop
+    assert np.sqrt(np.mean(error ** 2)) < 10e-3 and error.max() < 30e-3
+    observer.destroy_node()
+
+
+def test_colcon_build_installs_executables_that_start(tmp_path):
+    colcon = Path(sys.executable).parent / 'colcon'
+    build_run = subprocess.run(
+        [str(colcon), '--log-base', str(tmp_path / 'log'), 'build', '--base-paths', str(ROOT),
+         '--build-base', str(tmp_path / 'build'), '--install-base', str(tmp_path / 'install'),
+         '--packages-select', 'scara_smc'], capture_output=True, text=True, timeout=300)
+    assert build_run.returncode == 0, build_run.stdout + build_run.stderr
+    prefix = tmp_path / 'install' / 'scara_smc'
+    lib = prefix / 'lib' / 'scara_smc'
+    for exe in ('plant', 'trajectory', 'controller', 'composed'):
+        assert (lib / exe).is_file() and os.access(lib / exe, os.X_OK), exe
+    assert (prefix / 'share' / 'scara_smc' / 'config' / 'scara_smc.yaml').is_file()
+    assert (tmp_path / 'install' / 'scara_smc' / 'share' / 'ament_index' / 'resource_index'
+            / 'packages' / 'scara_smc').is_file()
+    site = next((prefix / 'lib').glob('python3*/site-packages'))
+    env = dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=f'{prefix}:{sys.prefix}')
+    code = ('from scara_smc import parameters; print(parameters.share_path("scara_smc.yaml"))')
+    where = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                           text=True, timeout=60)
+    assert where.stdout.strip() == str(prefix / 'share' / 'scara_smc' / 'config'
+                                       / 'scara_smc.yaml')
+    proc = subprocess.Popen([str(lib / 'trajectory')], env=env, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    watcher = Node('install_watcher')
+    try:
+        deadline = time.monotonic() + 30
+        while watcher.count_publishers('/setpoint/pose') < 1:
+            assert proc.poll() is None, proc.stdout.read()
+            assert time.monotonic() < deadline, 'installed trajectory node never appeared'
+            rclpy.spin_once(watcher, timeout_sec=0.1)
+    finally:
+        os.killpg(proc.pid, 2)
+        assert proc.wait(timeout=20) == 0
+        watcher.destroy_node()
