@@ -39,6 +39,13 @@ frame_id:
   type: string
   nodes: [trajectory, controller]
   description: Frame of the setpoints and of the task-space force (the arm's base).
+required_subscriber:
+  type: string
+  nodes: [plant, trajectory, controller]
+  description: >-
+    Fully qualified name of a node (a recorder) that must have subscribed to every per-period
+    topic a node publishes before that node sends its first sample; empty for none. The
+    experiment tool sets it to its own recorder so that the bag misses no first sample.
 diagnostics_period:
   type: double
   nodes: [plant, trajectory, controller]

@@ -12,6 +12,7 @@
     command_interface: joint_state      # joint_state | float64_multi_array (ros2_control)
     frame_id: base_link
     diagnostics_period: 1.0             # s of wall time between /diagnostics
+    required_subscriber: ''             # node that must be subscribed before sample 0
     arm:                                # the arm as known to the controller and the plant
       p1: 3.1877                        # kg m^2, eq. (38)
       p2: 0.1168                        # kg m^2

@@ -20,9 +20,8 @@ SEPARATE = ('plant', 'trajectory', 'controller')
 
 def parameter_file(path: Path, shared: dict | None = None, **nodes: dict) -> Path:
     """A ROS parameter file with ``shared`` under /** and one section per node keyword."""
-    body = {}
-    if shared:
-        body['/**'] = {'ros__parameters': shared}
+    body = {'/**': {'ros__parameters': {'required_subscriber': '/experiment_observer',
+                                        **(shared or {})}}}
     for node, values in nodes.items():
         body[node] = {'ros__parameters': values}
     path.write_text(yaml.safe_dump(body))
@@ -85,12 +84,24 @@ def run_experiment(executables, params_file: Path, log_dir: Path, samples: int,
         wait_until(lambda: observer.count(command_topic) >= samples, timeout,
                    lambda: f'{observer.counts} after {timeout} s', alive=graph.check_alive)
         wait_until(lambda: all(n >= samples for n in observer.counts.values()), 10.0,
-                   lambda: f'incomplete: {observer.counts}')
+                   lambda: f'incomplete: {observer.counts}; ' + missing_stamps(observer))
     finally:
         codes = graph.stop()
         runner.stop()
         observer.destroy_node()
     return observer.messages, codes
+
+
+def missing_stamps(observer) -> str:
+    """Which sample stamps (ms) each stamped stream lacks, for a failure message."""
+    from scara_smc.nodes.common import to_ns
+    report = []
+    for topic, msgs in observer.messages.items():
+        stamps = [to_ns(m.header.stamp) // 1_000_000 for m in msgs if hasattr(m, 'header')]
+        if stamps:
+            gaps = sorted(set(range(max(stamps) + 1)) - set(stamps))
+            report.append(f'{topic}: {len(gaps)} missing {gaps[:5]}...{gaps[-5:]}')
+    return '; '.join(report)
 
 
 def joint_arrays(messages, field: str) -> np.ndarray:

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import array
 import math
+import os
+import signal
 import sys
+import time
 from typing import Any, Callable, Iterable
 
 import rclpy
@@ -13,11 +16,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
 from scara_smc import parameters
@@ -186,6 +191,25 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
+# At exit, longest wait for subscribers to acknowledge the last messages, s.
+_FLUSH_TIMEOUT = 10.0
+# Set by the experiment tool: nodes stop when that process is gone (even after a SIGKILL).
+SUPERVISOR_ENV = 'SCARA_SMC_SUPERVISOR_PID'
+
+
+def _supervisor_pid() -> int | None:
+    value = os.environ.get(SUPERVISOR_ENV, '')
+    return int(value) if value.isdigit() else None
+
+
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:
@@ -194,7 +218,10 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     A ParameterError while constructing a node prints one line and returns 2. A node may set
     ``exit_code`` and call ``request_shutdown()`` to stop the process with that code.
     """
-    rclpy.init(args=args)
+    # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
+    # can still deliver what subscribers have not acknowledged before the nodes go away.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _interrupt)
     nodes: list[Node] = []
     try:
         for factory in factories:
@@ -209,19 +236,47 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
+    supervisor = _supervisor_pid()
     try:
         # EventsExecutor.spin() of rclpy 7.1 does not run timers and ignores SIGINT; its
         # spin_once() does both, so the loop is driven from here.
+        checked = time.monotonic()
         while rclpy.ok(context=executor.context):
             executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
+            if supervisor and time.monotonic() - checked > _SPIN_TIMEOUT:
+                checked = time.monotonic()
+                if not _process_exists(supervisor):
+                    print(f'{nodes[0].get_name()}: supervising process {supervisor} is gone; '
+                          'stopping', file=sys.stderr, flush=True)
+                    break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         code = max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
+        if rclpy.ok():
+            flush_publishers(nodes)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def flush_publishers(nodes: list[Node]) -> None:
+    """Wait (bounded) until every reliable subscriber acknowledged what was published."""
+    deadline = time.monotonic() + _FLUSH_TIMEOUT
+    for node in nodes:
+        for publisher in node.publishers:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            try:
+                publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # noqa: BLE001 (a publisher of a failed node: nothing to flush)
+                pass
 
 
 def apply_time_mode(node: Node, time_mode: str) -> None:
@@ -246,3 +301,56 @@ def ordered_joint_values(names: Iterable[str], values: Iterable[float],
     if not all(math.isfinite(v) for v in ordered):
         raise MessageError(f'non-finite {field}: {ordered}')
     return ordered
+
+
+class MatchGate:
+    """Holds a node's first per-period message until its writers have matched every reader.
+
+    DDS matching is per side: a subscriber may see a publisher (and report itself connected)
+    before that publisher has matched the subscriber, and a volatile sample written in that
+    gap never reaches it. So before its first sample a node waits until each of its writers
+    has matched at least as many subscriptions as the ROS graph shows on that topic and, if
+    ``required_subscriber`` names a node (a recorder), until that node is among them. Once
+    open, the gate stays open (later subscribers get what comes after they join).
+    """
+
+    def __init__(self, node: Node, publishers: list, required_subscriber: str = '',
+                 poll_interval: float = 0.01) -> None:
+        self._node = node
+        self._publishers = publishers
+        self._required = required_subscriber
+        self._poll_interval = poll_interval
+        self._open = False
+        self._timer = None
+        self._waiting: list[Callable[[], None]] = []
+
+    def is_open(self) -> bool:
+        if not self._open:
+            self._open = all(self._matched(p) for p in self._publishers)
+        return self._open
+
+    def _matched(self, publisher) -> bool:
+        readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
+        if self._required and self._required not in {
+                f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in readers}:
+            return False
+        return publisher.get_subscription_count() >= len(readers)
+
+    def when_open(self, callback: Callable[[], None]) -> None:
+        """Call ``callback`` now if the gate is open, else as soon as it opens."""
+        if self.is_open():
+            callback()
+            return
+        self._waiting.append(callback)
+        if self._timer is None:
+            self._timer = self._node.create_timer(self._poll_interval, self._poll,
+                                                  clock=steady_clock())
+
+    def _poll(self) -> None:
+        if self.is_open():
+            self._timer.cancel()
+            self._node.destroy_timer(self._timer)
+            self._timer = None
+            waiting, self._waiting = self._waiting, []
+            for callback in waiting:
+                callback()

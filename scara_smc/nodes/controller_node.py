@@ -27,6 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from scara_smc import build
 from scara_smc.nodes.common import (
     COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
+    MatchGate,
     SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, MessageError, apply_time_mode,
     check_parameter_changes, declare_node_parameters, diagnostic_array,
     ordered_joint_values, plain, run_nodes, steady_clock, stream_qos, to_ns)
@@ -66,6 +67,8 @@ class ControllerNode(Node):
         self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos)
         self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos)
         self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos)
+        self._gate = MatchGate(self, [self._command_pub, self._force_pub, self._sliding_pub,
+                                      self._error_pub], values['required_subscriber'])
         self.add_on_set_parameters_callback(self._check_gains)
         self.add_post_set_parameters_callback(self._apply_gains)
 
@@ -123,6 +126,9 @@ class ControllerNode(Node):
                 self._control(msg, setpoint)
 
     def _on_joint_state(self, msg: JointState) -> None:
+        if not self._gate.is_open():  # first state: wait until every reader is matched
+            self._gate.when_open(lambda: self._on_joint_state(msg))
+            return
         stamp = to_ns(msg.header.stamp)
         if self._lock_step:
             setpoint = self._setpoints.exact(stamp)

@@ -31,7 +31,7 @@ from scara_smc import build
 from scara_smc.core import dynamics
 from scara_smc.core.encoder import JointEncoders
 from scara_smc.nodes.common import (
-    CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK,
+    CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK, MatchGate,
     SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, apply_time_mode,
     declare_node_parameters, diagnostic_array, ordered_joint_values, period_ns, run_nodes,
     steady_clock, stream_qos, to_ns, to_time)
@@ -76,9 +76,12 @@ class PlantNode(Node):
             self._command_sub = self.create_subscription(
                 Float64MultiArray, COMMAND_TOPICS[interface], self._on_array_command, qos)
         self.create_service(Trigger, '~/start', self._on_start_request)
+        writers = [p for p in (self._state_pub, self._true_pub, self._clock_pub) if p]
+        self._gate = MatchGate(self, writers, values['required_subscriber'])
 
         self._steady = steady_clock()
         self._sample = -1  # index of the last published sample; -1 before start
+        self._started = False
         self._applied = (0.0, 0.0)
         self._held_command = (0.0, 0.0)
         self._awaiting_stamp: int | None = None
@@ -117,7 +120,7 @@ class PlantNode(Node):
                         for t in (SETPOINT_POSE, SETPOINT_TWIST)))
 
     def _check_autostart(self) -> None:
-        if self._sample >= 0 or not self.graph_connected():
+        if self._started or not self.graph_connected():
             self._ready_since = None
             return
         now = time.monotonic()
@@ -128,7 +131,7 @@ class PlantNode(Node):
             self._begin()
 
     def _on_start_request(self, request, response):
-        if self._sample >= 0:
+        if self._started:
             response.success, response.message = False, 'already started'
         elif not self.graph_connected():
             response.success = False
@@ -141,6 +144,10 @@ class PlantNode(Node):
         return response
 
     def _begin(self) -> None:
+        self._started = True
+        self._gate.when_open(self._first_sample)
+
+    def _first_sample(self) -> None:
         self.get_logger().info('starting the experiment')
         self._started_at = time.monotonic()
         self._publish_sample()

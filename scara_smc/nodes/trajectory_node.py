@@ -24,6 +24,7 @@ from sensor_msgs.msg import JointState
 from scara_smc import build
 from scara_smc.nodes.common import (
     CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, JOINT_STATES, OK, SETPOINT_POSE, SETPOINT_TWIST,
+    MatchGate,
     apply_time_mode, declare_node_parameters, diagnostic_array, period_ns, run_nodes,
     steady_clock, stream_qos, to_ns, to_time)
 
@@ -54,6 +55,9 @@ class TrajectoryNode(Node):
         self._twist = TwistStamped()
         self._twist.header.frame_id = values['frame_id']
         self._next = 0  # next sample to publish
+        self._target = -1  # last sample asked for
+        self._gate = MatchGate(self, [self._pose_pub, self._twist_pub],
+                               values['required_subscriber'])
         self._origin_ns = 0
         self._timer = None
         if self._lock_step:
@@ -66,8 +70,16 @@ class TrajectoryNode(Node):
                           clock=steady_clock())
 
     def publish_through(self, sample: int) -> None:
-        """Publish every sample up to ``sample`` (bounded by the end of the experiment)."""
-        last = min(sample, self._last_sample)
+        """Publish every sample up to ``sample`` (bounded by the end of the experiment).
+
+        Nothing goes out before every subscriber is matched (MatchGate): in lock-step the
+        controller simply waits for its first setpoint meanwhile.
+        """
+        self._target = max(self._target, sample)
+        self._gate.when_open(self._publish_pending)
+
+    def _publish_pending(self) -> None:
+        last = min(self._target, self._last_sample)
         while self._next <= last:
             k = self._next
             setpoint = self._path.sample(build.sample_time(k, self._period))

@@ -25,10 +25,12 @@ from scara_smc.nodes import common
 
 @dataclass(frozen=True)
 class Stream:
-    """A per-period topic of the experiment: name and message type."""
+    """A topic of the experiment: name, message type, and whether it has one message per
+    sample (``per_period``) or a few at its own pace (/diagnostics)."""
 
     topic: str
     type: type
+    per_period: bool = True
 
 
 def experiment_streams(command_interface: str, lock_step: bool) -> list[Stream]:
@@ -47,6 +49,12 @@ def experiment_streams(command_interface: str, lock_step: bool) -> list[Stream]:
     return streams
 
 
+def recorded_streams(command_interface: str, lock_step: bool) -> list[Stream]:
+    """Everything an experiment bag holds: the per-period streams and /diagnostics."""
+    return experiment_streams(command_interface, lock_step) + [
+        Stream(common.DIAGNOSTICS, DiagnosticArray, per_period=False)]
+
+
 class GraphTimeout(RuntimeError):
     """The graph did not connect, start or finish in time; the text says what is missing."""
 
@@ -60,8 +68,11 @@ class ExperimentObserver(Node):
 
     def __init__(self, streams: list[Stream], time_mode: str, *, raw: bool = False,
                  on_message: Callable[[str, Any], None] | None = None,
-                 plant_name: str = '/plant', name: str = 'experiment_observer') -> None:
+                 plant_name: str = '/plant', name: str = 'experiment_observer',
+                 use_sim_time: bool = False) -> None:
         super().__init__(name)
+        if use_sim_time:
+            common.apply_time_mode(self, 'lock_step')
         self.streams = streams
         self.messages: dict[str, list] = {s.topic: [] for s in streams}
         self.counts: dict[str, int] = {s.topic: 0 for s in streams}
@@ -69,8 +80,9 @@ class ExperimentObserver(Node):
         self._lock = threading.Lock()
         qos = common.stream_qos(time_mode)
         self._stream_subs = {
-            s.topic: self.create_subscription(s.type, s.topic, self._handler(s.topic), qos,
-                                              raw=raw)
+            s.topic: self.create_subscription(
+                s.type, s.topic, self._handler(s.topic),
+                qos if s.per_period else common.DIAGNOSTICS_QOS, raw=raw)
             for s in streams}
         self._start_client = self.create_client(Trigger, f'{plant_name}/start')
         self.diagnostics: list[DiagnosticArray] = []
@@ -104,17 +116,22 @@ class ExperimentObserver(Node):
     def resolved_topic(self, topic: str) -> str:
         return self._stream_subs[topic].topic_name
 
-    def missing_connections(self) -> list[str]:
+    def missing_connections(self, include_start: bool = True) -> list[str]:
         """What is not connected yet: streams without a publisher, the plant's service."""
         missing = [s.topic for s in self.streams
                    if self._stream_subs[s.topic].get_publisher_count() < 1]
-        if not self._start_client.service_is_ready():
+        if include_start and not self._start_client.service_is_ready():
             missing.append(self._start_client.srv_name)
         return missing
 
     def count(self, topic: str) -> int:
         with self._lock:
             return self.counts[topic]
+
+    def samples_complete(self, samples: int) -> bool:
+        """True once every per-period stream has delivered ``samples`` messages."""
+        with self._lock:
+            return all(self.counts[s.topic] >= samples for s in self.streams if s.per_period)
 
 
 class ObserverRunner:

@@ -1,0 +1,153 @@
+"""Read an experiment bag (recorded here or by ``ros2 bag record``) into arrays, and compute
+its metrics with the same functions as the simulator. ROS-free: the bag is read by
+``rosbags`` with the message definitions stored in the bag itself."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from scara_smc import build, parameters
+from scara_smc.core import metrics
+from scara_smc.core.arm import forward_kinematics
+
+PARAMETERS_KEY = 'scara_smc.parameters'  # custom_data entry of metadata.yaml
+
+
+@dataclass
+class ExperimentRecord:
+    """One row per sample (the joint states' stamps); arrays of shape (n,) or (n, 2).
+
+    t: sample time relative to the first joint state, s. q_measured, qd_measured, effort:
+    the plant's joint_states. q_true: plant/true_joint_states (None if not recorded).
+    x_desired, v_desired: setpoints at the state's stamp. torque: the controller's command.
+    force, sliding, measured_error: the controller's diagnostic topics (None if absent).
+    """
+
+    t: np.ndarray
+    q_measured: np.ndarray
+    qd_measured: np.ndarray
+    effort: np.ndarray
+    q_true: np.ndarray | None
+    x_desired: np.ndarray
+    v_desired: np.ndarray
+    torque: np.ndarray
+    force: np.ndarray | None
+    sliding: np.ndarray | None
+    measured_error: np.ndarray | None
+    counts: dict[str, int] = field(default_factory=dict)
+    parameters: dict[str, dict[str, Any]] | None = None
+
+
+def _stamp(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _xy(v) -> tuple[float, float]:
+    return (v.x, v.y)
+
+
+def _ordered(msg, field_name: str, joint_names: list[str]) -> list[float]:
+    values = list(getattr(msg, field_name))
+    return [values[msg.name.index(j)] for j in joint_names]
+
+
+def read_messages(bag: Path) -> tuple[dict[str, list], dict[str, Any] | None]:
+    """All messages of a bag by topic (deserialised), and the run parameters if recorded."""
+    topics: dict[str, list] = {}
+    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for connection, _, raw in reader.messages():
+            topics.setdefault(connection.topic, []).append(
+                reader.deserialize(raw, connection.msgtype))
+    metadata = yaml.safe_load((Path(bag) / 'metadata.yaml').read_text())
+    custom = metadata.get('rosbag2_bagfile_information', {}).get('custom_data') or {}
+    run_parameters = yaml.safe_load(custom[PARAMETERS_KEY]) if PARAMETERS_KEY in custom else None
+    return topics, run_parameters
+
+
+def _find(topics: dict[str, list], name: str) -> list | None:
+    """Messages of topic ``name`` under any namespace (``/ns/joint_states``)."""
+    for topic, msgs in topics.items():
+        if topic.rstrip('/').endswith('/' + name) or topic == name:
+            return msgs
+    return None
+
+
+def read_record(bag: Path) -> ExperimentRecord:
+    """The experiment's time series from a bag; the joint states define the samples."""
+    topics, run_parameters = read_messages(bag)
+    states = _find(topics, 'joint_states')
+    if not states:
+        raise ValueError(f'{bag}: no joint_states topic')
+    joint_names = (run_parameters or {}).get('plant', {}).get('joint_names') or list(
+        states[0].name)
+    stamps = [_stamp(m) for m in states]
+    index = {s: i for i, s in enumerate(stamps)}
+    n = len(states)
+
+    def by_stamp(msgs, extract) -> np.ndarray | None:
+        if not msgs:
+            return None
+        out = np.full((n, 2), np.nan)
+        for m in msgs:
+            i = index.get(_stamp(m))
+            if i is not None:
+                out[i] = extract(m)
+        return out
+
+    true = _find(topics, 'plant/true_joint_states')
+    commands = _find(topics, 'joint_commands')
+    if commands:
+        torque = by_stamp(commands, lambda m: _ordered(m, 'effort', joint_names))
+    else:
+        array_commands = _find(topics, 'effort_controller/commands') or []
+        torque = np.array([list(m.data)[:2] for m in array_commands][:n]).reshape(-1, 2)
+        if len(torque) < n:  # answers arrive in order; pad what never came
+            torque = np.vstack([torque, np.full((n - len(torque), 2), np.nan)])
+    pose = by_stamp(_find(topics, 'setpoint/pose'), lambda m: _xy(m.pose.position))
+    twist = by_stamp(_find(topics, 'setpoint/twist'), lambda m: _xy(m.twist.linear))
+    return ExperimentRecord(
+        t=(np.array(stamps) - stamps[0]) * 1e-9,
+        q_measured=np.array([_ordered(m, 'position', joint_names) for m in states]),
+        qd_measured=np.array([_ordered(m, 'velocity', joint_names) for m in states]),
+        effort=np.array([_ordered(m, 'effort', joint_names) for m in states]),
+        q_true=by_stamp(true, lambda m: _ordered(m, 'position', joint_names)),
+        x_desired=pose, v_desired=twist, torque=torque,
+        force=by_stamp(_find(topics, 'controller/force'), lambda m: _xy(m.wrench.force)),
+        sliding=by_stamp(_find(topics, 'controller/sliding_surface'), lambda m: _xy(m.vector)),
+        measured_error=by_stamp(_find(topics, 'controller/tracking_error'),
+                                lambda m: _xy(m.vector)),
+        counts={topic: len(msgs) for topic, msgs in topics.items()},
+        parameters=run_parameters)
+
+
+def record_parameters(record: ExperimentRecord,
+                      files=(), overrides=None) -> dict[str, dict[str, Any]]:
+    """The run's parameters: those stored in the bag, else the given files and defaults."""
+    return record.parameters or parameters.graph_values(files, overrides)
+
+
+def tip_positions(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray:
+    """True tip positions (m) from the true joint angles; from the encoders if not recorded."""
+    arm = build.arm_parameters(values['plant'])
+    q = record.q_true if record.q_true is not None else record.q_measured
+    return np.array([forward_kinematics(arm, (a, b)) for a, b in q])
+
+
+def record_metrics(record: ExperimentRecord, values: dict[str, dict],
+                   cutoff: float = metrics.DEFAULT_HIGH_FREQUENCY_CUTOFF) -> metrics.RunMetrics:
+    """Metrics of a recorded run, computed like experiment_metrics() of the simulator."""
+    path_values = values['trajectory']
+    cruise_start = path_values['path.ramp_up_duration']
+    cruise = (cruise_start, cruise_start + path_values['path.cruise_duration'])
+    answered = ~np.isnan(record.torque).any(axis=1) & ~np.isnan(record.x_desired).any(axis=1)
+    error = record.x_desired - tip_positions(record, values)
+    force = record.force if record.force is not None else np.zeros_like(record.torque)
+    keep = answered & ~np.isnan(force).any(axis=1)
+    return metrics.run_metrics(record.t[keep], error[keep], force[keep], record.torque[keep],
+                               cruise, cutoff)

@@ -1,0 +1,405 @@
+"""``experiment``: run the paper's experiment as a node graph, record it, report it.
+
+Starts plant, trajectory and controller as separate processes (through ``ros2 run`` when it
+is available, else the installed executables) or composed in one process (--composed),
+records every topic into a rosbag2 MCAP bag (``ros2 bag record`` when installed, else the
+built-in recorder in this process), waits until the graph is connected, starts the plant,
+shows progress, stops everything and writes figures, metrics.json and report.md.
+
+Output: runs/<name>/ with parameters.yaml (every node's resolved values), bag/, logs/,
+fig4..fig8 PNGs, metrics.json and report.md.
+
+Unless set already, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a free ROS_DOMAIN_ID are
+used, for this process and every child. Exit codes: 0 done, 1 a node failed or the graph
+stalled, 2 bad parameters or arguments, 130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from scara_smc import build, parameters
+from scara_smc.nodes.common import SUPERVISOR_ENV
+from scara_smc.tools.cli import add_parameter_arguments
+from scara_smc.tools.ros_env import use_localhost_ros
+
+NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
+COMPOSED_EXECUTABLE = 'composed'
+# Wall-clock limits, s: discovery of the whole graph, and the settle time after it.
+CONNECT_TIMEOUT = 30.0
+SETTLE_TIME = 0.3
+STOP_TIMEOUT = 20.0  # > the nodes flush timeout (10 s)
+# After the nodes stop, the recorder keeps taking messages until none came for DRAIN_QUIET s.
+DRAIN_QUIET = 0.3
+DRAIN_TIMEOUT = 10.0
+OBSERVER_NAME = 'scara_smc_experiment'  # the node that records, in this process
+PROGRESS_INTERVAL = 0.5
+
+
+class ExperimentError(RuntimeError):
+    """The experiment could not run to completion; the text says why."""
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM."""
+
+
+def _raise_interrupted(signum, frame):
+    raise Interrupted(signal.Signals(signum).name)
+
+
+# --- parameters ---------------------------------------------------------------------------
+
+def resolve(files, overrides) -> dict[str, dict[str, Any]]:
+    """Every node's values, checked (including the builders' cross-parameter checks)."""
+    values = parameters.graph_values(files, overrides)
+    build.plant_parameters(values['plant'])
+    build.initial_state(values['plant'])
+    build.path(values['trajectory'])
+    build.control_law(values['controller'])
+    return values
+
+
+def write_parameter_file(values: dict[str, dict[str, Any]], path: Path) -> Path:
+    """A ROS parameter file with each node's complete values; the plant waits for ~/start."""
+    body = {}
+    for node, node_values in values.items():
+        tree: dict[str, Any] = {}
+        for name, value in node_values.items():
+            parts = name.split('.')
+            branch = tree
+            for part in parts[:-1]:
+                branch = branch.setdefault(part, {})
+            branch[parts[-1]] = value
+        body[node] = {'ros__parameters': tree}
+    body['plant']['ros__parameters']['autostart'] = False
+    for node in body.values():
+        node['ros__parameters']['required_subscriber'] = '/' + OBSERVER_NAME
+    path.write_text('# every value each node of this run used (written by experiment)\n'
+                    + yaml.safe_dump(body, sort_keys=False))
+    return path
+
+
+# --- processes ----------------------------------------------------------------------------
+
+def ros2_available() -> bool:
+    """True when ros2cli is installed and knows this package (a sourced colcon install)."""
+    if shutil.which('ros2') is None:
+        return False
+    probe = subprocess.run(['ros2', 'pkg', 'prefix', 'scara_smc'], capture_output=True,
+                           timeout=60)
+    return probe.returncode == 0
+
+
+def node_command(executable: str, use_ros2: bool) -> list[str]:
+    """How to start one of this package's executables."""
+    if use_ros2:
+        return ['ros2', 'run', 'scara_smc', executable]
+    beside = Path(sys.argv[0]).resolve().parent / executable
+    for candidate in (beside, Path(sys.executable).parent / executable):
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return [str(candidate)]
+    found = shutil.which(executable)
+    if found is None:
+        raise ExperimentError(f'executable {executable!r} not found (install the package: '
+                              'scripts/bootstrap, or colcon build and source install/setup.bash)')
+    return [found]
+
+
+class Child:
+    """A child process in its own process group, its output in a log file."""
+
+    def __init__(self, name: str, command: list[str], log: Path, env: dict[str, str]) -> None:
+        self.name = name
+        self.log = log
+        self._stream = open(log, 'w')
+        self.proc = subprocess.Popen(command, stdout=self._stream, stderr=subprocess.STDOUT,
+                                     env=env, start_new_session=True)
+
+    def check(self) -> None:
+        """ExperimentError if the process has exited."""
+        code = self.proc.poll()
+        if code is not None:
+            tail = self.log.read_text().strip().splitlines()[-5:]
+            raise ExperimentError(f'{self.name} exited with code {code} (log: {self.log})'
+                                  + ''.join(f'\n  | {line}' for line in tail))
+
+    def interrupt(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGINT)  # the whole group: ros2 run too
+            except ProcessLookupError:
+                pass
+
+    def wait(self, timeout: float) -> int:
+        try:
+            code = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            code = self.proc.wait()
+        self._stream.close()
+        return code
+
+
+def stop_children(children: list[Child], drain=None) -> dict[str, int]:
+    """Stop the first child (the plant, which drives the loop), let ``drain`` take what the
+    others still have to deliver, then stop the rest in order."""
+    codes = {}
+    for i, child in enumerate(children):
+        child.interrupt()
+        codes[child.name] = child.wait(STOP_TIMEOUT)
+        if i == 0 and drain is not None:
+            drain()
+    return codes
+
+
+# --- the run ------------------------------------------------------------------------------
+
+class Progress:
+    """Simulated time and real-time factor, on one updating line (or a line a second)."""
+
+    def __init__(self, total_samples: int, period: float, quiet: bool) -> None:
+        self.total = total_samples
+        self.period = period
+        self.quiet = quiet
+        self.tty = sys.stderr.isatty()
+        self.started = time.monotonic()
+        self._last = 0.0
+
+    def show(self, samples: int, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.quiet or (not force and now - self._last < (PROGRESS_INTERVAL if self.tty
+                                                             else 1.0)):
+            return
+        self._last = now
+        sim = max(samples - 1, 0) * self.period
+        elapsed = now - self.started
+        line = (f'  t = {sim:7.3f} / {(self.total - 1) * self.period:.3f} s  '
+                f'({samples / self.total:4.0%})  {sim / elapsed if elapsed else 0:5.2f}x real time')
+        print(('\r' + line) if self.tty else line, end='' if self.tty else '\n',
+              file=sys.stderr, flush=True)
+
+    def done(self) -> None:
+        if self.tty and not self.quiet:
+            print(file=sys.stderr)
+
+
+def run(args, values, run_dir: Path) -> dict[str, Any]:
+    """Run the graph, record the bag; return run facts (samples, wall time, exit codes)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from scara_smc.nodes.common import CLOCK
+    from scara_smc.tools.observer import (
+        ExperimentObserver, GraphTimeout, ObserverRunner, recorded_streams, start_experiment,
+        wait_until)
+    from scara_smc.tools.recorder import BagRecorder
+
+    plant_values = values['plant']
+    time_mode = plant_values['time_mode']
+    lock_step = time_mode == 'lock_step'
+    samples = build.sample_count(plant_values['period'],
+                                 build.path(values['trajectory']).duration) + 1
+    streams = recorded_streams(plant_values['command_interface'], lock_step)
+    params_file = run_dir / 'parameters.yaml'
+    logs = run_dir / 'logs'
+    logs.mkdir()
+    bag_path = run_dir / 'bag'
+    use_ros2 = args.launcher == 'ros2' or (args.launcher == 'auto' and ros2_available())
+    use_ros2_bag = args.recorder == 'ros2bag' or (args.recorder == 'auto' and use_ros2)
+    env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid())})
+
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    recorder: BagRecorder | None = None
+    children: list[Child] = []
+    runner = None
+    codes: dict[str, int] = {}
+    try:
+        def on_message(topic, data):
+            recorder.write(topic, data, observer.get_clock().now().nanoseconds)
+
+        observer = ExperimentObserver(
+            streams, time_mode, raw=not use_ros2_bag,
+            on_message=None if use_ros2_bag else on_message, use_sim_time=lock_step,
+            name=OBSERVER_NAME)
+        if not use_ros2_bag:
+            custom = {'scara_smc.parameters': yaml.safe_dump(values, sort_keys=True),
+                      'scara_smc.time_mode': time_mode, 'scara_smc.samples': str(samples)}
+            recorder = BagRecorder(bag_path, observer, streams, custom)
+        runner = ObserverRunner([observer])
+        executables = [COMPOSED_EXECUTABLE] if args.composed else list(NODE_EXECUTABLES)
+        for name in executables:
+            command = node_command(name, use_ros2) + ['--ros-args', '--params-file',
+                                                      str(params_file)]
+            children.append(Child(name, command, logs / f'{name}.log', env))
+        if use_ros2_bag:
+            topics = [observer.resolved_topic(s.topic) for s in streams]
+            command = ['ros2', 'bag', 'record', '-s', 'mcap', '-o', str(bag_path)]
+            if lock_step:
+                command.append('--use-sim-time')
+            children.append(Child('ros2_bag', command + topics, logs / 'ros2_bag.log', env))
+
+        def alive() -> None:
+            for child in children:
+                child.check()
+
+        if not args.quiet:
+            print(f'experiment: {len(executables)} process(es) '
+                  f"({'ros2 run' if use_ros2 else 'installed executables'}), "
+                  f"{time_mode}, {samples} samples; ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}",
+                  file=sys.stderr, flush=True)
+        try:
+            wait_until(lambda: not observer.missing_connections(include_start=False),
+                       CONNECT_TIMEOUT, lambda: 'graph not connected after {:g} s; no publisher '
+                       'for: {}'.format(CONNECT_TIMEOUT,
+                                        ', '.join(observer.missing_connections(False))),
+                       alive=alive)
+            if recorder is not None:
+                recorder.open_topics({s.topic: observer.resolved_topic(s.topic) for s in streams})
+            else:
+                wait_until(lambda: _ros2_bag_subscribed(observer, streams), CONNECT_TIMEOUT,
+                           lambda: 'ros2 bag record did not subscribe to every topic',
+                           alive=alive)
+            start_experiment(observer, CONNECT_TIMEOUT, SETTLE_TIME, alive=alive)
+        except GraphTimeout as error:
+            raise ExperimentError(str(error)) from None
+        started = time.monotonic()
+        progress = Progress(samples, plant_values['period'], args.quiet)
+        timeout = args.timeout
+        state_topic = streams[0].topic
+
+        def finished() -> bool:
+            progress.show(observer.count(state_topic))
+            if lock_step:
+                return observer.samples_complete(samples)
+            status = observer.latest_status('plant: loop') or {}
+            return status.get('_message') == 'complete'
+
+        try:
+            wait_until(finished, timeout, lambda: f'not complete after {timeout:g} s: '
+                       + ', '.join(f'{t} {n}' for t, n in observer.counts.items()),
+                       poll=0.05, alive=alive)
+        except GraphTimeout as error:
+            raise ExperimentError(str(error)) from None
+        progress.show(observer.count(state_topic), force=True)
+        progress.done()
+        wall = time.monotonic() - started
+        if not lock_step:
+            time.sleep(SETTLE_TIME)  # let the last messages and diagnostics arrive
+        plant_status = observer.latest_status('plant: loop') or {}
+    finally:
+        codes = stop_children(children, (lambda: drain(recorder)) if recorder else None)
+        if recorder is not None:
+            drain(recorder)
+        if runner is not None:
+            runner.stop()
+        if recorder is not None:
+            recorder.close()
+        rclpy.try_shutdown()
+    return {'samples': samples, 'wall_time_s': wall,
+            'real_time_factor': (samples - 1) * plant_values['period'] / wall,
+            'exit_codes': codes, 'time_mode': time_mode,
+            'recorded_counts': dict(recorder.counts) if recorder else None,
+            'plant_loop': {k: v for k, v in plant_status.items() if not k.startswith('_')},
+            'clock_topic': CLOCK}
+
+
+def drain(recorder) -> None:
+    """Keep recording until what is already on its way has arrived (writers are gone)."""
+    deadline = time.monotonic() + DRAIN_TIMEOUT
+    last, quiet_since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        total = sum(recorder.counts.values())
+        if total != last:
+            last, quiet_since = total, time.monotonic()
+        elif time.monotonic() - quiet_since > DRAIN_QUIET:
+            return
+        time.sleep(0.02)
+
+
+def _ros2_bag_subscribed(observer, streams) -> bool:
+    for stream in streams:
+        infos = observer.get_subscriptions_info_by_topic(observer.resolved_topic(stream.topic))
+        if not any(i.node_name.startswith('rosbag2_recorder') for i in infos):
+            return False
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='experiment', description=__doc__.split('\n\n')[0])
+    add_parameter_arguments(parser)
+    parser.add_argument('--name', help='run name (default: the date and time)')
+    parser.add_argument('--runs-dir', type=Path, default=Path('runs'),
+                        help='folder of run folders (default: ./runs)')
+    parser.add_argument('--composed', action='store_true',
+                        help='run the three nodes in one process on one executor')
+    parser.add_argument('--launcher', choices=['auto', 'ros2', 'executables'], default='auto',
+                        help='how to start nodes (auto: ros2 run when available)')
+    parser.add_argument('--recorder', choices=['auto', 'builtin', 'ros2bag'], default='auto',
+                        help='auto: ros2 bag record when ros2 is used, else the built-in one')
+    parser.add_argument('--timeout', type=float, default=600.0,
+                        help='wall-clock limit of the run once started, s (default 600)')
+    parser.add_argument('--no-report', action='store_true', help='record only')
+    parser.add_argument('--quiet', action='store_true', help='no progress output')
+    args = parser.parse_args(argv)
+
+    try:
+        values = resolve(args.params_file, dict(args.overrides))
+    except (parameters.ParameterError, FileNotFoundError) as error:
+        print(f'experiment: {error}', file=sys.stderr)
+        return 2
+    name = args.name or datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    run_dir = args.runs_dir / name
+    if run_dir.exists():
+        print(f'experiment: {run_dir} exists; choose another --name', file=sys.stderr)
+        return 2
+    run_dir.mkdir(parents=True)
+    write_parameter_file(values, run_dir / 'parameters.yaml')
+    use_localhost_ros(os.environ)
+
+    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        facts = run(args, values, run_dir)
+    except Interrupted as why:
+        print(f'\nexperiment: interrupted ({why}); children stopped, bag closed: {run_dir}',
+              file=sys.stderr)
+        return 130
+    except ExperimentError as error:
+        print(f'\nexperiment: {error}', file=sys.stderr)
+        return 1
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    failed = {n: c for n, c in facts['exit_codes'].items() if c != 0}
+    if failed:
+        print(f'experiment: node(s) exited with errors: {failed} (logs in {run_dir}/logs)',
+              file=sys.stderr)
+        return 1
+    if args.no_report:
+        print(f'experiment: bag in {run_dir / "bag"}')
+        return 0
+    from scara_smc.tools.report import summary_lines, write_report
+    result = write_report(run_dir / 'bag', run_dir, extra={'run': facts})
+    print(f"experiment: {facts['samples']} samples in {facts['wall_time_s']:.2f} s "
+          f"({facts['real_time_factor']:.2f}x real time)")
+    for line in summary_lines(result):
+        print('  ' + line)
+    print(f'  outputs: {run_dir}/ (report.md, metrics.json, fig4..fig8 PNG, bag/, logs/)')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

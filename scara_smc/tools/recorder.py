@@ -1,0 +1,181 @@
+"""Built-in rosbag2 recorder: rclpy raw subscriptions written as they arrive by ``rosbags``.
+
+The bag is rosbag2 version 9 (what Jazzy's rosbag2 writes) with MCAP storage: message
+definitions are embedded, metadata.yaml is written on close, and ``ros2 bag info/play``,
+Foxglove and PlotJuggler open it. The CDR bytes are written exactly as published (no
+re-serialisation); the type name and RIHS01 hash are taken from the publishers in the graph
+and the offered QoS is recorded with each topic. Bag timestamps are receive times on the
+recorder's clock: simulated time in lock-step (as ``ros2 bag record --use-sim-time``), system
+time in real time.
+
+Executable: ``recorder -o BAG`` records the experiment's topics until Ctrl-C (the experiment
+tool runs the same recorder inside its own process).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from pathlib import Path
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, ReliabilityPolicy
+from rosbags.interfaces import (
+    Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from scara_smc.tools.observer import Stream
+
+BAG_VERSION = 9  # rosbag2 0.26 (Jazzy)
+
+
+def _duration(d) -> QosTime:
+    ns = d.nanoseconds
+    # rclpy reports "infinite" as a huge value; rosbag2 writes it as its max (2^63 - 1 ns)
+    if ns >= 2 ** 63 - 1 or ns < 0:
+        return QosTime(sec=2147483647, nsec=4294967295)
+    return QosTime(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
+
+
+def bag_qos(profile) -> Qos:
+    """rosbags Qos record of an rclpy QoSProfile (as offered by a publisher)."""
+    history = {HistoryPolicy.KEEP_LAST: QosHistory.KEEP_LAST,
+               HistoryPolicy.KEEP_ALL: QosHistory.KEEP_ALL}.get(profile.history,
+                                                                 QosHistory.UNKNOWN)
+    reliability = {ReliabilityPolicy.RELIABLE: QosReliability.RELIABLE,
+                   ReliabilityPolicy.BEST_EFFORT: QosReliability.BEST_EFFORT}.get(
+        profile.reliability, QosReliability.UNKNOWN)
+    durability = {DurabilityPolicy.VOLATILE: QosDurability.VOLATILE,
+                  DurabilityPolicy.TRANSIENT_LOCAL: QosDurability.TRANSIENT_LOCAL}.get(
+        profile.durability, QosDurability.UNKNOWN)
+    liveliness = {LivelinessPolicy.AUTOMATIC: QosLiveliness.AUTOMATIC,
+                  LivelinessPolicy.MANUAL_BY_TOPIC: QosLiveliness.MANUAL_BY_TOPIC}.get(
+        profile.liveliness, QosLiveliness.UNKNOWN)
+    return Qos(history=history, depth=profile.depth, reliability=reliability,
+               durability=durability, deadline=_duration(profile.deadline),
+               lifespan=_duration(profile.lifespan), liveliness=liveliness,
+               liveliness_lease_duration=_duration(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
+
+
+class BagRecorder:
+    """Writes the raw messages of ``streams`` into a new bag at ``path``.
+
+    Messages that arrive before open_topics() (the publishers are not all known yet) are
+    kept and written once the topics are registered, so nothing is lost.
+    """
+
+    def __init__(self, path: Path, node: Node, streams: list[Stream],
+                 custom_data: dict[str, str] | None = None) -> None:
+        self.path = Path(path)
+        self._node = node
+        self._streams = streams
+        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        for key, value in (custom_data or {}).items():
+            self._writer.set_custom_data(key, value)
+        self._writer.open()
+        self._connections: dict[str, object] = {}
+        self._early: list[tuple[str, bytes, int]] = []
+        self._lock = threading.RLock()  # close() registers topics if nothing else did
+        self.counts: dict[str, int] = {s.topic: 0 for s in streams}
+        self._closed = False
+
+    def open_topics(self, resolved_names: dict[str, str]) -> None:
+        """Register every stream with its publishers' type, hash and QoS."""
+        with self._lock:
+            for stream in self._streams:
+                name = resolved_names[stream.topic]
+                infos = self._node.get_publishers_info_by_topic(name)
+                msgtype = infos[0].topic_type if infos else _type_name(stream.type)
+                rihs01 = str(infos[0].topic_type_hash) if infos else None
+                msgdef, _ = self._typestore.generate_msgdef(msgtype, ros_version=2)
+                if rihs01 is None or not rihs01.startswith('RIHS01_'):
+                    rihs01 = self._typestore.hash_rihs01(msgtype)
+                self._connections[stream.topic] = self._writer.add_connection(
+                    name, msgtype, msgdef=msgdef, rihs01=rihs01,
+                    offered_qos_profiles=[bag_qos(i.qos_profile) for i in infos])
+            early, self._early = self._early, []
+            for topic, data, stamp in early:
+                self._write(topic, data, stamp)
+
+    def write(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        """Write one message (CDR bytes) received at ``stamp_ns``."""
+        with self._lock:
+            if self._closed:
+                return
+            if not self._connections:
+                self._early.append((topic, bytes(data), stamp_ns))
+                return
+            self._write(topic, data, stamp_ns)
+
+    def _write(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        self._writer.write(self._connections[topic], stamp_ns, data)
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        """Write the summary and metadata.yaml; the bag is complete after this."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            if not self._connections:
+                self.open_topics({s.topic: s.topic for s in self._streams})
+            self._writer.close()
+
+
+def _type_name(msg_type: type) -> str:
+    module = msg_type.__module__.split('.')
+    return f'{module[0]}/msg/{msg_type.__name__}'
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``recorder -o BAG [--real-time] [--command-interface ...]``: record until Ctrl-C."""
+    from scara_smc.tools.observer import (
+        ExperimentObserver, ObserverRunner, recorded_streams)
+    from scara_smc.tools.ros_env import use_localhost_ros
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
+    argv = argv[:len(argv) - len(ros_args)]
+    parser = argparse.ArgumentParser(prog='recorder', description=main.__doc__)
+    parser.add_argument('-o', '--output', required=True, help='bag folder to create')
+    parser.add_argument('--time-mode', choices=['lock_step', 'real_time'], default='lock_step')
+    parser.add_argument('--command-interface', choices=['joint_state', 'float64_multi_array'],
+                        default='joint_state')
+    args = parser.parse_args(argv)
+    use_localhost_ros()
+    rclpy.init(args=['recorder', *ros_args])
+    streams = recorded_streams(args.command_interface, args.time_mode == 'lock_step')
+    recorder: BagRecorder | None = None
+
+    def on_message(topic, data):
+        recorder.write(topic, data, observer.get_clock().now().nanoseconds)
+
+    observer = ExperimentObserver(streams, args.time_mode, raw=True, on_message=on_message,
+                                  name='scara_smc_recorder',
+                                  use_sim_time=args.time_mode == 'lock_step')
+    recorder = BagRecorder(Path(args.output), observer, streams)
+    runner = ObserverRunner([observer])
+    try:
+        import time
+        while rclpy.ok() and observer.missing_connections(include_start=False):
+            time.sleep(0.05)
+        recorder.open_topics({s.topic: observer.resolved_topic(s.topic) for s in streams})
+        print(f'recorder: recording {len(streams)} topics to {args.output}', flush=True)
+        while rclpy.ok():
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        runner.stop()
+        recorder.close()
+        print(f'recorder: {sum(recorder.counts.values())} messages in {args.output}', flush=True)
+        observer.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

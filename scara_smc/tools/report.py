@@ -1,0 +1,153 @@
+"""``report BAG``: the paper's Figs. 4-8, metrics.json and report.md from an experiment bag.
+
+Works on a bag recorded by the experiment tool (which stores the run's parameters in the
+bag's metadata) or by ``ros2 bag record`` (pass the parameter files the run used with
+--params-file, else the package defaults are assumed).
+
+Figures (PNG), in the paper's order:
+  fig4_path.png               reference and actual tip path in the x-y plane, mm
+  fig5_velocity_references.png   x and y velocity references, m/s
+  fig6_control_forces.png     task-space forces Fx, Fy, N
+  fig7_joint_torques.png      base and elbow torque commands, N m
+  fig8_position_errors.png    position errors e_x, e_y of the true tip, mm
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from scara_smc.tools.bag_analysis import (
+    ExperimentRecord, read_record, record_metrics, record_parameters, tip_positions)
+from scara_smc.tools.cli import add_parameter_arguments
+
+FIGURES = {
+    'fig4_path.png': 'Fig. 4: reference and actual path',
+    'fig5_velocity_references.png': 'Fig. 5: velocity references',
+    'fig6_control_forces.png': 'Fig. 6: control forces',
+    'fig7_joint_torques.png': 'Fig. 7: joint torques',
+    'fig8_position_errors.png': 'Fig. 8: position errors',
+}
+
+
+def _axes(title: str, xlabel: str, ylabel: str):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    return fig, ax
+
+
+def _time_plot(path: Path, title: str, t, series: dict[str, np.ndarray], ylabel: str) -> None:
+    fig, ax = _axes(title, 'time [s]', ylabel)
+    for label, values in series.items():
+        ax.plot(t, values, label=label, linewidth=0.9)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+
+
+def write_figures(record: ExperimentRecord, values: dict, out: Path) -> list[Path]:
+    """The five figures of the paper as PNG files in ``out``."""
+    import matplotlib.pyplot as plt
+    tip = tip_positions(record, values)
+    error = record.x_desired - tip
+    fig, ax = _axes(FIGURES['fig4_path.png'], 'x [mm]', 'y [mm]')
+    ax.plot(record.x_desired[:, 0] * 1e3, record.x_desired[:, 1] * 1e3, label='reference',
+            linewidth=2.5, alpha=0.5)
+    ax.plot(tip[:, 0] * 1e3, tip[:, 1] * 1e3, label='actual (true tip)', linewidth=0.9)
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / 'fig4_path.png')
+    plt.close(fig)
+    t = record.t
+    _time_plot(out / 'fig5_velocity_references.png', FIGURES['fig5_velocity_references.png'], t,
+               {'x': record.v_desired[:, 0], 'y': record.v_desired[:, 1]}, 'velocity [m/s]')
+    if record.force is not None:
+        _time_plot(out / 'fig6_control_forces.png', FIGURES['fig6_control_forces.png'], t,
+                   {'Fx': record.force[:, 0], 'Fy': record.force[:, 1]}, 'force [N]')
+    _time_plot(out / 'fig7_joint_torques.png', FIGURES['fig7_joint_torques.png'], t,
+               {'base (joint 1)': record.torque[:, 0], 'elbow (joint 2)': record.torque[:, 1]},
+               'torque [N m]')
+    _time_plot(out / 'fig8_position_errors.png', FIGURES['fig8_position_errors.png'], t,
+               {'e_x': error[:, 0] * 1e3, 'e_y': error[:, 1] * 1e3}, 'error [mm]')
+    return [out / name for name in FIGURES if (out / name).exists()]
+
+
+def summary_lines(m: dict[str, Any]) -> list[str]:
+    """A few lines of the metrics, in mm, N and N m."""
+    tracking, cruise = m['tracking_error_m'], m['tracking_error_cruise_m']
+    return [
+        f"tracking error |e|: RMS {tracking['rms'] * 1e3:.3f} mm, max {tracking['max'] * 1e3:.3f}"
+        f" mm; cruise RMS {cruise['rms'] * 1e3:.3f} mm, max {cruise['max'] * 1e3:.3f} mm",
+        'peak |F|: {:.1f}, {:.1f} N   peak |tau|: {:.2f}, {:.2f} N m'.format(
+            *m['peak_abs_force_N'], *m['peak_abs_torque_Nm']),
+        'chattering: torque total variation {:.0f}, {:.0f} N m/s; power above {:g} Hz '
+        '{:.1%}, {:.1%}'.format(*m['torque_total_variation_Nm_per_s'],
+                                m['high_frequency_cutoff_Hz'],
+                                *m['torque_power_share_above_cutoff']),
+    ]
+
+
+def write_report(bag: Path, out: Path, files=(), overrides=None,
+                 extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Figures, metrics.json and report.md for ``bag`` in ``out``; returns the metrics."""
+    out.mkdir(parents=True, exist_ok=True)
+    record = read_record(bag)
+    values = record_parameters(record, files, overrides)
+    result = record_metrics(record, values).as_dict()
+    result['samples'] = int(len(record.t))
+    result['message_counts'] = record.counts
+    result.update(extra or {})
+    (out / 'metrics.json').write_text(json.dumps(result, indent=2) + '\n')
+    figures = write_figures(record, values, out)
+    lines = [f'# Experiment report: {bag.name}', '',
+             f'Bag: `{bag}` ({result["samples"]} samples, '
+             f'{record.t[-1]:.3f} s). Metrics: `metrics.json`.', '']
+    lines += [f'- {line}' for line in summary_lines(result)]
+    lines += ['', '## Figures', '']
+    for figure in figures:
+        lines += [f'![{FIGURES[figure.name]}]({figure.name})', '']
+    lines += ['## Messages per topic', '', '| topic | messages |', '|---|---|']
+    lines += [f'| `{topic}` | {count} |' for topic, count in sorted(record.counts.items())]
+    lines += ['', '## Parameters', '',
+              'As used by each node' + ('' if record.parameters else
+                                        ' (not stored in the bag: given or default values)')
+              + ':', '', '```yaml', yaml.safe_dump(values, sort_keys=True).rstrip(), '```', '']
+    (out / 'report.md').write_text('\n'.join(lines))
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='report', description='Figures 4-8, metrics.json and report.md from a bag.')
+    parser.add_argument('bag', type=Path, help='rosbag2 folder (MCAP or sqlite3)')
+    parser.add_argument('-o', '--output', type=Path,
+                        help='output folder (default: the folder holding the bag)')
+    add_parameter_arguments(parser)
+    args = parser.parse_args(argv)
+    if not (args.bag / 'metadata.yaml').is_file():
+        print(f'report: {args.bag} is not a rosbag2 folder (no metadata.yaml)', file=sys.stderr)
+        return 2
+    out = args.output or args.bag.resolve().parent
+    result = write_report(args.bag, out, args.params_file, dict(args.overrides))
+    for line in summary_lines(result):
+        print(line)
+    print(f'report: {out / "report.md"}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

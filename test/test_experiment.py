@@ -1,0 +1,197 @@
+"""The orchestrated experiment: exact bags, readable by two libraries, metrics, figures,
+failures reported, no process left behind."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from scara_smc import parameters
+from scara_smc.simulate import experiment_metrics, simulate
+from scara_smc.tools import experiment
+
+BIN = Path(sys.executable).parent
+# Each experiment claims a ROS domain of its own (as it does for users who set none): a node
+# killed by a test stays "matched" to the readers and writers of its domain until its DDS
+# lease runs out, and must not reach into the next test's graph.
+ENV = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+PER_PERIOD = ['/clock', '/joint_states', '/plant/true_joint_states', '/setpoint/pose',
+              '/setpoint/twist', '/joint_commands', '/controller/force',
+              '/controller/sliding_surface', '/controller/tracking_error']
+
+
+def children_of(pid: int) -> list[int]:
+    found = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                status = (entry / 'status').read_text()
+            except OSError:
+                continue
+            ppid = next(line.split()[1] for line in status.splitlines()
+                        if line.startswith('PPid:'))
+            if int(ppid) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = (Path('/proc') / str(pid) / 'status').read_text()
+    except OSError:
+        return False
+    return '\nState:\tZ' not in state
+
+
+@pytest.fixture(scope='module')
+def default_run(tmp_path_factory):
+    runs = tmp_path_factory.mktemp('runs')
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(runs), '--name', 'paper',
+                           '--quiet'], capture_output=True, text=True, timeout=300, env=ENV)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return runs / 'paper', proc
+
+
+def test_bag_holds_exactly_one_message_per_period_per_topic(default_run):
+    run_dir, _ = default_run
+    samples = len(simulate(parameters.graph_values()).t)
+    with AnyReader([run_dir / 'bag']) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert all(c.digest.startswith('RIHS01_') for c in reader.connections)
+    for topic in PER_PERIOD:
+        assert counts[topic] == samples, (topic, counts)
+    assert counts['/diagnostics'] >= 3  # each node reports at least once
+
+
+def test_mcap_library_decodes_the_bag_from_its_own_definitions(default_run):
+    run_dir, _ = default_run
+    files = list((run_dir / 'bag').glob('*.mcap'))
+    assert len(files) == 1
+    counts = {}
+    with open(files[0], 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == '/joint_states' and counts[channel.topic] == 1:
+                assert list(decoded.name) == ['base_joint', 'elbow_joint']
+    assert counts['/joint_commands'] == counts['/joint_states'] > 2000
+
+
+def test_metrics_agree_with_simulate(default_run):
+    run_dir, _ = default_run
+    recorded = json.loads((run_dir / 'metrics.json').read_text())
+    reference = experiment_metrics(simulate(parameters.graph_values())).as_dict()
+    for key in ('tracking_error_m', 'tracking_error_cruise_m'):
+        for name, value in reference[key].items():
+            assert recorded[key][name] == pytest.approx(value, rel=1e-9, abs=1e-12)
+    for key in ('peak_abs_force_N', 'peak_abs_torque_Nm', 'torque_total_variation_Nm_per_s',
+                'torque_power_share_above_cutoff'):
+        assert recorded[key] == pytest.approx(reference[key], rel=1e-6)
+
+
+def test_figures_and_report_are_written(default_run):
+    run_dir, proc = default_run
+    for name in ('fig4_path', 'fig5_velocity_references', 'fig6_control_forces',
+                 'fig7_joint_torques', 'fig8_position_errors'):
+        png = run_dir / f'{name}.png'
+        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 10_000
+        assert f'({name}.png)' in (run_dir / 'report.md').read_text()
+    assert 'chattering_free_smc.update_gain' in (run_dir / 'report.md').read_text()
+    assert 'tracking error' in proc.stdout and 'outputs:' in proc.stdout
+
+
+def test_report_regenerates_from_the_bag_alone(default_run, tmp_path):
+    run_dir, _ = default_run
+    proc = subprocess.run([str(BIN / 'report'), str(run_dir / 'bag'), '-o', str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    again = json.loads((tmp_path / 'metrics.json').read_text())
+    first = json.loads((run_dir / 'metrics.json').read_text())
+    assert again['tracking_error_m'] == first['tracking_error_m']
+
+
+def test_a_node_that_fails_to_start_fails_the_experiment(tmp_path, monkeypatch, capfd):
+    real = experiment.node_command
+
+    def broken(executable, use_ros2):
+        return ['false'] if executable == 'controller' else real(executable, use_ros2)
+
+    monkeypatch.setattr(experiment, 'node_command', broken)
+    monkeypatch.delenv('ROS_DOMAIN_ID')  # a domain of its own, restored afterwards
+    code = experiment.main(['--runs-dir', str(tmp_path), '--name', 'broken', '--quiet',
+                            '--launcher', 'executables'])
+    assert code == 1
+    assert 'controller exited with code 1' in capfd.readouterr().err
+
+
+def test_bad_parameter_is_refused_before_anything_starts(tmp_path, capfd):
+    code = experiment.main(['--runs-dir', str(tmp_path), '--set', 'period=-1.0'])
+    assert code == 2
+    assert "parameter 'period' = -1.0" in capfd.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
+def start_experiment_process(tmp_path, name, *extra):
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                             name, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=ENV)
+    deadline = time.monotonic() + 60
+    while sorted(command_names(proc.pid)) != ['controller', 'plant', 'trajectory']:
+        assert proc.poll() is None, proc.communicate()  # the three nodes are not all up yet
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    return proc
+
+
+def command_names(pid: int) -> list[str]:
+    """Executable names of a process's children (a child not yet exec'd shows its parent)."""
+    names = []
+    for child in children_of(pid):
+        try:
+            argv = (Path('/proc') / str(child) / 'cmdline').read_bytes().decode().split('\0')
+        except OSError:
+            continue
+        script = argv[1] if Path(argv[0]).name.startswith('python') and len(argv) > 1 else argv[0]
+        names.append(Path(script).name)
+    return names
+
+
+def test_a_node_dying_mid_run_fails_the_experiment_and_stops_the_rest(tmp_path):
+    proc = start_experiment_process(tmp_path, 'killed', '--set', 'path.hold_duration=20.0')
+    kids = children_of(proc.pid)
+    controller = next(pid for pid in kids
+                      if 'controller' in Path(f'/proc/{pid}/cmdline').read_text())
+    time.sleep(1.0)
+    os.kill(controller, signal.SIGKILL)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert 'controller exited with code -9' in err
+    assert not [pid for pid in kids if alive(pid)]
+
+
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
+def test_interrupting_the_experiment_stops_every_child_and_closes_the_bag(tmp_path, stop_signal):
+    proc = start_experiment_process(tmp_path, 'interrupted', '--set', 'path.hold_duration=20.0')
+    kids = children_of(proc.pid)
+    bag = tmp_path / 'interrupted' / 'bag'
+    deadline = time.monotonic() + 60
+    while 'real time' not in (proc.stderr.readline() if proc.poll() is None else 'real time'):
+        assert time.monotonic() < deadline
+    time.sleep(0.5)
+    proc.send_signal(stop_signal)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert not [pid for pid in kids if alive(pid)]
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert 0 < counts['/joint_states'] < 22_000
+    # the plant stops first and the others deliver what they have: the bag is consistent
+    assert 0 <= counts['/joint_states'] - counts['/joint_commands'] <= 1
