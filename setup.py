@@ -31,6 +31,7 @@ setup(
             'experiment = scara_smc.tools.experiment:main',
             'report = scara_smc.tools.report:main',
             'recorder = scara_smc.tools.recorder:main',
+            'compare = scara_smc.tools.compare:main',
         ],
     },
 )

@@ -199,7 +199,53 @@ tip_disturbance_force:
   unit: N
   at_least: -10000.0
   at_most: 10000.0
-  description: Constant external force the environment applies to the tip (base_link frame).
+  description: >-
+    Amplitude of the external force the environment applies to the tip (base_link frame);
+    the controller is not told.
+tip_disturbance_profile:
+  type: string
+  nodes: [plant]
+  choices: [constant, step, sinusoid]
+  description: >-
+    constant: always the amplitude; step: the amplitude from tip_disturbance_start on;
+    sinusoid: amplitude x sin(2 pi f (t - tip_disturbance_start)) from then on.
+tip_disturbance_start:
+  type: double
+  nodes: [plant]
+  unit: s
+  at_least: 0.0
+  at_most: 86400.0
+  description: Onset of a step or sinusoidal tip force.
+tip_disturbance_frequency:
+  type: double
+  nodes: [plant]
+  unit: Hz
+  at_least: 0.0
+  at_most: 500.0
+  description: Frequency f of a sinusoidal tip force.
+payload_mass:
+  type: double
+  nodes: [plant]
+  unit: kg
+  at_least: 0.0
+  at_most: 1000.0
+  description: >-
+    Point mass carried at the tip (adds m (L1^2 + L2^2), m L2^2, m L1 L2 to p1, p2, p3); the
+    controller keeps its nominal model.
+friction_scale:
+  type: double
+  nodes: [plant]
+  at_least: 0.0
+  at_most: 100.0
+  description: The plant's Coulomb friction is coulomb_friction times this.
+measurement_delay_samples:
+  type: integer
+  nodes: [plant]
+  at_least: 0
+  at_most: 1000
+  description: >-
+    Joint states report the encoders as they read this many samples earlier (sensor and
+    transport delay).
 autostart:
   type: bool
   nodes: [plant]
@@ -242,8 +288,10 @@ lookahead_samples:
 control_law:
   type: string
   nodes: [controller]
-  choices: [chattering_free_smc]
-  description: The control law the controller runs.
+  choices: [chattering_free_smc, sign_smc, boundary_layer_smc, cartesian_pd, computed_torque]
+  description: >-
+    The control law the controller runs (equations in scara_smc/core/control.py). Its gains
+    are the parameters named <control_law>.*.
 nominal_configuration:
   type: double_array
   nodes: [controller]
@@ -289,3 +337,128 @@ chattering_free_smc.force_limit:
   at_most: 100000.0
   tunable: true
   description: Bound of the saturation sat[.] on each axis of F (eq. 17).
+
+sign_smc.sliding_slope:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: 1/s
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: c11, c22 of the sliding surface sigma = G1 e + e'.
+sign_smc.switching_gain:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: eta per axis, the amplitude of the switching term eta sign(sigma).
+sign_smc.force_limit:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: Saturation of each axis of F.
+boundary_layer_smc.sliding_slope:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: 1/s
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: c11, c22 of the sliding surface sigma = G1 e + e'.
+boundary_layer_smc.switching_gain:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: eta per axis, the amplitude of eta sat(sigma / phi).
+boundary_layer_smc.boundary_layer:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: m/s
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: phi per axis, the width of the boundary layer.
+boundary_layer_smc.force_limit:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: Saturation of each axis of F.
+cartesian_pd.stiffness:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N/m
+  greater_than: 0.0
+  at_most: 10000000.0
+  tunable: true
+  description: Kp per axis of F = Kp e + Kd e'.
+cartesian_pd.damping:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N s/m
+  greater_than: 0.0
+  at_most: 1000000.0
+  tunable: true
+  description: Kd per axis of F = Kp e + Kd e'.
+cartesian_pd.force_limit:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: Saturation of each axis of F.
+computed_torque.stiffness:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: 1/s^2
+  greater_than: 0.0
+  at_most: 10000000.0
+  tunable: true
+  description: Kp per axis of the error dynamics e'' + Kd e' + Kp e = 0.
+computed_torque.damping:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: 1/s
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: Kd per axis of the error dynamics e'' + Kd e' + Kp e = 0.
+computed_torque.model_inertia_scale:
+  type: double
+  nodes: [controller]
+  greater_than: 0.0
+  at_most: 100.0
+  tunable: true
+  description: The controller's model of p1, p2, p3 is the nominal arm's times this (1 = exact).
+computed_torque.force_limit:
+  type: double_array
+  nodes: [controller]
+  length: 2
+  unit: N
+  greater_than: 0.0
+  at_most: 100000.0
+  tunable: true
+  description: Saturation of each axis of F.

@@ -37,7 +37,14 @@ plant:
     initial_pose: from_path             # from_path (IK of path.start) | joint_positions
     elbow_sign: 1                       # IK branch: +1 for q2 > 0, -1 for q2 < 0
     initial_joint_positions: [0.0, 1.5707963267948966]  # rad, used with joint_positions
+    # plant-side scenarios (the controller is not told)
     tip_disturbance_force: [0.0, 0.0]   # N, external force on the tip, base_link frame
+    tip_disturbance_profile: constant   # constant | step | sinusoid
+    tip_disturbance_start: 0.0          # s
+    tip_disturbance_frequency: 0.0      # Hz (sinusoid)
+    payload_mass: 0.0                   # kg at the tip
+    friction_scale: 1.0                 # x coulomb_friction
+    measurement_delay_samples: 0        # joint states this many samples late
     autostart: true                     # start once connected (false: wait for ~/start)
     start_settle_time: 0.5              # s after the graph is connected
     lock_step_timeout: 5.0              # s of wall time for a command before aborting
@@ -56,3 +63,21 @@ controller:
       lyapunov_rate: [1.5, 15.0]        # d11, d22, 1/s
       update_gain: [0.050, 0.065]       # k11, k22
       force_limit: [150.0, 150.0]       # N, bound of sat[.] on Fx, Fy
+    sign_smc:                           # conventional SMC on the same surface (chatters)
+      sliding_slope: [100.0, 80.0]      # 1/s
+      switching_gain: [40.0, 40.0]      # eta, N
+      force_limit: [150.0, 150.0]       # N
+    boundary_layer_smc:                 # the same with sat(sigma / phi)
+      sliding_slope: [100.0, 80.0]      # 1/s
+      switching_gain: [40.0, 40.0]      # eta, N
+      boundary_layer: [0.05, 0.05]      # phi, m/s
+      force_limit: [150.0, 150.0]       # N
+    cartesian_pd:
+      stiffness: [5000.0, 20000.0]      # Kp, N/m
+      damping: [150.0, 600.0]           # Kd, N s/m
+      force_limit: [150.0, 150.0]       # N
+    computed_torque:                    # operational-space, with its own model of the arm
+      stiffness: [900.0, 900.0]         # Kp, 1/s^2 (30 rad/s)
+      damping: [60.0, 60.0]             # Kd, 1/s
+      model_inertia_scale: 1.0          # 1 = the nominal arm's p1, p2, p3
+      force_limit: [150.0, 150.0]       # N

@@ -7,11 +7,16 @@ ParameterError that names the parameter.
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 from typing import Any, Mapping
 
 from scara_smc.core.arm import (
-    ArmParameters, UnreachableError, inverse_kinematics, nominal_task_inertia)
-from scara_smc.core.control import ChatteringFreeGains, ChatteringFreeSlidingMode
+    ArmParameters, UnreachableError, inverse_kinematics, nominal_task_inertia, with_tip_payload)
+from scara_smc.core.control import (
+    BoundaryLayerSmcGains, CartesianPd, CartesianPdGains, ChatteringFreeGains,
+    ChatteringFreeSlidingMode, ComputedTorque, ComputedTorqueGains, SignSmcGains,
+    SlidingModeControl)
+from scara_smc.core.disturbance import DelayLine, TipDisturbance
 from scara_smc.core.dynamics import ArmState, PlantParameters
 from scara_smc.core.encoder import Encoder
 from scara_smc.core.trajectory import StraightLinePath, check_reachable
@@ -76,13 +81,31 @@ def encoder(values: Values) -> Encoder:
 
 
 def plant_parameters(values: Values) -> PlantParameters:
-    """The plant from ``arm.*``, friction, torque limits, sub-steps and disturbance."""
+    """The physical plant: ``arm.*`` plus ``payload_mass`` at the tip, friction times
+    ``friction_scale``, torque limits and sub-steps (the tip force is set per period)."""
     try:
-        return PlantParameters(arm_parameters(values), _pair(values, 'coulomb_friction'),
-                               _pair(values, 'torque_limits'), values['integration_substeps'],
-                               _pair(values, 'tip_disturbance_force'))
+        scale = values['friction_scale']
+        friction = _pair(values, 'coulomb_friction')
+        return PlantParameters(with_tip_payload(arm_parameters(values), values['payload_mass']),
+                               (friction[0] * scale, friction[1] * scale),
+                               _pair(values, 'torque_limits'), values['integration_substeps'])
     except ValueError as error:
         raise _reraise(error) from None
+
+
+def tip_disturbance(values: Values) -> TipDisturbance:
+    """The external tip force from ``tip_disturbance_*``."""
+    try:
+        return TipDisturbance(_pair(values, 'tip_disturbance_force'),
+                              values['tip_disturbance_profile'], values['tip_disturbance_start'],
+                              values['tip_disturbance_frequency'])
+    except ValueError as error:
+        raise _reraise(error) from None
+
+
+def measurement_delay(values: Values) -> DelayLine:
+    """The delay line of the joint measurements (``measurement_delay_samples``)."""
+    return DelayLine(values['measurement_delay_samples'])
 
 
 def initial_state(values: Values) -> ArmState:
@@ -98,14 +121,22 @@ def initial_state(values: Values) -> ArmState:
     return ArmState(q, (0.0, 0.0))
 
 
-def chattering_free_gains(values: Values) -> ChatteringFreeGains:
-    """Gains of the chattering-free law from ``chattering_free_smc.*``."""
-    prefix = 'chattering_free_smc.'
+def law_gains(values: Values, law: str | None = None):
+    """Gains of ``law`` (default: the selected ``control_law``) from ``<law>.*``."""
+    law = law or values['control_law']
+    if law not in LAWS:
+        raise ParameterError(f"parameter 'control_law' = {law!r}: unknown; allowed: "
+                             + ', '.join(LAWS))
+    gains_type = LAWS[law][0]
     try:
-        return ChatteringFreeGains(*(_pair(values, prefix + name) for name in (
-            'sliding_slope', 'lyapunov_rate', 'update_gain', 'force_limit')))
+        return gains_type(**{f.name: _gain(values[f'{law}.{f.name}'])
+                             for f in fields(gains_type)})
     except ValueError as error:
         raise _reraise(error) from None
+
+
+def _gain(value):
+    return tuple(value) if isinstance(value, (list, tuple)) else value
 
 
 def nominal_inertia(values: Values) -> tuple[float, float]:
@@ -119,9 +150,20 @@ def nominal_inertia(values: Values) -> tuple[float, float]:
     return nominal_task_inertia(arm, q)
 
 
-def control_law(values: Values) -> ChatteringFreeSlidingMode:
-    """The controller's law (``control_law``) with its gains."""
-    if values['control_law'] != 'chattering_free_smc':
-        raise ParameterError(f"parameter 'control_law' = {values['control_law']!r}: unknown")
-    return ChatteringFreeSlidingMode(arm_parameters(values), nominal_inertia(values),
-                                     chattering_free_gains(values), values['period'])
+LAWS = {
+    'chattering_free_smc': (
+        ChatteringFreeGains, lambda arm, mn, g, period: ChatteringFreeSlidingMode(arm, mn, g, period)),
+    'sign_smc': (SignSmcGains, lambda arm, mn, g, period: SlidingModeControl(arm, mn, g, period)),
+    'boundary_layer_smc': (
+        BoundaryLayerSmcGains, lambda arm, mn, g, period: SlidingModeControl(arm, mn, g, period)),
+    'cartesian_pd': (CartesianPdGains, lambda arm, mn, g, period: CartesianPd(arm, g)),
+    'computed_torque': (ComputedTorqueGains,
+                        lambda arm, mn, g, period: ComputedTorque(arm, g, period)),
+}
+
+
+def control_law(values: Values):
+    """The controller's law (``control_law``) with its gains from ``<law>.*``."""
+    gains = law_gains(values)
+    make = LAWS[values['control_law']][1]
+    return make(arm_parameters(values), nominal_inertia(values), gains, values['period'])

@@ -3,9 +3,10 @@
 Timing at sample k (t_k = k T), exactly as the node graph runs in lock-step:
 
 1. the encoders are read at the true joint angles q(t_k) (quantised angles, backward-difference
-   velocities);
+   velocities), and handed on ``measurement_delay_samples`` samples later (normally at once);
 2. the law computes F(k) and tau(k) from that reading and the setpoint x_d(t_k), x_d'(t_k);
-3. the plant holds saturate(tau(k)) over [t_k, t_k+1) and integrates to q(t_k+1).
+3. the plant holds saturate(tau(k)) and the tip force F_ext(t_k) over [t_k, t_k+1) and
+   integrates to q(t_k+1).
 
 There is no transport delay: the command computed from sample k acts from t_k on, as the DSP
 did (its computation took a small fraction of the 1 ms period).
@@ -63,6 +64,8 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     state = build.initial_state(plant_values)
     period = plant_values['period']
     encoders = JointEncoders(build.encoder(plant_values), period, state.q)
+    disturbance = build.tip_disturbance(plant_values)
+    delay = build.measurement_delay(plant_values)
     line = build.path(path_values)
     law = build.control_law(values['controller'])
     count = build.sample_count(path_values['period'], line.duration) + 1
@@ -72,7 +75,7 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     rows: dict[str, list] = {name: [] for name in names}
     t = [build.sample_time(k, path_values['period']) for k in range(count)]
     for k in range(count):
-        q_measured, qd_measured = encoders.read(state.q)
+        q_measured, qd_measured = delay.push(encoders.read(state.q))
         setpoint = line.sample(t[k])
         out = law.update(q_measured, qd_measured, setpoint.position, setpoint.velocity)
         for name, value in (('q', state.q), ('qd', state.qd), ('q_measured', q_measured),
@@ -83,7 +86,8 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
                             ('force', out.force), ('torque', out.torque)):
             rows[name].append(value)
         if k + 1 < count:
-            state, applied = dynamics.step(plant, state, out.torque, period)
+            state, applied = dynamics.step(disturbance.acting_on(plant, t[k]), state,
+                                           out.torque, period)
         else:
             applied = (0.0, 0.0)
         rows['applied_torque'].append(applied)
@@ -99,4 +103,4 @@ def experiment_metrics(result: SimulationResult,
     cruise_start = path_values['path.ramp_up_duration']
     cruise = (cruise_start, cruise_start + path_values['path.cruise_duration'])
     return metrics.run_metrics(result.t, result.error, result.force, result.torque, cruise,
-                               cutoff)
+                               cutoff, result.parameters['plant']['torque_limits'])

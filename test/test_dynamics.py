@@ -103,7 +103,7 @@ def test_applied_torque_is_saturated_at_the_limits(plant, command):
 
 
 def test_tip_force_pushes_the_tip_along_the_force(frictionless):
-    pushed = dataclasses.replace(frictionless, tip_force=(0.0, 20.0))
+    pushed = dataclasses.replace(frictionless, tip_force=(0.0, 20.0))  # held force
     start = ArmState((0.3, 1.4), (0.0, 0.0))
     y0 = model.forward_kinematics(pushed.arm, start.q)[1]
     state = run(pushed, start, (0.0, 0.0), 0.02)

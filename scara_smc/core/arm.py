@@ -66,6 +66,17 @@ class ArmParameters:
         return self.link1_length + self.link2_length
 
 
+def with_tip_payload(arm: ArmParameters, mass: float) -> ArmParameters:
+    """The arm carrying a point mass ``mass`` (kg) at the tip.
+
+    The mass adds m |x|^2 = m (L1^2 + L2^2 + 2 L1 L2 cos q2) to M11 and m (L2^2 + L1 L2 cos q2)
+    to M12, m L2^2 to M22, hence p1 += m (L1^2 + L2^2), p2 += m L2^2, p3 += m L1 L2.
+    """
+    a, b = arm.link1_length, arm.link2_length
+    return ArmParameters(arm.p1 + mass * (a * a + b * b), arm.p2 + mass * b * b,
+                         arm.p3 + mass * a * b, a, b)
+
+
 # --- joint-space dynamics ---------------------------------------------------------------
 
 def mass_matrix_from_trig(arm: ArmParameters, cos_q2):
@@ -136,6 +147,17 @@ def forward_kinematics(arm: ArmParameters, q: Vec2) -> Vec2:
 def jacobian(arm: ArmParameters, q: Vec2) -> Mat2:
     """J(q) of eq. (48)."""
     return jacobian_from_trig(arm, *joint_trig(q))
+
+
+def jacobian_rate_times_velocity(arm: ArmParameters, q: Vec2, qd: Vec2) -> Vec2:
+    """J'(q, q') q', the velocity-product part of the tip acceleration x'' = J q'' + J' q', m/s^2::
+
+        J' q' = -[L1 c1 q1'^2 + L2 c12 (q1' + q2')^2,  L1 s1 q1'^2 + L2 s12 (q1' + q2')^2]
+    """
+    c1, s1, c12, s12 = joint_trig(q)
+    w1, w12 = qd[0] * qd[0], (qd[0] + qd[1]) ** 2
+    a, b = arm.link1_length, arm.link2_length
+    return (-(a * c1 * w1 + b * c12 * w12), -(a * s1 * w1 + b * s12 * w12))
 
 
 def tip_velocity(jac: Mat2, qd: Vec2) -> Vec2:

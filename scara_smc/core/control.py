@@ -1,16 +1,30 @@
-"""Cartesian-space control laws; the paper's chattering-free sliding-mode law.
+"""Cartesian-space control laws: the paper's chattering-free sliding-mode law and baselines.
 
 All laws read what the DSP read: quantised joint angles and encoder-differenced joint
 velocities, plus the desired tip position and velocity. They return the task-space force F
-and the joint torques tau = J(q)^T F (eq. 26).
+(saturated per axis at ``force_limit``) and the joint torques tau = J(q)^T F (eq. 26).
+
+==========================  =============================================================
+``chattering_free_smc``     F(k) = sat[F(k-1) + Mn K (D sigma + sigma')]     (eqs. 17, 56-59)
+``sign_smc``                F = Mn (x_d'' + G1 e') + eta sign(sigma)          (Slotine-Sastry)
+``boundary_layer_smc``      F = Mn (x_d'' + G1 e') + eta sat(sigma / phi)     (Slotine 1984)
+``cartesian_pd``            F = Kp e + Kd e'
+``computed_torque``         F = L(q) (x_d'' + Kd e' + Kp e) + L(q) (J M^-1 c - J' q')
+==========================  =============================================================
+
+sigma = G1 e + e' (eq. 53) throughout. Mn is the diagonal nominal inertia of eq. (57). The
+laws that need the reference acceleration x_d'' take the backward difference of the velocity
+reference (zero at the first sample); the computed-torque law uses its own model of the arm
+(L = J^-T M J^-1 and c of eqs. 38-39 with the model's parameters; friction not modelled).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from scara_smc.core.arm import (
-    ArmParameters, Vec2, forward_kinematics_from_trig, jacobian_from_trig, joint_torque,
-    joint_trig, tip_velocity)
+    ArmParameters, Vec2, coriolis_centrifugal, forward_kinematics_from_trig,
+    jacobian_from_trig, jacobian_rate_times_velocity, joint_torque, joint_trig, mass_matrix,
+    solve2, task_space_inertia, tip_velocity)
 
 
 @dataclass(frozen=True)
@@ -62,6 +76,14 @@ def clamp_force(force: Vec2, limit: Vec2) -> Vec2:
     return (min(max(force[0], -limit[0]), limit[0]), min(max(force[1], -limit[1]), limit[1]))
 
 
+def _check_positive(law: str, gains) -> None:
+    for f in fields(gains):
+        value = getattr(gains, f.name)
+        values = value if isinstance(value, tuple) else (value,)
+        if not all(v > 0.0 for v in values):
+            raise ValueError(f"parameter '{law}.{f.name}' = {value}: must be > 0")
+
+
 @dataclass(frozen=True)
 class ChatteringFreeGains:
     """Gains of the chattering-free law (paper eq. 60 gives c, d, k).
@@ -78,11 +100,7 @@ class ChatteringFreeGains:
     force_limit: Vec2
 
     def __post_init__(self) -> None:
-        for name in ('sliding_slope', 'lyapunov_rate', 'update_gain', 'force_limit'):
-            value = getattr(self, name)
-            if not (len(value) == 2 and min(value) > 0.0):
-                raise ValueError(f"parameter 'chattering_free_smc.{name}' = {list(value)}: "
-                                 'must be two values > 0')
+        _check_positive('chattering_free_smc', self)
 
 
 class ChatteringFreeSlidingMode:
@@ -132,3 +150,185 @@ class ChatteringFreeSlidingMode:
         self._previous_force = force
         return ControlOutput(track.error, track.error_rate, sigma, force,
                              joint_torque(track.jacobian, force))
+
+
+class _ReferenceAcceleration:
+    """x_d'' by backward difference of the velocity reference, m/s^2 (zero at first)."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._previous: Vec2 | None = None
+
+    def __call__(self, velocity: Vec2, interval: float) -> Vec2:
+        previous = velocity if self._previous is None else self._previous
+        self._previous = velocity
+        return ((velocity[0] - previous[0]) / interval, (velocity[1] - previous[1]) / interval)
+
+
+@dataclass(frozen=True)
+class SignSmcGains:
+    """sliding_slope: c11, c22 (1/s); switching_gain: eta per axis (N); force_limit (N)."""
+
+    sliding_slope: Vec2
+    switching_gain: Vec2
+    force_limit: Vec2
+
+    def __post_init__(self) -> None:
+        _check_positive('sign_smc', self)
+
+
+@dataclass(frozen=True)
+class BoundaryLayerSmcGains:
+    """As SignSmcGains, plus boundary_layer: the width phi of sat(sigma / phi) (m/s)."""
+
+    sliding_slope: Vec2
+    switching_gain: Vec2
+    boundary_layer: Vec2
+    force_limit: Vec2
+
+    def __post_init__(self) -> None:
+        _check_positive('boundary_layer_smc', self)
+
+
+@dataclass(frozen=True)
+class CartesianPdGains:
+    """stiffness: Kp per axis (N/m); damping: Kd per axis (N s/m); force_limit (N)."""
+
+    stiffness: Vec2
+    damping: Vec2
+    force_limit: Vec2
+
+    def __post_init__(self) -> None:
+        _check_positive('cartesian_pd', self)
+
+
+@dataclass(frozen=True)
+class ComputedTorqueGains:
+    """stiffness: Kp (1/s^2); damping: Kd (1/s) of the error dynamics e'' + Kd e' + Kp e = 0;
+    model_inertia_scale: the controller's model of p1, p2, p3 is the nominal arm's times this
+    (1 = exact inertia); force_limit (N)."""
+
+    stiffness: Vec2
+    damping: Vec2
+    model_inertia_scale: float
+    force_limit: Vec2
+
+    def __post_init__(self) -> None:
+        _check_positive('computed_torque', self)
+
+
+def _sign(value: float) -> float:
+    return 1.0 if value > 0.0 else -1.0 if value < 0.0 else 0.0
+
+
+def _saturation(value: float) -> float:
+    return min(max(value, -1.0), 1.0)
+
+
+class SlidingModeControl:
+    """Conventional sliding mode on sigma = G1 e + e' with nominal-model feedforward::
+
+        F = Mn (x_d'' + G1 e') + eta switch(sigma)
+
+    switch = sign (``sign_smc``: discontinuous, it chatters) or sat(. / phi)
+    (``boundary_layer_smc``: continuous inside |sigma| < phi).
+    """
+
+    def __init__(self, arm: ArmParameters, nominal_inertia: Vec2, gains, period: float) -> None:
+        self.arm = arm
+        self.nominal_inertia = nominal_inertia
+        self.gains = gains
+        self.period = period
+        self._acceleration = _ReferenceAcceleration()
+
+    def reset(self) -> None:
+        self._acceleration.reset()
+
+    def _switch(self, sigma: Vec2) -> Vec2:
+        phi = getattr(self.gains, 'boundary_layer', None)
+        if phi is None:
+            return (_sign(sigma[0]), _sign(sigma[1]))
+        return (_saturation(sigma[0] / phi[0]), _saturation(sigma[1] / phi[1]))
+
+    def update(self, q: Vec2, qd: Vec2, desired_position: Vec2, desired_velocity: Vec2,
+               elapsed: float | None = None) -> ControlOutput:
+        g = self.gains
+        track = tracking_state(self.arm, q, qd, desired_position, desired_velocity)
+        sigma = sliding_surface(g.sliding_slope, track.error, track.error_rate)
+        acc = self._acceleration(desired_velocity, self.period if elapsed is None else elapsed)
+        switch = self._switch(sigma)
+        mn, c, eta = self.nominal_inertia, g.sliding_slope, g.switching_gain
+        force = clamp_force(
+            (mn[0] * (acc[0] + c[0] * track.error_rate[0]) + eta[0] * switch[0],
+             mn[1] * (acc[1] + c[1] * track.error_rate[1]) + eta[1] * switch[1]), g.force_limit)
+        return ControlOutput(track.error, track.error_rate, sigma, force,
+                             joint_torque(track.jacobian, force))
+
+
+class CartesianPd:
+    """F = Kp e + Kd e' (a spring and damper pulling the tip to the setpoint)."""
+
+    def __init__(self, arm: ArmParameters, gains: CartesianPdGains) -> None:
+        self.arm = arm
+        self.gains = gains
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, q: Vec2, qd: Vec2, desired_position: Vec2, desired_velocity: Vec2,
+               elapsed: float | None = None) -> ControlOutput:
+        g = self.gains
+        track = tracking_state(self.arm, q, qd, desired_position, desired_velocity)
+        e, ed = track.error, track.error_rate
+        force = clamp_force((g.stiffness[0] * e[0] + g.damping[0] * ed[0],
+                             g.stiffness[1] * e[1] + g.damping[1] * ed[1]), g.force_limit)
+        return ControlOutput(e, ed, (0.0, 0.0), force, joint_torque(track.jacobian, force))
+
+
+class ComputedTorque:
+    """Operational-space computed torque with the controller's own model of the arm::
+
+        a* = x_d'' + Kd e' + Kp e
+        F  = L(q) (a* + J M^-1 c(q, q') - J'(q, q') q')
+
+    which linearises the tip dynamics exactly when the model is exact and friction is absent.
+    """
+
+    def __init__(self, arm: ArmParameters, gains: ComputedTorqueGains, period: float) -> None:
+        self.arm = arm
+        self.period = period
+        self.gains = gains
+        self._acceleration = _ReferenceAcceleration()
+
+    @property
+    def gains(self) -> ComputedTorqueGains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: ComputedTorqueGains) -> None:
+        self._gains = gains
+        s = gains.model_inertia_scale
+        a = self.arm
+        self.model = ArmParameters(a.p1 * s, a.p2 * s, a.p3 * s, a.link1_length, a.link2_length)
+
+    def reset(self) -> None:
+        self._acceleration.reset()
+
+    def update(self, q: Vec2, qd: Vec2, desired_position: Vec2, desired_velocity: Vec2,
+               elapsed: float | None = None) -> ControlOutput:
+        g = self.gains
+        track = tracking_state(self.arm, q, qd, desired_position, desired_velocity)
+        e, ed = track.error, track.error_rate
+        acc = self._acceleration(desired_velocity, self.period if elapsed is None else elapsed)
+        jac = track.jacobian
+        qdd_bias = solve2(mass_matrix(self.model, q), coriolis_centrifugal(self.model, q, qd))
+        bias = tip_velocity(jac, qdd_bias)
+        jdqd = jacobian_rate_times_velocity(self.arm, q, qd)
+        target = (acc[0] + g.damping[0] * ed[0] + g.stiffness[0] * e[0] + bias[0] - jdqd[0],
+                  acc[1] + g.damping[1] * ed[1] + g.stiffness[1] * e[1] + bias[1] - jdqd[1])
+        lam = task_space_inertia(self.model, q)
+        force = clamp_force((lam[0] * target[0] + lam[1] * target[1],
+                             lam[2] * target[0] + lam[3] * target[1]), g.force_limit)
+        return ControlOutput(e, ed, (0.0, 0.0), force, joint_torque(jac, force))

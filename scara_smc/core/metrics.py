@@ -67,6 +67,7 @@ class RunMetrics:
     torque_variation_rate: tuple[float, float]
     torque_high_frequency_share: tuple[float, float]
     high_frequency_cutoff: float
+    saturation_share: float | None = None
 
     def as_dict(self) -> dict:
         """Plain dict for JSON, with units in the key names."""
@@ -78,12 +79,20 @@ class RunMetrics:
             'torque_total_variation_Nm_per_s': list(self.torque_variation_rate),
             'torque_power_share_above_cutoff': list(self.torque_high_frequency_share),
             'high_frequency_cutoff_Hz': self.high_frequency_cutoff,
+            'torque_saturation_share': self.saturation_share,
         }
 
 
+def saturation_share(torque: np.ndarray, limits) -> float:
+    """Share of samples in which some commanded torque reaches its amplifier limit."""
+    return float(np.mean(np.any(np.abs(torque) >= np.asarray(limits), axis=1)))
+
+
 def run_metrics(t: np.ndarray, error: np.ndarray, force: np.ndarray, torque: np.ndarray,
-                cruise: tuple[float, float], cutoff: float) -> RunMetrics:
-    """Metrics of a run sampled at times t (s), with the cruise segment [t1, t2] (s)."""
+                cruise: tuple[float, float], cutoff: float,
+                torque_limits=None) -> RunMetrics:
+    """Metrics of a run sampled at times t (s), with the cruise segment [t1, t2] (s);
+    with ``torque_limits`` (N m) also the share of samples at saturation."""
     period = float(t[1] - t[0])
     duration = float(t[-1] - t[0])
     in_cruise = (t >= cruise[0]) & (t <= cruise[1])
@@ -91,4 +100,5 @@ def run_metrics(t: np.ndarray, error: np.ndarray, force: np.ndarray, torque: np.
         tracking_metrics(error), tracking_metrics(error[in_cruise]),
         tuple(np.abs(force).max(axis=0).tolist()), tuple(np.abs(torque).max(axis=0).tolist()),
         tuple(total_variation_rate(torque, duration).tolist()),
-        tuple(high_frequency_share(torque, period, cutoff).tolist()), cutoff)
+        tuple(high_frequency_share(torque, period, cutoff).tolist()), cutoff,
+        None if torque_limits is None else saturation_share(torque, torque_limits))

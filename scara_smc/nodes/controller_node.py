@@ -11,8 +11,9 @@ Publishes (one message per joint state, stamped with the state's stamp)
   controller/sliding_surface (geometry_msgs/Vector3Stamped)  sigma, m/s (z = 0)
   controller/tracking_error (geometry_msgs/Vector3Stamped)   e = x_d - x from the encoders, m
   /diagnostics (diagnostic_msgs/DiagnosticArray)  loop statistics
-The gains chattering_free_smc.* can be changed while running (ros2 param set); a value
-outside its definition is refused with the reason.
+The gains of every law (<law>.*) can be changed while running (ros2 param set); those of the
+running law take effect at the next sample. A value outside its definition is refused with
+the reason.
 """
 from __future__ import annotations
 
@@ -33,7 +34,6 @@ from scara_smc.nodes.common import (
     ordered_joint_values, plain, run_nodes, steady_clock, stream_qos, to_ns)
 from scara_smc.setpoints import SetpointBuffer
 
-_GAIN_PREFIX = 'chattering_free_smc.'
 
 
 class ControllerNode(Node):
@@ -46,6 +46,7 @@ class ControllerNode(Node):
         values = declare_node_parameters(self, 'controller')
         self._values = values
         self._law = build.control_law(values)
+        self._gain_prefix = values['control_law'] + '.'
         self._joint_names = list(values['joint_names'])
         self._lock_step = values['time_mode'] == 'lock_step'
         apply_time_mode(self, values['time_mode'])
@@ -95,13 +96,13 @@ class ControllerNode(Node):
     def _check_gains(self, changes):
         return check_parameter_changes(
             'controller', changes,
-            lambda new: build.chattering_free_gains({**self._values, **new}))
+            lambda new: build.law_gains({**self._values, **new}))
 
     def _apply_gains(self, changes) -> None:
-        changed = {p.name: plain(p.value) for p in changes if p.name.startswith(_GAIN_PREFIX)}
-        if changed:
-            self._values = {**self._values, **changed}
-            self._law.gains = build.chattering_free_gains(self._values)
+        changed = {p.name: plain(p.value) for p in changes}
+        self._values = {**self._values, **changed}
+        if any(name.startswith(self._gain_prefix) for name in changed):
+            self._law.gains = build.law_gains(self._values)
             self._stats['gain_changes'] += 1
             self.get_logger().info(f'gains changed: {changed}')
 
@@ -189,7 +190,7 @@ class ControllerNode(Node):
             stats['compute_max_us'] = 1e6 * max(self._compute_s)
             self._compute_s = self._compute_s[-1:]
         stats.update({name: str(self._values[name]) for name in self._values
-                      if name.startswith(_GAIN_PREFIX)})
+                      if name.startswith(self._gain_prefix)})
         level = WARN if stats['rejected_states'] else OK
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
             ('controller: loop', level, f"{self._values['control_law']}", stats)]))

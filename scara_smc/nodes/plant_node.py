@@ -55,6 +55,8 @@ class PlantNode(Node):
         self._period_ns = period_ns(self._period)
         self._last_sample = build.sample_count(self._period, build.path(values).duration)
         self._encoders = JointEncoders(build.encoder(values), self._period, self._state.q)
+        self._disturbance = build.tip_disturbance(values)
+        self._delay = build.measurement_delay(values)
         self._joint_names = list(values['joint_names'])
         self._lock_step = values['time_mode'] == 'lock_step'
         self._timeout = values['lock_step_timeout']
@@ -168,7 +170,7 @@ class PlantNode(Node):
             self._clock_pub.publish(Clock(clock=stamp))
         else:
             stamp = self.get_clock().now().to_msg()
-        q_measured, qd_measured = self._encoders.read(self._state.q, elapsed)
+        q_measured, qd_measured = self._delay.push(self._encoders.read(self._state.q, elapsed))
         for msg, q, qd in ((self._state_msg, q_measured, qd_measured),
                            (self._true_msg, self._state.q, self._state.qd)):
             msg.header.stamp = stamp
@@ -179,7 +181,11 @@ class PlantNode(Node):
         self._true_pub.publish(self._true_msg)
 
     def _advance(self, torque, duration: float) -> None:
-        self._state, self._applied = dynamics.step(self._plant, self._state, torque, duration)
+        """Integrate over the period that starts at the last published sample."""
+        t = (self._sample * self._period if self._lock_step
+             else time.monotonic() - self._started_at - duration)
+        plant = self._disturbance.acting_on(self._plant, t)
+        self._state, self._applied = dynamics.step(plant, self._state, torque, duration)
         if self._applied != tuple(torque):
             self._stats['saturated_samples'] += 1
 

@@ -150,4 +150,4 @@ def record_metrics(record: ExperimentRecord, values: dict[str, dict],
     force = record.force if record.force is not None else np.zeros_like(record.torque)
     keep = answered & ~np.isnan(force).any(axis=1)
     return metrics.run_metrics(record.t[keep], error[keep], force[keep], record.torque[keep],
-                               cruise, cutoff)
+                               cruise, cutoff, values['plant']['torque_limits'])
