@@ -32,6 +32,7 @@ setup(
             'report = scara_smc.tools.report:main',
             'recorder = scara_smc.tools.recorder:main',
             'compare = scara_smc.tools.compare:main',
+            'sweep = scara_smc.tools.sweep_cli:main',
         ],
     },
 )

@@ -57,7 +57,12 @@ class TrackingState:
 def tracking_state(arm: ArmParameters, q: Vec2, qd: Vec2, desired_position: Vec2,
                    desired_velocity: Vec2) -> TrackingState:
     """e = x_d - f(q) and e' = x_d' - J(q) q' (eqs. 20, 52), with J(q)."""
-    trig = joint_trig(q)
+    return tracking_state_from_trig(arm, joint_trig(q), qd, desired_position, desired_velocity)
+
+
+def tracking_state_from_trig(arm: ArmParameters, trig, qd, desired_position,
+                             desired_velocity) -> TrackingState:
+    """tracking_state() from (cos q1, sin q1, cos q12, sin q12); arithmetic only."""
     x = forward_kinematics_from_trig(arm, *trig)
     jac = jacobian_from_trig(arm, *trig)
     xd = tip_velocity(jac, qd)
@@ -103,6 +108,17 @@ class ChatteringFreeGains:
         _check_positive('chattering_free_smc', self)
 
 
+def chattering_free_force(previous_force, sigma, previous_sigma, nominal_inertia, update_gain,
+                          lyapunov_rate, inverse_period):
+    """F(k) of eq. (17) before sat[.], per axis i (arithmetic only: floats or arrays)::
+
+        F_i(k-1) + Mn_i K_i (D_i sigma_i(k) + (sigma_i(k) - sigma_i(k-1)) / T)
+    """
+    f, mn, k, d = previous_force, nominal_inertia, update_gain, lyapunov_rate
+    return (f[0] + mn[0] * k[0] * (d[0] * sigma[0] + (sigma[0] - previous_sigma[0]) * inverse_period),
+            f[1] + mn[1] * k[1] * (d[1] * sigma[1] + (sigma[1] - previous_sigma[1]) * inverse_period))
+
+
 class ChatteringFreeSlidingMode:
     """The chattering-free sliding-mode law of eqs. (17), (56)-(59)::
 
@@ -141,11 +157,9 @@ class ChatteringFreeSlidingMode:
         sigma = sliding_surface(g.sliding_slope, track.error, track.error_rate)
         previous = sigma if self._previous_sliding is None else self._previous_sliding
         inv_t = 1.0 / (self.period if elapsed is None else elapsed)
-        mn, k, d, f = self.nominal_inertia, g.update_gain, g.lyapunov_rate, self._previous_force
-        force = clamp_force(
-            (f[0] + mn[0] * k[0] * (d[0] * sigma[0] + (sigma[0] - previous[0]) * inv_t),
-             f[1] + mn[1] * k[1] * (d[1] * sigma[1] + (sigma[1] - previous[1]) * inv_t)),
-            g.force_limit)
+        force = clamp_force(chattering_free_force(
+            self._previous_force, sigma, previous, self.nominal_inertia, g.update_gain,
+            g.lyapunov_rate, inv_t), g.force_limit)
         self._previous_sliding = sigma
         self._previous_force = force
         return ControlOutput(track.error, track.error_rate, sigma, force,
@@ -227,6 +241,15 @@ def _saturation(value: float) -> float:
     return min(max(value, -1.0), 1.0)
 
 
+def sliding_mode_force(nominal_inertia, reference_acceleration, sliding_slope, error_rate,
+                       switching_gain, switch):
+    """F_i = Mn_i (x_d,i'' + c_i e_i') + eta_i switch_i, before saturation (floats or arrays)."""
+    mn, acc, c, ed, eta = (nominal_inertia, reference_acceleration, sliding_slope, error_rate,
+                           switching_gain)
+    return (mn[0] * (acc[0] + c[0] * ed[0]) + eta[0] * switch[0],
+            mn[1] * (acc[1] + c[1] * ed[1]) + eta[1] * switch[1])
+
+
 class SlidingModeControl:
     """Conventional sliding mode on sigma = G1 e + e' with nominal-model feedforward::
 
@@ -258,11 +281,9 @@ class SlidingModeControl:
         track = tracking_state(self.arm, q, qd, desired_position, desired_velocity)
         sigma = sliding_surface(g.sliding_slope, track.error, track.error_rate)
         acc = self._acceleration(desired_velocity, self.period if elapsed is None else elapsed)
-        switch = self._switch(sigma)
-        mn, c, eta = self.nominal_inertia, g.sliding_slope, g.switching_gain
-        force = clamp_force(
-            (mn[0] * (acc[0] + c[0] * track.error_rate[0]) + eta[0] * switch[0],
-             mn[1] * (acc[1] + c[1] * track.error_rate[1]) + eta[1] * switch[1]), g.force_limit)
+        force = clamp_force(sliding_mode_force(
+            self.nominal_inertia, acc, g.sliding_slope, track.error_rate, g.switching_gain,
+            self._switch(sigma)), g.force_limit)
         return ControlOutput(track.error, track.error_rate, sigma, force,
                              joint_torque(track.jacobian, force))
 

@@ -27,6 +27,8 @@ import itertools
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from scara_smc.core.arm import (
     ArmParameters, Vec2, coriolis_centrifugal_from_trig, jacobian_from_trig, joint_torque,
     mass_matrix_from_trig)
@@ -74,15 +76,53 @@ def saturate(torque: Vec2, limits: Vec2) -> Vec2:
             min(max(torque[1], -limits[1]), limits[1]))
 
 
-def _free_torque(plant: PlantParameters, tau: Vec2, q1, q2, qd1, qd2):
+class _ScalarOps:
+    """Plain-float operations (the 1 ms servo loop: one arm, no numpy overhead)."""
+
+    cos = staticmethod(math.cos)
+    sin = staticmethod(math.sin)
+    abs = staticmethod(abs)
+    any = staticmethod(bool)
+
+    @staticmethod
+    def where(condition, a, b):
+        return a if condition else b
+
+    @staticmethod
+    def sign(x):
+        return SLIDE_POSITIVE if x > 0.0 else SLIDE_NEGATIVE if x < 0.0 else STICK
+
+    @staticmethod
+    def maximum(a, b):
+        return a if a > b else b
+
+
+class _ArrayOps:
+    """Element-wise numpy operations (many arms stepped together, one per array element)."""
+
+    cos = staticmethod(np.cos)
+    sin = staticmethod(np.sin)
+    abs = staticmethod(np.abs)
+    any = staticmethod(np.any)
+    where = staticmethod(np.where)
+    maximum = staticmethod(np.maximum)
+
+    @staticmethod
+    def sign(x):
+        return np.sign(x).astype(np.int8)
+
+
+SCALAR, ARRAY = _ScalarOps(), _ArrayOps()
+
+
+def _free_torque(ops, plant: PlantParameters, tau1, tau2, q1, q2, qd1, qd2):
     """Torque b = tau + J^T F_ext - c(q, q') available to accelerate the joints, N m."""
-    cc1, cc2 = coriolis_centrifugal_from_trig(plant.arm, math.sin(q2), qd1, qd2)
-    b1, b2 = tau[0] - cc1, tau[1] - cc2
-    fx, fy = plant.tip_force
-    if fx or fy:
+    cc1, cc2 = coriolis_centrifugal_from_trig(plant.arm, ops.sin(q2), qd1, qd2)
+    b1, b2 = tau1 - cc1, tau2 - cc2
+    if plant.tip_force[0] or plant.tip_force[1]:
         q12 = q1 + q2
-        jac = jacobian_from_trig(plant.arm, math.cos(q1), math.sin(q1), math.cos(q12),
-                                 math.sin(q12))
+        jac = jacobian_from_trig(plant.arm, ops.cos(q1), ops.sin(q1), ops.cos(q12),
+                                 ops.sin(q12))
         e1, e2 = joint_torque(jac, plant.tip_force)
         b1, b2 = b1 + e1, b2 + e2
     return b1, b2
@@ -92,23 +132,59 @@ def _accelerations(m, b1, b2, f1, f2, mode1, mode2):
     """Joint accelerations and friction torques for fixed friction modes.
 
     A sliding joint (mode +-1) carries friction f_i * mode; a stuck joint (mode 0) has zero
-    acceleration and carries whatever torque holds it. Returns (qdd1, qdd2, phi1, phi2).
+    acceleration and carries whatever torque holds it. With s_i = |mode_i| the system solved
+    is [[s1 m11 + 1 - s1, s1 s2 m12], [s1 s2 m21, s2 m22 + 1 - s2]] q'' = [s1 r1, s2 r2],
+    r_i = b_i - f_i mode_i: M q'' = r when both slide, q_i'' = 0 for a stuck joint. Arithmetic
+    only, so it serves floats and arrays alike. Returns (qdd1, qdd2, phi1, phi2).
     """
     m11, m12, m21, m22 = m
-    if mode1 and mode2:
-        r1, r2 = b1 - f1 * mode1, b2 - f2 * mode2
-        det = m11 * m22 - m12 * m21
-        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det, f1 * mode1, f2 * mode2
-    if mode2:
-        qdd2 = (b2 - f2 * mode2) / m22
-        return 0.0, qdd2, b1 - m12 * qdd2, f2 * mode2
-    if mode1:
-        qdd1 = (b1 - f1 * mode1) / m11
-        return qdd1, 0.0, f1 * mode1, b2 - m21 * qdd1
-    return 0.0, 0.0, b1, b2
+    s1, s2 = mode1 * mode1, mode2 * mode2
+    r1, r2 = s1 * (b1 - f1 * mode1), s2 * (b2 - f2 * mode2)
+    a11, a22 = s1 * m11 + (1 - s1), s2 * m22 + (1 - s2)
+    a12, a21 = s1 * s2 * m12, s1 * s2 * m21
+    det = a11 * a22 - a12 * a21
+    qdd1 = (a22 * r1 - a12 * r2) / det
+    qdd2 = (a11 * r2 - a21 * r1) / det
+    phi1 = s1 * f1 * mode1 + (1 - s1) * (b1 - m11 * qdd1 - m12 * qdd2)
+    phi2 = s2 * f2 * mode2 + (1 - s2) * (b2 - m21 * qdd1 - m22 * qdd2)
+    return qdd1, qdd2, phi1, phi2
 
 
-_REST_CANDIDATES = (STICK, SLIDE_POSITIVE, SLIDE_NEGATIVE)
+_REST_CANDIDATES = tuple(itertools.product((STICK, SLIDE_POSITIVE, SLIDE_NEGATIVE), repeat=2))
+
+
+def _violation(ops, mode, qdd, phi, f):
+    """How far a resting joint's candidate mode is from consistent (0: consistent)."""
+    return ops.where(mode == STICK, ops.maximum(ops.abs(phi) - f, 0.0),
+                     ops.maximum(-mode * qdd, 0.0))
+
+
+def _modes(ops, plant: PlantParameters, tau1, tau2, q1, q2, v1, v2):
+    """Friction modes (see friction_modes) for floats or arrays of arms."""
+    if ops is SCALAR and v1 != 0.0 and v2 != 0.0:  # the common case of the servo loop
+        return ops.sign(v1), ops.sign(v2)
+    f1, f2 = plant.coulomb_friction
+    mode1, mode2 = ops.sign(v1), ops.sign(v2)
+    rest1, rest2 = (v1 == 0.0) & (f1 > 0.0), (v2 == 0.0) & (f2 > 0.0)
+    # a frictionless joint at rest just slides: its friction is zero either way
+    mode1 = ops.where((v1 == 0.0) & (f1 == 0.0), SLIDE_POSITIVE, mode1)
+    mode2 = ops.where((v2 == 0.0) & (f2 == 0.0), SLIDE_POSITIVE, mode2)
+    if not ops.any(rest1 | rest2):
+        return mode1, mode2
+    m = mass_matrix_from_trig(plant.arm, ops.cos(q2))
+    b1, b2 = _free_torque(ops, plant, tau1, tau2, q1, q2, v1, v2)
+    chosen1, chosen2, best = mode1, mode2, math.inf
+    for c1, c2 in _REST_CANDIDATES:
+        k1, k2 = ops.where(rest1, c1, mode1), ops.where(rest2, c2, mode2)
+        qdd1, qdd2, phi1, phi2 = _accelerations(m, b1, b2, f1, f2, k1, k2)
+        violation = (ops.where(rest1, _violation(ops, k1, qdd1, phi1, f1), 0.0)
+                     + ops.where(rest2, _violation(ops, k2, qdd2, phi2, f2), 0.0))
+        better = violation < best  # the first consistent candidate wins
+        chosen1, chosen2 = ops.where(better, k1, chosen1), ops.where(better, k2, chosen2)
+        best = ops.where(better, violation, best)
+        if not ops.any(best > 0.0):
+            break
+    return chosen1, chosen2  # a residual violation only comes from rounding at a boundary
 
 
 def friction_modes(plant: PlantParameters, state: ArmState, tau: Vec2) -> tuple[int, int]:
@@ -117,37 +193,15 @@ def friction_modes(plant: PlantParameters, state: ArmState, tau: Vec2) -> tuple[
     Sliding joints keep the sign of their velocity. Joints at rest take the consistent mode of
     the complementarity problem; a frictionless joint at rest slides (its friction is zero).
     """
+    return _modes(SCALAR, plant, tau[0], tau[1], *state.q, *state.qd)
+
+
+def _derivative(ops, plant, tau1, tau2, mode1, mode2, q1, q2, qd1, qd2):
+    m = mass_matrix_from_trig(plant.arm, ops.cos(q2))
+    b1, b2 = _free_torque(ops, plant, tau1, tau2, q1, q2, qd1, qd2)
     f1, f2 = plant.coulomb_friction
-    qd1, qd2 = state.qd
-    modes = [_sliding_mode(qd1), _sliding_mode(qd2)]
-    resting = [i for i, (qd, f) in enumerate(((qd1, f1), (qd2, f2))) if qd == 0.0 and f > 0.0]
-    for i, (qd, f) in enumerate(((qd1, f1), (qd2, f2))):
-        if qd == 0.0 and f == 0.0:
-            modes[i] = SLIDE_POSITIVE
-    if not resting:
-        return modes[0], modes[1]
-    q1, q2 = state.q
-    m = mass_matrix_from_trig(plant.arm, math.cos(q2))
-    b1, b2 = _free_torque(plant, tau, q1, q2, qd1, qd2)
-    best, best_violation = None, math.inf
-    for choice in itertools.product(_REST_CANDIDATES, repeat=len(resting)):
-        for i, mode in zip(resting, choice):
-            modes[i] = mode
-        qdd1, qdd2, phi1, phi2 = _accelerations(m, b1, b2, f1, f2, modes[0], modes[1])
-        violation = 0.0
-        for i, qdd, phi, f in ((0, qdd1, phi1, f1), (1, qdd2, phi2, f2)):
-            if i in resting:
-                mode = modes[i]
-                violation += max(abs(phi) - f, 0.0) if mode == STICK else max(-mode * qdd, 0.0)
-        if violation == 0.0:
-            return modes[0], modes[1]
-        if violation < best_violation:
-            best, best_violation = (modes[0], modes[1]), violation
-    return best  # only reached through rounding at an exact stick/slip boundary
-
-
-def _sliding_mode(velocity: float) -> int:
-    return SLIDE_POSITIVE if velocity > 0.0 else SLIDE_NEGATIVE if velocity < 0.0 else STICK
+    qdd1, qdd2, _, _ = _accelerations(m, b1, b2, f1, f2, mode1, mode2)
+    return qdd1, qdd2
 
 
 def joint_accelerations(plant: PlantParameters, state: ArmState, tau: Vec2,
@@ -158,41 +212,36 @@ def joint_accelerations(plant: PlantParameters, state: ArmState, tau: Vec2,
     """
     if modes is None:
         modes = friction_modes(plant, state, tau)
-    return _derivative(plant, tau, modes, *state.q, *state.qd)
+    return _derivative(SCALAR, plant, tau[0], tau[1], *modes, *state.q, *state.qd)
 
 
-def _derivative(plant, tau, modes, q1, q2, qd1, qd2):
-    m = mass_matrix_from_trig(plant.arm, math.cos(q2))
-    b1, b2 = _free_torque(plant, tau, q1, q2, qd1, qd2)
-    f1, f2 = plant.coulomb_friction
-    qdd1, qdd2, _, _ = _accelerations(m, b1, b2, f1, f2, modes[0], modes[1])
-    return qdd1, qdd2
-
-
-def rk4_substep(plant: PlantParameters, state: ArmState, tau: Vec2, h: float) -> ArmState:
-    """One RK4 sub-step of length h (s) with frozen friction modes and reversal clamping."""
-    modes = friction_modes(plant, state, tau)
-    q1, q2 = state.q
-    v1, v2 = state.qd
-    a1, a2 = _derivative(plant, tau, modes, q1, q2, v1, v2)
+def _rk4(ops, plant, tau1, tau2, q1, q2, v1, v2, h):
+    """One RK4 sub-step with frozen friction modes and reversal clamping (floats or arrays)."""
+    mode1, mode2 = _modes(ops, plant, tau1, tau2, q1, q2, v1, v2)
+    f = (ops, plant, tau1, tau2, mode1, mode2)
+    a1, a2 = _derivative(*f, q1, q2, v1, v2)
     hh = 0.5 * h
     b_v1, b_v2 = v1 + hh * a1, v2 + hh * a2
-    b_a1, b_a2 = _derivative(plant, tau, modes, q1 + hh * v1, q2 + hh * v2, b_v1, b_v2)
+    b_a1, b_a2 = _derivative(*f, q1 + hh * v1, q2 + hh * v2, b_v1, b_v2)
     c_v1, c_v2 = v1 + hh * b_a1, v2 + hh * b_a2
-    c_a1, c_a2 = _derivative(plant, tau, modes, q1 + hh * b_v1, q2 + hh * b_v2, c_v1, c_v2)
+    c_a1, c_a2 = _derivative(*f, q1 + hh * b_v1, q2 + hh * b_v2, c_v1, c_v2)
     d_v1, d_v2 = v1 + h * c_a1, v2 + h * c_a2
-    d_a1, d_a2 = _derivative(plant, tau, modes, q1 + h * c_v1, q2 + h * c_v2, d_v1, d_v2)
+    d_a1, d_a2 = _derivative(*f, q1 + h * c_v1, q2 + h * c_v2, d_v1, d_v2)
     sixth = h / 6.0
     new_q1 = q1 + sixth * (v1 + 2.0 * b_v1 + 2.0 * c_v1 + d_v1)
     new_q2 = q2 + sixth * (v2 + 2.0 * b_v2 + 2.0 * c_v2 + d_v2)
     new_v1 = v1 + sixth * (a1 + 2.0 * b_a1 + 2.0 * c_a1 + d_a1)
     new_v2 = v2 + sixth * (a2 + 2.0 * b_a2 + 2.0 * c_a2 + d_a2)
     f1, f2 = plant.coulomb_friction
-    if modes[0] == STICK or (f1 > 0.0 and new_v1 * modes[0] < 0.0):
-        new_v1 = 0.0
-    if modes[1] == STICK or (f2 > 0.0 and new_v2 * modes[1] < 0.0):
-        new_v2 = 0.0
-    return ArmState((new_q1, new_q2), (new_v1, new_v2))
+    new_v1 = ops.where((mode1 == STICK) | ((f1 > 0.0) & (new_v1 * mode1 < 0.0)), 0.0, new_v1)
+    new_v2 = ops.where((mode2 == STICK) | ((f2 > 0.0) & (new_v2 * mode2 < 0.0)), 0.0, new_v2)
+    return new_q1, new_q2, new_v1, new_v2
+
+
+def rk4_substep(plant: PlantParameters, state: ArmState, tau: Vec2, h: float) -> ArmState:
+    """One RK4 sub-step of length h (s) with frozen friction modes and reversal clamping."""
+    q1, q2, v1, v2 = _rk4(SCALAR, plant, tau[0], tau[1], *state.q, *state.qd, h)
+    return ArmState((q1, q2), (v1, v2))
 
 
 def step(plant: PlantParameters, state: ArmState, torque_command: Vec2,
@@ -206,3 +255,14 @@ def step(plant: PlantParameters, state: ArmState, torque_command: Vec2,
     for _ in range(plant.substeps):
         state = rk4_substep(plant, state, tau, h)
     return state, tau
+
+
+def step_arrays(plant: PlantParameters, q1, q2, v1, v2, tau1, tau2, duration: float):
+    """step() for many arms at once: every argument but ``plant`` and ``duration`` is an array
+    with one element per arm. Returns (q1, q2, v1, v2, applied1, applied2)."""
+    lim1, lim2 = plant.torque_limits
+    tau1, tau2 = np.clip(tau1, -lim1, lim1), np.clip(tau2, -lim2, lim2)
+    h = duration / plant.substeps
+    for _ in range(plant.substeps):
+        q1, q2, v1, v2 = _rk4(ARRAY, plant, tau1, tau2, q1, q2, v1, v2, h)
+    return q1, q2, v1, v2, tau1, tau2

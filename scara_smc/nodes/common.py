@@ -7,6 +7,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from typing import Any, Callable, Iterable
 
@@ -221,7 +222,9 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
     # can still deliver what subscribers have not acknowledged before the nodes go away.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _interrupt)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):  # only a flag: never raise in a callback
+        signal.signal(signum, lambda *_: stop.set())
     nodes: list[Node] = []
     try:
         for factory in factories:
@@ -241,7 +244,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         # EventsExecutor.spin() of rclpy 7.1 does not run timers and ignores SIGINT; its
         # spin_once() does both, so the loop is driven from here.
         checked = time.monotonic()
-        while rclpy.ok(context=executor.context):
+        while rclpy.ok(context=executor.context) and not stop.is_set():
             executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
             if supervisor and time.monotonic() - checked > _SPIN_TIMEOUT:
                 checked = time.monotonic()
@@ -259,10 +262,6 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             node.destroy_node()
         rclpy.try_shutdown()
     return code
-
-
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def flush_publishers(nodes: list[Node]) -> None:
