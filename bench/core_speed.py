@@ -55,6 +55,15 @@ def main() -> None:
     print(f'plant, at rest (stick test):        {rest_s * 1e6:7.2f} us/step')
     print(f'simulate {duration:g} s experiment: {sim_s:.3f} s = {duration / sim_s:5.1f}x real time '
           '(target >= 20)')
+    import numpy as np
+    from scara_smc.sweep import sweep
+    runs = 1000
+    gains = np.linspace(0.5, 2.0, runs)[:, None] * np.array(law.gains.update_gain)
+    started = time.perf_counter()
+    sweep(values, 'chattering_free_smc', {'update_gain': gains})
+    elapsed = time.perf_counter() - started
+    print(f'sweep: {runs} runs of the {duration:g} s experiment in {elapsed:.1f} s = '
+          f'{runs / elapsed:.0f} runs/s (target: 1000 runs <= 60 s)')
 
 
 if __name__ == '__main__':

@@ -152,7 +152,8 @@ def nominal_inertia(values: Values) -> tuple[float, float]:
 
 LAWS = {
     'chattering_free_smc': (
-        ChatteringFreeGains, lambda arm, mn, g, period: ChatteringFreeSlidingMode(arm, mn, g, period)),
+        ChatteringFreeGains,
+        lambda arm, mn, g, period: ChatteringFreeSlidingMode(arm, mn, g, period)),
     'sign_smc': (SignSmcGains, lambda arm, mn, g, period: SlidingModeControl(arm, mn, g, period)),
     'boundary_layer_smc': (
         BoundaryLayerSmcGains, lambda arm, mn, g, period: SlidingModeControl(arm, mn, g, period)),

@@ -15,7 +15,7 @@ import numpy as np
 
 from scara_smc import build
 from scara_smc.core import dynamics
-from scara_smc.core.arm import forward_kinematics_from_trig, jacobian_from_trig, joint_torque
+from scara_smc.core.arm import forward_kinematics_from_trig, joint_torque
 from scara_smc.core.control import (
     chattering_free_force, sliding_mode_force, sliding_surface, tracking_state_from_trig)
 
@@ -47,7 +47,8 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
     """
     if law not in SWEPT_LAWS:
         raise ValueError(f'sweep: law {law!r} not supported; choose from {SWEPT_LAWS}')
-    plant_values, path_values, controller = values['plant'], values['trajectory'], values['controller']
+    plant_values, path_values = values['plant'], values['trajectory']
+    controller = values['controller']
     runs = len(next(iter(gains.values())))
     base = build.law_gains(controller, law)
     g = {name: np.broadcast_to(np.asarray(gains.get(name, getattr(base, name)), float),

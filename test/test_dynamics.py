@@ -1,6 +1,5 @@
 """Forward dynamics: energy, friction stick-slip, saturation and integration order."""
 import dataclasses
-import math
 
 import numpy as np
 import pytest

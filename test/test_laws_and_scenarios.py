@@ -87,7 +87,8 @@ def test_a_scenario_changes_the_plant_and_not_the_controller():
     assert heavy['controller'] == nominal['controller']
     assert heavy['trajectory'] == nominal['trajectory']
     plant, base = build.plant_parameters(heavy['plant']), build.plant_parameters(nominal['plant'])
-    assert plant.arm.p1 > base.arm.p1 and plant.coulomb_friction[0] == 1.5 * base.coulomb_friction[0]
+    assert plant.arm.p1 > base.arm.p1
+    assert plant.coulomb_friction[0] == 1.5 * base.coulomb_friction[0]
     law, base_law = build.control_law(heavy['controller']), build.control_law(nominal['controller'])
     assert law.nominal_inertia == base_law.nominal_inertia
     assert not np.array_equal(simulate(heavy).q, simulate(nominal).q)

@@ -46,7 +46,8 @@ class ArmParameters:
     def __post_init__(self) -> None:
         # M(q) is positive definite for every q2 iff p1 > p2 > 0 and p2 (p1 - p2) > p3^2
         # (its determinant is p2 (p1 - p2) - p3^2 cos^2 q2 and its trace is positive).
-        if not (self.p2 > 0.0 and self.p1 > self.p2 and self.p2 * (self.p1 - self.p2) > self.p3 ** 2):
+        p1, p2, p3 = self.p1, self.p2, self.p3
+        if not (p2 > 0.0 and p1 > p2 and p2 * (p1 - p2) > p3 ** 2):
             raise ValueError(
                 f"parameter 'arm.p1' = {self.p1} (with arm.p2 = {self.p2}, arm.p3 = {self.p3}): "
                 'the mass matrix must be '

@@ -114,9 +114,10 @@ def chattering_free_force(previous_force, sigma, previous_sigma, nominal_inertia
 
         F_i(k-1) + Mn_i K_i (D_i sigma_i(k) + (sigma_i(k) - sigma_i(k-1)) / T)
     """
-    f, mn, k, d = previous_force, nominal_inertia, update_gain, lyapunov_rate
-    return (f[0] + mn[0] * k[0] * (d[0] * sigma[0] + (sigma[0] - previous_sigma[0]) * inverse_period),
-            f[1] + mn[1] * k[1] * (d[1] * sigma[1] + (sigma[1] - previous_sigma[1]) * inverse_period))
+    f, mn, k, d, s, s0 = (previous_force, nominal_inertia, update_gain, lyapunov_rate, sigma,
+                          previous_sigma)
+    return (f[0] + mn[0] * k[0] * (d[0] * s[0] + (s[0] - s0[0]) * inverse_period),
+            f[1] + mn[1] * k[1] * (d[1] * s[1] + (s[1] - s0[1]) * inverse_period))
 
 
 class ChatteringFreeSlidingMode:

@@ -55,9 +55,11 @@ class PlantParameters:
 
     def __post_init__(self) -> None:
         if min(self.coulomb_friction) < 0.0:
-            raise ValueError(f"parameter 'coulomb_friction' = {list(self.coulomb_friction)}: must be >= 0 N m")
+            raise ValueError(f"parameter 'coulomb_friction' = {list(self.coulomb_friction)}: "
+                             'must be >= 0 N m')
         if min(self.torque_limits) <= 0.0:
-            raise ValueError(f"parameter 'torque_limits' = {list(self.torque_limits)}: must be > 0 N m")
+            raise ValueError(f"parameter 'torque_limits' = {list(self.torque_limits)}: "
+                             'must be > 0 N m')
         if self.substeps < 1:
             raise ValueError(f"parameter 'integration_substeps' = {self.substeps}: must be >= 1")
 

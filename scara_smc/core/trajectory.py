@@ -47,7 +47,8 @@ class StraightLinePath:
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"parameter 'path.{name}' = {getattr(self, name)}: must be >= 0 s")
         if self.length == 0.0:
-            raise ValueError(f"parameter 'path.end' = {list(self.end)}: equals path.start; the path has zero length")
+            raise ValueError(f"parameter 'path.end' = {list(self.end)}: equals path.start; "
+                             'the path has zero length')
 
     @property
     def length(self) -> float:
@@ -124,7 +125,8 @@ def check_reachable(path: StraightLinePath, link1_length: float, link2_length: f
         r = math.hypot(*point)
         if r > outer:
             raise ValueError(
-                f"parameter '{name}' = [{point[0]}, {point[1]}]: radius {r:.4f} m exceeds the reach "
+                f"parameter '{name}' = [{point[0]}, {point[1]}]: radius {r:.4f} m exceeds "
+                'the reach '
                 f'L1 + L2 - path.workspace_margin = {outer:.4f} m')
     closest = closest_approach_to_base(path)
     if closest < inner:

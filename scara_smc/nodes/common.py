@@ -173,7 +173,8 @@ def check_parameter_changes(kind: str, changes: Iterable[Parameter],
 
 # --- diagnostics -------------------------------------------------------------------------
 
-def diagnostic_array(stamp: Time, statuses: Iterable[tuple[str, int, str, dict]]) -> DiagnosticArray:
+def diagnostic_array(stamp: Time,
+                     statuses: Iterable[tuple[str, int, str, dict]]) -> DiagnosticArray:
     """DiagnosticArray of (name, level, message, key-values) statuses."""
     return DiagnosticArray(header=Header(stamp=stamp), status=[
         DiagnosticStatus(level=level, name=name, message=message, hardware_id='scara_smc',

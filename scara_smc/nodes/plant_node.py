@@ -16,6 +16,7 @@ Services
 """
 from __future__ import annotations
 
+import collections
 import time
 
 import numpy as np
@@ -39,6 +40,8 @@ from scara_smc.nodes.common import (
 # How often the plant looks at the graph while waiting to start, and at the lock-step
 # watchdog, in seconds of wall time.
 _POLL_INTERVAL = 0.02
+# Latency and period statistics are taken over the last this many samples (memory stays flat).
+_STATISTICS_WINDOW = 100_000
 
 
 class PlantNode(Node):
@@ -94,8 +97,8 @@ class PlantNode(Node):
                            saturated_samples=0, late_periods=0, answered_in_time=0,
                            late_commands=0)
         self._held_stamp = -1
-        self._latencies: list[float] = []
-        self._intervals: list[float] = []
+        self._latencies: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
+        self._intervals: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
         self._last_rejection = ''
         self._state_msg = JointState(name=self._joint_names)
         self._true_msg = JointState(name=self._joint_names)
@@ -277,7 +280,8 @@ class PlantNode(Node):
             return
         waited = time.monotonic() - self._published_at
         if waited > self._timeout:
-            message = (f'no command for sample {self._sample} (t = {self._sample * self._period:.3f}'
+            t = self._sample * self._period
+            message = (f'no command for sample {self._sample} (t = {t:.3f}'
                        f' s) within lock_step_timeout = {self._timeout:g} s: is the controller '
                        'running and publishing on ' + self._command_sub.topic_name + '?')
             self.get_logger().error(message)
@@ -299,7 +303,7 @@ class PlantNode(Node):
             iv = np.array(self._intervals) * 1e6
             values.update(period_mean_us=float(iv.mean()), period_std_us=float(iv.std()),
                           period_max_us=float(iv.max()))
-            ticks = len(self._intervals)
+            ticks = self._sample
             values['in_time_share'] = self._stats['answered_in_time'] / max(ticks, 1)
         return values
 

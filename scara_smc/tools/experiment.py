@@ -7,6 +7,7 @@ built-in recorder in this process), waits until the graph is connected, starts t
 shows progress, stops everything and writes figures, metrics.json and report.md.
 
 Output: runs/<name>/ with parameters.yaml (every node's resolved values), bag/, logs/,
+run.json (samples, wall time, real-time factor, exit codes, the plant's loop statistics),
 fig4..fig8 PNGs, metrics.json and report.md.
 
 Unless set already, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a free ROS_DOMAIN_ID are
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import shutil
 import signal
@@ -383,6 +385,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    (run_dir / 'run.json').write_text(json.dumps(facts, indent=2) + '\n')
     failed = {n: c for n, c in facts['exit_codes'].items() if c != 0}
     if failed:
         print(f'experiment: node(s) exited with errors: {failed} (logs in {run_dir}/logs)',

@@ -1,0 +1,70 @@
+"""Shared pieces of the benchmarks: the environment, running experiments, reading /proc."""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from scara_smc.tools.ros_env import use_localhost_ros  # noqa: E402
+
+BIN = Path(sys.executable).parent
+use_localhost_ros(os.environ)
+
+
+def machine() -> str:
+    return (f'{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, '
+            f'load {os.getloadavg()[0]:.2f}')
+
+
+def children_of(pid: int) -> list[int]:
+    found = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                for line in (entry / 'status').read_text().splitlines():
+                    if line.startswith('PPid:') and int(line.split()[1]) == pid:
+                        found.append(int(entry.name))
+            except OSError:
+                pass
+    return found
+
+
+def process_name(pid: int) -> str:
+    argv = (Path('/proc') / str(pid) / 'cmdline').read_bytes().decode().split('\0')
+    script = argv[1] if Path(argv[0]).name.startswith('python') and len(argv) > 1 else argv[0]
+    return Path(script).name
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = (Path('/proc') / str(pid) / 'stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def rss_mb(pid: int) -> float:
+    for line in (Path('/proc') / str(pid) / 'status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) / 1024
+    return 0.0
+
+
+def run_experiment(runs: Path, name: str, *args: str, watch=None) -> dict:
+    """Run ``experiment`` to completion; return its run.json (wall time, real-time factor...).
+
+    ``watch(pid)`` is called every 0.2 s while it runs (to sample /proc)."""
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(runs), '--name', name,
+                             '--quiet', *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+    while proc.poll() is None:
+        if watch is not None:
+            watch(proc.pid)
+        time.sleep(0.2)
+    out, err = proc.communicate()
+    if proc.returncode != 0:
+        raise RuntimeError(f'experiment {name} failed: {err}')
+    return json.loads((runs / name / 'run.json').read_text())
