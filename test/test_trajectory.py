@@ -66,7 +66,7 @@ def test_path_stays_on_the_line(path):
 @pytest.mark.parametrize('start, end, message', [
     ((-0.3, 0.3), (0.59, 0.1), 'exceeds the reach'),
     ((-0.3, 0.1), (0.3, 0.1), 'passes .* from the base'),
-    ((0.0, 0.0), (0.3, 0.3), 'passes .* from the base'),
+    ((0.0, 0.0), (0.3, 0.3), "'path.start'.* is inside"),
 ])
 def test_paths_leaving_the_annulus_or_its_margin_are_rejected(start, end, message):
     line = StraightLinePath(start, end, 0.5, 1.0, 0.5, 0.5)

@@ -128,6 +128,11 @@ def check_reachable(path: StraightLinePath, link1_length: float, link2_length: f
                 f"parameter '{name}' = [{point[0]}, {point[1]}]: radius {r:.4f} m exceeds "
                 'the reach '
                 f'L1 + L2 - path.workspace_margin = {outer:.4f} m')
+        if r < inner:
+            raise ValueError(
+                f"parameter '{name}' = [{point[0]}, {point[1]}]: radius {r:.4f} m is inside "
+                f'|L1 - L2| + path.workspace_margin = {inner:.4f} m (near the folded '
+                'singularity q2 = pi)')
     closest = closest_approach_to_base(path)
     if closest < inner:
         raise ValueError(

@@ -1,0 +1,147 @@
+"""Failing safe: bad parameters named, no child outliving a killed experiment, loopback only."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from scara_smc import build, parameters
+
+BIN = Path(sys.executable).parent
+ENV = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+
+# (override, parameter named in the error). Checked through the same definitions and
+# builders every node uses at start.
+BAD = [
+    ({'period': 0.0}, 'period'), ({'period': -0.001}, 'period'), ({'period': 'fast'}, 'period'),
+    ({'period': 1}, 'period'), ({'period': float('nan')}, 'period'),
+    ({'period': 0.0007}, 'period'),
+    ({'time_mode': 'turbo'}, 'time_mode'), ({'command_interface': 'twist'}, 'command_interface'),
+    ({'joint_names': ['base_joint']}, 'joint_names'),
+    ({'joint_names': ['a', 'b', 'c']}, 'joint_names'), ({'joint_names': 'base'}, 'joint_names'),
+    ({'arm.p1': -3.0}, 'arm.p1'), ({'arm.p2': 0.0}, 'arm.p2'), ({'arm.p1': 0.2}, 'arm.p1'),
+    ({'arm.link1_length': 0.0}, 'arm.link1_length'),
+    ({'arm.link2_length': float('inf')}, 'arm.link2_length'),
+    ({'coulomb_friction': [-1.0, 1.0]}, 'coulomb_friction'),
+    ({'coulomb_friction': [1.0, 'x']}, 'coulomb_friction'),
+    ({'torque_limits': [0.0, 39.2]}, 'torque_limits'), ({'torque_limits': [245.0]}, 'torque_limits'),
+    ({'encoder_counts_per_revolution': 0}, 'encoder_counts_per_revolution'),
+    ({'encoder_counts_per_revolution': -153600}, 'encoder_counts_per_revolution'),
+    ({'encoder_counts_per_revolution': 1.5}, 'encoder_counts_per_revolution'),
+    ({'integration_substeps': 0}, 'integration_substeps'),
+    ({'elbow_sign': 0}, 'elbow_sign'), ({'initial_pose': 'anywhere'}, 'initial_pose'),
+    ({'path.end': [0.7, 0.0]}, 'path.end'), ({'path.start': [0.0, 0.05]}, 'path.start'),
+    ({'path.end': [0.3, -0.3]}, 'path.end'),  # through the folded singularity near the base
+    ({'path.end': [-0.3, 0.3]}, 'path.end'),  # zero length
+    ({'path.ramp_up_duration': 0.0}, 'path.ramp_up_duration'),
+    ({'path.cruise_duration': -1.0}, 'path.cruise_duration'),
+    ({'path.workspace_margin': -0.01}, 'path.workspace_margin'),
+    ({'control_law': 'pid'}, 'control_law'),
+    ({'chattering_free_smc.sliding_slope': [100.0, -80.0]}, 'chattering_free_smc.sliding_slope'),
+    ({'chattering_free_smc.lyapunov_rate': [0.0, 15.0]}, 'chattering_free_smc.lyapunov_rate'),
+    ({'chattering_free_smc.update_gain': [0.05]}, 'chattering_free_smc.update_gain'),
+    ({'chattering_free_smc.force_limit': [150.0, 0.0]}, 'chattering_free_smc.force_limit'),
+    ({'sign_smc.switching_gain': [-1.0, 1.0]}, 'sign_smc.switching_gain'),
+    ({'boundary_layer_smc.boundary_layer': [0.0, 0.05]}, 'boundary_layer_smc.boundary_layer'),
+    ({'computed_torque.model_inertia_scale': 0.0}, 'computed_torque.model_inertia_scale'),
+    ({'nominal_configuration': [0.0, 0.0]}, 'nominal_configuration'),
+    ({'payload_mass': -1.0}, 'payload_mass'), ({'friction_scale': -0.5}, 'friction_scale'),
+    ({'measurement_delay_samples': -1}, 'measurement_delay_samples'),
+    ({'tip_disturbance_profile': 'square'}, 'tip_disturbance_profile'),
+    ({'lock_step_timeout': 0.0}, 'lock_step_timeout'),
+    ({'lookahead_samples': 0}, 'lookahead_samples'),
+]
+
+
+def check_everything(values):
+    build.plant_parameters(values['plant'])
+    build.initial_state(values['plant'])
+    build.path(values['trajectory'])
+    build.path(values['plant'])
+    build.control_law(values['controller'])
+    build.tip_disturbance(values['plant'])
+    build.measurement_delay(values['plant'])
+
+
+def test_there_are_at_least_thirty_distinct_bad_cases():
+    assert len({repr(sorted(o.items())) for o, _ in BAD}) == len(BAD) >= 30
+
+
+@pytest.mark.parametrize('override, name', BAD, ids=[f'{n}={list(o.values())[0]!r}'
+                                                     for o, n in BAD])
+def test_bad_parameter_is_refused_in_one_line_naming_it(override, name):
+    with pytest.raises(parameters.ParameterError) as error:
+        check_everything(parameters.graph_values(overrides=override))
+    message = str(error.value)
+    assert '\n' not in message
+    assert f"parameter '{name}'" in message
+    value = list(override.values())[0]
+    shown = value if not isinstance(value, list) else value[0]
+    assert str(shown).split('.')[0] in message or repr(shown) in message
+
+
+def test_a_killed_experiment_leaves_no_node_behind(tmp_path):
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                             'kill9', '--quiet', '--set', 'path.hold_duration=30.0'],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=ENV)
+    nodes = []
+    deadline = time.monotonic() + 60
+    while len(nodes) < 3:
+        assert proc.poll() is None and time.monotonic() < deadline
+        nodes = [int(p.name) for p in Path('/proc').iterdir() if p.name.isdigit()
+                 and _parent(int(p.name)) == proc.pid]
+        time.sleep(0.05)
+    time.sleep(2.0)  # running
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 15
+    while any(_alive(pid) for pid in nodes):
+        assert time.monotonic() < deadline, 'a node outlived the killed experiment'
+        time.sleep(0.1)
+
+
+def _parent(pid: int) -> int:
+    try:
+        for line in (Path('/proc') / str(pid) / 'status').read_text().splitlines():
+            if line.startswith('PPid:'):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return -1
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return '\nState:\tZ' not in (Path('/proc') / str(pid) / 'status').read_text()
+    except OSError:
+        return False
+
+
+def _non_loopback_tx_packets() -> dict[str, int] | None:
+    counters = {}
+    for interface in Path('/sys/class/net').iterdir():
+        if interface.name == 'lo':
+            continue
+        try:
+            counters[interface.name] = int((interface / 'statistics' / 'tx_packets').read_text())
+        except (OSError, ValueError):
+            return None
+    return counters
+
+
+def test_a_full_experiment_sends_nothing_off_loopback(tmp_path):
+    before = _non_loopback_tx_packets()
+    if not before:
+        pytest.skip('no readable non-loopback interface counters here')
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                           'loop', '--quiet', '--no-report'], capture_output=True, text=True,
+                          timeout=300, env={k: v for k, v in ENV.items()
+                                            if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'})
+    after = _non_loopback_tx_packets()
+    assert proc.returncode == 0, proc.stderr
+    # the experiment defaults to localhost-only discovery even when nothing is set
+    assert {k: after[k] - before[k] for k in before} == {k: 0 for k in before}
