@@ -268,6 +268,22 @@ lock_step_timeout:
   description: >-
     lock_step: wall time the plant waits for the command answering a state; past it the
     experiment is aborted with an error (exit code 1) instead of waiting forever.
+command_timeout_periods:
+  type: integer
+  nodes: [plant]
+  at_least: 1
+  at_most: 100000
+  description: >-
+    real_time: with no valid command for this many periods the plant applies zero torque
+    (safe torque off) until commands return.
+state_timeout_periods:
+  type: integer
+  nodes: [controller]
+  at_least: 1
+  at_most: 100000
+  description: >-
+    real_time: with no joint state for this many periods the controller reports its input
+    stale on /diagnostics (it commands only in answer to a state, so it stops commanding).
 late_period_tolerance:
   type: double
   nodes: [plant]

@@ -49,6 +49,7 @@ plant:
     start_settle_time: 0.5              # s after the graph is connected
     lock_step_timeout: 5.0              # s of wall time for a command before aborting
     late_period_tolerance: 0.5          # real_time: late if a period lasts > 1.5 T
+    command_timeout_periods: 5          # real_time: safe torque off after 5 periods silent
 
 trajectory:
   ros__parameters:
@@ -56,6 +57,7 @@ trajectory:
 
 controller:
   ros__parameters:
+    state_timeout_periods: 5            # real_time: input stale after 5 periods silent
     control_law: chattering_free_smc
     nominal_configuration: [0.0, 1.5707963267948966]  # rad: Mn = diag of Lambda here (eq. 57)
     chattering_free_smc:                # eq. (60)

@@ -145,3 +145,53 @@ def test_a_full_experiment_sends_nothing_off_loopback(tmp_path):
     assert proc.returncode == 0, proc.stderr
     # the experiment defaults to localhost-only discovery even when nothing is set
     assert {k: after[k] - before[k] for k in before} == {k: 0 for k in before}
+
+
+def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
+    import rclpy
+
+    from graph_support import GraphProcesses, parameter_file
+    from scara_smc.tools.observer import (
+        ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+
+    params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
+                                                  'diagnostics_period': 0.1,
+                                                  'path.hold_duration': 30.0},
+                            plant={'autostart': False})
+    rclpy.init()
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False),
+                                  'real_time')
+    runner = ObserverRunner([observer])
+    graph = GraphProcesses(['plant', 'trajectory', 'controller'], params, tmp_path)
+
+    def status(node):
+        return (observer.latest_status(f'{node}: loop') or {}).get('_message')
+
+    try:
+        start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
+        wait_until(lambda: observer.count('joint_commands') > 200, 30.0, lambda: 'no commands')
+        os.kill(graph.procs['controller'].pid, signal.SIGKILL)
+        graph.procs['controller'].wait()
+        wait_until(lambda: status('plant') == 'safe torque off: no commands', 10.0,
+                   lambda: f'plant says {status("plant")!r}')
+        stats = observer.latest_status('plant: loop')
+        assert stats['torque_off'] == 'True' and int(stats['torque_off_periods']) > 0
+        commands_before = observer.count('joint_commands')
+        (tmp_path / 'again').mkdir()
+        restarted = GraphProcesses(['controller'], params, tmp_path / 'again')
+        graph.procs['controller'] = restarted.procs['controller']
+        wait_until(lambda: status('plant') == 'running'
+                   and observer.count('joint_commands') > commands_before + 200, 30.0,
+                   lambda: f'plant says {status("plant")!r}', alive=graph.check_alive)
+        os.kill(graph.procs['plant'].pid, signal.SIGKILL)
+        graph.procs['plant'].wait()
+        wait_until(lambda: status('controller') == 'input stale: no joint states', 10.0,
+                   lambda: f'controller says {status("controller")!r}')
+    finally:
+        for proc in graph.procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        runner.stop()
+        observer.destroy_node()
+        rclpy.try_shutdown()

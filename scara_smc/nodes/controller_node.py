@@ -29,7 +29,8 @@ from scara_smc import build
 from scara_smc.nodes.common import (
     COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
     MatchGate,
-    SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, MessageError, apply_time_mode,
+    SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, ERROR, MessageError,
+    apply_time_mode,
     check_parameter_changes, declare_node_parameters, diagnostic_array,
     ordered_joint_values, plain, run_nodes, steady_clock, stream_qos, to_ns)
 from scara_smc.setpoints import SetpointBuffer
@@ -83,11 +84,16 @@ class ControllerNode(Node):
         for msg in (self._force, self._sliding, self._error):
             msg.header.frame_id = frame
         self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
-                           held_setpoints=0, no_setpoint=0, gain_changes=0)
+                           held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0)
         self._compute_s = []
         self._last_rejection = ''
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=steady_clock())
+        self._state_timeout = values['state_timeout_periods'] * values['period']
+        self._last_state_at: float | None = None
+        self._stale = False
+        if not self._lock_step:
+            self.create_timer(values['period'], self._check_input, clock=steady_clock())
         self.get_logger().info(f"{values['control_law']} in {values['time_mode']}; commands on "
                                f'{COMMAND_TOPICS[interface]} ({interface})')
 
@@ -126,7 +132,23 @@ class ControllerNode(Node):
                 self._pending = None
                 self._control(msg, setpoint)
 
+    def _check_input(self) -> None:
+        """real_time: report stale joint states (the law runs only in answer to a state)."""
+        if self._last_state_at is None:
+            return
+        stale = time.monotonic() - self._last_state_at > self._state_timeout
+        if stale and not self._stale:
+            self.get_logger().warn(f'no joint state for {self._state_timeout * 1e3:.0f} ms: '
+                                   'input stale, not commanding')
+            self._stale = True
+            self._stats['stale_events'] += 1
+            self._publish_diagnostics()
+
     def _on_joint_state(self, msg: JointState) -> None:
+        self._last_state_at = time.monotonic()
+        if self._stale:
+            self._stale = False
+            self.get_logger().info('joint states are back: commanding')
         if not self._gate.is_open():  # first state: wait until every reader is matched
             self._gate.when_open(lambda: self._on_joint_state(msg))
             return
@@ -191,9 +213,12 @@ class ControllerNode(Node):
             self._compute_s = self._compute_s[-1:]
         stats.update({name: str(self._values[name]) for name in self._values
                       if name.startswith(self._gain_prefix)})
-        level = WARN if stats['rejected_states'] else OK
+        stats['input_stale'] = self._stale
+        level = ERROR if self._stale else WARN if stats['rejected_states'] else OK
+        message = ('input stale: no joint states' if self._stale
+                   else self._values['control_law'])
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
-            ('controller: loop', level, f"{self._values['control_law']}", stats)]))
+            ('controller: loop', level, message, stats)]))
 
 
 def main(args=None) -> int:

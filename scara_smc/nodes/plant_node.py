@@ -13,6 +13,9 @@ Subscribes
   effort_controller/commands (std_msgs/Float64MultiArray)   command_interface: float64_multi_array
 Services
   ~/start (std_srvs/Trigger)                          start the experiment (autostart: false)
+
+In real time, no valid command for command_timeout_periods periods sets the torque to zero
+(safe torque off, reported on /diagnostics) until commands come back.
 """
 from __future__ import annotations
 
@@ -95,8 +98,11 @@ class PlantNode(Node):
         self._ready_since: float | None = None
         self._stats = dict(commands=0, rejected_commands=0, stale_commands=0,
                            saturated_samples=0, late_periods=0, answered_in_time=0,
-                           late_commands=0)
+                           late_commands=0, torque_off_periods=0)
         self._held_stamp = -1
+        self._torque_off = False
+        self._command_at = 0.0
+        self._command_timeout = values['command_timeout_periods'] * self._period
         self._latencies: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
         self._intervals: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
         self._last_rejection = ''
@@ -155,6 +161,7 @@ class PlantNode(Node):
     def _first_sample(self) -> None:
         self.get_logger().info('starting the experiment')
         self._started_at = time.monotonic()
+        self._command_at = self._started_at
         self._publish_sample()
         if not self._lock_step:
             self._last_tick = self._started_at
@@ -250,6 +257,10 @@ class PlantNode(Node):
             return
         self._stats['commands'] += 1
         self._held_command = torque
+        self._command_at = time.monotonic()
+        if self._torque_off:
+            self._torque_off = False
+            self.get_logger().info('commands are back: torque on')
         if stamp is None or stamp == self._awaiting_stamp:
             self._latencies.append(time.monotonic() - self._published_at)
             self._stats['answered_in_time'] += 1
@@ -270,6 +281,14 @@ class PlantNode(Node):
         if self._sample == self._last_sample:
             self._finish()
             return
+        if now - self._command_at > self._command_timeout and not self._torque_off:
+            self._torque_off = True
+            self._held_command = (0.0, 0.0)
+            self.get_logger().warn(
+                f'no valid command for {self._command_timeout * 1e3:.0f} ms '
+                '(command_timeout_periods): safe torque off')
+        if self._torque_off:
+            self._stats['torque_off_periods'] += 1
         self._advance(self._held_command, interval)
         self._publish_sample(interval)
 
@@ -310,9 +329,12 @@ class PlantNode(Node):
     def _publish_diagnostics(self, level=None, message: str | None = None) -> None:
         stats = self.loop_statistics()
         if level is None:
-            level = WARN if (stats['rejected_commands'] or stats['late_periods']) else OK
+            level = WARN if (stats['rejected_commands'] or stats['late_periods']
+                             or self._torque_off) else OK
             message = ('complete' if self._finished else 'waiting to start'
-                       if self._sample < 0 else 'running')
+                       if self._sample < 0 else 'safe torque off: no commands'
+                       if self._torque_off else 'running')
+        stats['torque_off'] = self._torque_off
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostic_array(stamp, [('plant: loop', level, message, stats)]))
 
