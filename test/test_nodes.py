@@ -84,9 +84,10 @@ def test_live_gain_change_takes_effect_and_out_of_bounds_is_refused(tmp_path):
         for k in range(2):
             pose = PoseStamped()
             pose.header.stamp = to_time(k * 1_000_000)
+            pose.header.frame_id = 'base_link'
             pose.pose.position.x, pose.pose.position.y = x[0] + 1e-3, x[1] - 1e-3
             twist = TwistStamped()
-            twist.header.stamp = pose.header.stamp
+            twist.header = pose.header
             probe.poses.publish(pose)
             probe.twists.publish(twist)
 
@@ -201,7 +202,8 @@ def test_colcon_build_installs_executables_that_start(tmp_path):
     watcher = Node('install_watcher')
     try:
         deadline = time.monotonic() + 30
-        while watcher.count_publishers('/setpoint/pose') < 1:
+        while not any(i.node_name == 'trajectory'
+                      for i in watcher.get_publishers_info_by_topic('/setpoint/pose')):
             assert proc.poll() is None, proc.stdout.read()
             assert time.monotonic() < deadline, 'installed trajectory node never appeared'
             rclpy.spin_once(watcher, timeout_sec=0.1)

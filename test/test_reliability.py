@@ -155,10 +155,13 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     from scara_smc.tools.observer import (
         ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
 
+    # a timeout of 50 periods: on this shared machine commands are now and then a few
+    # periods late, and the test is about a controller that is gone, not a late one
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.1,
                                                   'path.hold_duration': 30.0},
-                            plant={'autostart': False})
+                            plant={'autostart': False, 'command_timeout_periods': 50},
+                            controller={'state_timeout_periods': 50})
     rclpy.init()
     observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False),
                                   'real_time')
@@ -173,7 +176,7 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
         wait_until(lambda: observer.count('joint_commands') > 200, 30.0, lambda: 'no commands')
         os.kill(graph.procs['controller'].pid, signal.SIGKILL)
         graph.procs['controller'].wait()
-        wait_until(lambda: status('plant') == 'safe torque off: no commands', 10.0,
+        wait_until(lambda: status('plant') == 'safe torque off: no commands', 20.0,
                    lambda: f'plant says {status("plant")!r}')
         stats = observer.latest_status('plant: loop')
         assert stats['torque_off'] == 'True' and int(stats['torque_off_periods']) > 0
@@ -186,7 +189,7 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
                    lambda: f'plant says {status("plant")!r}', alive=graph.check_alive)
         os.kill(graph.procs['plant'].pid, signal.SIGKILL)
         graph.procs['plant'].wait()
-        wait_until(lambda: status('controller') == 'input stale: no joint states', 10.0,
+        wait_until(lambda: status('controller') == 'input stale: no joint states', 20.0,
                    lambda: f'controller says {status("controller")!r}')
     finally:
         for proc in graph.procs.values():

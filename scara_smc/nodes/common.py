@@ -294,6 +294,8 @@ def ordered_joint_values(names: Iterable[str], values: Iterable[float],
     names, values = list(names), list(values)
     if len(values) != len(names):
         raise MessageError(f'{len(names)} names but {len(values)} {field} values')
+    if any(names.count(joint) > 1 for joint in joint_names):
+        raise MessageError(f'joint names {names} repeat a joint')
     try:
         ordered = tuple(values[names.index(joint)] for joint in joint_names)
     except ValueError:
@@ -354,3 +356,12 @@ class MatchGate:
             waiting, self._waiting = self._waiting, []
             for callback in waiting:
                 callback()
+
+
+def checked_setpoint(frame_id: str, expected_frame: str, x: float, y: float) -> tuple[float, float]:
+    """A setpoint vector in the expected frame with finite values; MessageError otherwise."""
+    if frame_id != expected_frame:
+        raise MessageError(f"setpoint in frame '{frame_id}', expected '{expected_frame}'")
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise MessageError(f'non-finite setpoint ({x}, {y})')
+    return (x, y)

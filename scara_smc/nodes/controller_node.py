@@ -32,7 +32,7 @@ from scara_smc.nodes.common import (
     SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, ERROR, MessageError,
     apply_time_mode,
     check_parameter_changes, declare_node_parameters, diagnostic_array,
-    ordered_joint_values, plain, run_nodes, steady_clock, stream_qos, to_ns)
+    checked_setpoint, ordered_joint_values, plain, run_nodes, steady_clock, stream_qos, to_ns)
 from scara_smc.setpoints import SetpointBuffer
 
 
@@ -77,14 +77,15 @@ class ControllerNode(Node):
         self._setpoints = SetpointBuffer()
         self._pending = None  # (stamp, msg) waiting for its setpoint (lock_step)
         self._previous_stamp: int | None = None
-        frame = values['frame_id']
+        frame = self._frame = values['frame_id']
         self._force = WrenchStamped()
         self._sliding = Vector3Stamped()
         self._error = Vector3Stamped()
         for msg in (self._force, self._sliding, self._error):
             msg.header.frame_id = frame
         self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
-                           held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0)
+                           held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
+                           rejected_setpoints=0)
         self._compute_s = []
         self._last_rejection = ''
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
@@ -115,14 +116,28 @@ class ControllerNode(Node):
     # --- inputs -------------------------------------------------------------------------
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        self._setpoints.add_position(to_ns(msg.header.stamp),
-                                     (msg.pose.position.x, msg.pose.position.y))
-        self._serve_pending()
+        p = msg.pose.position
+        self._add_setpoint(self._setpoints.add_position, msg.header, p.x, p.y)
 
     def _on_twist(self, msg: TwistStamped) -> None:
-        self._setpoints.add_velocity(to_ns(msg.header.stamp),
-                                     (msg.twist.linear.x, msg.twist.linear.y))
+        v = msg.twist.linear
+        self._add_setpoint(self._setpoints.add_velocity, msg.header, v.x, v.y)
+
+    def _add_setpoint(self, add, header, x: float, y: float) -> None:
+        try:
+            value = checked_setpoint(header.frame_id, self._frame, x, y)
+        except MessageError as error:
+            self._reject('rejected_setpoints', 'setpoint', error)
+            return
+        add(to_ns(header.stamp), value)
         self._serve_pending()
+
+    def _reject(self, counter: str, what: str, error: Exception) -> None:
+        """Count a rejected message; log each distinct reason once."""
+        self._stats[counter] += 1
+        if str(error) != self._last_rejection:
+            self.get_logger().warn(f'{what} rejected: {error}')
+            self._last_rejection = str(error)
 
     def _serve_pending(self) -> None:
         if self._pending is not None:
@@ -172,17 +187,17 @@ class ControllerNode(Node):
 
     def _control(self, msg: JointState, setpoint) -> None:
         started = time.perf_counter()
+        stamp = msg.header.stamp
+        stamp_ns = to_ns(stamp)
         try:
             q = ordered_joint_values(msg.name, msg.position, self._joint_names, 'position')
             qd = ordered_joint_values(msg.name, msg.velocity, self._joint_names, 'velocity')
+            if self._previous_stamp is not None and stamp_ns <= self._previous_stamp:
+                raise MessageError(f'stamp {stamp_ns} ns is not after the last state\'s '
+                                   f'{self._previous_stamp} ns')
         except MessageError as error:
-            self._stats['rejected_states'] += 1
-            if str(error) != self._last_rejection:
-                self.get_logger().warn(f'joint state rejected: {error}')
-                self._last_rejection = str(error)
+            self._reject('rejected_states', 'joint state', error)
             return
-        stamp = msg.header.stamp
-        stamp_ns = to_ns(stamp)
         elapsed = None  # lock_step: exactly the period
         if not self._lock_step and self._previous_stamp is not None:
             elapsed = (stamp_ns - self._previous_stamp) * 1e-9
@@ -214,7 +229,8 @@ class ControllerNode(Node):
         stats.update({name: str(self._values[name]) for name in self._values
                       if name.startswith(self._gain_prefix)})
         stats['input_stale'] = self._stale
-        level = ERROR if self._stale else WARN if stats['rejected_states'] else OK
+        rejected = stats['rejected_states'] or stats['rejected_setpoints']
+        level = ERROR if self._stale else WARN if rejected else OK
         message = ('input stale: no joint states' if self._stale
                    else self._values['control_law'])
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [

@@ -1,0 +1,126 @@
+"""Property-based fuzzing of every message handler: bad messages are rejected and counted,
+never applied to the physics or sent to a motor."""
+import math
+
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from scara_smc.nodes.common import to_time
+from scara_smc.nodes.controller_node import ControllerNode
+from scara_smc.nodes.plant_node import PlantNode
+
+JOINTS = ['base_joint', 'elbow_joint']
+names = st.lists(st.sampled_from(JOINTS + ['wrist_joint', '']), max_size=4)
+numbers = st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=4)
+FUZZ = settings(max_examples=150, deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+def usable(joint_names, *fields) -> bool:
+    """The oracle: both joints named once each, every field as long as the names, finite."""
+    if not all(joint_names.count(j) == 1 for j in JOINTS):
+        return False
+    for values in fields:
+        if len(values) != len(joint_names):
+            return False
+        if not all(math.isfinite(values[joint_names.index(j)]) for j in JOINTS):
+            return False
+    return True
+
+
+@pytest.fixture(scope='module')
+def nodes():
+    rclpy.init()
+    overrides = [Parameter('required_subscriber', value='')]
+    plant = PlantNode(parameter_overrides=[*overrides, Parameter('autostart', value=False)])
+    controller = ControllerNode(parameter_overrides=overrides)
+    yield plant, controller
+    plant.destroy_node()
+    controller.destroy_node()
+    rclpy.try_shutdown()
+
+
+@FUZZ
+@given(joint_names=names, effort=numbers)
+def test_plant_rejects_unusable_joint_state_commands(nodes, joint_names, effort):
+    plant, _ = nodes
+    state, rejected = plant._state, plant._stats['rejected_commands']
+    plant._on_joint_state_command(JointState(name=joint_names, effort=effort))
+    assert plant._state == state  # nothing reaches the physics before the experiment starts
+    assert plant._stats['rejected_commands'] == rejected + (not usable(joint_names, effort))
+
+
+@FUZZ
+@given(data=numbers)
+def test_plant_rejects_unusable_array_commands(nodes, data):
+    plant, _ = nodes
+    rejected = plant._stats['rejected_commands']
+    plant._on_array_command(Float64MultiArray(data=data))
+    good = len(data) == 2 and all(math.isfinite(v) for v in data)
+    assert plant._stats['rejected_commands'] == rejected + (not good)
+
+
+stamps = iter(range(1, 10 ** 9))
+
+
+@FUZZ
+@given(joint_names=names, position=numbers, velocity=numbers)
+def test_controller_commands_only_on_usable_joint_states(nodes, joint_names, position,
+                                                         velocity):
+    _, controller = nodes
+    stamp = to_time(next(stamps) * 1_000_000)
+    for msg, value in ((PoseStamped(), 'pose'), (TwistStamped(), 'twist')):
+        msg.header.stamp, msg.header.frame_id = stamp, 'base_link'
+        if value == 'pose':
+            msg.pose.position.x, msg.pose.position.y = -0.3, 0.3
+            controller._on_pose(msg)
+        else:
+            controller._on_twist(msg)
+    controller._gate._open = True  # no subscribers here: let the first sample out
+    sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
+    controller._on_joint_state(JointState(header=PoseStamped().header.__class__(stamp=stamp),
+                                          name=joint_names, position=position,
+                                          velocity=velocity))
+    good = usable(joint_names, position, velocity)
+    assert controller._stats['samples'] == sent + good
+    assert controller._stats['rejected_states'] == rejected + (not good)
+
+
+@FUZZ
+@given(frame=st.sampled_from(['base_link', 'map', '', 'world']),
+       x=st.floats(allow_nan=True, allow_infinity=True), y=st.floats(allow_nan=True))
+def test_controller_rejects_setpoints_from_the_wrong_frame_or_not_finite(nodes, frame, x, y):
+    _, controller = nodes
+    rejected = controller._stats['rejected_setpoints']
+    msg = PoseStamped()
+    msg.header.stamp, msg.header.frame_id = to_time(10 ** 12 + next(stamps)), frame
+    msg.pose.position.x, msg.pose.position.y = x, y
+    controller._on_pose(msg)
+    good = frame == 'base_link' and math.isfinite(x) and math.isfinite(y)
+    assert controller._stats['rejected_setpoints'] == rejected + (not good)
+
+
+def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
+    _, controller = nodes
+    controller._gate._open = True
+    later = (next(stamps) + 1) * 1_000_000
+    for stamp in (later - 1_000_000, later):
+        controller._setpoints.add_position(stamp, (-0.3, 0.3))
+        controller._setpoints.add_velocity(stamp, (0.0, 0.0))
+
+    def state(stamp):
+        msg = JointState(name=JOINTS, position=[1.7, 1.6], velocity=[0.0, 0.0])
+        msg.header.stamp = to_time(stamp)
+        return msg
+
+    controller._on_joint_state(state(later))
+    sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
+    controller._on_joint_state(state(later - 1_000_000))
+    assert controller._stats['rejected_states'] == rejected + 1
+    assert controller._stats['samples'] == sent
