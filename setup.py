@@ -33,6 +33,7 @@ setup(
             'recorder = scara_smc.tools.recorder:main',
             'compare = scara_smc.tools.compare:main',
             'sweep = scara_smc.tools.sweep_cli:main',
+            'bag_recover = scara_smc.tools.bag_recover:main',
         ],
     },
 )

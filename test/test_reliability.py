@@ -6,9 +6,11 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from scara_smc import build, parameters
+from scara_smc.tools import bag_analysis
 
 BIN = Path(sys.executable).parent
 ENV = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
@@ -84,25 +86,47 @@ def test_bad_parameter_is_refused_in_one_line_naming_it(override, name):
     assert str(shown).split('.')[0] in message or repr(shown) in message
 
 
-def test_a_killed_experiment_leaves_no_node_behind(tmp_path):
+def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_path):
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'kill9', '--quiet', '--set', 'path.hold_duration=30.0'],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             env=ENV)
+    bag_file = tmp_path / 'kill9' / 'bag' / 'bag.mcap'
     nodes = []
-    deadline = time.monotonic() + 60
-    while len(nodes) < 3:
+    deadline = time.monotonic() + 90
+    # running, with at least two whole chunks (1 MiB each) written
+    while len(nodes) < 3 or not bag_file.is_file() or bag_file.stat().st_size < 2.2 * 2 ** 20:
         assert proc.poll() is None and time.monotonic() < deadline
         nodes = [int(p.name) for p in Path('/proc').iterdir() if p.name.isdigit()
                  and _parent(int(p.name)) == proc.pid]
         time.sleep(0.05)
-    time.sleep(2.0)  # running
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     deadline = time.monotonic() + 15
     while any(_alive(pid) for pid in nodes):
         assert time.monotonic() < deadline, 'a node outlived the killed experiment'
         time.sleep(0.1)
+
+    bag = bag_file.parent
+    assert not (bag / 'metadata.yaml').exists()
+    done = subprocess.run([str(BIN / 'bag_recover'), str(bag)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    recovered = bag.with_name('bag_recovered')
+    record = bag_analysis.read_record(recovered)  # the standard reader opens it
+    samples = len(record.t)
+    assert samples >= 1000  # two chunks hold about 1.8 s of the experiment
+    # nothing lost before the end: consecutive samples, each with its command and setpoint
+    assert np.allclose(np.diff(record.t), 1e-3)
+    counts = {topic.lstrip('/'): n for topic, n in record.counts.items()}
+    assert abs(counts['joint_commands'] - samples) <= 1
+    assert counts['setpoint/pose'] >= samples
+    assert np.isfinite(record.torque[:-1]).all() and np.isfinite(record.x_desired).all()
+    assert record.parameters is not None  # the run's parameters.yaml went into the bag
+    assert record.parameters['plant']['path.hold_duration'] == 30.0
+    again = subprocess.run([str(BIN / 'bag_recover'), str(recovered)], capture_output=True,
+                           text=True, timeout=60)
+    assert again.returncode == 2 and 'nothing to recover' in again.stderr
 
 
 def _parent(pid: int) -> int:

@@ -193,8 +193,10 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
-# At exit, longest wait for subscribers to acknowledge the last messages, s.
+# At exit, longest wait for subscribers to acknowledge the last messages, s; shorter when
+# the supervising process (and the recorder inside it) is gone.
 _FLUSH_TIMEOUT = 10.0
+_ORPHAN_FLUSH_TIMEOUT = 1.0
 # Set by the experiment tool: nodes stop when that process is gone (even after a SIGKILL).
 SUPERVISOR_ENV = 'SCARA_SMC_SUPERVISOR_PID'
 
@@ -241,6 +243,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     for node in nodes:
         executor.add_node(node)
     supervisor = _supervisor_pid()
+    flush_timeout = _FLUSH_TIMEOUT
     try:
         # EventsExecutor.spin() of rclpy 7.1 does not run timers and ignores SIGINT; its
         # spin_once() does both, so the loop is driven from here.
@@ -252,22 +255,24 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
                 if not _process_exists(supervisor):
                     print(f'{nodes[0].get_name()}: supervising process {supervisor} is gone; '
                           'stopping', file=sys.stderr, flush=True)
+                    flush_timeout = _ORPHAN_FLUSH_TIMEOUT
                     break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         code = max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
         if rclpy.ok():
-            flush_publishers(nodes)
+            flush_publishers(nodes, flush_timeout)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
 
 
-def flush_publishers(nodes: list[Node]) -> None:
-    """Wait (bounded) until every reliable subscriber acknowledged what was published."""
-    deadline = time.monotonic() + _FLUSH_TIMEOUT
+def flush_publishers(nodes: list[Node], timeout: float = _FLUSH_TIMEOUT) -> None:
+    """Wait up to ``timeout`` s until every reliable subscriber acknowledged what was
+    published."""
+    deadline = time.monotonic() + timeout
     for node in nodes:
         for publisher in node.publishers:
             left = deadline - time.monotonic()

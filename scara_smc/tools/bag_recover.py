@@ -1,0 +1,187 @@
+"""bag_recover: rebuild a complete rosbag2 from the MCAP file of a recording that was killed.
+
+A recording stopped by SIGKILL (or a power cut) leaves an MCAP file without its summary and
+a bag folder without ``metadata.yaml``: ``ros2 bag info`` and the ``rosbags`` reader refuse
+it. What it holds is still sound up to the last chunk written: the recorder (rosbags) keeps
+messages in a pending chunk of up to 1 MiB and writes each chunk whole, so a kill loses the
+pending chunk (about 0.9 s of the paper's experiment at 1.1 MB/s) and nothing before it.
+
+This tool reads the file record by record (``mcap``'s stream reader, which needs no summary),
+stops at the first truncated or damaged record, and writes every message before it, with its
+topic, type, message definition and offered QoS, into a new, closed bag. If the bag lies in
+an ``experiment`` run folder, the run's parameters.yaml is stored in the new bag like the
+experiment does, so ``report`` reads it as any other run.
+
+Run: ``bag_recover runs/NAME/bag`` -> ``runs/NAME/bag_recovered`` (``-o`` to choose).
+"""
+from __future__ import annotations
+
+import argparse
+import struct
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.metadata import parse_qos
+from rosbags.typesys import Stores, get_typestore
+
+from scara_smc import parameters
+from scara_smc.tools.bag_analysis import PARAMETERS_KEY
+from scara_smc.tools.recorder import BAG_VERSION
+
+RUN_PARAMETERS_FILE = 'parameters.yaml'  # written by experiment beside bag/
+
+
+@dataclass
+class Recovery:
+    """What was read from the damaged file and written to the new bag."""
+
+    source: Path
+    output: Path
+    bytes_total: int
+    bytes_readable: int
+    counts: dict[str, int] = field(default_factory=dict)
+    first_ns: int | None = None
+    last_ns: int | None = None
+    stopped_by: str = ''  # why reading stopped early ('' when the file ended cleanly)
+
+    @property
+    def messages(self) -> int:
+        return sum(self.counts.values())
+
+    @property
+    def duration_s(self) -> float:
+        if self.first_ns is None or self.last_ns is None:
+            return 0.0
+        return (self.last_ns - self.first_ns) * 1e-9
+
+
+class RecoveryError(RuntimeError):
+    """The bag cannot be recovered; the text says why."""
+
+
+def mcap_file(bag: Path) -> Path:
+    """The one .mcap file of a bag folder (or ``bag`` itself if it is a file)."""
+    bag = Path(bag)
+    if bag.is_file():
+        return bag
+    files = sorted(bag.glob('*.mcap'))
+    if len(files) != 1:
+        raise RecoveryError(f'{bag}: expected one .mcap file, found {len(files)}')
+    return files[0]
+
+
+def run_parameters(bag: Path) -> dict | None:
+    """Every node's values from the experiment run folder holding ``bag``, if there is one."""
+    folder = Path(bag).resolve()
+    folder = folder.parent if folder.is_dir() else folder.parent.parent
+    path = folder / RUN_PARAMETERS_FILE
+    return parameters.read_parameter_file(path) if path.is_file() else None
+
+
+def recover(bag: Path, output: Path) -> Recovery:
+    """Write every readable message of the (killed) recording ``bag`` into a new bag ``output``.
+
+    Messages keep their log times and CDR bytes. Raises RecoveryError if ``output`` exists or
+    nothing can be read.
+    """
+    source = mcap_file(bag)
+    output = Path(output)
+    if output.exists():
+        raise RecoveryError(f'{output} exists: choose another output folder')
+    result = Recovery(source, output, bytes_total=source.stat().st_size, bytes_readable=0)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    connections: dict[int, object] = {}
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    writer = Writer(output, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+    values = run_parameters(bag)
+    if values is not None:
+        writer.set_custom_data(PARAMETERS_KEY, yaml.safe_dump(values, sort_keys=True))
+    writer.set_custom_data('scara_smc.recovered_from', str(source))
+    writer.open()
+    try:
+        with source.open('rb') as stream:
+            records = StreamReader(stream, validate_crcs=True).records
+            while True:
+                try:
+                    record = next(records)
+                except StopIteration:
+                    break
+                except (McapError, EOFError, ValueError, KeyError, struct.error) as error:
+                    result.stopped_by = f'{type(error).__name__}: {error}'.rstrip(': ')
+                    break
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    if record.channel_id not in connections:
+                        connections[record.channel_id] = _connection(
+                            writer, channels[record.channel_id], schemas, typestore)
+                    topic = channels[record.channel_id].topic
+                    writer.write(connections[record.channel_id], record.log_time, record.data)
+                    result.counts[topic] = result.counts.get(topic, 0) + 1
+                    result.first_ns = (record.log_time if result.first_ns is None
+                                       else min(result.first_ns, record.log_time))
+                    result.last_ns = (record.log_time if result.last_ns is None
+                                      else max(result.last_ns, record.log_time))
+                    result.bytes_readable = stream.tell()
+        for channel_id, channel in channels.items():  # topics that had no message yet
+            if channel_id not in connections:
+                connections[channel_id] = _connection(writer, channel, schemas, typestore)
+    finally:
+        writer.close()
+    if not result.messages:
+        raise RecoveryError(f'{source}: no readable message '
+                            f'({result.stopped_by or "the file holds none"})')
+    return result
+
+
+def _connection(writer: Writer, channel: Channel, schemas: dict[int, Schema], typestore):
+    schema = schemas.get(channel.schema_id)
+    if schema is None:
+        raise RecoveryError(f"topic '{channel.topic}': its schema {channel.schema_id} is not "
+                            'in the readable part of the file')
+    qos = parse_qos(channel.metadata['offered_qos_profiles']) if channel.metadata.get(
+        'offered_qos_profiles') else []
+    return writer.add_connection(channel.topic, schema.name, msgdef=schema.data.decode(),
+                                 rihs01=typestore.hash_rihs01(schema.name)
+                                 if schema.name in typestore.fielddefs else None,
+                                 offered_qos_profiles=qos)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='bag_recover', description=__doc__.splitlines()[0])
+    parser.add_argument('bag', type=Path, help='bag folder (or .mcap file) of a killed recording')
+    parser.add_argument('-o', '--output', type=Path,
+                        help='new bag folder (default: BAG_recovered beside BAG)')
+    args = parser.parse_args(argv)
+    if args.bag.is_dir() and (args.bag / 'metadata.yaml').is_file():
+        print(f'bag_recover: {args.bag} is complete (it has metadata.yaml): nothing to recover',
+              file=sys.stderr)
+        return 2
+    output = args.output or args.bag.resolve().with_name(args.bag.resolve().stem + '_recovered')
+    try:
+        result = recover(args.bag, output)
+    except (RecoveryError, OSError) as error:
+        print(f'bag_recover: {error}', file=sys.stderr)
+        return 1
+    lost = result.bytes_total - result.bytes_readable
+    print(f'bag_recover: {result.messages} messages, {result.duration_s:.3f} s of recording, '
+          f'into {result.output}')
+    for topic, count in sorted(result.counts.items()):
+        print(f'  {topic}: {count}')
+    print(f'  read {result.bytes_readable} of {result.bytes_total} bytes; {lost} bytes after '
+          'the last whole message were unreadable'
+          + (f' ({result.stopped_by})' if result.stopped_by else ''))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

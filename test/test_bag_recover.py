@@ -1,0 +1,102 @@
+"""bag_recover on MCAP files cut where a SIGKILL would leave them (no ROS needed)."""
+import shutil
+
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from scara_smc.tools import bag_recover
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+JointState = TYPESTORE.types['sensor_msgs/msg/JointState']
+Header = TYPESTORE.types['std_msgs/msg/Header']
+Time = TYPESTORE.types['builtin_interfaces/msg/Time']
+
+
+def _state(k: int):
+    import numpy as np
+    return JointState(header=Header(stamp=Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000),
+                                    frame_id=''),
+                      name=['base_joint', 'elbow_joint'], position=np.array([k * 1e-3, 1.0]),
+                      velocity=np.zeros(2), effort=np.zeros(2))
+
+
+def _write_bag(path, messages: int):
+    """A complete bag of ``messages`` joint states; returns the byte size of one chunk."""
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection('/joint_states', 'sensor_msgs/msg/JointState',
+                                           typestore=TYPESTORE)
+        for k in range(messages):
+            raw = TYPESTORE.serialize_cdr(_state(k), 'sensor_msgs/msg/JointState')
+            writer.write(connection, k * 1_000_000, raw)
+    return path / f'{path.name}.mcap'
+
+
+def _stamps(bag):
+    with AnyReader([bag], default_typestore=TYPESTORE) as reader:
+        return [reader.deserialize(raw, c.msgtype).header.stamp.sec * 10 ** 9
+                + reader.deserialize(raw, c.msgtype).header.stamp.nanosec
+                for c, _, raw in reader.messages()]
+
+
+def _killed_copy(source_file, tmp_path, keep_bytes: int):
+    """The bag as a kill leaves it: no metadata.yaml, the file cut after ``keep_bytes``."""
+    killed = tmp_path / 'killed'
+    killed.mkdir()
+    data = source_file.read_bytes()[:keep_bytes]
+    (killed / 'killed.mcap').write_bytes(data)
+    return killed
+
+
+@pytest.fixture(scope='module')
+def complete(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bags') / 'complete'
+    return _write_bag(path, 20_000)  # ~3.3 MB: three chunks of 1 MiB
+
+
+def _chunk_ends(mcap_path):
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    ends, counts = [], []
+    with mcap_path.open('rb') as f:
+        for record in StreamReader(f, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                ends.append(f.tell())
+                counts.append(record.message_end_time // 1_000_000 + 1)
+    return ends, counts
+
+
+@pytest.mark.parametrize('cut', ['inside_second_chunk', 'after_second_chunk', 'end_magic'])
+def test_every_message_of_the_whole_chunks_comes_back(complete, tmp_path, cut):
+    ends, counts = _chunk_ends(complete)
+    assert len(ends) >= 3
+    keep, expected = {'inside_second_chunk': (ends[1] - 1000, counts[0]),
+                      'after_second_chunk': (ends[1] + 5, counts[1]),
+                      'end_magic': (complete.stat().st_size - 3, 20_000)}[cut]
+    killed = _killed_copy(complete, tmp_path, keep)
+    result = bag_recover.recover(killed, tmp_path / 'out')
+    assert result.counts == {'/joint_states': expected}
+    assert _stamps(tmp_path / 'out') == [k * 1_000_000 for k in range(expected)]
+    assert (tmp_path / 'out' / 'metadata.yaml').is_file()
+    if cut != 'end_magic':
+        assert result.stopped_by  # the cut is reported
+
+
+def test_nothing_readable_is_an_error(complete, tmp_path):
+    killed = _killed_copy(complete, tmp_path, 200)  # header and part of the first chunk
+    with pytest.raises(bag_recover.RecoveryError, match='no readable message'):
+        bag_recover.recover(killed, tmp_path / 'out')
+
+
+def test_cli_refuses_a_complete_bag_and_an_existing_output(complete, tmp_path, capfd):
+    assert bag_recover.main([str(complete.parent)]) == 2
+    assert 'nothing to recover' in capfd.readouterr().err
+    killed = _killed_copy(complete, tmp_path, complete.stat().st_size // 2)
+    (tmp_path / 'taken').mkdir()
+    assert bag_recover.main([str(killed), '-o', str(tmp_path / 'taken')]) == 1
+    assert 'exists' in capfd.readouterr().err
+    assert bag_recover.main([str(killed)]) == 0
+    out = capfd.readouterr().out
+    assert '/joint_states:' in out and (tmp_path / 'killed_recovered' / 'metadata.yaml').is_file()
+    shutil.rmtree(tmp_path / 'killed_recovered')
