@@ -6,7 +6,7 @@ statistics: the share of periods whose command (answering sample k) reached the 
 sample k+1, state-to-command latency p50/p99/max, the period's mean, spread and maximum, and
 the CPU time each process used per second.
 
-Run: .venv/bin/python bench/realtime.py [--seconds 10] [--composed]
+Run: .venv/bin/python bench/realtime.py [--seconds 10] [--composed] [--evaluation-every N]
 Targets: in time >= 99.5 %, latency p99 <= 500 us.
 """
 from __future__ import annotations
@@ -22,8 +22,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=10.0)
     parser.add_argument('--composed', action='store_true')
+    parser.add_argument('--evaluation-every', type=int, default=1,
+                        help='evaluation_period_samples (1: every topic on every sample)')
     args = parser.parse_args()
-    print(f'machine: {benchlib.machine()}')
+    print(f'machine: {benchlib.machine()}; evaluation topics on every '
+          f'{args.evaluation_every} sample(s)' + ('; composed' if args.composed else ''))
     hold = args.seconds - 2.0
     cpu: dict[str, float] = {}
 
@@ -38,6 +41,7 @@ def main() -> None:
     runs = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
     facts = benchlib.run_experiment(runs, 'rt', '--no-report', '--set', 'time_mode=real_time',
                                     '--set', f'path.hold_duration={hold}',
+                                    '--set', f'evaluation_period_samples={args.evaluation_every}',
                                     *(['--composed'] if args.composed else []), watch=watch)
     loop = facts['plant_loop']
     wall = facts['wall_time_s']

@@ -54,6 +54,18 @@ diagnostics_period:
   at_most: 3600.0
   description: Wall-clock interval between loop statistics on /diagnostics.
 
+evaluation_period_samples:
+  type: integer
+  nodes: [plant, controller]
+  unit: samples
+  at_least: 1
+  at_most: 1000
+  description: >
+    plant/true_joint_states and the controller's force, sliding_surface and tracking_error
+    are published on every n-th sample (1 = every sample). The loop itself (joint_states,
+    setpoints, commands) is never thinned; report then takes the tip from the encoders and
+    F from the commands (tau = J^T F), and a period costs four publications fewer.
+
 arm.p1:
   type: double
   nodes: [plant, controller]
@@ -291,6 +303,17 @@ late_period_tolerance:
   at_most: 100.0
   description: >-
     real_time: a period counts as late when it lasts longer than (1 + this fraction) periods.
+
+clock_period_samples:
+  type: integer
+  nodes: [plant, trajectory]
+  unit: samples
+  at_least: 1
+  at_most: 1000
+  description: >-
+    lock_step: /clock is published on every n-th sample (1 = every sample). Nodes take their
+    time from the stamps, not from /clock; fewer clock messages make a period cheaper.
+    lookahead_samples must be at least this.
 
 lookahead_samples:
   type: integer

@@ -13,6 +13,8 @@
     frame_id: base_link
     diagnostics_period: 1.0             # s of wall time between /diagnostics
     required_subscriber: ''             # node that must be subscribed before sample 0
+    evaluation_period_samples: 1        # true state, F, sigma, e on every n-th sample
+    clock_period_samples: 1             # lock_step: /clock on every n-th sample
     arm:                                # the arm as known to the controller and the plant
       p1: 3.1877                        # kg m^2, eq. (38)
       p2: 0.1168                        # kg m^2

@@ -70,6 +70,17 @@ def sample_count(period: float, duration: float) -> int:
     return count
 
 
+def lookahead_samples(values: Values) -> int:
+    """Setpoints published ahead of the clock; at least one clock period, else the controller
+    would wait for a setpoint that comes only with a clock message that never comes."""
+    lookahead, clock_every = values['lookahead_samples'], values['clock_period_samples']
+    if lookahead < clock_every:
+        raise ParameterError(
+            f"parameter 'lookahead_samples' = {lookahead}: must be at least "
+            f'clock_period_samples = {clock_every} (setpoints must reach the next clock)')
+    return lookahead
+
+
 def sample_time(k: int, period: float) -> float:
     """Time of sample k, s: k T."""
     return k * period

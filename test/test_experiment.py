@@ -5,9 +5,12 @@ import os
 import signal
 import subprocess
 import sys
+import dataclasses
+import math
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -16,6 +19,8 @@ from rosbags.highlevel import AnyReader
 from scara_smc import parameters
 from scara_smc.simulate import experiment_metrics, simulate
 from scara_smc.tools import experiment
+from scara_smc.tools.bag_analysis import (
+    read_record, record_parameters, task_forces)
 
 BIN = Path(sys.executable).parent
 # Each experiment claims a ROS domain of its own (as it does for users who set none): a node
@@ -115,6 +120,40 @@ def test_report_regenerates_from_the_bag_alone(default_run, tmp_path):
     again = json.loads((tmp_path / 'metrics.json').read_text())
     first = json.loads((run_dir / 'metrics.json').read_text())
     assert again['tracking_error_m'] == first['tracking_error_m']
+
+
+def test_forces_solved_from_the_commands_equal_the_force_topic(default_run):
+    run_dir, _ = default_run
+    record = read_record(run_dir / 'bag')
+    values = record_parameters(record)
+    solved = task_forces(dataclasses.replace(record, force=None), values)
+    both = ~(np.isnan(solved).any(axis=1) | np.isnan(record.force).any(axis=1))
+    assert both.sum() >= len(record.t) - 1
+    assert np.abs(solved[both] - record.force[both]).max() < 1e-6 * np.abs(record.force).max()
+
+
+def test_thinned_evaluation_and_clock_topics_keep_the_loop_and_the_metrics(default_run, tmp_path):
+    every = 10
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                           'thin', '--quiet', '--composed', '--set',
+                           f'evaluation_period_samples={every}', '--set',
+                           f'clock_period_samples={every}'],
+                          capture_output=True, text=True, timeout=300, env=ENV)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    samples = len(simulate(parameters.graph_values()).t)
+    with AnyReader([tmp_path / 'thin' / 'bag']) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    for topic in PER_PERIOD:
+        thinned = topic.startswith(('/plant/', '/controller/', '/clock'))
+        assert counts[topic] == (math.ceil(samples / every) if thinned else samples), topic
+    thin = json.loads((tmp_path / 'thin' / 'metrics.json').read_text())
+    full = json.loads((default_run[0] / 'metrics.json').read_text())
+    # the same loop: identical torques; the tip from the encoders is within their resolution
+    for key in ('torque_total_variation_Nm_per_s', 'peak_abs_torque_Nm', 'peak_abs_force_N'):
+        assert thin[key] == pytest.approx(full[key], rel=1e-6)
+    for name in ('rms', 'max'):
+        assert thin['tracking_error_m'][name] == pytest.approx(
+            full['tracking_error_m'][name], abs=2e-5)
 
 
 def test_a_node_that_fails_to_start_fails_the_experiment(tmp_path, monkeypatch, capfd):

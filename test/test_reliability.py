@@ -56,6 +56,9 @@ BAD = [
     ({'tip_disturbance_profile': 'square'}, 'tip_disturbance_profile'),
     ({'lock_step_timeout': 0.0}, 'lock_step_timeout'),
     ({'lookahead_samples': 0}, 'lookahead_samples'),
+    ({'clock_period_samples': 0}, 'clock_period_samples'),
+    ({'clock_period_samples': 100}, 'lookahead_samples'),  # setpoints would stop short
+    ({'evaluation_period_samples': 0}, 'evaluation_period_samples'),
 ]
 
 
@@ -64,6 +67,7 @@ def check_everything(values):
     build.initial_state(values['plant'])
     build.path(values['trajectory'])
     build.path(values['plant'])
+    build.lookahead_samples(values['trajectory'])
     build.control_law(values['controller'])
     build.tip_disturbance(values['plant'])
     build.measurement_delay(values['plant'])

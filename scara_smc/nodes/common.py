@@ -3,6 +3,7 @@ names, stamps, diagnostics and the process entry point."""
 from __future__ import annotations
 
 import array
+import gc
 import math
 import os
 import signal
@@ -242,6 +243,10 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
+    # Everything built so far lives as long as the process: keep it out of the cyclic
+    # collector's generations, so that a collection during the loop scans only new objects.
+    gc.collect()
+    gc.freeze()
     supervisor = _supervisor_pid()
     flush_timeout = _FLUSH_TIMEOUT
     try:
@@ -287,6 +292,39 @@ def flush_publishers(nodes: list[Node], timeout: float = _FLUSH_TIMEOUT) -> None
 def apply_time_mode(node: Node, time_mode: str) -> None:
     """lock_step runs every node on simulated time from /clock; real_time on the wall clock."""
     node.set_parameters([Parameter('use_sim_time', value=time_mode == 'lock_step')])
+
+
+class RateLimitedLog:
+    """Logs each kind of loop event at most once per ``interval`` s and counts the rest.
+
+    rclpy's logger inspects the caller's frame on every call, throttled or not (about
+    0.2-0.3 ms here): called from a 1 kHz loop it would itself make the periods late that
+    the watchdogs then report. The check here costs a dictionary lookup.
+    """
+
+    def __init__(self, logger, interval: float = 1.0) -> None:
+        self._logger = logger
+        self._interval = interval
+        self._last: dict[str, float] = {}
+        self._held: dict[str, int] = {}
+
+    def __call__(self, severity: str, event: str, message: str) -> None:
+        """Log ``message`` (``severity``: info, warning, error) unless ``event`` was logged
+        less than ``interval`` s ago; a later message says how many were held back."""
+        now = time.monotonic()
+        if now - self._last.get(event, -math.inf) < self._interval:
+            self._held[event] = self._held.get(event, 0) + 1
+            return
+        self._last[event] = now
+        held = self._held.pop(event, 0)
+        text = message + (f' ({held} more since the last such message)' if held else '')
+        # one call site per severity: rclpy refuses two severities from the same line
+        if severity == 'info':
+            self._logger.info(text)
+        elif severity == 'warning':
+            self._logger.warning(text)
+        else:
+            self._logger.error(text)
 
 
 class MessageError(ValueError):

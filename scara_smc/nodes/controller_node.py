@@ -11,6 +11,8 @@ Publishes (one message per joint state, stamped with the state's stamp)
   controller/sliding_surface (geometry_msgs/Vector3Stamped)  sigma, m/s (z = 0)
   controller/tracking_error (geometry_msgs/Vector3Stamped)   e = x_d - x from the encoders, m
   /diagnostics (diagnostic_msgs/DiagnosticArray)  loop statistics
+The force, sliding_surface and tracking_error go out on every evaluation_period_samples-th
+sample only; the command on every one.
 The gains of every law (<law>.*) can be changed while running (ros2 param set); those of the
 running law take effect at the next sample. A value outside its definition is refused with
 the reason.
@@ -28,7 +30,7 @@ from std_msgs.msg import Float64MultiArray
 from scara_smc import build
 from scara_smc.nodes.common import (
     COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
-    MatchGate,
+    MatchGate, RateLimitedLog,
     SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, ERROR, MessageError,
     apply_time_mode,
     check_parameter_changes, declare_node_parameters, diagnostic_array,
@@ -62,6 +64,7 @@ class ControllerNode(Node):
                                                       COMMAND_TOPICS[interface], qos)
             self._command = Float64MultiArray()
         self._joint_state_command = interface == 'joint_state'
+        self._evaluation_every = values['evaluation_period_samples']
         self._force_pub = self.create_publisher(WrenchStamped, FORCE, qos)
         self._sliding_pub = self.create_publisher(Vector3Stamped, SLIDING_SURFACE, qos)
         self._error_pub = self.create_publisher(Vector3Stamped, TRACKING_ERROR, qos)
@@ -87,7 +90,7 @@ class ControllerNode(Node):
                            held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
                            rejected_setpoints=0)
         self._compute_s = []
-        self._last_rejection = ''
+        self._events = RateLimitedLog(self.get_logger())
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=steady_clock())
         self._state_timeout = values['state_timeout_periods'] * values['period']
@@ -133,11 +136,9 @@ class ControllerNode(Node):
         self._serve_pending()
 
     def _reject(self, counter: str, what: str, error: Exception) -> None:
-        """Count a rejected message; log each distinct reason once."""
+        """Count a rejected message; log at most one reason a second per kind of message."""
         self._stats[counter] += 1
-        if str(error) != self._last_rejection:
-            self.get_logger().warn(f'{what} rejected: {error}')
-            self._last_rejection = str(error)
+        self._events('warning', counter, f'{what} rejected: {error}')
 
     def _serve_pending(self) -> None:
         if self._pending is not None:
@@ -153,8 +154,8 @@ class ControllerNode(Node):
             return
         stale = time.monotonic() - self._last_state_at > self._state_timeout
         if stale and not self._stale:
-            self.get_logger().warn(f'no joint state for {self._state_timeout * 1e3:.0f} ms: '
-                                   'input stale, not commanding')
+            self._events('warning', 'stale', f'no joint state for '
+                         f'{self._state_timeout * 1e3:.0f} ms: input stale, not commanding')
             self._stale = True
             self._stats['stale_events'] += 1
             self._publish_diagnostics()
@@ -163,7 +164,7 @@ class ControllerNode(Node):
         self._last_state_at = time.monotonic()
         if self._stale:
             self._stale = False
-            self.get_logger().info('joint states are back: commanding')
+            self._events('info', 'fresh', 'joint states are back: commanding')
         if not self._gate.is_open():  # first state: wait until every reader is matched
             self._gate.when_open(lambda: self._on_joint_state(msg))
             return
@@ -209,6 +210,13 @@ class ControllerNode(Node):
         else:
             self._command.data = out.torque
         self._command_pub.publish(self._command)
+        if self._stats['samples'] % self._evaluation_every == 0:
+            self._publish_evaluation(stamp, out)
+        self._setpoints.discard_before(stamp_ns)
+        self._stats['samples'] += 1
+        self._compute_s.append(time.perf_counter() - started)
+
+    def _publish_evaluation(self, stamp, out) -> None:
         self._force.header.stamp = self._sliding.header.stamp = self._error.header.stamp = stamp
         self._force.wrench.force.x, self._force.wrench.force.y = out.force
         self._sliding.vector.x, self._sliding.vector.y = out.sliding
@@ -216,9 +224,6 @@ class ControllerNode(Node):
         self._force_pub.publish(self._force)
         self._sliding_pub.publish(self._sliding)
         self._error_pub.publish(self._error)
-        self._setpoints.discard_before(stamp_ns)
-        self._stats['samples'] += 1
-        self._compute_s.append(time.perf_counter() - started)
 
     def _publish_diagnostics(self) -> None:
         stats = dict(self._stats)

@@ -1,11 +1,13 @@
 """plant: the simulated arm, its amplifiers and its encoders.
 
 Publishes (every period)
-  /clock (rosgraph_msgs/Clock)                        lock_step only: simulated time
+  /clock (rosgraph_msgs/Clock)                        lock_step only: simulated time, on
+                                                      every clock_period_samples-th sample
   joint_states (sensor_msgs/JointState)               encoder angles, backward-difference
                                                       velocities, effort = torque applied
                                                       over the period just ended
   plant/true_joint_states (sensor_msgs/JointState)    unquantised state, for evaluation only
+                                                      (every evaluation_period_samples-th)
   /diagnostics (diagnostic_msgs/DiagnosticArray)      loop statistics, every
                                                       diagnostics_period seconds
 Subscribes
@@ -37,7 +39,8 @@ from scara_smc.core.encoder import JointEncoders
 from scara_smc.nodes.common import (
     CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK, MatchGate,
     SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, apply_time_mode,
-    declare_node_parameters, diagnostic_array, ordered_joint_values, period_ns, run_nodes,
+    RateLimitedLog, declare_node_parameters, diagnostic_array, ordered_joint_values,
+    period_ns, run_nodes,
     steady_clock, stream_qos, to_ns, to_time)
 
 # How often the plant looks at the graph while waiting to start, and at the lock-step
@@ -68,6 +71,8 @@ class PlantNode(Node):
         self._timeout = values['lock_step_timeout']
         self._settle = values['start_settle_time']
         self._late_tolerance = values['late_period_tolerance'] * self._period
+        self._evaluation_every = values['evaluation_period_samples']
+        self._clock_every = values['clock_period_samples']
         apply_time_mode(self, values['time_mode'])
         self.exit_code = 0
 
@@ -98,14 +103,14 @@ class PlantNode(Node):
         self._ready_since: float | None = None
         self._stats = dict(commands=0, rejected_commands=0, stale_commands=0,
                            saturated_samples=0, late_periods=0, answered_in_time=0,
-                           late_commands=0, torque_off_periods=0)
+                           late_commands=0, torque_off_periods=0, torque_off_events=0)
         self._held_stamp = -1
         self._torque_off = False
         self._command_at = 0.0
         self._command_timeout = values['command_timeout_periods'] * self._period
         self._latencies: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
         self._intervals: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
-        self._last_rejection = ''
+        self._events = RateLimitedLog(self.get_logger())
         self._state_msg = JointState(name=self._joint_names)
         self._true_msg = JointState(name=self._joint_names)
         self._loop_timer = None
@@ -177,18 +182,22 @@ class PlantNode(Node):
         self._sample += 1
         if self._lock_step:
             stamp = to_time(self._sample * self._period_ns)
-            self._clock_pub.publish(Clock(clock=stamp))
+            if self._sample % self._clock_every == 0:
+                self._clock_pub.publish(Clock(clock=stamp))
         else:
             stamp = self.get_clock().now().to_msg()
         q_measured, qd_measured = self._delay.push(self._encoders.read(self._state.q, elapsed))
-        for msg, q, qd in ((self._state_msg, q_measured, qd_measured),
-                           (self._true_msg, self._state.q, self._state.qd)):
-            msg.header.stamp = stamp
-            msg.position, msg.velocity, msg.effort = q, qd, self._applied
+        msg = self._state_msg
+        msg.header.stamp = stamp
+        msg.position, msg.velocity, msg.effort = q_measured, qd_measured, self._applied
         self._awaiting_stamp = to_ns(stamp)
         self._published_at = time.monotonic()
-        self._state_pub.publish(self._state_msg)
-        self._true_pub.publish(self._true_msg)
+        self._state_pub.publish(msg)
+        if self._sample % self._evaluation_every == 0:
+            true = self._true_msg
+            true.header.stamp = stamp
+            true.position, true.velocity, true.effort = self._state.q, self._state.qd, self._applied
+            self._true_pub.publish(true)
 
     def _advance(self, torque, duration: float) -> None:
         """Integrate over the period that starts at the last published sample."""
@@ -230,9 +239,7 @@ class PlantNode(Node):
 
     def _reject(self, reason: str) -> None:
         self._stats['rejected_commands'] += 1
-        if reason != self._last_rejection:
-            self.get_logger().warn(f'command rejected: {reason}')
-            self._last_rejection = reason
+        self._events('warning', 'rejected', f'command rejected: {reason}')
 
     def _on_command(self, torque, stamp: int | None) -> None:
         """A command answering the sample stamped ``stamp`` (None: the latest sample)."""
@@ -260,7 +267,7 @@ class PlantNode(Node):
         self._command_at = time.monotonic()
         if self._torque_off:
             self._torque_off = False
-            self.get_logger().info('commands are back: torque on')
+            self._events('info', 'torque_on', 'commands are back: torque on')
         if stamp is None or stamp == self._awaiting_stamp:
             self._latencies.append(time.monotonic() - self._published_at)
             self._stats['answered_in_time'] += 1
@@ -284,9 +291,10 @@ class PlantNode(Node):
         if now - self._command_at > self._command_timeout and not self._torque_off:
             self._torque_off = True
             self._held_command = (0.0, 0.0)
-            self.get_logger().warn(
-                f'no valid command for {self._command_timeout * 1e3:.0f} ms '
-                '(command_timeout_periods): safe torque off')
+            self._stats['torque_off_events'] += 1
+            self._events('warning', 'torque_off',
+                         f'no valid command for {self._command_timeout * 1e3:.0f} ms '
+                         '(command_timeout_periods): safe torque off')
         if self._torque_off:
             self._stats['torque_off_periods'] += 1
         self._advance(self._held_command, interval)

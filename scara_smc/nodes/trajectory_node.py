@@ -6,7 +6,8 @@ Publishes
   setpoint/twist (geometry_msgs/TwistStamped)   desired tip velocity, same stamp
 Subscribes
   /clock (rosgraph_msgs/Clock)                  lock_step: on clock k, publish up to sample
-                                                k + lookahead_samples
+                                                k + lookahead_samples (the plant publishes
+                                                clock on every clock_period_samples-th)
   joint_states (sensor_msgs/JointState)         real_time: the first state fixes t = 0
 
 Sample k is stamped k T (lock_step) or t0 + k T (real_time) and carries the path at t = k T,
@@ -41,7 +42,7 @@ class TrajectoryNode(Node):
         self._period = values['period']
         self._period_ns = period_ns(self._period)
         self._last_sample = build.sample_count(self._period, self._path.duration)
-        self._lookahead = values['lookahead_samples']
+        self._lookahead = build.lookahead_samples(values)
         self._lock_step = values['time_mode'] == 'lock_step'
         apply_time_mode(self, values['time_mode'])
 

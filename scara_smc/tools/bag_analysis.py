@@ -14,7 +14,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from scara_smc import build, parameters
 from scara_smc.core import metrics
-from scara_smc.core.arm import forward_kinematics
+from scara_smc.core.arm import forward_kinematics, jacobian, solve2, transpose2
 
 PARAMETERS_KEY = 'scara_smc.parameters'  # custom_data entry of metadata.yaml
 
@@ -132,11 +132,27 @@ def record_parameters(record: ExperimentRecord,
     return record.parameters or parameters.graph_values(files, overrides)
 
 
+def _complete(series: np.ndarray | None) -> bool:
+    return series is not None and not np.isnan(series).any()
+
+
 def tip_positions(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray:
-    """True tip positions (m) from the true joint angles; from the encoders if not recorded."""
+    """Tip positions (m): from the true joint angles if recorded on every sample, else from
+    the encoders (evaluation_period_samples > 1, or not recorded), within 2 pi / N rad."""
     arm = build.arm_parameters(values['plant'])
-    q = record.q_true if record.q_true is not None else record.q_measured
+    q = record.q_true if _complete(record.q_true) else record.q_measured
     return np.array([forward_kinematics(arm, (a, b)) for a, b in q])
+
+
+def task_forces(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray:
+    """Task-space forces F (N) per sample: the controller's force topic if recorded on every
+    sample, else solved from its torque command and the joint state it answered, with the
+    controller's model of the arm: tau = J^T(q) F (eq. 26), so F = J^-T tau exactly."""
+    if _complete(record.force):
+        return record.force
+    arm = build.arm_parameters(values['controller'])
+    return np.array([solve2(transpose2(jacobian(arm, (q[0], q[1]))), (tau[0], tau[1]))
+                     for q, tau in zip(record.q_measured, record.torque)])
 
 
 def record_metrics(record: ExperimentRecord, values: dict[str, dict],
@@ -147,7 +163,7 @@ def record_metrics(record: ExperimentRecord, values: dict[str, dict],
     cruise = (cruise_start, cruise_start + path_values['path.cruise_duration'])
     answered = ~np.isnan(record.torque).any(axis=1) & ~np.isnan(record.x_desired).any(axis=1)
     error = record.x_desired - tip_positions(record, values)
-    force = record.force if record.force is not None else np.zeros_like(record.torque)
+    force = task_forces(record, values)
     keep = answered & ~np.isnan(force).any(axis=1)
     return metrics.run_metrics(record.t[keep], error[keep], force[keep], record.torque[keep],
                                cruise, cutoff, values['plant']['torque_limits'])

@@ -68,6 +68,7 @@ def resolve(files, overrides) -> dict[str, dict[str, Any]]:
     build.plant_parameters(values['plant'])
     build.initial_state(values['plant'])
     build.path(values['trajectory'])
+    build.lookahead_samples(values['trajectory'])
     build.control_law(values['controller'])
     return values
 
@@ -215,7 +216,9 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
     lock_step = time_mode == 'lock_step'
     samples = build.sample_count(plant_values['period'],
                                  build.path(values['trajectory']).duration) + 1
-    streams = recorded_streams(plant_values['command_interface'], lock_step)
+    streams = recorded_streams(plant_values['command_interface'], lock_step,
+                               plant_values['evaluation_period_samples'],
+                               plant_values['clock_period_samples'])
     params_file = run_dir / 'parameters.yaml'
     logs = run_dir / 'logs'
     logs.mkdir()

@@ -26,32 +26,43 @@ from scara_smc.nodes import common
 @dataclass(frozen=True)
 class Stream:
     """A topic of the experiment: name, message type, and whether it has one message per
-    sample (``per_period``) or a few at its own pace (/diagnostics)."""
+    sample (``per_period``; on every ``every``-th sample) or a few at its own pace
+    (/diagnostics)."""
 
     topic: str
     type: type
     per_period: bool = True
+    every: int = 1
+
+    def expected(self, samples: int) -> int:
+        """Messages in a run of ``samples`` samples (samples 0, every, 2 every, ...)."""
+        return -(-samples // self.every)
 
 
-def experiment_streams(command_interface: str, lock_step: bool) -> list[Stream]:
-    """Every per-period topic of the graph (one message per sample each)."""
+def experiment_streams(command_interface: str, lock_step: bool,
+                       evaluation_every: int = 1, clock_every: int = 1) -> list[Stream]:
+    """Every per-period topic of the graph; the evaluation topics on every
+    ``evaluation_every``-th sample (evaluation_period_samples), /clock on every
+    ``clock_every``-th (clock_period_samples)."""
     command_type = JointState if command_interface == 'joint_state' else Float64MultiArray
+    n = evaluation_every
     streams = [Stream(common.JOINT_STATES, JointState),
-               Stream(common.TRUE_JOINT_STATES, JointState),
+               Stream(common.TRUE_JOINT_STATES, JointState, every=n),
                Stream(common.SETPOINT_POSE, PoseStamped),
                Stream(common.SETPOINT_TWIST, TwistStamped),
                Stream(common.COMMAND_TOPICS[command_interface], command_type),
-               Stream(common.FORCE, WrenchStamped),
-               Stream(common.SLIDING_SURFACE, Vector3Stamped),
-               Stream(common.TRACKING_ERROR, Vector3Stamped)]
+               Stream(common.FORCE, WrenchStamped, every=n),
+               Stream(common.SLIDING_SURFACE, Vector3Stamped, every=n),
+               Stream(common.TRACKING_ERROR, Vector3Stamped, every=n)]
     if lock_step:
-        streams.append(Stream(common.CLOCK, Clock))
+        streams.append(Stream(common.CLOCK, Clock, every=clock_every))
     return streams
 
 
-def recorded_streams(command_interface: str, lock_step: bool) -> list[Stream]:
+def recorded_streams(command_interface: str, lock_step: bool,
+                     evaluation_every: int = 1, clock_every: int = 1) -> list[Stream]:
     """Everything an experiment bag holds: the per-period streams and /diagnostics."""
-    return experiment_streams(command_interface, lock_step) + [
+    return experiment_streams(command_interface, lock_step, evaluation_every, clock_every) + [
         Stream(common.DIAGNOSTICS, DiagnosticArray, per_period=False)]
 
 
@@ -131,7 +142,8 @@ class ExperimentObserver(Node):
     def samples_complete(self, samples: int) -> bool:
         """True once every per-period stream has delivered ``samples`` messages."""
         with self._lock:
-            return all(self.counts[s.topic] >= samples for s in self.streams if s.per_period)
+            return all(self.counts[s.topic] >= s.expected(samples)
+                       for s in self.streams if s.per_period)
 
 
 class ObserverRunner:

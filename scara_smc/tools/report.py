@@ -23,7 +23,8 @@ import numpy as np
 import yaml
 
 from scara_smc.tools.bag_analysis import (
-    ExperimentRecord, read_record, record_metrics, record_parameters, tip_positions)
+    ExperimentRecord, read_record, record_metrics, record_parameters, task_forces,
+    tip_positions)
 from scara_smc.tools.cli import add_parameter_arguments
 
 FIGURES = {
@@ -75,9 +76,9 @@ def write_figures(record: ExperimentRecord, values: dict, out: Path) -> list[Pat
     t = record.t
     _time_plot(out / 'fig5_velocity_references.png', FIGURES['fig5_velocity_references.png'], t,
                {'x': record.v_desired[:, 0], 'y': record.v_desired[:, 1]}, 'velocity [m/s]')
-    if record.force is not None:
-        _time_plot(out / 'fig6_control_forces.png', FIGURES['fig6_control_forces.png'], t,
-                   {'Fx': record.force[:, 0], 'Fy': record.force[:, 1]}, 'force [N]')
+    force = task_forces(record, values)
+    _time_plot(out / 'fig6_control_forces.png', FIGURES['fig6_control_forces.png'], t,
+               {'Fx': force[:, 0], 'Fy': force[:, 1]}, 'force [N]')
     _time_plot(out / 'fig7_joint_torques.png', FIGURES['fig7_joint_torques.png'], t,
                {'base (joint 1)': record.torque[:, 0], 'elbow (joint 2)': record.torque[:, 1]},
                'torque [N m]')

@@ -1,0 +1,34 @@
+"""RateLimitedLog: loop events reach the log at most once per interval, none uncounted."""
+import time
+
+from scara_smc.nodes.common import RateLimitedLog
+
+
+class Lines:
+    """Collects what a logger would print, per severity."""
+
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text):
+        self.lines.append(('info', text))
+
+    def warning(self, text):
+        self.lines.append(('warning', text))
+
+    def error(self, text):
+        self.lines.append(('error', text))
+
+
+def test_repeats_are_held_back_and_counted_in_the_next_message():
+    lines = Lines()
+    log = RateLimitedLog(lines, interval=0.2)
+    for _ in range(5):
+        log('warning', 'torque_off', 'safe torque off')
+    log('info', 'torque_on', 'torque on')  # another event has its own interval
+    assert lines.lines == [('warning', 'safe torque off'), ('info', 'torque on')]
+    time.sleep(0.25)
+    log('warning', 'torque_off', 'safe torque off')
+    assert lines.lines[-1] == ('warning', 'safe torque off (4 more since the last such message)')
+    log('error', 'abort', 'gave up')
+    assert lines.lines[-1] == ('error', 'gave up')
