@@ -11,7 +11,7 @@ evaluation topics (true state, F, sigma, e) on every 10th sample only
 (evaluation_period_samples = 10, four publications fewer per period); and that with /clock
 on every 10th sample too (clock_period_samples = 10).
 
-Run: .venv/bin/python bench/lockstep.py [--repeat 1] [--thin 10]
+Run: .venv/bin/python bench/lockstep.py [--repeat 1] [--thin 10] [--figure docs/lockstep.png]
 Targets: separate processes >= 0.8 x the 2-process floor; composed >= 10 x real time.
 """
 from __future__ import annotations
@@ -29,6 +29,7 @@ def main() -> None:
     parser.add_argument('--repeat', type=int, default=1, help='runs of each (best kept)')
     parser.add_argument('--thin', type=int, default=10,
                         help='evaluation_period_samples and clock_period_samples when thinned')
+    parser.add_argument('--figure', type=Path, help='also draw the figures as a bar chart (PNG)')
     args = parser.parse_args()
     print(f'machine: {benchlib.machine()}')
     floor = floors(3.0)
@@ -38,6 +39,7 @@ def main() -> None:
     configurations = [('every topic on every sample', (1, 1)),
                       (f'evaluation topics on every {n}th sample', (n, 1)),
                       (f'evaluation topics and /clock on every {n}th sample', (n, n))]
+    figures = {}
     for title, (every, clock_every) in configurations:
         best = {}
         for mode, extra in (('separate', ()), ('composed', ('--composed',))):
@@ -54,8 +56,37 @@ def main() -> None:
             samples_per_s = best[mode] / period
             print(f'  {mode:9s}: {best[mode]:5.2f}x real time = {samples_per_s:6.0f} samples/s; '
                   f'floor {floor[key]:6.0f} round trips/s; ratio {samples_per_s / floor[key]:.2f}')
+        figures[title] = (best['separate'], best['composed'])
         print(f"  bag: {best['separate_bag'] / 1e6:.2f} MB for 2.5 s of experiment "
               f"({best['separate_bag'] / 2.5 / 1e6:.2f} MB per second of experiment)")
+    if args.figure:
+        draw(args.figure, figures, floor, benchlib.machine())
+
+
+def draw(path: Path, figures: dict[str, tuple[float, float]], floor: dict[str, float],
+         machine: str) -> None:
+    """Real-time factor per configuration, separate and composed, against the floors."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
+    width = 0.38
+    for i, (title, (separate, composed)) in enumerate(figures.items()):
+        for offset, value, color, label in ((-width / 2, separate, 'tab:blue', '3 processes'),
+                                            (width / 2, composed, 'tab:orange', 'composed')):
+            ax.bar(i + offset, value, width, color=color, label=label if i == 0 else None)
+            ax.text(i + offset, value, f'{value:.2f}x', ha='center', va='bottom', fontsize=8)
+    for key, style, label in (('two_processes', ':', '2-process ping-pong floor'),):
+        ax.axhline(floor[key] * 1e-3, linestyle=style, color='gray', label=label)
+    ax.set_xticks(range(len(figures)), [t.replace(' on every', '\non every')
+                                        for t in figures], fontsize=8)
+    ax.set_ylabel('real-time factor')
+    ax.set_title('Lock-step 2.5 s experiment, recorder on: simulated s per wall s', fontsize=10)
+    ax.legend(fontsize=8)
+    ax.text(0.99, -0.3, machine, transform=ax.transAxes, ha='right', fontsize=7, color='gray')
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 if __name__ == '__main__':

@@ -34,7 +34,8 @@ def main() -> None:
         for child in [pid] + benchlib.children_of(pid):
             try:
                 name = 'experiment (recorder)' if child == pid else benchlib.process_name(child)
-                cpu[name] = benchlib.cpu_seconds(child)
+                if name:  # a child that has exited has no command line any more
+                    cpu[name] = benchlib.cpu_seconds(child)
             except (OSError, IndexError):
                 pass
 

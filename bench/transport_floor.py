@@ -2,7 +2,11 @@
 
 Two nodes bounce one JointState back and forth (reliable, KEEP_ALL, as the lock-step graph),
 both spun like the graph's nodes (EventsExecutor, spin_once); reported in round trips per
-second, once between two processes and once with both nodes in one process.
+second, once between two processes and once with both nodes in one process. Then, for the
+choices behind the graph: the one-process figure on rclpy's SingleThreadedExecutor instead
+of the EventsExecutor, and the ping-pong with a third process subscribed to both topics as
+the recorder is (every message then also crosses to another process), in one and in two
+processes.
 
 Run: .venv/bin/python bench/transport_floor.py [--seconds 5]
 """
@@ -15,7 +19,7 @@ import time
 
 import benchlib  # noqa: F401 (sets loopback-only discovery and a domain id)
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -23,20 +27,23 @@ from sensor_msgs.msg import JointState
 from scara_smc.nodes.common import stream_qos
 
 
+# Each measurement uses topics of its own (a suffix), so that no endpoint of an earlier one
+# can still be matched to it.
 class Ponger(Node):
-    def __init__(self):
+    def __init__(self, suffix: str = ''):
         super().__init__('bench_ponger')
         qos = stream_qos('lock_step')
-        self.pub = self.create_publisher(JointState, 'bench_pong', qos)
-        self.create_subscription(JointState, 'bench_ping', self.pub.publish, qos)
+        self.pub = self.create_publisher(JointState, 'bench_pong' + suffix, qos)
+        self.create_subscription(JointState, 'bench_ping' + suffix, self.pub.publish, qos)
 
 
 class Pinger(Node):
-    def __init__(self):
+    def __init__(self, suffix: str = ''):
         super().__init__('bench_pinger')
         qos = stream_qos('lock_step')
-        self.pub = self.create_publisher(JointState, 'bench_ping', qos)
-        self.create_subscription(JointState, 'bench_pong', self._on_pong, qos)
+        self.suffix = suffix
+        self.pub = self.create_publisher(JointState, 'bench_ping' + suffix, qos)
+        self.create_subscription(JointState, 'bench_pong' + suffix, self._on_pong, qos)
         self.msg = JointState(name=['base_joint', 'elbow_joint'], position=[0.1, 0.2],
                               velocity=[0.0, 0.0], effort=[0.0, 0.0])
         self.count = 0
@@ -46,9 +53,21 @@ class Pinger(Node):
         self.pub.publish(self.msg)
 
 
-def measure(executor, pinger: Pinger, seconds: float) -> float:
+class Listener(Node):
+    """Takes every message of both topics, as the recorder does (raw CDR bytes)."""
+
+    def __init__(self, suffix: str = ''):
+        super().__init__('bench_listener')
+        qos = stream_qos('lock_step')
+        for topic in ('bench_ping' + suffix, 'bench_pong' + suffix):
+            self.create_subscription(JointState, topic, lambda _: None, qos, raw=True)
+
+
+def measure(executor, pinger: Pinger, seconds: float, readers: int = 1) -> float:
     deadline = time.monotonic() + 30
-    while pinger.pub.get_subscription_count() < 1 or pinger.count_publishers('bench_pong') < 1:
+    while (pinger.pub.get_subscription_count() < readers
+           or pinger.count_publishers('bench_pong' + pinger.suffix) < 1
+           or pinger.count_subscribers('bench_pong' + pinger.suffix) < readers):
         executor.spin_once(timeout_sec=0.05)
         if time.monotonic() > deadline:
             raise RuntimeError('ponger not connected')
@@ -84,25 +103,74 @@ def floors(seconds: float) -> dict[str, float]:
     return {'two_processes': two, 'one_process': one}
 
 
+def _serve(node_type: type, suffix: str) -> None:
+    rclpy.init()
+    executor = EventsExecutor()
+    executor.add_node(node_type(suffix))
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException, RuntimeError):
+        pass  # terminated by the measuring process
+
+
+def _start(role: str, suffix: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, __file__, f'--{role}', '--suffix', suffix],
+                            stderr=subprocess.DEVNULL)
+
+
+def variants(seconds: float) -> dict[str, float]:
+    """Round trips per second on the SingleThreadedExecutor, and with a listening process."""
+    result = {}
+    rclpy.init()
+    try:
+        pinger, ponger = Pinger('_single'), Ponger('_single')
+        executor = SingleThreadedExecutor()
+        executor.add_node(pinger)
+        executor.add_node(ponger)
+        result['one_process_single_threaded'] = measure(executor, pinger, seconds)
+        executor.shutdown()
+        for suffix, key in (('_listened1', 'one_process_with_listener'),
+                            ('_listened2', 'two_processes_with_listener')):
+            listen = _start('listen', suffix)
+            pong = _start('pong', suffix) if suffix.endswith('2') else None
+            try:
+                executor = EventsExecutor()
+                nodes = [Pinger(suffix)] + ([] if pong else [Ponger(suffix)])
+                for node in nodes:
+                    executor.add_node(node)
+                result[key] = measure(executor, nodes[0], seconds, readers=2)
+            finally:
+                for proc in (listen, pong):
+                    if proc:
+                        proc.terminate()
+                        proc.wait()
+    finally:
+        rclpy.try_shutdown()
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=5.0)
     parser.add_argument('--pong', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--listen', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--suffix', default='', help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.pong:
-        rclpy.init()
-        executor = EventsExecutor()
-        executor.add_node(Ponger())
-        try:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException, RuntimeError):
-            pass  # terminated by the measuring process
+    if args.pong or args.listen:
+        _serve(Ponger if args.pong else Listener, args.suffix)
         return
     print(f'machine: {benchlib.machine()}')
     result = floors(args.seconds)
     print(f"ping-pong, 2 processes: {result['two_processes']:8.0f} round trips/s")
     print(f"ping-pong, 1 process:   {result['one_process']:8.0f} round trips/s")
+    more = variants(args.seconds)
+    print(f"ping-pong, 1 process, SingleThreadedExecutor: "
+          f"{more['one_process_single_threaded']:8.0f} round trips/s")
+    print(f"ping-pong, 1 process + a listening process:   "
+          f"{more['one_process_with_listener']:8.0f} round trips/s")
+    print(f"ping-pong, 2 processes + a listening process: "
+          f"{more['two_processes_with_listener']:8.0f} round trips/s")
 
 
 if __name__ == '__main__':

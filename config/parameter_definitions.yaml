@@ -295,7 +295,8 @@ state_timeout_periods:
   at_most: 100000
   description: >-
     real_time: with no joint state for this many periods the controller reports its input
-    stale on /diagnostics (it commands only in answer to a state, so it stops commanding).
+    stale on /diagnostics (it commands only in answer to a state, so it stops commanding);
+    checked every half timeout, so reported within 1.5 timeouts.
 late_period_tolerance:
   type: double
   nodes: [plant]
@@ -313,7 +314,8 @@ clock_period_samples:
   description: >-
     lock_step: /clock is published on every n-th sample (1 = every sample). Nodes take their
     time from the stamps, not from /clock; fewer clock messages make a period cheaper.
-    lookahead_samples must be at least this.
+    lookahead_samples must be at least this. A bag's receive times (simulated time) then
+    advance in steps of n periods; the message stamps are exact.
 
 lookahead_samples:
   type: integer

@@ -118,16 +118,21 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     assert done.returncode == 0, done.stderr
     recovered = bag.with_name('bag_recovered')
     record = bag_analysis.read_record(recovered)  # the standard reader opens it
-    samples = len(record.t)
-    assert samples >= 1000  # two chunks hold about 1.8 s of the experiment
-    # nothing lost before the end: consecutive samples, each with its command and setpoint
-    assert np.allclose(np.diff(record.t), 1e-3)
-    counts = {topic.lstrip('/'): n for topic, n in record.counts.items()}
-    assert abs(counts['joint_commands'] - samples) <= 1
-    assert counts['setpoint/pose'] >= samples
-    assert np.isfinite(record.torque[:-1]).all() and np.isfinite(record.x_desired).all()
-    assert record.parameters is not None  # the run's parameters.yaml went into the bag
-    assert record.parameters['plant']['path.hold_duration'] == 30.0
+    assert len(record.t) >= 1000  # two chunks hold about 1.8 s of the experiment
+    # Nothing lost before the cut: every per-period topic holds samples 0, 1, 2, ... without
+    # a gap. (Topics stop at different samples: the recorder takes each writer's messages
+    # in its own order, so a chunk boundary cuts them at different places.)
+    topics, run_parameters = bag_analysis.read_messages(recovered)
+    for topic, messages in topics.items():
+        if topic == '/diagnostics':
+            continue
+        stamps = [(t.sec * 1_000_000_000 + t.nanosec) for t in (
+            m.clock if topic == '/clock' else m.header.stamp for m in messages)]
+        assert len(stamps) >= 1000 and stamps == [k * 1_000_000 for k in range(len(stamps))], \
+            topic
+    assert np.isfinite(record.x_desired).all()
+    assert run_parameters is not None  # the run's parameters.yaml went into the bag
+    assert run_parameters['plant']['path.hold_duration'] == 30.0
     again = subprocess.run([str(BIN / 'bag_recover'), str(recovered)], capture_output=True,
                            text=True, timeout=60)
     assert again.returncode == 2 and 'nothing to recover' in again.stderr

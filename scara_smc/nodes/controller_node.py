@@ -97,7 +97,9 @@ class ControllerNode(Node):
         self._last_state_at: float | None = None
         self._stale = False
         if not self._lock_step:
-            self.create_timer(values['period'], self._check_input, clock=steady_clock())
+            # checked twice per timeout, not every period: a 1 kHz Python timer costs about
+            # a tenth of a core on its own (bench/realtime.py); reported within 1.5 timeouts
+            self.create_timer(self._state_timeout / 2, self._check_input, clock=steady_clock())
         self.get_logger().info(f"{values['control_law']} in {values['time_mode']}; commands on "
                                f'{COMMAND_TOPICS[interface]} ({interface})')
 
