@@ -73,6 +73,7 @@ def test_bag_holds_exactly_one_message_per_period_per_topic(default_run):
     for topic in PER_PERIOD:
         assert counts[topic] == samples, (topic, counts)
     assert counts['/diagnostics'] >= 3  # each node reports at least once
+    assert json.loads((run_dir / 'run.json').read_text())['missing_messages'] == {}
 
 
 def test_mcap_library_decodes_the_bag_from_its_own_definitions(default_run):

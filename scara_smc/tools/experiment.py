@@ -314,7 +314,13 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         if recorder is not None:
             recorder.close()
         rclpy.try_shutdown()
+    # the answer to the last sample may be missing (the run ends with it); anything else is
+    # a message the recorder did not get (real time: KEEP_LAST overwrote it after a stall)
+    missing = {s.topic: s.expected(samples) - recorder.counts.get(s.topic, 0)
+               for s in streams if s.per_period and recorder is not None
+               and s.expected(samples) - recorder.counts.get(s.topic, 0) > 1}
     return {'samples': samples, 'wall_time_s': wall,
+            'missing_messages': missing,
             'real_time_factor': (samples - 1) * plant_values['period'] / wall,
             'exit_codes': codes, 'time_mode': time_mode,
             'recorded_counts': dict(recorder.counts) if recorder else None,
@@ -389,6 +395,11 @@ def main(argv: list[str] | None = None) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     (run_dir / 'run.json').write_text(json.dumps(facts, indent=2) + '\n')
+    if facts['missing_messages']:
+        print('experiment: warning: the bag misses messages the nodes published (real time '
+              'keeps the last 100 per topic for a subscriber that falls behind): '
+              + ', '.join(f'{t} {n}' for t, n in facts['missing_messages'].items()),
+              file=sys.stderr)
     failed = {n: c for n, c in facts['exit_codes'].items() if c != 0}
     if failed:
         print(f'experiment: node(s) exited with errors: {failed} (logs in {run_dir}/logs)',
