@@ -2,8 +2,9 @@
 
 1. simulate() time against RK4 sub-steps per period (ROS-free);
 2. recorder throughput against the number of topics (bench/recorder.py, short);
-3. a long lock-step run of the composed graph with the recorder: wall time at each tenth of
-   the run (should grow linearly) and resident memory of every process (should stay flat).
+3. a long lock-step run of the composed graph with the recorder: the bag's size and growth
+   rate at tenths of the run (a constant rate: time linear in length) and the resident
+   memory of every process (should stay flat).
 
 Run: .venv/bin/python bench/growth.py [--minutes 1]   (--minutes 10 for the 10-minute run)
 """
@@ -36,29 +37,40 @@ def long_run(minutes: float) -> None:
     samples: list[tuple[float, float, dict]] = []
     started = time.monotonic()
 
+    bag_dir = None
+
+    def bag_bytes() -> int:
+        return sum(f.stat().st_size for f in bag_dir.glob('*.mcap')) if bag_dir else 0
+
     def watch(pid: int) -> None:
         rss = {}
         for child in [pid] + benchlib.children_of(pid):
             try:
-                rss['experiment' if child == pid else benchlib.process_name(child)] = \
-                    benchlib.rss_mb(child)
+                name = 'experiment' if child == pid else benchlib.process_name(child)
+                if name:  # a child that has exited has no command line any more
+                    rss[name] = benchlib.rss_mb(child)
             except (OSError, IndexError):
                 pass
-        samples.append((time.monotonic() - started, 0.0, rss))
+        samples.append((time.monotonic() - started, bag_bytes(), rss))
 
     runs = Path(tempfile.mkdtemp(prefix='bench_growth_'))
+    bag_dir = runs / 'long' / 'bag'
     facts = benchlib.run_experiment(runs, 'long', '--no-report', '--composed', '--set',
                                     f'path.hold_duration={hold}', watch=watch)
     bag = sum(f.stat().st_size for f in (runs / 'long' / 'bag').iterdir())
     print(f"  {facts['samples']} samples ({minutes * 60:.0f} s simulated) in "
           f"{facts['wall_time_s']:.1f} s: {facts['real_time_factor']:.2f}x real time; "
           f'bag {bag / 1e6:.1f} MB')
+    # the bag grows by the same bytes per sample: its growth rate is the loop's rate
     marks = [s for s in samples if s[2]]
-    for fraction in (0.1, 0.5, 0.9):
-        t, _, rss = marks[min(int(fraction * len(marks)), len(marks) - 1)]
-        print(f'  at {t:6.1f} s wall: RSS ' + ', '.join(f'{k} {v:.0f} MB'
-                                                      for k, v in sorted(rss.items())))
-
+    previous = marks[0]
+    for fraction in (0.1, 0.3, 0.5, 0.7, 0.9, 1.0):
+        mark = marks[min(int(fraction * len(marks)), len(marks) - 1)]
+        t, size, rss = mark
+        rate = (size - previous[1]) / max(t - previous[0], 1e-9) / 1e6
+        previous = mark
+        print(f'  at {t:6.1f} s wall: bag {size / 1e6:6.1f} MB (+{rate:4.2f} MB/s); RSS '
+              + ', '.join(f'{k} {v:.0f} MB' for k, v in sorted(rss.items())))
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -55,6 +55,11 @@ def main() -> None:
     print(f"period: mean {float(loop['period_mean_us']):.0f} us, std "
           f"{float(loop['period_std_us']):.0f} us, max {float(loop['period_max_us']):.0f} us; "
           f"late periods (> 1.5 T): {loop['late_periods']}")
+    print('safe torque off (no command for command_timeout_periods): '
+          f"{loop.get('torque_off_events', 0)} time(s), "
+          f"{loop.get('torque_off_periods', 0)} periods")
+    if facts.get('missing_messages'):
+        print(f"messages the bag misses: {facts['missing_messages']}")
     for name, seconds in sorted(cpu.items()):
         print(f'CPU {name:22s} {seconds / wall:5.0%} of a core')
 

@@ -286,8 +286,9 @@ command_timeout_periods:
   at_least: 1
   at_most: 100000
   description: >-
-    real_time: with no valid command for this many periods the plant applies zero torque
-    (safe torque off) until commands return.
+    real_time: with no valid command for this many of its periods the plant applies zero
+    torque (safe torque off) until commands return. Counted in the plant's own periods, so
+    a stall of the host that delays plant and controller alike does not trip it.
 state_timeout_periods:
   type: integer
   nodes: [controller]

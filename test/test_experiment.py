@@ -73,7 +73,11 @@ def test_bag_holds_exactly_one_message_per_period_per_topic(default_run):
     for topic in PER_PERIOD:
         assert counts[topic] == samples, (topic, counts)
     assert counts['/diagnostics'] >= 3  # each node reports at least once
-    assert json.loads((run_dir / 'run.json').read_text())['missing_messages'] == {}
+    facts = json.loads((run_dir / 'run.json').read_text())
+    # every node reported what it published, and the bag holds all of it
+    assert {'/' + t: n for t, n in facts['published_counts'].items() if t != '/clock'} | {
+        '/clock': facts['published_counts']['/clock']} == {t: samples for t in PER_PERIOD}
+    assert facts['missing_messages'] == {}
 
 
 def test_mcap_library_decodes_the_bag_from_its_own_definitions(default_run):

@@ -55,6 +55,10 @@ _ROS_TYPES = {
 }
 
 
+# Samples a real-time writer keeps for a subscriber that falls behind.
+REAL_TIME_HISTORY_DEPTH = 1000
+
+
 def stream_qos(time_mode: str) -> QoSProfile:
     """QoS of the per-period topics.
 
@@ -63,14 +67,15 @@ def stream_qos(time_mode: str) -> QoSProfile:
     messages, which is what makes a lock-step bag complete. Fast DDS bounds the history
     (5000 samples); a subscriber that stops acknowledging makes publish() fail after ~100 ms
     rather than block forever.
-    real_time: reliable, KEEP_LAST 100 (0.1 s at 1 ms): a stalled subscriber must never
-    block the 1 kHz loop, so old samples are overwritten instead.
+    real_time: reliable, KEEP_LAST 1000 (1 s at 1 ms): a stalled subscriber must never
+    block the 1 kHz loop, so old samples are overwritten instead; a second of history lets a
+    recorder catch up after the stalls of a shared host (tens of ms) without losing any.
     Both are volatile: the graph starts only when every endpoint is matched.
     """
     if time_mode == 'lock_step':
         return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REAL_TIME_HISTORY_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 

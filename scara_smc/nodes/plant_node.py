@@ -106,8 +106,11 @@ class PlantNode(Node):
                            late_commands=0, torque_off_periods=0, torque_off_events=0)
         self._held_stamp = -1
         self._torque_off = False
-        self._command_at = 0.0
-        self._command_timeout = values['command_timeout_periods'] * self._period
+        # counted in the plant's own periods, not in wall time: a stall of the whole process
+        # (the host descheduling it) delays plant and controller alike and is no fault of
+        # the controller's; a controller that is gone lets the plant's periods run on
+        self._periods_without_command = 0
+        self._command_timeout_periods = values['command_timeout_periods']
         self._latencies: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
         self._intervals: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
         self._events = RateLimitedLog(self.get_logger())
@@ -166,7 +169,6 @@ class PlantNode(Node):
     def _first_sample(self) -> None:
         self.get_logger().info('starting the experiment')
         self._started_at = time.monotonic()
-        self._command_at = self._started_at
         self._publish_sample()
         if not self._lock_step:
             self._last_tick = self._started_at
@@ -264,7 +266,7 @@ class PlantNode(Node):
             return
         self._stats['commands'] += 1
         self._held_command = torque
-        self._command_at = time.monotonic()
+        self._periods_without_command = 0
         if self._torque_off:
             self._torque_off = False
             self._events('info', 'torque_on', 'commands are back: torque on')
@@ -288,12 +290,14 @@ class PlantNode(Node):
         if self._sample == self._last_sample:
             self._finish()
             return
-        if now - self._command_at > self._command_timeout and not self._torque_off:
+        self._periods_without_command += 1
+        if (self._periods_without_command > self._command_timeout_periods
+                and not self._torque_off):
             self._torque_off = True
             self._held_command = (0.0, 0.0)
             self._stats['torque_off_events'] += 1
             self._events('warning', 'torque_off',
-                         f'no valid command for {self._command_timeout * 1e3:.0f} ms '
+                         f'no valid command for {self._command_timeout_periods} periods '
                          '(command_timeout_periods): safe torque off')
         if self._torque_off:
             self._stats['torque_off_periods'] += 1

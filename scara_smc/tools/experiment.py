@@ -31,7 +31,7 @@ from typing import Any
 import yaml
 
 from scara_smc import build, parameters
-from scara_smc.nodes.common import SUPERVISOR_ENV
+from scara_smc.nodes.common import REAL_TIME_HISTORY_DEPTH, SUPERVISOR_ENV
 from scara_smc.tools.cli import add_parameter_arguments
 from scara_smc.tools.ros_env import use_localhost_ros
 
@@ -314,13 +314,15 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         if recorder is not None:
             recorder.close()
         rclpy.try_shutdown()
-    # the answer to the last sample may be missing (the run ends with it); anything else is
-    # a message the recorder did not get (real time: KEEP_LAST overwrote it after a stall)
-    missing = {s.topic: s.expected(samples) - recorder.counts.get(s.topic, 0)
-               for s in streams if s.per_period and recorder is not None
-               and s.expected(samples) - recorder.counts.get(s.topic, 0) > 1}
+    # what the nodes say they published and the bag does not hold (real time: a writer's
+    # KEEP_LAST history overwritten before the recorder took it, after a stall)
+    missing, published_counts = {}, observer.published_counts()
+    if recorder is not None:
+        for topic, published in published_counts.items():
+            if published > recorder.counts.get(topic, 0):
+                missing[topic] = published - recorder.counts.get(topic, 0)
     return {'samples': samples, 'wall_time_s': wall,
-            'missing_messages': missing,
+            'published_counts': published_counts, 'missing_messages': missing,
             'real_time_factor': (samples - 1) * plant_values['period'] / wall,
             'exit_codes': codes, 'time_mode': time_mode,
             'recorded_counts': dict(recorder.counts) if recorder else None,
@@ -397,7 +399,8 @@ def main(argv: list[str] | None = None) -> int:
     (run_dir / 'run.json').write_text(json.dumps(facts, indent=2) + '\n')
     if facts['missing_messages']:
         print('experiment: warning: the bag misses messages the nodes published (real time '
-              'keeps the last 100 per topic for a subscriber that falls behind): '
+              f'keeps the last {REAL_TIME_HISTORY_DEPTH} per topic for a subscriber that falls '
+              'behind): '
               + ', '.join(f'{t} {n}' for t, n in facts['missing_messages'].items()),
               file=sys.stderr)
     failed = {n: c for n, c in facts['exit_codes'].items() if c != 0}

@@ -114,6 +114,32 @@ class ExperimentObserver(Node):
                             '_message': status.message, '_level': status.level}
         return None
 
+    def published_counts(self) -> dict[str, int]:
+        """Messages each node reports (on /diagnostics) to have published per stream so far.
+
+        From the newest statuses: the plant's last sample, the trajectory's published
+        setpoints, the controller's answered samples; a stream published on every n-th sample
+        gets its share. Streams whose node has not reported are left out.
+        """
+        plant = self.latest_status('plant: loop') or {}
+        trajectory = self.latest_status('trajectory: setpoints') or {}
+        controller = self.latest_status('controller: loop') or {}
+        node_counts = {
+            'plant': int(plant['sample']) + 1 if 'sample' in plant else None,
+            'trajectory': int(trajectory['published']) if 'published' in trajectory else None,
+            'controller': int(controller['samples']) if 'samples' in controller else None}
+        publisher = {common.JOINT_STATES: 'plant', common.TRUE_JOINT_STATES: 'plant',
+                     common.CLOCK: 'plant', common.SETPOINT_POSE: 'trajectory',
+                     common.SETPOINT_TWIST: 'trajectory', common.FORCE: 'controller',
+                     common.SLIDING_SURFACE: 'controller', common.TRACKING_ERROR: 'controller',
+                     **{topic: 'controller' for topic in common.COMMAND_TOPICS.values()}}
+        counts = {}
+        for stream in self.streams:
+            count = node_counts.get(publisher.get(stream.topic, ''))
+            if stream.per_period and count is not None:
+                counts[stream.topic] = stream.expected(count)
+        return counts
+
     def _handler(self, topic: str):
         def handle(msg) -> None:
             with self._lock:
