@@ -5,12 +5,15 @@
    are.
 2. Microseconds per call of rclpy's logger (printed to a file), the same call throttled,
    and a held call of the nodes' RateLimitedLog.
+3. The pause of a full cyclic garbage collection in a process holding the three nodes of the
+   graph, before and after gc.freeze() (what run_nodes does once the nodes are built).
 
 Run: .venv/bin/python bench/loop_costs.py [--seconds 3]
 """
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import tempfile
 import time
@@ -53,6 +56,29 @@ def per_call_us(call, repeats: int = 300) -> float:
     return (time.perf_counter() - start) / repeats * 1e6
 
 
+def full_collection_ms(repeats: int = 5) -> float:
+    best = float('inf')
+    for _ in range(repeats):
+        started = time.perf_counter()
+        gc.collect()
+        best = min(best, time.perf_counter() - started)
+    return best * 1e3
+
+
+def gc_pauses() -> tuple[int, float, float]:
+    """(objects tracked, full collection ms before freeze, after freeze) with the graph built."""
+    from scara_smc.nodes.composed import GRAPH
+    nodes = [node_type() for node_type in GRAPH]
+    tracked = len(gc.get_objects())
+    before = full_collection_ms()
+    gc.freeze()
+    after = full_collection_ms()
+    gc.unfreeze()
+    for node in nodes:
+        node.destroy_node()
+    return tracked, before, after
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=3.0)
@@ -85,6 +111,9 @@ def main() -> None:
         print(f'rclpy logger.info:                      {plain:7.1f} us per call')
         print(f'rclpy logger.info, throttled (held):    {throttled:7.1f} us per call')
         print(f'RateLimitedLog (held):                  {held:7.1f} us per call')
+        tracked, before, after = gc_pauses()
+        print(f'full GC pause with the graph built ({tracked} objects): {before:5.2f} ms; '
+              f'after gc.freeze(): {after:5.2f} ms')
     finally:
         rclpy.try_shutdown()
 

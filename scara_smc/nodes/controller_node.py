@@ -29,14 +29,12 @@ from std_msgs.msg import Float64MultiArray
 
 from scara_smc import build
 from scara_smc.nodes.common import (
-    COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
-    MatchGate, RateLimitedLog,
-    SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, ERROR, MessageError,
-    apply_time_mode,
-    check_parameter_changes, declare_node_parameters, diagnostic_array,
-    checked_setpoint, ordered_joint_values, plain, run_nodes, steady_clock, stream_qos, to_ns)
+    COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
+    SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, MatchGate, MessageError,
+    RateLimitedLog, apply_time_mode, check_parameter_changes, checked_setpoint,
+    declare_node_parameters, diagnostic_array, ordered_joint_values, plain, run_nodes,
+    steady_clock, stream_qos, to_ns)
 from scara_smc.setpoints import SetpointBuffer
-
 
 
 class ControllerNode(Node):
@@ -98,7 +96,7 @@ class ControllerNode(Node):
         self._stale = False
         if not self._lock_step:
             # checked twice per timeout, not every period: a 1 kHz Python timer costs about
-            # a tenth of a core on its own (bench/realtime.py); reported within 1.5 timeouts
+            # a tenth of a core on its own (bench/loop_costs.py); reported within 1.5 timeouts
             self.create_timer(self._state_timeout / 2, self._check_input, clock=steady_clock())
         self.get_logger().info(f"{values['control_law']} in {values['time_mode']}; commands on "
                                f'{COMMAND_TOPICS[interface]} ({interface})')

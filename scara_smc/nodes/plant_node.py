@@ -38,10 +38,9 @@ from scara_smc.core import dynamics
 from scara_smc.core.encoder import JointEncoders
 from scara_smc.nodes.common import (
     CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK, MatchGate,
-    SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, apply_time_mode,
-    RateLimitedLog, declare_node_parameters, diagnostic_array, ordered_joint_values,
-    period_ns, run_nodes,
-    steady_clock, stream_qos, to_ns, to_time)
+    SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
+    apply_time_mode, declare_node_parameters, diagnostic_array, ordered_joint_values,
+    period_ns, run_nodes, steady_clock, stream_qos, to_ns, to_time)
 
 # How often the plant looks at the graph while waiting to start, and at the lock-step
 # watchdog, in seconds of wall time.
