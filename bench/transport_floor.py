@@ -6,7 +6,7 @@ second, once between two processes and once with both nodes in one process. Then
 choices behind the graph: the one-process figure on rclpy's SingleThreadedExecutor instead
 of the EventsExecutor, and the ping-pong with a third process subscribed to both topics as
 the recorder is (every message then also crosses to another process), in one and in two
-processes.
+processes, and with that listener inside the one process instead.
 
 Run: .venv/bin/python bench/transport_floor.py [--seconds 5]
 """
@@ -130,6 +130,12 @@ def variants(seconds: float) -> dict[str, float]:
         executor.add_node(ponger)
         result['one_process_single_threaded'] = measure(executor, pinger, seconds)
         executor.shutdown()
+        executor = EventsExecutor()
+        nodes = [Pinger('_inproc'), Ponger('_inproc'), Listener('_inproc')]
+        for node in nodes:
+            executor.add_node(node)
+        result['one_process_with_listener_inside'] = measure(executor, nodes[0], seconds,
+                                                             readers=2)
         for suffix, key in (('_listened1', 'one_process_with_listener'),
                             ('_listened2', 'two_processes_with_listener')):
             listen = _start('listen', suffix)
@@ -169,6 +175,8 @@ def main() -> None:
           f"{more['one_process_single_threaded']:8.0f} round trips/s")
     print(f"ping-pong, 1 process + a listening process:   "
           f"{more['one_process_with_listener']:8.0f} round trips/s")
+    print(f"ping-pong, 1 process + a listener inside it: "
+          f"{more['one_process_with_listener_inside']:8.0f} round trips/s")
     print(f"ping-pong, 2 processes + a listening process: "
           f"{more['two_processes_with_listener']:8.0f} round trips/s")
 
