@@ -161,6 +161,25 @@ def test_thinned_evaluation_and_clock_topics_keep_the_loop_and_the_metrics(defau
             full['tracking_error_m'][name], abs=2e-5)
 
 
+def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                           'rt', '--quiet', '--composed', '--set', 'time_mode=real_time'],
+                          capture_output=True, text=True, timeout=300, env=ENV)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    samples = len(simulate(parameters.graph_values()).t)
+    facts = json.loads((tmp_path / 'rt' / 'run.json').read_text())
+    assert facts['time_mode'] == 'real_time'
+    assert facts['published_counts']['joint_states'] == samples
+    assert facts['missing_messages'] == {}  # a second of history covers this host's stalls
+    # the setpoints lie on their own grid in real time: the report interpolates them to
+    # each state's stamp; how closely real time tracks depends on how this shared machine
+    # keeps 1 kHz (bench/realtime.py), so only a loop that tracks the line is required
+    metrics = json.loads((tmp_path / 'rt' / 'metrics.json').read_text())
+    reference = experiment_metrics(simulate(parameters.graph_values())).as_dict()
+    assert 0.5 * reference['tracking_error_m']['rms'] < metrics['tracking_error_m']['rms'] \
+        < 0.02
+
+
 def test_a_node_that_fails_to_start_fails_the_experiment(tmp_path, monkeypatch, capfd):
     real = experiment.node_command
 

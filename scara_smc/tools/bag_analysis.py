@@ -78,6 +78,29 @@ def _find(topics: dict[str, list], name: str) -> list | None:
     return None
 
 
+def at_stamps(msgs: list | None, extract, stamps: list[int]) -> np.ndarray:
+    """Setpoint vectors at the joint states' stamps, shape (n, 2).
+
+    Lock-step stamps coincide and are taken as they are. In real time the setpoints lie on
+    their own 1 ms grid (from the first state's stamp) and the states on the wall clock:
+    each state gets the setpoint interpolated linearly to its stamp, as the controller does
+    (NaN outside the published setpoints).
+    """
+    out = np.full((len(stamps), 2), np.nan)
+    if not msgs:
+        return out
+    by_stamp = {_stamp(m): extract(m) for m in msgs}
+    if all(s in by_stamp for s in stamps):
+        return np.array([by_stamp[s] for s in stamps], dtype=float)
+    grid = np.array(sorted(by_stamp), dtype=np.int64)
+    values = np.array([by_stamp[g] for g in grid], dtype=float)
+    query = np.array(stamps, dtype=np.int64)
+    inside = (query >= grid[0]) & (query <= grid[-1])
+    for axis in range(2):
+        out[inside, axis] = np.interp(query[inside] - grid[0], grid - grid[0], values[:, axis])
+    return out
+
+
 def read_record(bag: Path) -> ExperimentRecord:
     """The experiment's time series from a bag; the joint states define the samples."""
     topics, run_parameters = read_messages(bag)
@@ -109,8 +132,8 @@ def read_record(bag: Path) -> ExperimentRecord:
         torque = np.array([list(m.data)[:2] for m in array_commands][:n]).reshape(-1, 2)
         if len(torque) < n:  # answers arrive in order; pad what never came
             torque = np.vstack([torque, np.full((n - len(torque), 2), np.nan)])
-    pose = by_stamp(_find(topics, 'setpoint/pose'), lambda m: _xy(m.pose.position))
-    twist = by_stamp(_find(topics, 'setpoint/twist'), lambda m: _xy(m.twist.linear))
+    pose = at_stamps(_find(topics, 'setpoint/pose'), lambda m: _xy(m.pose.position), stamps)
+    twist = at_stamps(_find(topics, 'setpoint/twist'), lambda m: _xy(m.twist.linear), stamps)
     return ExperimentRecord(
         t=(np.array(stamps) - stamps[0]) * 1e-9,
         q_measured=np.array([_ordered(m, 'position', joint_names) for m in states]),

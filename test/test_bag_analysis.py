@@ -1,0 +1,36 @@
+"""Setpoints paired with joint states by stamp: exact in lock-step, interpolated in real time."""
+from types import SimpleNamespace
+
+import numpy as np
+
+from scara_smc.tools.bag_analysis import at_stamps
+
+
+def _pose(ns: int, x: float, y: float):
+    stamp = SimpleNamespace(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    return SimpleNamespace(header=SimpleNamespace(stamp=stamp), x=x, y=y)
+
+
+def _xy(m):
+    return (m.x, m.y)
+
+
+T0 = 1_797_000_000_123_456_789  # a wall-clock stamp, ns
+
+
+def test_lock_step_stamps_are_taken_as_they_are():
+    msgs = [_pose(k * 1_000_000, k * 0.1, -k * 0.1) for k in range(5)]
+    out = at_stamps(msgs, _xy, [k * 1_000_000 for k in (0, 2, 4)])
+    assert np.array_equal(out, [[0.0, 0.0], [0.2, -0.2], [0.4, -0.4]])
+
+
+def test_real_time_states_get_the_setpoint_interpolated_to_their_stamp():
+    msgs = [_pose(T0 + k * 1_000_000, 1.0 + k, 2.0 * k) for k in range(4)]  # a 1 ms grid
+    states = [T0 + 250_000, T0 + 1_900_000, T0 + 3_000_000, T0 + 3_000_001, T0 - 1]
+    out = at_stamps(msgs, _xy, states)
+    assert np.allclose(out[:3], [[1.25, 0.5], [2.9, 3.8], [4.0, 6.0]], atol=1e-9)
+    assert np.isnan(out[3:]).all()  # after the last and before the first setpoint
+
+
+def test_no_setpoints_give_nan():
+    assert np.isnan(at_stamps(None, _xy, [1, 2])).all()
