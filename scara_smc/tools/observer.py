@@ -25,12 +25,13 @@ from scara_smc.nodes import common
 
 @dataclass(frozen=True)
 class Stream:
-    """A topic of the experiment: name, message type, and whether it has one message per
-    sample (``per_period``; on every ``every``-th sample) or a few at its own pace
-    (/diagnostics)."""
+    """A topic of the experiment: name, message type, the node that publishes it, and whether
+    it has one message per sample (``per_period``; on every ``every``-th sample) or a few at
+    its own pace (/diagnostics, every node)."""
 
     topic: str
     type: type
+    publisher: str = ''
     per_period: bool = True
     every: int = 1
 
@@ -46,16 +47,16 @@ def experiment_streams(command_interface: str, lock_step: bool,
     ``clock_every``-th (clock_period_samples)."""
     command_type = JointState if command_interface == 'joint_state' else Float64MultiArray
     n = evaluation_every
-    streams = [Stream(common.JOINT_STATES, JointState),
-               Stream(common.TRUE_JOINT_STATES, JointState, every=n),
-               Stream(common.SETPOINT_POSE, PoseStamped),
-               Stream(common.SETPOINT_TWIST, TwistStamped),
-               Stream(common.COMMAND_TOPICS[command_interface], command_type),
-               Stream(common.FORCE, WrenchStamped, every=n),
-               Stream(common.SLIDING_SURFACE, Vector3Stamped, every=n),
-               Stream(common.TRACKING_ERROR, Vector3Stamped, every=n)]
+    streams = [Stream(common.JOINT_STATES, JointState, 'plant'),
+               Stream(common.TRUE_JOINT_STATES, JointState, 'plant', every=n),
+               Stream(common.SETPOINT_POSE, PoseStamped, 'trajectory'),
+               Stream(common.SETPOINT_TWIST, TwistStamped, 'trajectory'),
+               Stream(common.COMMAND_TOPICS[command_interface], command_type, 'controller'),
+               Stream(common.FORCE, WrenchStamped, 'controller', every=n),
+               Stream(common.SLIDING_SURFACE, Vector3Stamped, 'controller', every=n),
+               Stream(common.TRACKING_ERROR, Vector3Stamped, 'controller', every=n)]
     if lock_step:
-        streams.append(Stream(common.CLOCK, Clock, every=clock_every))
+        streams.append(Stream(common.CLOCK, Clock, 'plant', every=clock_every))
     return streams
 
 
@@ -128,17 +129,8 @@ class ExperimentObserver(Node):
             'plant': int(plant['sample']) + 1 if 'sample' in plant else None,
             'trajectory': int(trajectory['published']) if 'published' in trajectory else None,
             'controller': int(controller['samples']) if 'samples' in controller else None}
-        publisher = {common.JOINT_STATES: 'plant', common.TRUE_JOINT_STATES: 'plant',
-                     common.CLOCK: 'plant', common.SETPOINT_POSE: 'trajectory',
-                     common.SETPOINT_TWIST: 'trajectory', common.FORCE: 'controller',
-                     common.SLIDING_SURFACE: 'controller', common.TRACKING_ERROR: 'controller',
-                     **{topic: 'controller' for topic in common.COMMAND_TOPICS.values()}}
-        counts = {}
-        for stream in self.streams:
-            count = node_counts.get(publisher.get(stream.topic, ''))
-            if stream.per_period and count is not None:
-                counts[stream.topic] = stream.expected(count)
-        return counts
+        return {s.topic: s.expected(node_counts[s.publisher]) for s in self.streams
+                if s.per_period and node_counts.get(s.publisher) is not None}
 
     def _handler(self, topic: str):
         def handle(msg) -> None:
