@@ -161,6 +161,20 @@ def nominal_inertia(values: Values) -> tuple[float, float]:
     return nominal_task_inertia(arm, q)
 
 
+def check_graph(values: Mapping[str, Values]) -> None:
+    """Build everything each node builds at start from ``values`` (node -> values), so that
+    the cross-parameter checks fail here, naming the parameter, before any node starts."""
+    plant, trajectory, controller = values['plant'], values['trajectory'], values['controller']
+    plant_parameters(plant)
+    initial_state(plant)
+    tip_disturbance(plant)
+    measurement_delay(plant)
+    path(plant)
+    path(trajectory)
+    lookahead_samples(trajectory)
+    control_law(controller)
+
+
 LAWS = {
     'chattering_free_smc': (
         ChatteringFreeGains,

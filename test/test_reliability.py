@@ -62,17 +62,6 @@ BAD = [
 ]
 
 
-def check_everything(values):
-    build.plant_parameters(values['plant'])
-    build.initial_state(values['plant'])
-    build.path(values['trajectory'])
-    build.path(values['plant'])
-    build.lookahead_samples(values['trajectory'])
-    build.control_law(values['controller'])
-    build.tip_disturbance(values['plant'])
-    build.measurement_delay(values['plant'])
-
-
 def test_there_are_at_least_thirty_distinct_bad_cases():
     assert len({repr(sorted(o.items())) for o, _ in BAD}) == len(BAD) >= 30
 
@@ -81,7 +70,7 @@ def test_there_are_at_least_thirty_distinct_bad_cases():
                                                      for o, n in BAD])
 def test_bad_parameter_is_refused_in_one_line_naming_it(override, name):
     with pytest.raises(parameters.ParameterError) as error:
-        check_everything(parameters.graph_values(overrides=override))
+        build.check_graph(parameters.graph_values(overrides=override))
     message = str(error.value)
     assert '\n' not in message
     assert f"parameter '{name}'" in message

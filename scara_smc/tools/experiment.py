@@ -65,11 +65,7 @@ def _raise_interrupted(signum, frame):
 def resolve(files, overrides) -> dict[str, dict[str, Any]]:
     """Every node's values, checked (including the builders' cross-parameter checks)."""
     values = parameters.graph_values(files, overrides)
-    build.plant_parameters(values['plant'])
-    build.initial_state(values['plant'])
-    build.path(values['trajectory'])
-    build.lookahead_samples(values['trajectory'])
-    build.control_law(values['controller'])
+    build.check_graph(values)
     return values
 
 
