@@ -17,7 +17,9 @@ from scara_smc import build
 from scara_smc.core import dynamics
 from scara_smc.core.arm import forward_kinematics_from_trig, joint_torque
 from scara_smc.core.control import (
-    chattering_free_force, sliding_mode_force, sliding_surface, tracking_state_from_trig)
+    ReferenceAcceleration, chattering_free_force, sliding_mode_force, sliding_surface,
+    tracking_state_from_trig)
+from scara_smc.core.encoder import backward_difference_velocity
 
 SWEPT_LAWS = ('chattering_free_smc', 'sign_smc', 'boundary_layer_smc')
 
@@ -61,7 +63,8 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
     mn = build.nominal_inertia(controller)
     line = build.path(path_values)
     period = plant_values['period']
-    quantum = build.encoder(plant_values).quantum
+    encoder = build.encoder(plant_values)
+    quantum = encoder.quantum
     samples = build.sample_count(path_values['period'], line.duration) + 1
 
     start = build.initial_state(plant_values)
@@ -70,15 +73,15 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
     counts = (np.rint(q1 / quantum), np.rint(q2 / quantum))
     force = (np.zeros(runs), np.zeros(runs))
     previous_sigma = None
-    previous_velocity = None
+    reference_acceleration = ReferenceAcceleration()
     previous_torque = None
     squared, worst, variation = np.zeros(runs), np.zeros(runs), np.zeros(runs)
     for k in range(samples):
         t = build.sample_time(k, path_values['period'])
-        new_counts = (np.rint(q1 / quantum), np.rint(q2 / quantum))
-        reading = ((new_counts[0] * quantum, new_counts[1] * quantum),
-                   ((new_counts[0] - counts[0]) * quantum / period,
-                    (new_counts[1] - counts[1]) * quantum / period))
+        new_counts = (np.rint(q1 / quantum), np.rint(q2 / quantum))  # Encoder.counts, arrays
+        reading = ((encoder.angle(new_counts[0]), encoder.angle(new_counts[1])),
+                   (backward_difference_velocity(new_counts[0], counts[0], quantum, period),
+                    backward_difference_velocity(new_counts[1], counts[1], quantum, period)))
         counts = new_counts
         (m1, m2), qd = delay.push(reading)
         setpoint = line.sample(t)
@@ -90,10 +93,7 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
             raw = chattering_free_force(force, sigma, before, mn, axis['update_gain'],
                                         axis['lyapunov_rate'], 1.0 / period)
         else:
-            velocity = setpoint.velocity
-            last = velocity if previous_velocity is None else previous_velocity
-            acc = ((velocity[0] - last[0]) / period, (velocity[1] - last[1]) / period)
-            previous_velocity = velocity
+            acc = reference_acceleration(setpoint.velocity, period)
             if law == 'sign_smc':
                 switch = (np.sign(sigma[0]), np.sign(sigma[1]))
             else:

@@ -167,8 +167,9 @@ class ChatteringFreeSlidingMode:
                              joint_torque(track.jacobian, force))
 
 
-class _ReferenceAcceleration:
-    """x_d'' by backward difference of the velocity reference, m/s^2 (zero at first)."""
+class ReferenceAcceleration:
+    """x_d'' by backward difference of the velocity reference, m/s^2 (zero at first);
+    arithmetic only, so the velocity may hold floats or arrays."""
 
     def __init__(self) -> None:
         self.reset()
@@ -265,7 +266,7 @@ class SlidingModeControl:
         self.nominal_inertia = nominal_inertia
         self.gains = gains
         self.period = period
-        self._acceleration = _ReferenceAcceleration()
+        self._acceleration = ReferenceAcceleration()
 
     def reset(self) -> None:
         self._acceleration.reset()
@@ -322,7 +323,7 @@ class ComputedTorque:
         self.arm = arm
         self.period = period
         self.gains = gains
-        self._acceleration = _ReferenceAcceleration()
+        self._acceleration = ReferenceAcceleration()
 
     @property
     def gains(self) -> ComputedTorqueGains:
