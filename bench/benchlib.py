@@ -40,6 +40,20 @@ def process_name(pid: int) -> str:
     return Path(script).name
 
 
+def per_process(pid: int, root_name: str, measure) -> dict[str, float]:
+    """``measure(p)`` for process ``pid`` (named ``root_name``) and each of its children, by
+    name; processes that exit meanwhile are left out."""
+    values = {}
+    for child in [pid] + children_of(pid):
+        try:
+            name = root_name if child == pid else process_name(child)
+            if name:  # a child that has exited has no command line any more
+                values[name] = measure(child)
+        except (OSError, IndexError):
+            pass
+    return values
+
+
 def cpu_seconds(pid: int) -> float:
     fields = (Path('/proc') / str(pid) / 'stat').read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')

@@ -36,28 +36,17 @@ def long_run(minutes: float) -> None:
     hold = minutes * 60 - 2.0
     samples: list[tuple[float, float, dict]] = []
     started = time.monotonic()
-
-    bag_dir = None
-
-    def bag_bytes() -> int:
-        return sum(f.stat().st_size for f in bag_dir.glob('*.mcap')) if bag_dir else 0
-
-    def watch(pid: int) -> None:
-        rss = {}
-        for child in [pid] + benchlib.children_of(pid):
-            try:
-                name = 'experiment' if child == pid else benchlib.process_name(child)
-                if name:  # a child that has exited has no command line any more
-                    rss[name] = benchlib.rss_mb(child)
-            except (OSError, IndexError):
-                pass
-        samples.append((time.monotonic() - started, bag_bytes(), rss))
-
     runs = Path(tempfile.mkdtemp(prefix='bench_growth_'))
     bag_dir = runs / 'long' / 'bag'
+
+    def watch(pid: int) -> None:
+        bag_bytes = sum(f.stat().st_size for f in bag_dir.glob('*.mcap'))
+        samples.append((time.monotonic() - started, bag_bytes,
+                        benchlib.per_process(pid, 'experiment', benchlib.rss_mb)))
+
     facts = benchlib.run_experiment(runs, 'long', '--no-report', '--composed', '--set',
                                     f'path.hold_duration={hold}', watch=watch)
-    bag = sum(f.stat().st_size for f in (runs / 'long' / 'bag').iterdir())
+    bag = sum(f.stat().st_size for f in bag_dir.iterdir())
     print(f"  {facts['samples']} samples ({minutes * 60:.0f} s simulated) in "
           f"{facts['wall_time_s']:.1f} s: {facts['real_time_factor']:.2f}x real time; "
           f'bag {bag / 1e6:.1f} MB')

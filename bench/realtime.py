@@ -31,13 +31,7 @@ def main() -> None:
     cpu: dict[str, float] = {}
 
     def watch(pid: int) -> None:
-        for child in [pid] + benchlib.children_of(pid):
-            try:
-                name = 'experiment (recorder)' if child == pid else benchlib.process_name(child)
-                if name:  # a child that has exited has no command line any more
-                    cpu[name] = benchlib.cpu_seconds(child)
-            except (OSError, IndexError):
-                pass
+        cpu.update(benchlib.per_process(pid, 'experiment (recorder)', benchlib.cpu_seconds))
 
     runs = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
     facts = benchlib.run_experiment(runs, 'rt', '--no-report', '--set', 'time_mode=real_time',
