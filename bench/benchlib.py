@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from scara_smc.tools.ros_env import use_localhost_ros  # noqa: E402
+from scara_smc.tools.ros_env import use_localhost_ros, without_domain_id  # noqa: E402
 
 BIN = Path(sys.executable).parent
 use_localhost_ros(os.environ)
@@ -70,7 +70,7 @@ def run_experiment(runs: Path, name: str, *args: str, watch=None) -> dict:
     """Run ``experiment`` to completion; return its run.json (wall time, real-time factor...).
 
     ``watch(pid)`` is called every 0.2 s while it runs (to sample /proc)."""
-    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+    env = without_domain_id()
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(runs), '--name', name,
                              '--quiet', *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env)

@@ -15,6 +15,31 @@ from scara_smc.tools.observer import (
     ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
 
 BIN = Path(sys.executable).parent
+
+
+def children_of(pid: int) -> list[int]:
+    """Pids of the processes whose parent is ``pid``."""
+    found = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                status = (entry / 'status').read_text()
+            except OSError:
+                continue
+            ppid = next(line.split()[1] for line in status.splitlines()
+                        if line.startswith('PPid:'))
+            if int(ppid) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    """True while ``pid`` runs (a zombie counts as gone)."""
+    try:
+        state = (Path('/proc') / str(pid) / 'status').read_text()
+    except OSError:
+        return False
+    return '\nState:\tZ' not in state
 SEPARATE = ('plant', 'trajectory', 'controller')
 
 

@@ -1,12 +1,12 @@
 """The orchestrated experiment: exact bags, readable by two libraries, metrics, figures,
 failures reported, no process left behind."""
+import dataclasses
 import json
+import math
 import os
 import signal
 import subprocess
 import sys
-import dataclasses
-import math
 import time
 from pathlib import Path
 
@@ -21,38 +21,15 @@ from scara_smc.simulate import experiment_metrics, simulate
 from scara_smc.tools import experiment
 from scara_smc.tools.bag_analysis import (
     read_record, record_parameters, task_forces)
+from scara_smc.tools.ros_env import without_domain_id
+from graph_support import alive, children_of
 
 BIN = Path(sys.executable).parent
-# Each experiment claims a ROS domain of its own (as it does for users who set none): a node
-# killed by a test stays "matched" to the readers and writers of its domain until its DDS
-# lease runs out, and must not reach into the next test's graph.
-ENV = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+# Each experiment claims a ROS domain of its own (as it does for users who set none).
+ENV = without_domain_id()
 PER_PERIOD = ['/clock', '/joint_states', '/plant/true_joint_states', '/setpoint/pose',
               '/setpoint/twist', '/joint_commands', '/controller/force',
               '/controller/sliding_surface', '/controller/tracking_error']
-
-
-def children_of(pid: int) -> list[int]:
-    found = []
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                status = (entry / 'status').read_text()
-            except OSError:
-                continue
-            ppid = next(line.split()[1] for line in status.splitlines()
-                        if line.startswith('PPid:'))
-            if int(ppid) == pid:
-                found.append(int(entry.name))
-    return found
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = (Path('/proc') / str(pid) / 'status').read_text()
-    except OSError:
-        return False
-    return '\nState:\tZ' not in state
 
 
 @pytest.fixture(scope='module')

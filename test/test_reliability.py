@@ -11,9 +11,11 @@ import pytest
 
 from scara_smc import build, parameters
 from scara_smc.tools import bag_analysis
+from scara_smc.tools.ros_env import without_domain_id
+from graph_support import GraphProcesses, alive, children_of, parameter_file
 
 BIN = Path(sys.executable).parent
-ENV = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+ENV = without_domain_id()
 
 # (override, parameter named in the error). Checked through the same definitions and
 # builders every node uses at start.
@@ -90,13 +92,12 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     # running, with at least two whole chunks (1 MiB each) written
     while len(nodes) < 3 or not bag_file.is_file() or bag_file.stat().st_size < 2.2 * 2 ** 20:
         assert proc.poll() is None and time.monotonic() < deadline
-        nodes = [int(p.name) for p in Path('/proc').iterdir() if p.name.isdigit()
-                 and _parent(int(p.name)) == proc.pid]
+        nodes = children_of(proc.pid)
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     deadline = time.monotonic() + 15
-    while any(_alive(pid) for pid in nodes):
+    while any(alive(pid) for pid in nodes):
         assert time.monotonic() < deadline, 'a node outlived the killed experiment'
         time.sleep(0.1)
 
@@ -125,23 +126,6 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     again = subprocess.run([str(BIN / 'bag_recover'), str(recovered)], capture_output=True,
                            text=True, timeout=60)
     assert again.returncode == 2 and 'nothing to recover' in again.stderr
-
-
-def _parent(pid: int) -> int:
-    try:
-        for line in (Path('/proc') / str(pid) / 'status').read_text().splitlines():
-            if line.startswith('PPid:'):
-                return int(line.split()[1])
-    except OSError:
-        pass
-    return -1
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return '\nState:\tZ' not in (Path('/proc') / str(pid) / 'status').read_text()
-    except OSError:
-        return False
 
 
 def _non_loopback_tx_packets() -> dict[str, int] | None:
@@ -173,7 +157,6 @@ def test_a_full_experiment_sends_nothing_off_loopback(tmp_path):
 def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     import rclpy
 
-    from graph_support import GraphProcesses, parameter_file
     from scara_smc.tools.observer import (
         ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ import yaml
 
 from scara_smc import build, parameters
 from scara_smc.tools.cli import add_parameter_arguments
+from scara_smc.tools.ros_env import without_domain_id
 
 SCENARIO_FILE = 'scenarios.yaml'
 
@@ -61,8 +61,7 @@ def graph_case(law: str, scenario: str, overrides: dict[str, Any], files, runs: 
         command += ['--params-file', str(path)]
     for key, value in {**overrides, 'control_law': law}.items():
         command += ['--set', f'{key}={yaml.safe_dump(value, default_flow_style=True).strip()}']
-    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}  # one domain a run
-    done = subprocess.run(command, capture_output=True, text=True, env=env)
+    done = subprocess.run(command, capture_output=True, text=True, env=without_domain_id())
     if done.returncode != 0:
         raise RuntimeError(f'{name}: experiment failed ({done.returncode}):\n{done.stderr}')
     record = read_record(runs / name / 'bag')

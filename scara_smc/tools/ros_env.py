@@ -39,6 +39,13 @@ def claim_domain_id(start: int | None = None) -> int:
     raise RuntimeError('every ROS domain id in 1..100 is held by another scara_smc run')
 
 
+def without_domain_id(environ: MutableMapping[str, str] = os.environ) -> dict[str, str]:
+    """A copy of ``environ`` without ROS_DOMAIN_ID, to start an ``experiment`` that claims a
+    domain of its own: a node killed in one run stays matched to the readers and writers of
+    its domain until its DDS lease runs out, and must not reach into the next run's graph."""
+    return {k: v for k, v in environ.items() if k != 'ROS_DOMAIN_ID'}
+
+
 def use_localhost_ros(environ: MutableMapping[str, str] = os.environ) -> MutableMapping[str, str]:
     """Make ``environ`` loopback-only with a private domain id, unless the user set them.
 
