@@ -226,7 +226,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     """Create nodes and spin them on one EventsExecutor until shutdown; return an exit code.
 
     A ParameterError while constructing a node prints one line and returns 2. A node may set
-    ``exit_code`` and call ``request_shutdown()`` to stop the process with that code.
+    ``exit_code`` and call ``rclpy.try_shutdown(context=node.context)`` to stop the process
+    with that code.
     """
     # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
     # can still deliver what subscribers have not acknowledged before the nodes go away.
