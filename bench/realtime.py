@@ -1,61 +1,114 @@
-"""Real-time mode at 1 kHz while recording: deadlines, latency, jitter, CPU per node.
+"""Real time at 1 kHz, every topic recorded, against the machine's own floor, in one run.
 
-Runs the experiment with time_mode real_time for --seconds of wall time (the path's hold is
-stretched), as three processes with the built-in recorder, and prints the plant's loop
-statistics: the share of periods whose command (answering sample k) reached the plant before
-sample k+1, state-to-command latency p50/p99/max, the period's mean, spread and maximum, and
-the CPU time each process used per second.
+For each load (idle, then one busy process per core at normal priority) it runs:
+  floor        bench/rt_floor.py: two rclpy processes, one JointState each way per period,
+               SCHED_FIFO, memory locked, one CPU each, idle CPUs polling (the best
+               settings the OS allows, and the graph's real-time defaults)
+  3 processes  the experiment as plant, trajectory and controller processes, with the
+               default real-time scheduling (fifo, cpus auto, memory locked, idle polling)
+               and with scheduling.policy other (the kernel's default, and none of the
+               rest), the built-in recorder in the experiment
+  composed     the same in one process, both schedulings
+each for --seconds of wall time, and prints per run: commands that reached the plant
+before the next sample (in_time_share), state-to-command latency p50/p99/p99.9/max, the
+spread of the interval between samples, missed periods, safe-torque-off events, messages
+the bag misses, CPU per process, and the ratio of the share in time to the floor's under
+the same load.
 
-Run: .venv/bin/python bench/realtime.py [--seconds 10] [--composed] [--evaluation-every N]
-Targets: in time >= 99.5 %, latency p99 <= 500 us.
+Run: .venv/bin/python bench/realtime.py [--seconds 30] [--only NAME ...] [--loads idle busy]
+Targets: 3 processes >= 99.5 %, p99 <= 500 us, period std <= 50 us, no safe torque off;
+composed >= 99.9 %; under load >= 99 %; >= 0.995 of the floor.
 """
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
 import benchlib
+import rt_floor
+
+CONFIGURATIONS = {
+    '3 processes, fifo': [],
+    '3 processes, other': ['--set', 'scheduling.policy=other'],
+    'composed, fifo': ['--composed'],
+    'composed, other': ['--composed', '--set', 'scheduling.policy=other'],
+}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--seconds', type=float, default=10.0)
-    parser.add_argument('--composed', action='store_true')
-    parser.add_argument('--evaluation-every', type=int, default=1,
-                        help='evaluation_period_samples (1: every topic on every sample)')
-    args = parser.parse_args()
-    print(f'machine: {benchlib.machine()}; evaluation topics on every '
-          f'{args.evaluation_every} sample(s)' + ('; composed' if args.composed else ''))
-    hold = args.seconds - 2.0
+def busy_processes(seconds: float) -> list[subprocess.Popen]:
+    """One CPU-bound process per core at normal priority, each ending by itself."""
+    loop = f'import time\nend = time.monotonic() + {seconds}\nwhile time.monotonic() < end: pass'
+    return [subprocess.Popen([sys.executable, '-c', loop]) for _ in range(os.cpu_count() or 1)]
+
+
+def graph_run(name: str, extra: list[str], seconds: float, runs: Path) -> dict:
     cpu: dict[str, float] = {}
 
     def watch(pid: int) -> None:
         cpu.update(benchlib.per_process(pid, 'experiment (recorder)', benchlib.cpu_seconds))
 
-    runs = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
-    facts = benchlib.run_experiment(runs, 'rt', '--no-report', '--set', 'time_mode=real_time',
-                                    '--set', f'path.hold_duration={hold}',
-                                    '--set', f'evaluation_period_samples={args.evaluation_every}',
-                                    *(['--composed'] if args.composed else []), watch=watch)
+    facts = benchlib.run_experiment(runs, name.replace(' ', '_').replace(',', ''),
+                                    '--no-report', '--set', 'time_mode=real_time',
+                                    '--set', f'path.hold_duration={seconds - 2.0}', *extra,
+                                    watch=watch)
     loop = facts['plant_loop']
     wall = facts['wall_time_s']
-    print(f"{facts['samples']} samples in {wall:.2f} s of wall time")
-    print(f"command before the next sample: {float(loop['in_time_share']):.2%} "
-          f"({loop['answered_in_time']} in time, {loop['late_commands']} late)   target >= 99.5 %")
-    print(f"state -> command latency: p50 {float(loop['latency_p50_us']):.0f} us, "
-          f"p99 {float(loop['latency_p99_us']):.0f} us, max {float(loop['latency_max_us']):.0f} us"
-          '   target p99 <= 500 us')
-    print(f"period: mean {float(loop['period_mean_us']):.0f} us, std "
-          f"{float(loop['period_std_us']):.0f} us, max {float(loop['period_max_us']):.0f} us; "
-          f"late periods (> 1.5 T): {loop['late_periods']}")
-    print('safe torque off (no command for command_timeout_periods): '
-          f"{loop.get('torque_off_events', 0)} time(s), "
-          f"{loop.get('torque_off_periods', 0)} periods")
-    if facts.get('missing_messages'):
-        print(f"messages the bag misses: {facts['missing_messages']}")
-    for name, seconds in sorted(cpu.items()):
-        print(f'CPU {name:22s} {seconds / wall:5.0%} of a core')
+    return {'in_time_share': float(loop['in_time_share']),
+            'p50': float(loop['latency_p50_us']), 'p99': float(loop['latency_p99_us']),
+            'p999': float(loop['latency_p999_us']), 'max': float(loop['latency_max_us']),
+            'period_std': float(loop['period_std_us']), 'period_max': float(loop['period_max_us']),
+            'missed': int(loop['missed_periods']), 'torque_off': int(loop['torque_off_events']),
+            'missing': sum(facts['missing_messages'].values()),
+            'cpu': {n: s / wall for n, s in sorted(cpu.items())}}
+
+
+def floor_run(seconds: float) -> dict:
+    f = rt_floor.main(['--seconds', str(seconds), '--lock-memory', '--pin', '--idle-poll'])
+    return {'in_time_share': f['in_time_share'], 'p50': f['rtt_p50_us'], 'p99': f['rtt_p99_us'],
+            'p999': f['rtt_p999_us'], 'max': f['rtt_max_us'], 'period_std': float('nan'),
+            'period_max': float('nan'), 'missed': f['missed_periods'], 'torque_off': 0,
+            'missing': 0, 'cpu': {'pacer': f['pacer_cpu_share']}}
+
+
+def show(name: str, r: dict, floor: dict | None) -> None:
+    ratio = f"{r['in_time_share'] / floor['in_time_share']:.3f}" if floor else '-'
+    cpu = ', '.join(f'{n} {c:.0%}' for n, c in r['cpu'].items())
+    print(f"  {name:20s} in time {r['in_time_share']:8.3%}  ratio {ratio:>5}  latency p50 "
+          f"{r['p50']:4.0f} p99 {r['p99']:5.0f} p99.9 {r['p999']:5.0f} max {r['max']:6.0f} us  "
+          f"period std {r['period_std']:5.0f} max {r['period_max']:6.0f} us  missed "
+          f"{r['missed']}  torque off {r['torque_off']}  bag misses {r['missing']}  CPU: {cpu}",
+          flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=30.0)
+    parser.add_argument('--only', nargs='*', default=None,
+                        help='configurations to run (floor is always run): '
+                             + ', '.join(repr(c) for c in CONFIGURATIONS))
+    parser.add_argument('--loads', nargs='*', default=['idle', 'busy'],
+                        choices=['idle', 'busy'])
+    args = parser.parse_args()
+    runs = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
+    print(f'machine: {benchlib.machine()}; {args.seconds:g} s per run, every topic recorded')
+    chosen = {n: c for n, c in CONFIGURATIONS.items() if args.only is None or n in args.only}
+    for load in args.loads:
+        print(f'{load}:' if load == 'idle' else f'{load} (one busy process per core, normal '
+              'priority):', flush=True)
+        busy = busy_processes(args.seconds * (len(chosen) + 1) + 120) if load == 'busy' else []
+        try:
+            floor = floor_run(args.seconds)
+            show('floor (2 processes)', floor, None)
+            for name, extra in chosen.items():
+                show(name, graph_run(f'{load} {name}', extra, args.seconds, runs), floor)
+        finally:
+            for proc in busy:
+                proc.kill()
+                proc.wait()
 
 
 if __name__ == '__main__':

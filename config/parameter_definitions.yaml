@@ -21,7 +21,7 @@ period:
   description: Servo sample period T.
 time_mode:
   type: string
-  nodes: [plant, trajectory, controller]
+  nodes: [plant, trajectory, controller, recorder]
   choices: [lock_step, real_time]
   description: >-
     lock_step: the plant publishes simulated time on /clock and advances a period only when
@@ -304,7 +304,72 @@ late_period_tolerance:
   at_least: 0.0
   at_most: 100.0
   description: >-
-    real_time: a period counts as late when it lasts longer than (1 + this fraction) periods.
+    real_time: a period counts as late when the plant wakes more than this fraction of a
+    period after its deadline.
+
+scheduling.policy:
+  type: string
+  nodes: [plant, trajectory, controller, recorder]
+  choices: [auto, other, fifo, rr]
+  description: >-
+    Linux scheduling policy of the node's process, set before rclpy.init so that the DDS
+    threads inherit it: other (SCHED_OTHER, time sharing), fifo (SCHED_FIFO), rr (SCHED_RR).
+    auto: fifo in real_time, other (left alone) in lock_step. The composed executable uses
+    the plant's values. recorder: the bag recorder of the experiment tool (and of the
+    recorder executable), applied to its recording threads only, below the loop's
+    priorities and above every normal process. Refused (no CAP_SYS_NICE, rtprio limit 0): one warning, the node runs
+    on with what it has, unless scheduling.required.
+scheduling.priority:
+  type: integer
+  nodes: [plant, trajectory, controller, recorder]
+  at_least: 1
+  at_most: 99
+  description: >-
+    Static priority under fifo or rr (99 highest; the kernel's own real-time threads run at
+    50 on PREEMPT_RT, 99 for watchdogs). Ignored under other.
+scheduling.cpus:
+  type: string
+  nodes: [plant, trajectory, controller, recorder]
+  description: >-
+    CPUs the process may run on, in the Linux list format ('1', '0,1', '2-3'); empty to
+    leave the affinity alone. Each must exist on this machine. auto: under fifo or rr the
+    plant takes the last CPU the process may use and the other nodes the one before it (so
+    plant and controller never share a core and no message between them has to wake a
+    CPU that the other one's work is on); left alone under other or with a single CPU.
+scheduling.lock_memory:
+  type: string
+  nodes: [plant, trajectory, controller, recorder]
+  choices: [auto, locked, unlocked]
+  description: >-
+    locked: mlockall(MCL_CURRENT | MCL_FUTURE) before rclpy.init, so that no page fault
+    stalls a period; auto: locked under fifo or rr, else unlocked.
+scheduling.cpu_idle:
+  type: string
+  nodes: [plant, trajectory, controller, recorder]
+  choices: [auto, poll, default]
+  description: >-
+    poll: hold a 0 us CPU latency request (/dev/cpu_dma_latency) while the node runs, so that
+    idle CPUs poll instead of entering an idle state whose exit delays every wake-up (in a
+    virtual machine, halting exits to the host: the state-to-command round trip halves
+    here); it burns the idle CPU time of the whole machine while held. default: leave the
+    idle states alone. auto: poll under fifo or rr.
+scheduling.required:
+  type: bool
+  nodes: [plant, trajectory, controller, recorder]
+  description: >-
+    true: a refused scheduling request (policy, priority, cpus or memory lock) stops the node
+    with exit code 2 instead of a warning.
+deadline_spin_margin:
+  type: double
+  nodes: [plant]
+  unit: s
+  at_least: 0.0
+  at_most: 0.01
+  description: >-
+    real_time: the plant sleeps (handling messages) until this long before each absolute
+    deadline k T of CLOCK_MONOTONIC and polls the executor for the rest, so it wakes on time
+    although the kernel's sleep wakes up to a few hundred us late. The busy part of a period
+    is bounded by this margin.
 
 clock_period_samples:
   type: integer
@@ -317,6 +382,27 @@ clock_period_samples:
     time from the stamps, not from /clock; fewer clock messages make a period cheaper.
     lookahead_samples must be at least this. A bag's receive times (simulated time) then
     advance in steps of n periods; the message stamps are exact.
+
+setpoint_batch_samples:
+  type: integer
+  nodes: [trajectory]
+  unit: samples
+  at_least: 1
+  at_most: 1000
+  description: >-
+    real_time: the trajectory wakes every this many periods and publishes the setpoints up to
+    lookahead_samples ahead in one batch (1: every period). lookahead_samples must be at
+    least this.
+setpoint_phase:
+  type: double
+  nodes: [trajectory]
+  unit: periods
+  at_least: 0.0
+  at_most: 1.0
+  description: >-
+    real_time: where in the period the trajectory's batches go out, as a fraction of the
+    period after the plant's deadline; the middle of the period is where the loop has its
+    slack (the command has come back, the next state is not due).
 
 lookahead_samples:
   type: integer

@@ -50,16 +50,40 @@ plant:
     autostart: true                     # start once connected (false: wait for ~/start)
     start_settle_time: 0.5              # s after the graph is connected
     lock_step_timeout: 5.0              # s of wall time for a command before aborting
-    late_period_tolerance: 0.5          # real_time: late if a period lasts > 1.5 T
+    late_period_tolerance: 0.5          # real_time: late if woken > 0.5 T after a deadline
     command_timeout_periods: 5          # real_time: safe torque off after 5 periods silent
+    deadline_spin_margin: 0.00015       # real_time: s polled before each deadline
+    scheduling:                         # auto: SCHED_FIFO in real_time; the loop's top priority
+      policy: auto
+      priority: 80
+      cpus: auto
+      lock_memory: auto
+      cpu_idle: auto
+      required: false
 
 trajectory:
   ros__parameters:
     lookahead_samples: 50               # setpoints published ahead of the clock
+    setpoint_batch_samples: 5           # real_time: setpoints go out every 5 periods
+    setpoint_phase: 0.5                 # real_time: half a period after the plant's deadline
+    scheduling:                         # below the plant and the controller
+      policy: auto
+      priority: 70
+      cpus: auto
+      lock_memory: auto
+      cpu_idle: auto
+      required: false
 
 controller:
   ros__parameters:
     state_timeout_periods: 5            # real_time: input stale after 5 periods silent
+    scheduling:                         # below the plant, above the trajectory
+      policy: auto
+      priority: 75
+      cpus: auto
+      lock_memory: auto
+      cpu_idle: auto
+      required: false
     control_law: chattering_free_smc
     nominal_configuration: [0.0, 1.5707963267948966]  # rad: Mn = diag of Lambda here (eq. 57)
     chattering_free_smc:                # eq. (60)
@@ -85,3 +109,13 @@ controller:
       damping: [60.0, 60.0]             # Kd, 1/s
       model_inertia_scale: 1.0          # 1 = the nominal arm's p1, p2, p3
       force_limit: [150.0, 150.0]       # N
+
+recorder:                               # the bag recorder of experiment and of recorder
+  ros__parameters:
+    scheduling:                         # below the loop, above normal processes
+      policy: auto
+      priority: 10
+      cpus: ''
+      lock_memory: unlocked
+      cpu_idle: default
+      required: false

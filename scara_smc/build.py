@@ -21,6 +21,9 @@ from scara_smc.core.dynamics import ArmState, PlantParameters
 from scara_smc.core.encoder import Encoder
 from scara_smc.core.trajectory import StraightLinePath, check_reachable
 from scara_smc.parameters import ParameterError
+from scara_smc.realtime import (
+    REAL_TIME_POLICIES, RequestError, SchedulingRequest, available_cpus, check_request,
+    parse_cpu_list)
 
 Values = Mapping[str, Any]
 
@@ -71,13 +74,19 @@ def sample_count(period: float, duration: float) -> int:
 
 
 def lookahead_samples(values: Values) -> int:
-    """Setpoints published ahead of the clock; at least one clock period, else the controller
-    would wait for a setpoint that comes only with a clock message that never comes."""
+    """Setpoints published ahead of the clock; at least one clock period (and one batch of
+    setpoint_batch_samples), else the controller would wait for a setpoint that comes only
+    with a clock message (a batch) that never comes."""
     lookahead, clock_every = values['lookahead_samples'], values['clock_period_samples']
     if lookahead < clock_every:
         raise ParameterError(
             f"parameter 'lookahead_samples' = {lookahead}: must be at least "
             f'clock_period_samples = {clock_every} (setpoints must reach the next clock)')
+    batch = values['setpoint_batch_samples']
+    if lookahead < batch:
+        raise ParameterError(
+            f"parameter 'lookahead_samples' = {lookahead}: must be at least "
+            f'setpoint_batch_samples = {batch} (setpoints must reach the next batch)')
     return lookahead
 
 
@@ -161,6 +170,53 @@ def nominal_inertia(values: Values) -> tuple[float, float]:
     return nominal_task_inertia(arm, q)
 
 
+# With scheduling.cpus 'auto' under fifo or rr, the node that paces the loop takes the last
+# CPU of the process's affinity and every other node the one before it: the plant and the
+# controller never share a core, and a message between them never waits for the other's
+# work; on one CPU nothing is pinned.
+PACING_NODE = 'plant'
+
+
+def scheduling_request(values: Values, node: str) -> SchedulingRequest:
+    """What the process of ``node`` asks of the kernel, from ``scheduling.*`` and
+    ``time_mode``.
+
+    ``auto`` policy: fifo in real_time, other in lock_step; ``auto`` memory lock and idle
+    polling: on under fifo or rr; ``auto`` CPUs: see PACING_NODE (none under other). CPUs
+    must exist here.
+    """
+    policy = values['scheduling.policy']
+    if policy == 'auto':
+        policy = 'fifo' if values['time_mode'] == 'real_time' else 'other'
+    real_time = policy in REAL_TIME_POLICIES
+    lock = values['scheduling.lock_memory']
+    text = values['scheduling.cpus']
+    try:
+        cpus = auto_cpus(node) if text == 'auto' and real_time else (
+            () if text == 'auto' else parse_cpu_list(text))
+    except ValueError as error:
+        raise ParameterError(f"parameter 'scheduling.cpus' = {text!r}: {error}") from None
+    idle = values['scheduling.cpu_idle']
+    request = SchedulingRequest(
+        policy=policy, priority=values['scheduling.priority'], cpus=cpus,
+        lock_memory=lock == 'locked' or (lock == 'auto' and real_time),
+        idle_poll=idle == 'poll' or (idle == 'auto' and real_time))
+    try:
+        check_request(request)
+    except RequestError as error:
+        name = f'scheduling.{error.field}'
+        raise ParameterError(f"parameter '{name}' = {values[name]!r}: {error}") from None
+    return request
+
+
+def auto_cpus(node: str) -> tuple[int, ...]:
+    """The CPU of ``node`` under scheduling.cpus 'auto' (see PACING_NODE)."""
+    cpus = available_cpus()
+    if len(cpus) < 2:
+        return ()
+    return (cpus[-1],) if node == PACING_NODE else (cpus[-2],)
+
+
 def check_graph(values: Mapping[str, Values]) -> None:
     """Build everything each node builds at start from ``values`` (node -> values), so that
     the cross-parameter checks fail here, naming the parameter, before any node starts."""
@@ -173,6 +229,8 @@ def check_graph(values: Mapping[str, Values]) -> None:
     path(trajectory)
     lookahead_samples(trajectory)
     control_law(controller)
+    for node, node_values in values.items():
+        scheduling_request(node_values, node)
 
 
 LAWS = {

@@ -146,7 +146,12 @@ def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
     samples = len(simulate(parameters.graph_values()).t)
     facts = json.loads((tmp_path / 'rt' / 'run.json').read_text())
     assert facts['time_mode'] == 'real_time'
-    assert facts['published_counts']['joint_states'] == samples
+    # every sample was published or, when the plant woke after its deadline had passed, is
+    # counted as missed (the arm integrated over the gap): none silently lost
+    loop = facts['plant_loop']
+    assert facts['published_counts']['joint_states'] + int(loop['missed_periods']) == samples
+    assert int(loop['sample']) == samples - 1
+    assert facts['scheduling']['plant']['policy'] in ('fifo', 'other')
     assert facts['missing_messages'] == {}  # a second of history covers this host's stalls
     # the setpoints lie on their own grid in real time: the report interpolates them to
     # each state's stamp; how closely real time tracks depends on how this shared machine

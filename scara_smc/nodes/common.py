@@ -1,30 +1,20 @@
 """What every scara_smc node shares: parameter declaration from the definitions, QoS, topic
-names, stamps, diagnostics and the process entry point."""
+names, stamps and diagnostics (the process around the nodes: runtime.py)."""
 from __future__ import annotations
 
 import array
-import gc
 import math
-import os
-import signal
-import sys
-import threading
 import time
 from typing import Any, Callable, Iterable
 
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
 from scara_smc import parameters
@@ -153,6 +143,7 @@ def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
         definition.check(values[name])
     for name, definition in declared.items():
         node.set_descriptor(name, _descriptor(definition, dynamic=False))
+    node.parameter_values = values  # what the process runtime checks its scheduling against
     return values
 
 
@@ -195,104 +186,19 @@ def _text(value: Any) -> str:
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
-# --- entry point -------------------------------------------------------------------------
-
-# Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
-_SPIN_TIMEOUT = 0.1
-# At exit, longest wait for subscribers to acknowledge the last messages, s; shorter when
-# the supervising process (and the recorder inside it) is gone.
-_FLUSH_TIMEOUT = 10.0
-_ORPHAN_FLUSH_TIMEOUT = 1.0
-# Set by the experiment tool: nodes stop when that process is gone (even after a SIGKILL).
-SUPERVISOR_ENV = 'SCARA_SMC_SUPERVISOR_PID'
-
-
-def _supervisor_pid() -> int | None:
-    value = os.environ.get(SUPERVISOR_ENV, '')
-    return int(value) if value.isdigit() else None
-
-
-def _process_exists(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:
-    """Create nodes and spin them on one EventsExecutor until shutdown; return an exit code.
-
-    A ParameterError while constructing a node prints one line and returns 2. A node may set
-    ``exit_code`` and call ``rclpy.try_shutdown(context=node.context)`` to stop the process
-    with that code.
-    """
-    # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
-    # can still deliver what subscribers have not acknowledged before the nodes go away.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):  # only a flag: never raise in a callback
-        signal.signal(signum, lambda *_: stop.set())
-    nodes: list[Node] = []
-    try:
-        for factory in factories:
-            nodes.append(factory())
-    except ParameterError as error:
-        name = getattr(factory, 'default_name', 'scara_smc')
-        print(f'{name}: {error}', file=sys.stderr, flush=True)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        return 2
-    executor = EventsExecutor()
-    for node in nodes:
-        executor.add_node(node)
-    # Everything built so far lives as long as the process: keep it out of the cyclic
-    # collector's generations, so that a collection during the loop scans only new objects.
-    gc.collect()
-    gc.freeze()
-    supervisor = _supervisor_pid()
-    flush_timeout = _FLUSH_TIMEOUT
-    try:
-        # EventsExecutor.spin() of rclpy 7.1 does not run timers and ignores SIGINT; its
-        # spin_once() does both, so the loop is driven from here.
-        checked = time.monotonic()
-        while rclpy.ok(context=executor.context) and not stop.is_set():
-            executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
-            if supervisor and time.monotonic() - checked > _SPIN_TIMEOUT:
-                checked = time.monotonic()
-                if not _process_exists(supervisor):
-                    print(f'{nodes[0].get_name()}: supervising process {supervisor} is gone; '
-                          'stopping', file=sys.stderr, flush=True)
-                    flush_timeout = _ORPHAN_FLUSH_TIMEOUT
-                    break
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        code = max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
-        if rclpy.ok():
-            flush_publishers(nodes, flush_timeout)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
-
-
-def flush_publishers(nodes: list[Node], timeout: float = _FLUSH_TIMEOUT) -> None:
-    """Wait up to ``timeout`` s until every reliable subscriber acknowledged what was
-    published."""
-    deadline = time.monotonic() + timeout
-    for node in nodes:
-        for publisher in node.publishers:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return
-            try:
-                publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-            except Exception:  # noqa: BLE001 (a publisher of a failed node: nothing to flush)
-                pass
+def scheduling_status(node: Node, kind: str) -> tuple[str, int, str, dict]:
+    """The '<kind>: scheduling' status: what the node's process got from the kernel (set by
+    the runtime as ``node.scheduling``), WARN when a request was refused."""
+    outcome = getattr(node, 'scheduling', None)
+    if outcome is None:
+        return (f'{kind}: scheduling', WARN, 'not applied', {})
+    values = outcome.as_dict()
+    message = f"{values['policy']} {values['priority']}, memory " + (
+        'locked' if outcome.memory_locked else 'not locked') + (
+        ', idle CPUs poll' if outcome.idle_poll else '')
+    return (f'{kind}: scheduling', WARN if outcome.refused else OK,
+            message + (' (refused: ' + values['refused'] + ')' if outcome.refused else ''),
+            values)
 
 
 def apply_time_mode(node: Node, time_mode: str) -> None:

@@ -32,8 +32,9 @@ from scara_smc.nodes.common import (
     COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
     SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, MatchGate, MessageError,
     RateLimitedLog, apply_time_mode, check_parameter_changes, checked_setpoint,
-    declare_node_parameters, diagnostic_array, ordered_joint_values, plain, run_nodes,
+    declare_node_parameters, diagnostic_array, ordered_joint_values, plain, scheduling_status,
     steady_clock, stream_qos, to_ns)
+from scara_smc.nodes.runtime import run_nodes
 from scara_smc.setpoints import SetpointBuffer
 
 
@@ -239,7 +240,7 @@ class ControllerNode(Node):
         message = ('input stale: no joint states' if self._stale
                    else self._values['control_law'])
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
-            ('controller: loop', level, message, stats)]))
+            ('controller: loop', level, message, stats), scheduling_status(self, 'controller')]))
 
 
 def main(args=None) -> int:

@@ -16,15 +16,22 @@ Subscribes
 Services
   ~/start (std_srvs/Trigger)                          start the experiment (autostart: false)
 
-In real time, no valid command for command_timeout_periods periods sets the torque to zero
-(safe torque off, reported on /diagnostics) until commands come back.
+Real time: the plant's periods run on absolute deadlines k T of CLOCK_MONOTONIC from
+sample 0 (realtime.DeadlineClock), stamped t0 + k T on the wall clock. Between deadlines the
+process handles messages; the command answering sample k is integrated over [kT, (k+1)T]
+when it arrives, so that at deadline k+1 the plant only reads the encoders and publishes.
+At a deadline it publishes the joint state first; the true state, statistics and
+diagnostics follow in the slack. A wake-up after further deadlines have passed misses
+those periods: the arm is integrated over the whole elapsed time under the held torque
+(the real arm does not wait) and the next sample is the latest deadline passed, so the
+sample index always equals the deadline index (missed_periods counts the gaps). No valid
+command for command_timeout_periods periods sets the torque to zero (safe torque off,
+reported on /diagnostics) until commands come back.
 """
 from __future__ import annotations
 
-import collections
 import time
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -40,13 +47,13 @@ from scara_smc.nodes.common import (
     CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK, MatchGate,
     SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
     apply_time_mode, declare_node_parameters, diagnostic_array, ordered_joint_values,
-    period_ns, run_nodes, steady_clock, stream_qos, to_ns, to_time)
+    period_ns, scheduling_status, steady_clock, stream_qos, to_ns, to_time)
+from scara_smc.nodes.runtime import run_nodes
+from scara_smc.realtime import DeadlineClock, Histogram
 
 # How often the plant looks at the graph while waiting to start, and at the lock-step
 # watchdog, in seconds of wall time.
 _POLL_INTERVAL = 0.02
-# Latency and period statistics are taken over the last this many samples (memory stays flat).
-_STATISTICS_WINDOW = 100_000
 
 
 class PlantNode(Node):
@@ -69,7 +76,8 @@ class PlantNode(Node):
         self._lock_step = values['time_mode'] == 'lock_step'
         self._timeout = values['lock_step_timeout']
         self._settle = values['start_settle_time']
-        self._late_tolerance = values['late_period_tolerance'] * self._period
+        self._late_tolerance_ns = round(values['late_period_tolerance'] * self._period_ns)
+        self._spin_margin_ns = round(values['deadline_spin_margin'] * 1e9)
         self._evaluation_every = values['evaluation_period_samples']
         self._clock_every = values['clock_period_samples']
         apply_time_mode(self, values['time_mode'])
@@ -93,6 +101,13 @@ class PlantNode(Node):
 
         self._steady = steady_clock()
         self._sample = -1  # index of the last published sample; -1 before start
+        self._state_sample = 0  # index of the sample time self._state belongs to
+        self._published = 0  # joint states published
+        self._origin_ns = 0  # real_time: wall-clock stamp of sample 0, ns
+        # real_time: the clock the runtime paces the process on, while the loop runs
+        self.deadline_clock: DeadlineClock | None = None
+        self._diagnostics_due = False  # real_time: published in the next slack
+        self._diagnostics_waited = False
         self._started = False
         self._applied = (0.0, 0.0)
         self._held_command = (0.0, 0.0)
@@ -101,8 +116,9 @@ class PlantNode(Node):
         self._finished = False
         self._ready_since: float | None = None
         self._stats = dict(commands=0, rejected_commands=0, stale_commands=0,
-                           saturated_samples=0, late_periods=0, answered_in_time=0,
-                           late_commands=0, torque_off_periods=0, torque_off_events=0)
+                           saturated_samples=0, late_periods=0, missed_periods=0,
+                           answered_in_time=0, late_commands=0, torque_off_periods=0,
+                           torque_off_events=0)
         self._held_stamp = -1
         self._torque_off = False
         # counted in the plant's own periods, not in wall time: a stall of the whole process
@@ -110,18 +126,20 @@ class PlantNode(Node):
         # the controller's; a controller that is gone lets the plant's periods run on
         self._periods_without_command = 0
         self._command_timeout_periods = values['command_timeout_periods']
-        self._latencies: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
-        self._intervals: collections.deque[float] = collections.deque(maxlen=_STATISTICS_WINDOW)
+        # state-to-command latency, interval between published samples and lateness of
+        # each wake-up against its deadline, us: fixed bins, O(1) per sample
+        self._latencies = Histogram()
+        self._intervals = Histogram()
+        self._wake_late = Histogram()
         self._events = RateLimitedLog(self.get_logger())
         self._state_msg = JointState(name=self._joint_names)
         self._true_msg = JointState(name=self._joint_names)
-        self._loop_timer = None
         self._start_timer = (self.create_timer(_POLL_INTERVAL, self._check_autostart,
                                                clock=self._steady)
                              if values['autostart'] else None)
         self._watchdog = (self.create_timer(_POLL_INTERVAL, self._check_watchdog,
                                             clock=self._steady) if self._lock_step else None)
-        self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
+        self.create_timer(values['diagnostics_period'], self._on_diagnostics_timer,
                           clock=self._steady)
         self.get_logger().info(
             f"{values['time_mode']}: {self._last_sample + 1} samples of {self._period * 1e3:g} ms; "
@@ -167,26 +185,29 @@ class PlantNode(Node):
 
     def _first_sample(self) -> None:
         self.get_logger().info('starting the experiment')
-        self._started_at = time.monotonic()
-        self._publish_sample()
-        if not self._lock_step:
-            self._last_tick = self._started_at
-            self._loop_timer = self.create_timer(self._period, self._on_tick, clock=self._steady)
+        if self._lock_step:
+            self._publish_sample(0)
+            return
+        clock = DeadlineClock(self._period_ns, self._spin_margin_ns)
+        clock.start()
+        self._origin_ns = self.get_clock().now().nanoseconds
+        self._last_publish_ns = clock.origin_ns
+        self._publish_sample(0)
+        self.deadline_clock = clock
 
     # --- one sample ---------------------------------------------------------------------
 
-    def _publish_sample(self, elapsed: float | None = None) -> None:
-        """Read the encoders and publish sample k = self._sample + 1.
-
-        ``elapsed``: real time since the previous sample (real_time mode), s.
-        """
-        self._sample += 1
+    def _publish_sample(self, index: int) -> None:
+        """Read the encoders at the state of sample ``index`` and publish it (the true
+        state follows, on every evaluation_period_samples-th published sample)."""
+        elapsed = (index - self._sample) * self._period if self._sample >= 0 else None
+        self._sample = index
         if self._lock_step:
-            stamp = to_time(self._sample * self._period_ns)
-            if self._sample % self._clock_every == 0:
+            stamp = to_time(index * self._period_ns)
+            if index % self._clock_every == 0:
                 self._clock_pub.publish(Clock(clock=stamp))
         else:
-            stamp = self.get_clock().now().to_msg()
+            stamp = to_time(self._origin_ns + index * self._period_ns)
         q_measured, qd_measured = self._delay.push(self._encoders.read(self._state.q, elapsed))
         msg = self._state_msg
         msg.header.stamp = stamp
@@ -194,26 +215,25 @@ class PlantNode(Node):
         self._awaiting_stamp = to_ns(stamp)
         self._published_at = time.monotonic()
         self._state_pub.publish(msg)
-        if self._sample % self._evaluation_every == 0:
+        if self._published % self._evaluation_every == 0:
             true = self._true_msg
             true.header.stamp = stamp
             true.position, true.velocity, true.effort = self._state.q, self._state.qd, self._applied
             self._true_pub.publish(true)
+        self._published += 1
 
-    def _advance(self, torque, duration: float) -> None:
-        """Integrate over the period that starts at the last published sample."""
-        t = (self._sample * self._period if self._lock_step
-             else time.monotonic() - self._started_at - duration)
-        plant = self._disturbance.acting_on(self._plant, t)
-        self._state, self._applied = dynamics.step(plant, self._state, torque, duration)
+    def _advance(self, torque) -> None:
+        """Integrate one period from the sample time of the state, under ``torque`` held."""
+        plant = self._disturbance.acting_on(self._plant, self._state_sample * self._period)
+        self._state, self._applied = dynamics.step(plant, self._state, torque, self._period)
+        self._state_sample += 1
         if self._applied != tuple(torque):
             self._stats['saturated_samples'] += 1
 
     def _finish(self) -> None:
         self._finished = True
         self._awaiting_stamp = None
-        if self._loop_timer is not None:
-            self._loop_timer.cancel()
+        self.deadline_clock = None
         self.get_logger().info(f'experiment complete: {self._sample + 1} samples')
         self._publish_diagnostics()
 
@@ -251,12 +271,12 @@ class PlantNode(Node):
                 self._stats['stale_commands'] += 1
                 return
             self._stats['commands'] += 1
-            self._latencies.append(time.monotonic() - self._published_at)
+            self._latencies.record((time.monotonic() - self._published_at) * 1e6)
             if self._sample == self._last_sample:
                 self._finish()
                 return
-            self._advance(torque, self._period)
-            self._publish_sample()
+            self._advance(torque)
+            self._publish_sample(self._sample + 1)
             return
         # real_time: the newest command is held until the next one, even when it answers an
         # older sample than the last published (it is late, but still the freshest torque)
@@ -269,26 +289,33 @@ class PlantNode(Node):
         if self._torque_off:
             self._torque_off = False
             self._events('info', 'torque_on', 'commands are back: torque on')
-        if stamp is None or stamp == self._awaiting_stamp:
-            self._latencies.append(time.monotonic() - self._published_at)
-            self._stats['answered_in_time'] += 1
-        else:
-            self._stats['late_commands'] += 1
         self._held_stamp = stamp if stamp is not None else self._held_stamp
+        if not (stamp is None or stamp == self._awaiting_stamp):
+            self._stats['late_commands'] += 1
+            return
         self._awaiting_stamp = None  # one answer per sample
+        self._latencies.record((time.monotonic() - self._published_at) * 1e6)
+        self._stats['answered_in_time'] += 1
+        if self._state_sample == self._sample:  # the next state, ready for the deadline
+            self._advance(torque)
+        if self._diagnostics_due:  # the slack of this period
+            self._publish_diagnostics()
 
-    # --- real-time loop -----------------------------------------------------------------
+    # --- real-time loop ---------------------------------------------------------------
 
-    def _on_tick(self) -> None:
-        now = time.monotonic()
-        interval = now - self._last_tick
-        self._last_tick = now
-        self._intervals.append(interval)
-        if interval - self._period > self._late_tolerance:
-            self._stats['late_periods'] += 1
+    def on_deadline(self, now_ns: int) -> None:
+        """Deadline of the next sample (called by the runtime at ``now_ns``, monotonic)."""
+        clock = self.deadline_clock
+        late_ns = now_ns - clock.deadline_ns()
+        index, missed = clock.advance(now_ns)
         if self._sample == self._last_sample:
             self._finish()
             return
+        index = min(index, self._last_sample)
+        self._stats['missed_periods'] += missed
+        self._wake_late.record(late_ns * 1e-3)
+        if late_ns > self._late_tolerance_ns:
+            self._stats['late_periods'] += 1
         self._periods_without_command += 1
         if (self._periods_without_command > self._command_timeout_periods
                 and not self._torque_off):
@@ -300,8 +327,15 @@ class PlantNode(Node):
                          '(command_timeout_periods): safe torque off')
         if self._torque_off:
             self._stats['torque_off_periods'] += 1
-        self._advance(self._held_command, interval)
-        self._publish_sample(interval)
+        while self._state_sample < index:  # not integrated on the command's arrival
+            self._advance(self._held_command)
+        self._publish_sample(index)
+        self._intervals.record((now_ns - self._last_publish_ns) * 1e-3)
+        self._last_publish_ns = now_ns
+        if self._diagnostics_due:  # due since the last period and no slack came: now
+            if self._diagnostics_waited:
+                self._publish_diagnostics()
+            self._diagnostics_waited = True
 
     # --- watchdog and diagnostics -------------------------------------------------------
 
@@ -321,23 +355,35 @@ class PlantNode(Node):
             rclpy.try_shutdown(context=self.context)
 
     def loop_statistics(self) -> dict:
-        """Counters and timing of the loop so far (also published on /diagnostics)."""
+        """Counters and timing of the loop so far (also published on /diagnostics).
+
+        Percentiles are upper bin edges of 5 us bins (realtime.Histogram). in_time_share:
+        commands that answered the latest sample before the next deadline, per period
+        (missed periods count as not in time).
+        """
         values = dict(self._stats, sample=self._sample, last_sample=self._last_sample,
-                      finished=self._finished)
-        if self._latencies:
-            lat = np.array(self._latencies) * 1e6
-            values.update(latency_p50_us=float(np.percentile(lat, 50)),
-                          latency_p99_us=float(np.percentile(lat, 99)),
-                          latency_max_us=float(lat.max()))
-        if self._intervals:
-            iv = np.array(self._intervals) * 1e6
-            values.update(period_mean_us=float(iv.mean()), period_std_us=float(iv.std()),
-                          period_max_us=float(iv.max()))
-            ticks = self._sample
-            values['in_time_share'] = self._stats['answered_in_time'] / max(ticks, 1)
+                      published=self._published, finished=self._finished)
+        if self._latencies.count:
+            lat = self._latencies
+            values.update(latency_p50_us=lat.percentile(50), latency_p99_us=lat.percentile(99),
+                          latency_p999_us=lat.percentile(99.9), latency_max_us=lat.maximum)
+        if self._intervals.count:
+            iv, wake = self._intervals, self._wake_late
+            values.update(period_mean_us=iv.mean, period_std_us=iv.std,
+                          period_max_us=iv.maximum, wake_late_p99_us=wake.percentile(99),
+                          wake_late_max_us=wake.maximum)
+            values['in_time_share'] = self._stats['answered_in_time'] / max(self._sample, 1)
         return values
 
+    def _on_diagnostics_timer(self) -> None:
+        """Publish now unless the real-time loop runs: then in its next slack."""
+        if self.deadline_clock is None:
+            self._publish_diagnostics()
+        else:
+            self._diagnostics_due = True
+
     def _publish_diagnostics(self, level=None, message: str | None = None) -> None:
+        self._diagnostics_due = self._diagnostics_waited = False
         stats = self.loop_statistics()
         if level is None:
             level = WARN if (stats['rejected_commands'] or stats['late_periods']
@@ -347,7 +393,8 @@ class PlantNode(Node):
                        if self._torque_off else 'running')
         stats['torque_off'] = self._torque_off
         stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(diagnostic_array(stamp, [('plant: loop', level, message, stats)]))
+        self._diag_pub.publish(diagnostic_array(stamp, [('plant: loop', level, message, stats),
+                                                        scheduling_status(self, 'plant')]))
 
 
 def main(args=None) -> int:

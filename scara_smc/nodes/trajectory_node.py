@@ -11,9 +11,16 @@ Subscribes
   joint_states (sensor_msgs/JointState)         real_time: the first state fixes t = 0
 
 Sample k is stamped k T (lock_step) or t0 + k T (real_time) and carries the path at t = k T,
-so the controller can pair each joint state with the setpoint of its own stamp.
+so the controller can pair each joint state with the setpoint of its own stamp. In real
+time the node wakes every setpoint_batch_samples periods on a deadline clock locked to the
+plant's (t0 from the first state), setpoint_phase of a period after the plant's deadline,
+and publishes up to lookahead_samples ahead: the batch reaches the controller in the slack
+after its command, never in front of a joint state, and the node wakes far less than once
+per period.
 """
 from __future__ import annotations
+
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
@@ -25,9 +32,10 @@ from sensor_msgs.msg import JointState
 from scara_smc import build
 from scara_smc.nodes.common import (
     CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, JOINT_STATES, OK, SETPOINT_POSE, SETPOINT_TWIST,
-    MatchGate,
-    apply_time_mode, declare_node_parameters, diagnostic_array, period_ns, run_nodes,
-    steady_clock, stream_qos, to_ns, to_time)
+    MatchGate, apply_time_mode, declare_node_parameters, diagnostic_array, period_ns,
+    scheduling_status, steady_clock, stream_qos, to_ns, to_time)
+from scara_smc.nodes.runtime import run_nodes
+from scara_smc.realtime import DeadlineClock
 
 
 class TrajectoryNode(Node):
@@ -59,8 +67,12 @@ class TrajectoryNode(Node):
         self._target = -1  # last sample asked for
         self._gate = MatchGate(self, [self._pose_pub, self._twist_pub],
                                values['required_subscriber'])
-        self._origin_ns = 0
-        self._timer = None
+        self._origin_ns = 0  # stamp of sample 0, ns (real_time: the wall clock)
+        self._batch = values['setpoint_batch_samples']
+        self._phase_ns = round(values['setpoint_phase'] * self._period_ns)
+        self._monotonic_origin_ns = 0  # sample 0 on CLOCK_MONOTONIC
+        # real_time: the clock the runtime paces the batches on, once t0 is known
+        self.deadline_clock: DeadlineClock | None = None
         if self._lock_step:
             self.create_subscription(Clock, CLOCK, self._on_clock, qos)
         else:
@@ -97,26 +109,32 @@ class TrajectoryNode(Node):
         self.publish_through(to_ns(msg.clock) // self._period_ns + self._lookahead)
 
     def _on_first_state(self, msg: JointState) -> None:
-        if self._timer is not None:
+        if self.deadline_clock is not None:
             return
         self._origin_ns = to_ns(msg.header.stamp)
         self.destroy_subscription(self._first_state)
+        # the same instant on the monotonic clock the plant's deadlines are on
+        self._monotonic_origin_ns = time.monotonic_ns() - (time.time_ns() - self._origin_ns)
+        clock = DeadlineClock(self._batch * self._period_ns, spin_margin_ns=0)
+        clock.start(self._monotonic_origin_ns + self._phase_ns)
         self.publish_through(self._lookahead)
-        self._timer = self.create_timer(self._period, self._on_tick, clock=steady_clock())
+        self.deadline_clock = clock
 
-    def _on_tick(self) -> None:
-        # catch up with the wall clock if ticks came late, keeping the lookahead
-        now = self.get_clock().now().nanoseconds
-        self.publish_through((now - self._origin_ns) // self._period_ns + self._lookahead)
+    def on_deadline(self, now_ns: int) -> None:
+        """A batch (called by the runtime): publish up to lookahead_samples ahead of now."""
+        self.deadline_clock.advance(now_ns)
+        self.publish_through((now_ns - self._monotonic_origin_ns) // self._period_ns
+                             + self._lookahead)
         if self._next > self._last_sample:
-            self._timer.cancel()
+            self.deadline_clock = None
 
     def _publish_diagnostics(self) -> None:
         stats = dict(published=self._next, last_sample=self._last_sample,
                      lookahead_samples=self._lookahead)
         done = self._next > self._last_sample
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
-            ('trajectory: setpoints', OK, 'complete' if done else 'running', stats)]))
+            ('trajectory: setpoints', OK, 'complete' if done else 'running', stats),
+            scheduling_status(self, 'trajectory')]))
 
 
 def main(args=None) -> int:

@@ -31,11 +31,13 @@ from typing import Any
 import yaml
 
 from scara_smc import build, parameters
-from scara_smc.nodes.common import REAL_TIME_HISTORY_DEPTH, SUPERVISOR_ENV
+from scara_smc.nodes.common import REAL_TIME_HISTORY_DEPTH
+from scara_smc.nodes.runtime import SUPERVISOR_ENV, refusal_message, schedule_worker_threads
 from scara_smc.tools.cli import add_parameter_arguments
 from scara_smc.tools.ros_env import use_localhost_ros
 
 NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
+RECORDER = 'recorder'  # its parameter section (scheduling of the recording threads)
 COMPOSED_EXECUTABLE = 'composed'
 # Wall-clock limits, s: discovery of the whole graph, and the settle time after it.
 CONNECT_TIMEOUT = 30.0
@@ -63,8 +65,10 @@ def _raise_interrupted(signum, frame):
 # --- parameters ---------------------------------------------------------------------------
 
 def resolve(files, overrides) -> dict[str, dict[str, Any]]:
-    """Every node's values, checked (including the builders' cross-parameter checks)."""
+    """Every node's values and the recorder's, checked (including the builders'
+    cross-parameter checks)."""
     values = parameters.graph_values(files, overrides)
+    values[RECORDER] = parameters.node_values(RECORDER, files, overrides)
     build.check_graph(values)
     return values
 
@@ -82,8 +86,8 @@ def write_parameter_file(values: dict[str, dict[str, Any]], path: Path) -> Path:
             branch[parts[-1]] = value
         body[node] = {'ros__parameters': tree}
     body['plant']['ros__parameters']['autostart'] = False
-    for node in body.values():
-        node['ros__parameters']['required_subscriber'] = '/' + OBSERVER_NAME
+    for node in NODE_EXECUTABLES:
+        body[node]['ros__parameters']['required_subscriber'] = '/' + OBSERVER_NAME
     path.write_text('# every value each node of this run used (written by experiment)\n'
                     + yaml.safe_dump(body, sort_keys=False))
     return path
@@ -230,7 +234,7 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
     codes: dict[str, int] = {}
     try:
         def on_message(topic, data):
-            recorder.write(topic, data, observer.get_clock().now().nanoseconds)
+            recorder.write(topic, data, observer.receive_time_ns())
 
         observer = ExperimentObserver(
             streams, time_mode, raw=not use_ros2_bag,
@@ -241,6 +245,12 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
                       'scara_smc.time_mode': time_mode, 'scara_smc.samples': str(samples)}
             recorder = BagRecorder(bag_path, observer, streams, custom)
         runner = ObserverRunner([observer])
+        recorder_scheduling = schedule_worker_threads(RECORDER, values[RECORDER])
+        if recorder_scheduling.refused:
+            message = refusal_message(RECORDER, recorder_scheduling)
+            if values[RECORDER]['scheduling.required']:
+                raise ExperimentError(message)
+            print(f'experiment: warning: {message}', file=sys.stderr, flush=True)
         executables = [COMPOSED_EXECUTABLE] if args.composed else list(NODE_EXECUTABLES)
         for name in executables:
             command = node_command(name, use_ros2) + ['--ros-args', '--params-file',
@@ -301,6 +311,12 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         if not lock_step:
             time.sleep(SETTLE_TIME)  # let the last messages and diagnostics arrive
         plant_status = observer.latest_status('plant: loop') or {}
+        scheduling = {node: _status_values(observer.latest_status(f'{node}: scheduling'))
+                      for node in NODE_EXECUTABLES}
+        scheduling[RECORDER] = recorder_scheduling.as_dict()
+        if recorder is not None:
+            recorder.set_custom_data('scara_smc.scheduling',
+                                     yaml.safe_dump(scheduling, sort_keys=True))
     finally:
         codes = stop_children(children, (lambda: drain(recorder)) if recorder else None)
         if recorder is not None:
@@ -322,8 +338,13 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             'real_time_factor': (samples - 1) * plant_values['period'] / wall,
             'exit_codes': codes, 'time_mode': time_mode,
             'recorded_counts': dict(recorder.counts) if recorder else None,
-            'plant_loop': {k: v for k, v in plant_status.items() if not k.startswith('_')},
+            'plant_loop': _status_values(plant_status), 'scheduling': scheduling,
             'clock_topic': CLOCK}
+
+
+def _status_values(status: dict | None) -> dict:
+    """The key-values of a diagnostic status, without the observer's _message and _level."""
+    return {k: v for k, v in (status or {}).items() if not k.startswith('_')}
 
 
 def drain(recorder) -> None:

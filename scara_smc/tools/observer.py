@@ -85,6 +85,8 @@ class ExperimentObserver(Node):
         super().__init__(name)
         if use_sim_time:
             common.apply_time_mode(self, 'lock_step')
+        self._sim_time = use_sim_time
+        self._clock_now = self.get_clock().now
         self.streams = streams
         self.messages: dict[str, list] = {s.topic: [] for s in streams}
         self.counts: dict[str, int] = {s.topic: 0 for s in streams}
@@ -118,7 +120,7 @@ class ExperimentObserver(Node):
     def published_counts(self) -> dict[str, int]:
         """Messages each node reports (on /diagnostics) to have published per stream so far.
 
-        From the newest statuses: the plant's last sample, the trajectory's published
+        From the newest statuses: the plant's published samples, the trajectory's published
         setpoints, the controller's answered samples; a stream published on every n-th sample
         gets its share. Streams whose node has not reported are left out.
         """
@@ -126,7 +128,7 @@ class ExperimentObserver(Node):
         trajectory = self.latest_status('trajectory: setpoints') or {}
         controller = self.latest_status('controller: loop') or {}
         node_counts = {
-            'plant': int(plant['sample']) + 1 if 'sample' in plant else None,
+            'plant': int(plant['published']) if 'published' in plant else None,
             'trajectory': int(trajectory['published']) if 'published' in trajectory else None,
             'controller': int(controller['samples']) if 'samples' in controller else None}
         return {s.topic: s.expected(node_counts[s.publisher]) for s in self.streams
@@ -141,6 +143,12 @@ class ExperimentObserver(Node):
             if self._on_message is not None:
                 self._on_message(topic, msg)
         return handle
+
+    def receive_time_ns(self) -> int:
+        """Now on the graph's clock, ns, to stamp a received message with: simulated time
+        in lock-step, else the wall clock (time.time_ns, which rclpy's ROS clock reads too,
+        at a fraction of the cost of Clock.now())."""
+        return self._clock_now().nanoseconds if self._sim_time else time.time_ns()
 
     def resolved_topic(self, topic: str) -> str:
         return self._stream_subs[topic].topic_name

@@ -115,6 +115,11 @@ class BagRecorder:
         self._writer.write(self._connections[topic], stamp_ns, data)
         self.counts[topic] += 1
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """An entry of the bag's custom_data (metadata.yaml), written when it closes."""
+        with self._lock:
+            self._writer.set_custom_data(key, value)
+
     def close(self) -> None:
         """Write the summary and metadata.yaml; the bag is complete after this."""
         with self._lock:
@@ -151,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     recorder: BagRecorder | None = None
 
     def on_message(topic, data):
-        recorder.write(topic, data, observer.get_clock().now().nanoseconds)
+        recorder.write(topic, data, observer.receive_time_ns())
 
     observer = ExperimentObserver(streams, args.time_mode, raw=True, on_message=on_message,
                                   name='scara_smc_recorder',

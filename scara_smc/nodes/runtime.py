@@ -1,0 +1,283 @@
+"""The process around scara_smc nodes: scheduling before rclpy.init, the spin loop with the
+plant's deadline clock, the supervisor check and the flush at exit.
+
+Order of a node process (``run_nodes``):
+1. Resolve the first node's parameters from the command line as rcl will (package defaults,
+   ``--params-file`` wildcards, ``-p``, then the node's own sections) and apply its
+   ``scheduling.*`` request to the process: policy, priority, CPUs, memory lock. Done before
+   ``rclpy.init``, so the threads Fast DDS starts later inherit it.
+2. ``rclpy.init``, create the nodes (they declare and check their parameters). If the
+   declared values ask for other scheduling than step 1 resolved, it is applied again to
+   every thread of the process.
+3. Spin one EventsExecutor. Nodes with a running ``deadline_clock`` (the real-time plant,
+   the trajectory's batches) pace the loop, the nearest deadline first: the executor handles messages while the clock sleeps towards the next
+   deadline, the clock alone is watched in the last ``spin_margin``, then the node's
+   ``on_deadline`` runs.
+"""
+from __future__ import annotations
+
+import gc
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Any, Callable
+
+import rclpy
+import yaml
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from scara_smc import build, parameters, realtime
+from scara_smc.parameters import ParameterError
+
+# Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
+_SPIN_TIMEOUT = 0.1
+# At exit, longest wait for subscribers to acknowledge the last messages, s; shorter when
+# the supervising process (and the recorder inside it) is gone.
+_FLUSH_TIMEOUT = 10.0
+_ORPHAN_FLUSH_TIMEOUT = 1.0
+# Set by the experiment tool: nodes stop when that process is gone (even after a SIGKILL).
+SUPERVISOR_ENV = 'SCARA_SMC_SUPERVISOR_PID'
+
+# rcl command-line flags that take a value (``--ros-args`` section)
+_FLAGS_WITH_VALUE = {'-p', '--param', '-r', '--remap', '--params-file', '-e', '--enclave',
+                     '--log-level', '--log-file-name', '--log-config-file'}
+
+
+# --- parameters before rclpy.init ------------------------------------------------------------
+
+def _ros_arguments(argv: list[str]) -> list[str]:
+    """The arguments inside ``--ros-args ... [--]`` sections."""
+    inside, found = False, []
+    for arg in argv:
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--' and inside:
+            inside = False
+        elif inside:
+            found.append(arg)
+    return found
+
+
+def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
+    """Parameters of the node ``kind`` as rcl resolves them from ``argv``, checked.
+
+    Package defaults (``/**`` and the ``kind`` section), then the ``/**`` sections of each
+    --params-file, then ``-p`` values (which count as wildcards), then the sections naming
+    the node (``plant``, ``/plant``, ``/ns/plant``, ``/**/plant``; a ``__node`` or ``__ns``
+    remap renames it), which beat wildcards as in rcl.
+    """
+    args = _ros_arguments(argv)
+    files, cli, name, namespace = [], {}, kind, ''
+    for flag, value in zip(args, args[1:] + ['']):
+        if flag == '--params-file':
+            files.append(value)
+        elif flag in ('-p', '--param'):
+            key, sep, raw = value.partition(':=')
+            if not sep:
+                raise ParameterError(f"-p {value}: expected name:=value")
+            cli[key] = yaml.safe_load(raw)
+        elif flag in ('-r', '--remap'):
+            target, _, replacement = value.rpartition(':=')
+            node_prefix, _, what = target.rpartition(':')
+            if node_prefix in ('', kind) and what == '__node':
+                name = replacement
+            elif node_prefix in ('', kind) and what == '__ns':
+                namespace = replacement.strip('/')
+    full_name = f'{namespace}/{name}'.strip('/')
+    own = {full_name, f'**/{name}'} | ({name} if not namespace else set())
+    defaults = parameters.read_parameter_file(
+        parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
+    values = {**defaults.get('/**', {}), **defaults.get(kind, {})}
+    wildcard, specific = {}, {}
+    for path in files:
+        try:
+            sections = parameters.read_parameter_file(path)
+        except OSError as error:
+            raise ParameterError(f'--params-file {path}: {error.strerror}') from None
+        wildcard.update(sections.get('/**', {}))
+        for section, body in sections.items():
+            if section in own:
+                specific.update(body)
+    values.update(wildcard)
+    values.update(cli)
+    values.update(specific)
+    declared = parameters.definitions_for(kind)
+    result = {key: values[key] for key in declared if key in values}
+    for key, definition in declared.items():
+        if key in result:
+            definition.check(result[key])
+    return result
+
+
+# --- scheduling ------------------------------------------------------------------------------
+
+def refusal_message(kind: str, outcome: realtime.SchedulingOutcome) -> str:
+    """One line: what was refused, what the process runs with, and how to allow it."""
+    return (f"{kind}: scheduling refused ({'; '.join(outcome.refused)}; parameters "
+            'scheduling.policy, scheduling.priority, scheduling.cpus, scheduling.lock_memory, '
+            'scheduling.cpu_idle); '
+            f'running with {outcome.policy} priority {outcome.priority}. To allow it: '
+            f'{realtime.HOW_TO_ALLOW}; to make this an error: scheduling.required: true')
+
+
+def apply_process_scheduling(kind: str, values: dict[str, Any], threads=None
+                             ) -> tuple[realtime.SchedulingRequest, realtime.SchedulingOutcome]:
+    """Apply the ``scheduling.*`` request of ``values`` (ParameterError if it is malformed)."""
+    request = build.scheduling_request(values, kind)
+    return request, realtime.apply_scheduling(request, threads)
+
+
+def schedule_worker_threads(kind: str, values: dict[str, Any]) -> realtime.SchedulingOutcome:
+    """Apply ``scheduling.*`` of ``values`` to every thread of this process but the main one.
+
+    For a recorder inside a tool that also starts processes: its DDS and spinning threads get
+    the request, while the main thread, and so every child it starts, keeps normal
+    scheduling. A refusal is reported in the outcome (ParameterError if malformed).
+    """
+    request = build.scheduling_request(values, kind)
+    workers = [tid for tid in realtime.thread_ids() if tid != os.getpid()]
+    return realtime.apply_scheduling(request, workers or [0])
+
+
+# --- the process -----------------------------------------------------------------------------
+
+def _supervisor_pid() -> int | None:
+    value = os.environ.get(SUPERVISOR_ENV, '')
+    return int(value) if value.isdigit() else None
+
+
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Schedule the process, create the nodes and spin them until shutdown; an exit code.
+
+    A ParameterError (before or while constructing a node) and a refused scheduling request
+    with ``scheduling.required`` print one line and return 2. A node may set ``exit_code``
+    and call ``rclpy.try_shutdown(context=node.context)`` to stop the process with that code.
+    The composed executable (several factories) takes the first node's scheduling.
+    """
+    kind = getattr(factories[0], 'default_name', 'scara_smc')
+    argv = list(sys.argv if args is None else args)
+    try:
+        values = command_line_values(kind, argv)
+        # every thread so far (imports start some: numpy's BLAS pool) and, through
+        # inheritance, every thread rclpy and Fast DDS start later
+        request, outcome = apply_process_scheduling(kind, values, realtime.thread_ids())
+    except (ParameterError, FileNotFoundError) as error:
+        print(f'{kind}: {error}', file=sys.stderr, flush=True)
+        return 2
+    if outcome.refused and values.get('scheduling.required'):
+        print(refusal_message(kind, outcome), file=sys.stderr, flush=True)
+        return 2
+    # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
+    # can still deliver what subscribers have not acknowledged before the nodes go away.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):  # only a flag: never raise in a callback
+        signal.signal(signum, lambda *_: stop.set())
+    nodes: list[Node] = []
+    try:
+        for factory in factories:
+            nodes.append(factory())
+        declared = nodes[0].parameter_values
+        if build.scheduling_request(declared, kind) != request:  # rcl resolved otherwise
+            request, outcome = apply_process_scheduling(kind, declared,
+                                                        realtime.thread_ids())
+        if outcome.refused and declared['scheduling.required']:
+            raise ParameterError(refusal_message(kind, outcome).partition(': ')[2])
+    except ParameterError as error:
+        name = getattr(factory, 'default_name', 'scara_smc')
+        print(f'{name}: {error}', file=sys.stderr, flush=True)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+    for node in nodes:
+        node.scheduling = outcome
+    if outcome.refused:
+        nodes[0].get_logger().warning(refusal_message(kind, outcome).partition(': ')[2])
+    else:
+        nodes[0].get_logger().info(
+            f'scheduling: {outcome.policy} priority {outcome.priority}, CPUs '
+            f'{realtime.cpu_list_text(outcome.cpus)}, memory '
+            + ('locked' if outcome.memory_locked else 'not locked')
+            + (', idle CPUs poll' if outcome.idle_poll else ''))
+    return _spin(nodes, stop)
+
+
+def _spin(nodes: list[Node], stop: threading.Event) -> int:
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    periodic = [node for node in nodes if hasattr(node, 'on_deadline')]
+    # Everything built so far lives as long as the process: keep it out of the cyclic
+    # collector's generations, so that a collection during the loop scans only new objects.
+    gc.collect()
+    gc.freeze()
+    supervisor = _supervisor_pid()
+    flush_timeout = _FLUSH_TIMEOUT
+
+    def sleep(seconds: float) -> None:
+        executor.spin_once(timeout_sec=seconds)
+
+    try:
+        # EventsExecutor.spin() of rclpy 7.1 does not run timers and ignores SIGINT; its
+        # spin_once() does both, so the loop is driven from here.
+        checked = time.monotonic()
+        running = True
+        while running and not stop.is_set():
+            owner = min((n for n in periodic if n.deadline_clock is not None), default=None,
+                        key=lambda n: n.deadline_clock.deadline_ns())
+            if owner is None:
+                executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
+            else:
+                now = owner.deadline_clock.wait(sleep)
+                if owner.deadline_clock is not None:  # not finished meanwhile
+                    owner.on_deadline(now)
+            if time.monotonic() - checked > _SPIN_TIMEOUT:  # not on every period
+                checked = time.monotonic()
+                running = rclpy.ok(context=executor.context)
+                if supervisor and not _process_exists(supervisor):
+                    print(f'{nodes[0].get_name()}: supervising process {supervisor} is gone; '
+                          'stopping', file=sys.stderr, flush=True)
+                    flush_timeout = _ORPHAN_FLUSH_TIMEOUT
+                    break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        code = max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
+        if rclpy.ok():
+            flush_publishers(nodes, flush_timeout)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def flush_publishers(nodes: list[Node], timeout: float = _FLUSH_TIMEOUT) -> None:
+    """Wait up to ``timeout`` s until every reliable subscriber acknowledged what was
+    published."""
+    deadline = time.monotonic() + timeout
+    for node in nodes:
+        for publisher in node.publishers:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            try:
+                publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # noqa: BLE001 (a publisher of a failed node: nothing to flush)
+                pass

@@ -1,0 +1,279 @@
+"""Real-time scheduling, the deadline clock and the bounded statistics, for real.
+
+Scheduling is exercised on the kernel of this machine: the tests run as root here (CAP_SYS_NICE),
+and the refusal path drops that capability and the rtprio limit in a child process.
+"""
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from scara_smc import build, parameters, realtime
+from scara_smc.nodes.runtime import command_line_values
+from graph_support import parameter_file
+
+BIN = Path(sys.executable).parent
+CAN_SET_FIFO = True
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+except PermissionError:
+    CAN_SET_FIFO = False
+needs_fifo = pytest.mark.skipif(not CAN_SET_FIFO, reason='no CAP_SYS_NICE or rtprio limit')
+
+
+# --- the ROS-free pieces ------------------------------------------------------------------
+
+@pytest.mark.parametrize('text, cpus', [('', ()), ('0', (0,)), ('0,1', (0, 1)),
+                                        ('1-3,0', (0, 1, 2, 3)), (' 2 , 2 ', (2,))])
+def test_cpu_lists_parse_as_linux_writes_them(text, cpus):
+    assert realtime.parse_cpu_list(text) == cpus
+
+
+@pytest.mark.parametrize('text', ['a', '1-', '-1', '3-1', '0;1'])
+def test_bad_cpu_lists_are_refused(text):
+    with pytest.raises(ValueError):
+        realtime.parse_cpu_list(text)
+
+
+def test_deadlines_are_absolute_and_missed_periods_are_skipped_not_replayed():
+    clock = realtime.DeadlineClock(period_ns=1_000_000, spin_margin_ns=150_000)
+    clock.start(now_ns=5_000_000)
+    assert clock.deadline_ns() == 6_000_000
+    # woken 0.3 ms late: the next deadline stays on the grid (no drift)
+    assert clock.advance(6_300_000) == (1, 0)
+    assert clock.deadline_ns() == 7_000_000
+    # woken after deadlines 2, 3 and 4 had passed: run period 4 once, count 2 and 3 missed
+    assert clock.advance(9_100_000) == (4, 2)
+    assert clock.missed == 2 and clock.deadline_ns() == 10_000_000
+
+
+def test_waiting_sleeps_to_the_guard_band_and_returns_at_the_deadline():
+    period = 2_000_000
+    clock = realtime.DeadlineClock(period_ns=period, spin_margin_ns=300_000)
+    asked = []
+
+    def sleep(seconds):
+        asked.append(seconds)
+        time.sleep(seconds)
+
+    clock.start()
+    for _ in range(5):
+        woke = clock.wait(sleep)
+        assert woke >= clock.deadline_ns()
+        clock.advance(woke)
+    # the sleeps never reach into the guard band in front of a deadline
+    assert asked and max(asked) <= (period - 300_000) * 1e-9
+
+
+def test_histogram_percentiles_bound_the_exact_ones_within_a_bin():
+    rng = random.Random(3)
+    values = [rng.expovariate(1 / 300.0) for _ in range(20000)]
+    histogram = realtime.Histogram(bin_width=5.0, limit=5000.0)
+    for v in values:
+        histogram.record(v)
+    for p in (50, 99, 99.9):
+        exact = float(np.percentile(values, p, method='inverted_cdf'))
+        assert exact <= histogram.percentile(p) <= exact + 5.0
+    assert histogram.maximum == max(values)
+    assert histogram.mean == pytest.approx(np.mean(values))
+    assert histogram.std == pytest.approx(np.std(values), rel=1e-6)
+
+
+# --- parameters -------------------------------------------------------------------------------
+
+def test_auto_scheduling_follows_the_time_mode():
+    lock_step = parameters.graph_values()
+    real_time = parameters.graph_values(overrides={'time_mode': 'real_time'})
+    for node in parameters.NODE_NAMES:
+        request = build.scheduling_request(lock_step[node], node)  # left alone
+        assert (request.policy, request.cpus, request.lock_memory, request.idle_poll) == (
+            'other', (), False, False)
+        request = build.scheduling_request(real_time[node], node)
+        assert request.policy == 'fifo' and request.lock_memory
+    priorities = {n: build.scheduling_request(real_time[n], n).priority
+                  for n in parameters.NODE_NAMES}
+    assert priorities['plant'] > priorities['controller'] > priorities['trajectory']
+    if len(realtime.available_cpus()) >= 2:  # plant and controller never share a core
+        assert (build.scheduling_request(real_time['plant'], 'plant').cpus
+                != build.scheduling_request(real_time['controller'], 'controller').cpus)
+
+
+def test_the_command_line_resolves_as_rcl_does(tmp_path):
+    params = tmp_path / 'p.yaml'
+    params.write_text(yaml.safe_dump({
+        '/**': {'ros__parameters': {'time_mode': 'real_time',
+                                    'scheduling': {'priority': 40}}},
+        'arm_plant': {'ros__parameters': {'scheduling': {'priority': 60}}}}))
+    base = ['plant', '--ros-args', '--params-file', str(params)]
+    assert command_line_values('plant', base)['scheduling.priority'] == 40
+    # -p beats the file's wildcard, and the node's own section beats -p (ros2/rclcpp#953)
+    with_p = base + ['-p', 'scheduling.priority:=50']
+    assert command_line_values('plant', with_p)['scheduling.priority'] == 50
+    renamed = with_p + ['-r', '__node:=arm_plant']
+    assert command_line_values('plant', renamed)['scheduling.priority'] == 60
+    assert command_line_values('plant', renamed)['time_mode'] == 'real_time'
+
+
+BAD_SCHEDULING = [('scheduling.policy:=turbo', 'scheduling.policy'),
+                  ('scheduling.priority:=0', 'scheduling.priority'),
+                  ('scheduling.priority:=100', 'scheduling.priority'),
+                  (f"scheduling.cpus:='{os.cpu_count()}'", 'scheduling.cpus'),
+                  ("scheduling.cpus:='0-x'", 'scheduling.cpus'),
+                  ('scheduling.lock_memory:=sometimes', 'scheduling.lock_memory')]
+
+
+@pytest.mark.parametrize('argument, name', BAD_SCHEDULING)
+def test_bad_scheduling_stops_the_node_in_one_line_with_exit_code_2(argument, name):
+    proc = subprocess.run([str(BIN / 'plant'), '--ros-args', '-p', 'time_mode:=real_time',
+                           '-p', argument], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"parameter '{name}'" in lines[0], proc.stderr
+
+
+# --- the kernel -------------------------------------------------------------------------------
+
+def _start_plant(tmp_path, prefix=(), **plant_values):
+    params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
+                                                  'diagnostics_period': 0.2},
+                            plant={'autostart': False, **plant_values})
+    log = open(tmp_path / 'plant.log', 'w')
+    proc = subprocess.Popen([*prefix, str(BIN / 'plant'), '--ros-args', '--params-file',
+                             str(params)], stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    return proc, tmp_path / 'plant.log'
+
+
+def _wait_for_log(proc, log: Path, text: str, timeout: float = 30.0) -> str:
+    deadline = time.monotonic() + timeout
+    while text not in log.read_text():
+        assert proc.poll() is None, log.read_text()
+        assert time.monotonic() < deadline, log.read_text()
+        time.sleep(0.05)
+    return log.read_text()
+
+
+def _stop(proc) -> int:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+    try:
+        return proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        return proc.wait()
+
+
+UNPRIVILEGED = ['prlimit', '--rtprio=0', '--memlock=65536', '--', 'setpriv',
+                '--inh-caps=-sys_nice,-ipc_lock', '--bounding-set=-sys_nice,-ipc_lock']
+needs_setpriv = pytest.mark.skipif(not (shutil.which('setpriv') and shutil.which('prlimit')),
+                                   reason='setpriv/prlimit (util-linux) not installed')
+
+
+@needs_setpriv
+def test_a_refused_request_warns_naming_the_parameter_and_the_node_runs_on(tmp_path):
+    proc, log = _start_plant(tmp_path, UNPRIVILEGED)
+    try:
+        text = _wait_for_log(proc, log, 'scheduling refused')
+        warning = next(line for line in text.splitlines() if 'scheduling refused' in line)
+        assert 'scheduling.policy' in warning and 'limits.conf' in warning
+        assert 'cap_sys_nice' in warning and 'WARN' in warning
+        _wait_for_log(proc, log, 'waiting for ~/start')
+        assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER  # it runs on as it is
+    finally:
+        assert _stop(proc) == 0
+
+
+@needs_setpriv
+def test_a_refused_request_with_required_is_an_error_with_exit_code_2(tmp_path):
+    proc, log = _start_plant(tmp_path, UNPRIVILEGED, **{'scheduling.required': True})
+    assert proc.wait(timeout=60) == 2
+    lines = log.read_text().strip().splitlines()
+    assert len(lines) == 1 and 'scheduling refused' in lines[0]
+
+
+@needs_fifo
+def test_the_scheduling_a_node_reports_is_what_the_kernel_has(tmp_path):
+    import rclpy
+
+    from scara_smc.tools.observer import ExperimentObserver, ObserverRunner, wait_until
+    cpu = realtime.available_cpus()[-1]
+    proc, log = _start_plant(tmp_path, **{'scheduling.priority': 33,
+                                          'scheduling.cpus': str(cpu)})
+    rclpy.init()
+    observer = ExperimentObserver([], 'real_time')
+    runner = ObserverRunner([observer])
+    try:
+        wait_until(lambda: observer.latest_status('plant: scheduling') is not None, 30.0,
+                   lambda: 'no scheduling status: ' + log.read_text(),
+                   alive=lambda: proc.poll() is None or pytest.fail(log.read_text()))
+        reported = observer.latest_status('plant: scheduling')
+        kernel = realtime.current_scheduling(proc.pid)
+        assert (kernel.policy, kernel.priority, kernel.cpus) == ('fifo', 33, (cpu,))
+        assert reported['policy'] == kernel.policy
+        assert int(reported['priority']) == kernel.priority
+        assert realtime.parse_cpu_list(reported['cpus']) == kernel.cpus
+        assert reported['memory_locked'] == str(kernel.memory_locked) == 'True'
+        # the DDS threads, created after the request, inherited it
+        threads = {int(t): Path(f'/proc/{proc.pid}/task/{t}/comm').read_text().strip()
+                   for t in os.listdir(f'/proc/{proc.pid}/task')}
+        other = {name for t, name in threads.items()
+                 if os.sched_getscheduler(t) != os.SCHED_FIFO}
+        assert not other, f'threads without the request: {other}'
+    finally:
+        runner.stop()
+        observer.destroy_node()
+        rclpy.try_shutdown()
+        assert _stop(proc) == 0
+
+
+@needs_fifo
+def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
+    """The worst case for the guard band: the controller is gone, so the plant spins in front
+    of every deadline with nothing else to do (safe torque off, a 0.5 ms guard band); its
+    CPU time stays well below the one core it is pinned to."""
+    import rclpy
+
+    from graph_support import GraphProcesses
+    from scara_smc.tools.observer import (
+        ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+    params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
+                                                  'diagnostics_period': 0.2,
+                                                  'path.hold_duration': 30.0},
+                            plant={'autostart': False, 'deadline_spin_margin': 0.0005})
+    rclpy.init()
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False),
+                                  'real_time')
+    runner = ObserverRunner([observer])
+    graph = GraphProcesses(['plant', 'trajectory', 'controller'], params, tmp_path)
+    plant = graph.procs['plant']
+    try:
+        start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
+        wait_until(lambda: observer.count('joint_commands') > 100, 30.0, lambda: 'no commands')
+        graph.procs.pop('controller').kill()
+        wait_until(lambda: (observer.latest_status('plant: loop') or {}).get('_message')
+                   == 'safe torque off: no commands', 20.0, lambda: 'no torque off')
+        stat = Path(f'/proc/{plant.pid}/stat')
+
+        def cpu_seconds():
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+        states, before, started = observer.count('joint_states'), cpu_seconds(), time.monotonic()
+        time.sleep(3.0)
+        share = (cpu_seconds() - before) / (time.monotonic() - started)
+        assert observer.count('joint_states') - states > 1000  # it ran its periods meanwhile
+        assert share < 0.9, f'the real-time plant took {share:.0%} of a core'
+    finally:
+        graph.stop()
+        runner.stop()
+        observer.destroy_node()
+        rclpy.try_shutdown()
