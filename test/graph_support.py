@@ -43,6 +43,19 @@ def alive(pid: int) -> bool:
 SEPARATE = ('plant', 'trajectory', 'controller')
 
 
+def real_time_observer_runner(observer):
+    """An ObserverRunner whose threads run as the experiment's recorder does in real time
+    (SCHED_FIFO below the loop, the ``recorder`` section): the loop's real-time processes
+    must not starve the test's own observer on a loaded machine. The main thread, and so
+    every process the test starts, keeps normal scheduling."""
+    from scara_smc import parameters
+    from scara_smc.nodes.runtime import schedule_worker_threads
+    runner = ObserverRunner([observer])
+    schedule_worker_threads('recorder', parameters.node_values(
+        'recorder', overrides={'time_mode': 'real_time'}))
+    return runner
+
+
 def parameter_file(path: Path, shared: dict | None = None, **nodes: dict) -> Path:
     """A ROS parameter file with ``shared`` under /** and one section per node keyword."""
     body = {'/**': {'ros__parameters': {'required_subscriber': '/experiment_observer',

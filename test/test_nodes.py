@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
-from graph_support import BIN, GraphProcesses, parameter_file, xy
+from graph_support import BIN, GraphProcesses, parameter_file, real_time_observer_runner, xy
 from scara_smc import build, parameters
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.nodes.common import stream_qos, to_ns, to_time
@@ -139,7 +139,7 @@ def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
     values = parameters.node_values('plant', [params])
     samples = build.sample_count(values['period'], build.path(values).duration) + 1
     observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False), 'real_time')
-    runner = ObserverRunner([observer])
+    runner = real_time_observer_runner(observer)
     graph = GraphProcesses(['composed'], params, tmp_path)
     try:
         start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)

@@ -18,7 +18,7 @@ import yaml
 
 from scara_smc import build, parameters, realtime
 from scara_smc.nodes.runtime import command_line_values
-from graph_support import parameter_file
+from graph_support import parameter_file, real_time_observer_runner
 
 BIN = Path(sys.executable).parent
 CAN_SET_FIFO = True
@@ -252,7 +252,7 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
     rclpy.init()
     observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False),
                                   'real_time')
-    runner = ObserverRunner([observer])
+    runner = real_time_observer_runner(observer)
     graph = GraphProcesses(['plant', 'trajectory', 'controller'], params, tmp_path)
     plant = graph.procs['plant']
     try:
@@ -267,10 +267,14 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
             fields = stat.read_text().rsplit(')', 1)[1].split()
             return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
-        states, before, started = observer.count('joint_states'), cpu_seconds(), time.monotonic()
+        def published():
+            return int(observer.latest_status('plant: loop')['published'])
+
+        states, before, started = published(), cpu_seconds(), time.monotonic()
         time.sleep(3.0)
         share = (cpu_seconds() - before) / (time.monotonic() - started)
-        assert observer.count('joint_states') - states > 1000  # it ran its periods meanwhile
+        time.sleep(0.5)  # the next diagnostics
+        assert published() - states > 1000  # it ran its periods meanwhile
         assert share < 0.9, f'the real-time plant took {share:.0%} of a core'
     finally:
         graph.stop()

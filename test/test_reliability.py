@@ -12,7 +12,8 @@ import pytest
 from scara_smc import build, parameters
 from scara_smc.tools import bag_analysis
 from scara_smc.tools.ros_env import without_domain_id
-from graph_support import GraphProcesses, alive, children_of, parameter_file
+from graph_support import (
+    GraphProcesses, alive, children_of, parameter_file, real_time_observer_runner)
 
 BIN = Path(sys.executable).parent
 ENV = without_domain_id()
@@ -170,7 +171,7 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     rclpy.init()
     observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False),
                                   'real_time')
-    runner = ObserverRunner([observer])
+    runner = real_time_observer_runner(observer)
     graph = GraphProcesses(['plant', 'trajectory', 'controller'], params, tmp_path)
 
     def status(node):

@@ -10,9 +10,9 @@ Order of a node process (``run_nodes``):
    declared values ask for other scheduling than step 1 resolved, it is applied again to
    every thread of the process.
 3. Spin one EventsExecutor. Nodes with a running ``deadline_clock`` (the real-time plant,
-   the trajectory's batches) pace the loop, the nearest deadline first: the executor handles messages while the clock sleeps towards the next
-   deadline, the clock alone is watched in the last ``spin_margin``, then the node's
-   ``on_deadline`` runs.
+   the trajectory's batches) pace the loop, the nearest deadline first: the executor
+   handles messages while the clock sleeps towards the next deadline, the clock alone is
+   watched in the last ``spin_margin``, then the node's ``on_deadline`` runs.
 """
 from __future__ import annotations
 
