@@ -15,6 +15,8 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
+    # colcon test runs pytest only for a package that declares it (else unittest: 0 tests)
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='scara_smc maintainers',
     maintainer_email='maintainers@scara-smc.invalid',

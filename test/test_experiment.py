@@ -239,3 +239,57 @@ def test_interrupting_the_experiment_stops_every_child_and_closes_the_bag(tmp_pa
     assert 0 < counts['/joint_states'] < 22_000
     # the plant stops first and the others deliver what they have: the bag is consistent
     assert 0 <= counts['/joint_states'] - counts['/joint_commands'] <= 1
+
+
+def _ros2_without_bag(folder: Path) -> Path:
+    """A ``ros2`` on PATH as a ros-core install has it: it knows this package (``pkg prefix``,
+    ``run``) but has no ``bag`` verb."""
+    stub = folder / 'ros2'
+    stub.write_text(f'''#!/bin/sh
+if [ "$1 $2 $3" = "pkg prefix scara_smc" ]; then echo {sys.prefix}; exit 0; fi
+if [ "$1 $2" = "run scara_smc" ]; then exe=$3; shift 3; exec "{BIN}/$exe" "$@"; fi
+echo "ros2: error: argument Call \\`ros2 <command> -h\\` for more detailed usage.: invalid choice: '$1'" >&2
+exit 2
+''')
+    stub.chmod(0o755)
+    return folder
+
+
+def test_ros2_without_the_bag_verb_runs_with_the_built_in_recorder(tmp_path):
+    (tmp_path / 'bin').mkdir()
+    stubs = _ros2_without_bag(tmp_path / 'bin')
+    env = dict(ENV, PATH=f"{stubs}:{ENV['PATH']}")
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name', 'r',
+                           '--no-report'], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'ros2 run' in proc.stderr  # the nodes were started through the stub
+    assert 'recording with the built-in recorder (no ros2 bag verb' in proc.stderr
+    facts = json.loads((tmp_path / 'r' / 'run.json').read_text())
+    assert facts['recorder'].startswith('built-in recorder')
+    assert facts['missing_messages'] == {}
+    assert read_record(tmp_path / 'r' / 'bag').parameters is not None
+
+
+def test_a_bag_recorded_elsewhere_gets_the_runs_parameters(default_run, tmp_path):
+    import shutil
+
+    import yaml
+    run_dir, _ = default_run
+    bag = tmp_path / 'bag'
+    shutil.copytree(run_dir / 'bag', bag)
+    metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
+    custom = metadata['rosbag2_bagfile_information'].pop('custom_data')
+    (bag / 'metadata.yaml').write_text(yaml.safe_dump(metadata))  # as ros2 bag leaves it
+    assert read_record(bag).parameters is None
+    experiment.add_custom_data(bag, custom)
+    assert read_record(bag).parameters == read_record(run_dir / 'bag').parameters
+
+
+def test_progress_shows_no_real_time_factor_before_it_means_something(capsys):
+    progress = experiment.Progress(2501, 0.001, quiet=False)
+    progress.show(300, force=True)  # within the first instant: no factor (it would be 300x)
+    line = capsys.readouterr().err
+    assert 't =   0.299' in line and 'x real time' not in line
+    progress.started -= 1.0  # a second later
+    progress.show(1300, force=True)
+    assert '1.30x real time' in capsys.readouterr().err

@@ -176,6 +176,73 @@ def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
     observer.destroy_node()
 
 
+def _node_processes(tmp_path, params, extra_args):
+    procs = {}
+    for name in ('plant', 'trajectory', 'controller'):
+        log = open(tmp_path / f'{name}.log', 'w')
+        procs[name] = subprocess.Popen(
+            [str(BIN / name), '--ros-args', '--params-file', str(params), *extra_args[name]],
+            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    return procs
+
+
+def _stop_all(procs) -> dict:
+    for proc in procs.values():
+        if proc.poll() is None:
+            os.killpg(proc.pid, 2)
+    return {name: proc.wait(timeout=20) for name, proc in procs.items()}
+
+
+def test_remapped_setpoint_topics_start_and_complete(tmp_path):
+    """Remaps given to every node: the plant counts the endpoints by their remapped names
+    and says what it waits for."""
+    params = parameter_file(tmp_path / 'p.yaml', {'required_subscriber': ''},
+                            plant={'start_settle_time': 0.1})
+    remaps = ['-r', 'setpoint/pose:=reference/pose', '-r', 'setpoint/twist:=reference/twist']
+    procs = _node_processes(tmp_path, params, {n: remaps for n in ('plant', 'trajectory',
+                                                                     'controller')})
+    try:
+        deadline = time.monotonic() + 60
+        while 'experiment complete' not in (tmp_path / 'plant.log').read_text():
+            assert all(p.poll() is None for p in procs.values()), \
+                (tmp_path / 'plant.log').read_text()
+            assert time.monotonic() < deadline, (tmp_path / 'plant.log').read_text()
+            time.sleep(0.1)
+        trajectory_log = (tmp_path / 'trajectory.log').read_text()
+        assert '/reference/pose' in trajectory_log and '/reference/twist' in trajectory_log
+    finally:
+        assert set(_stop_all(procs).values()) == {0}
+
+
+def test_a_renamed_node_takes_its_private_topics_along(tmp_path):
+    params = parameter_file(tmp_path / 'p.yaml', {'required_subscriber': ''},
+                            plant={'autostart': False})
+    procs = _node_processes(tmp_path, params, {'plant': ['-r', '__node:=arm'],
+                                               'trajectory': [],
+                                               'controller': ['-r', '__node:=arm_ctl']})
+    probe = Node('rename_probe')
+    wanted = {'arm': {'/arm/true_joint_states', '/joint_states'},
+              'arm_ctl': {'/arm_ctl/force', '/arm_ctl/sliding_surface',
+                          '/arm_ctl/tracking_error', '/joint_commands'}}
+
+    def published(node):
+        try:
+            return {n for n, _ in probe.get_publisher_names_and_types_by_node(node, '/')}
+        except Exception:  # noqa: BLE001 (not discovered yet)
+            return set()
+
+    try:
+        deadline = time.monotonic() + 30
+        while not all(topics <= published(node) for node, topics in wanted.items()):
+            assert time.monotonic() < deadline, {n: published(n) for n in wanted}
+            rclpy.spin_once(probe, timeout_sec=0.1)
+        assert not any(t.startswith(('/plant/', '/controller/'))
+                       for node in wanted for t in published(node))
+    finally:
+        probe.destroy_node()
+        _stop_all(procs)
+
+
 def test_colcon_build_installs_executables_that_start(tmp_path):
     colcon = Path(sys.executable).parent / 'colcon'
     build_run = subprocess.run(
@@ -188,6 +255,18 @@ def test_colcon_build_installs_executables_that_start(tmp_path):
     for exe in ('plant', 'trajectory', 'controller', 'composed'):
         assert (lib / exe).is_file() and os.access(lib / exe, os.X_OK), exe
     assert (prefix / 'share' / 'scara_smc' / 'config' / 'scara_smc.yaml').is_file()
+    # a ROS user's standard test command runs the suite with pytest (here a slice of it)
+    common = ['--log-base', str(tmp_path / 'log')]
+    paths = ['--base-paths', str(ROOT), '--build-base', str(tmp_path / 'build'),
+             '--install-base', str(tmp_path / 'install'), '--packages-select', 'scara_smc']
+    test_run = subprocess.run([str(colcon), *common, 'test', *paths, '--pytest-args', '-k',
+                               'test_cpu_lists_parse_as_linux_writes_them'],
+                              capture_output=True, text=True, timeout=300)
+    assert test_run.returncode == 0, test_run.stdout + test_run.stderr
+    results = subprocess.run([str(colcon), *common, 'test-result', '--test-result-base',
+                              str(tmp_path / 'build' / 'scara_smc')],
+                             capture_output=True, text=True, timeout=60)
+    assert 'Summary: 5 tests, 0 errors, 0 failures' in results.stdout, results.stdout
     assert (tmp_path / 'install' / 'scara_smc' / 'share' / 'ament_index' / 'resource_index'
             / 'packages' / 'scara_smc').is_file()
     site = next((prefix / 'lib').glob('python3*/site-packages'))

@@ -20,7 +20,8 @@ from std_msgs.msg import Header
 from scara_smc import parameters
 from scara_smc.parameters import ParameterDefinition, ParameterError
 
-# Topic names, relative so that a namespace or a remap moves the whole graph.
+# Topic names, relative so that a namespace or a remap moves the whole graph; a name
+# '<node>/...' is that node's private topic (published as '~/...', see private()).
 JOINT_STATES = 'joint_states'
 TRUE_JOINT_STATES = 'plant/true_joint_states'
 SETPOINT_POSE = 'setpoint/pose'
@@ -35,6 +36,15 @@ DIAGNOSTICS = '/diagnostics'
 
 COMMAND_TOPICS = {'joint_state': JOINT_COMMANDS,
                   'float64_multi_array': EFFORT_CONTROLLER_COMMANDS}
+
+
+def private(topic: str) -> str:
+    """The node's own name for one of its topics above: 'plant/true_joint_states' ->
+    '~/true_joint_states', so that the topic follows the node when it is renamed
+    (``-r __node:=arm``: /arm/true_joint_states). The names above are what the others
+    subscribe to with the default node names."""
+    return '~/' + topic.split('/', 1)[1]
+
 
 _ROS_TYPES = {
     'double': ParameterType.PARAMETER_DOUBLE, 'integer': ParameterType.PARAMETER_INTEGER,

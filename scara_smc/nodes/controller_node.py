@@ -7,9 +7,9 @@ Subscribes
 Publishes (one message per joint state, stamped with the state's stamp)
   joint_commands (sensor_msgs/JointState)         names + effort    (command_interface: joint_state)
   effort_controller/commands (std_msgs/Float64MultiArray)           (float64_multi_array)
-  controller/force (geometry_msgs/WrenchStamped)  task-space force F, N
-  controller/sliding_surface (geometry_msgs/Vector3Stamped)  sigma, m/s (z = 0)
-  controller/tracking_error (geometry_msgs/Vector3Stamped)   e = x_d - x from the encoders, m
+  ~/force (geometry_msgs/WrenchStamped)           task-space force F, N
+  ~/sliding_surface (geometry_msgs/Vector3Stamped)  sigma, m/s (z = 0)
+  ~/tracking_error (geometry_msgs/Vector3Stamped)   e = x_d - x from the encoders, m
   /diagnostics (diagnostic_msgs/DiagnosticArray)  loop statistics
 The force, sliding_surface and tracking_error go out on every evaluation_period_samples-th
 sample only; the command on every one.
@@ -32,8 +32,8 @@ from scara_smc.nodes.common import (
     COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
     SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, MatchGate, MessageError,
     RateLimitedLog, apply_time_mode, check_parameter_changes, checked_setpoint,
-    declare_node_parameters, diagnostic_array, ordered_joint_values, plain, scheduling_status,
-    steady_clock, stream_qos, to_ns)
+    declare_node_parameters, diagnostic_array, ordered_joint_values, plain, private,
+    scheduling_status, steady_clock, stream_qos, to_ns)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.setpoints import SetpointBuffer
 
@@ -64,11 +64,12 @@ class ControllerNode(Node):
             self._command = Float64MultiArray()
         self._joint_state_command = interface == 'joint_state'
         self._evaluation_every = values['evaluation_period_samples']
-        self._force_pub = self.create_publisher(WrenchStamped, FORCE, qos)
-        self._sliding_pub = self.create_publisher(Vector3Stamped, SLIDING_SURFACE, qos)
-        self._error_pub = self.create_publisher(Vector3Stamped, TRACKING_ERROR, qos)
+        self._force_pub = self.create_publisher(WrenchStamped, private(FORCE), qos)
+        self._sliding_pub = self.create_publisher(Vector3Stamped, private(SLIDING_SURFACE), qos)
+        self._error_pub = self.create_publisher(Vector3Stamped, private(TRACKING_ERROR), qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos)
+        self._state_sub = self.create_subscription(JointState, JOINT_STATES,
+                                                   self._on_joint_state, qos)
         self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos)
         self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos)
         self._gate = MatchGate(self, [self._command_pub, self._force_pub, self._sliding_pub,
@@ -99,8 +100,10 @@ class ControllerNode(Node):
             # checked twice per timeout, not every period: a 1 kHz Python timer costs about
             # a tenth of a core on its own (bench/loop_costs.py); reported within 1.5 timeouts
             self.create_timer(self._state_timeout / 2, self._check_input, clock=steady_clock())
-        self.get_logger().info(f"{values['control_law']} in {values['time_mode']}; commands on "
-                               f'{COMMAND_TOPICS[interface]} ({interface})')
+        self.get_logger().info(
+            f"{values['control_law']} in {values['time_mode']}; joint states from "
+            f'{self._state_sub.topic_name}, commands on {self._command_pub.topic_name} '
+            f'({interface})')
 
     # --- gains --------------------------------------------------------------------------
 

@@ -6,7 +6,7 @@ Publishes (every period)
   joint_states (sensor_msgs/JointState)               encoder angles, backward-difference
                                                       velocities, effort = torque applied
                                                       over the period just ended
-  plant/true_joint_states (sensor_msgs/JointState)    unquantised state, for evaluation only
+  ~/true_joint_states (sensor_msgs/JointState)        unquantised state, for evaluation only
                                                       (every evaluation_period_samples-th)
   /diagnostics (diagnostic_msgs/DiagnosticArray)      loop statistics, every
                                                       diagnostics_period seconds
@@ -47,7 +47,7 @@ from scara_smc.nodes.common import (
     CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK, MatchGate,
     SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
     apply_time_mode, declare_node_parameters, diagnostic_array, ordered_joint_values,
-    period_ns, scheduling_status, steady_clock, stream_qos, to_ns, to_time)
+    period_ns, private, scheduling_status, steady_clock, stream_qos, to_ns, to_time)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock, Histogram
 
@@ -85,7 +85,7 @@ class PlantNode(Node):
 
         qos = stream_qos(values['time_mode'])
         self._state_pub = self.create_publisher(JointState, JOINT_STATES, qos)
-        self._true_pub = self.create_publisher(JointState, TRUE_JOINT_STATES, qos)
+        self._true_pub = self.create_publisher(JointState, private(TRUE_JOINT_STATES), qos)
         self._clock_pub = self.create_publisher(Clock, CLOCK, qos) if self._lock_step else None
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         interface = values['command_interface']
@@ -143,20 +143,38 @@ class PlantNode(Node):
                           clock=self._steady)
         self.get_logger().info(
             f"{values['time_mode']}: {self._last_sample + 1} samples of {self._period * 1e3:g} ms; "
-            f"commands on {COMMAND_TOPICS[interface]} ({interface}); "
+            f"joint states on {self._state_pub.topic_name}, commands on "
+            f"{self._command_sub.topic_name} ({interface}); "
             + ('autostart' if values['autostart'] else 'waiting for ~/start'))
 
     # --- starting -----------------------------------------------------------------------
 
+    def missing_links(self) -> list[str]:
+        """What the plant still waits for before it can start: a publisher of commands, a
+        subscriber of joint states, and a publisher and a subscriber of each setpoint topic,
+        all by their resolved (remapped) names."""
+        missing = []
+        if self._command_sub.get_publisher_count() < 1:
+            missing.append(f'a publisher on {self._command_sub.topic_name}')
+        if self._state_pub.get_subscription_count() < 1:
+            missing.append(f'a subscriber on {self._state_pub.topic_name}')
+        for topic in (SETPOINT_POSE, SETPOINT_TWIST):
+            name = self.resolve_topic_name(topic)  # count_*() apply no remap rules
+            if self.count_publishers(name) < 1:
+                missing.append(f'a publisher on {name}')
+            if self.count_subscribers(name) < 1:
+                missing.append(f'a subscriber on {name}')
+        return missing
+
     def graph_connected(self) -> bool:
         """True once the controller and the trajectory generator are matched."""
-        return (self._command_sub.get_publisher_count() >= 1
-                and self._state_pub.get_subscription_count() >= 1
-                and all(self.count_publishers(t) >= 1 and self.count_subscribers(t) >= 1
-                        for t in (SETPOINT_POSE, SETPOINT_TWIST)))
+        return not self.missing_links()
 
     def _check_autostart(self) -> None:
-        if self._started or not self.graph_connected():
+        missing = [] if self._started else self.missing_links()
+        if missing:
+            self._events('info', 'waiting', 'waiting to start for ' + ', '.join(missing))
+        if self._started or missing:
             self._ready_since = None
             return
         now = time.monotonic()
@@ -169,9 +187,9 @@ class PlantNode(Node):
     def _on_start_request(self, request, response):
         if self._started:
             response.success, response.message = False, 'already started'
-        elif not self.graph_connected():
+        elif missing := self.missing_links():
             response.success = False
-            response.message = 'not connected yet: controller or trajectory not matched'
+            response.message = 'not connected yet: waiting for ' + ', '.join(missing)
         else:
             if self._start_timer is not None:
                 self._start_timer.cancel()

@@ -81,6 +81,11 @@ class TrajectoryNode(Node):
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=steady_clock())
+        self.get_logger().info(
+            f"{values['time_mode']}: {self._last_sample + 1} setpoints on "
+            f'{self._pose_pub.topic_name} and {self._twist_pub.topic_name}, '
+            f'{self._lookahead} samples ahead'
+            + ('' if self._lock_step else f', in batches of {self._batch}'))
 
     def publish_through(self, sample: int) -> None:
         """Publish every sample up to ``sample`` (bounded by the end of the experiment).

@@ -48,6 +48,7 @@ DRAIN_QUIET = 0.3
 DRAIN_TIMEOUT = 10.0
 OBSERVER_NAME = 'scara_smc_experiment'  # the node that records, in this process
 PROGRESS_INTERVAL = 0.5
+PROGRESS_RATE_AFTER = 0.5  # s of wall time before the real-time factor is shown
 
 
 class ExperimentError(RuntimeError):
@@ -102,6 +103,47 @@ def ros2_available() -> bool:
     probe = subprocess.run(['ros2', 'pkg', 'prefix', 'scara_smc'], capture_output=True,
                            timeout=60)
     return probe.returncode == 0
+
+
+def ros2_bag_problem() -> str | None:
+    """Why ``ros2 bag record -s mcap`` cannot record here (None when it can): ros2cli
+    without rosbag2 (a ros-core install) has no ``bag`` verb, and rosbag2 without
+    rosbag2_storage_mcap has no mcap storage."""
+    try:
+        probe = subprocess.run(['ros2', 'bag', 'record', '--help'], capture_output=True,
+                               text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as error:
+        return f'ros2 bag record --help failed: {error}'
+    if probe.returncode != 0:
+        last = (probe.stderr.strip().splitlines() or ['no output'])[-1]
+        return f'no ros2 bag verb ({last})'
+    if 'mcap' not in probe.stdout:
+        return 'ros2 bag has no mcap storage plugin (install rosbag2_storage_mcap)'
+    return None
+
+
+def choose_recorder(choice: str, use_ros2: bool) -> tuple[bool, str]:
+    """(use ros2 bag, what to say): ``auto`` takes ros2 bag when ros2 runs the nodes and
+    ros2 bag can record MCAP, else the built-in recorder."""
+    if choice == 'builtin' or (choice == 'auto' and not use_ros2):
+        return False, 'built-in recorder'
+    problem = ros2_bag_problem()
+    if problem is None:
+        return True, 'ros2 bag record -s mcap'
+    if choice == 'ros2bag':
+        raise ExperimentError(f'--recorder ros2bag: {problem}')
+    return False, f'built-in recorder ({problem})'
+
+
+def add_custom_data(bag: Path, custom: dict[str, str]) -> None:
+    """Add entries to the custom_data of a closed bag's metadata.yaml (what the built-in
+    recorder writes itself), so that ``report`` reads the run's parameters from a bag
+    recorded by ``ros2 bag record`` too."""
+    path = bag / 'metadata.yaml'
+    metadata = yaml.safe_load(path.read_text())
+    info = metadata['rosbag2_bagfile_information']
+    info['custom_data'] = {**(info.get('custom_data') or {}), **custom}
+    path.write_text(yaml.safe_dump(metadata, sort_keys=False))
 
 
 def node_command(executable: str, use_ros2: bool) -> list[str]:
@@ -190,8 +232,11 @@ class Progress:
         self._last = now
         sim = max(samples - 1, 0) * self.period
         elapsed = now - self.started
+        # the rate only once it means something (not the first samples of the first instant)
+        rate = (f'{sim / elapsed:5.2f}x real time' if elapsed >= PROGRESS_RATE_AFTER
+                else '  -   real time')
         line = (f'  t = {sim:7.3f} / {(self.total - 1) * self.period:.3f} s  '
-                f'({samples / self.total:4.0%})  {sim / elapsed if elapsed else 0:5.2f}x real time')
+                f'({samples / self.total:4.0%})  {rate}')
         print(('\r' + line) if self.tty else line, end='' if self.tty else '\n',
               file=sys.stderr, flush=True)
 
@@ -224,7 +269,7 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
     logs.mkdir()
     bag_path = run_dir / 'bag'
     use_ros2 = args.launcher == 'ros2' or (args.launcher == 'auto' and ros2_available())
-    use_ros2_bag = args.recorder == 'ros2bag' or (args.recorder == 'auto' and use_ros2)
+    use_ros2_bag, recorder_text = choose_recorder(args.recorder, use_ros2)
     env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid())})
 
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
@@ -240,9 +285,9 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             streams, time_mode, raw=not use_ros2_bag,
             on_message=None if use_ros2_bag else on_message, use_sim_time=lock_step,
             name=OBSERVER_NAME)
+        custom = {'scara_smc.parameters': yaml.safe_dump(values, sort_keys=True),
+                  'scara_smc.time_mode': time_mode, 'scara_smc.samples': str(samples)}
         if not use_ros2_bag:
-            custom = {'scara_smc.parameters': yaml.safe_dump(values, sort_keys=True),
-                      'scara_smc.time_mode': time_mode, 'scara_smc.samples': str(samples)}
             recorder = BagRecorder(bag_path, observer, streams, custom)
         runner = ObserverRunner([observer])
         recorder_scheduling = schedule_worker_threads(RECORDER, values[RECORDER])
@@ -270,7 +315,8 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         if not args.quiet:
             print(f'experiment: {len(executables)} process(es) '
                   f"({'ros2 run' if use_ros2 else 'installed executables'}), "
-                  f"{time_mode}, {samples} samples; ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}",
+                  f"{time_mode}, {samples} samples; ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}; "
+                  f'recording with the {recorder_text}',
                   file=sys.stderr, flush=True)
         try:
             wait_until(lambda: not observer.missing_connections(include_start=False),
@@ -326,6 +372,12 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         if recorder is not None:
             recorder.close()
         rclpy.try_shutdown()
+    if use_ros2_bag:  # closed by now: give it what the built-in recorder writes itself
+        if not (bag_path / 'metadata.yaml').is_file():
+            raise ExperimentError(f'ros2 bag record left no metadata.yaml in {bag_path} '
+                                  f"(log: {logs / 'ros2_bag.log'})")
+        add_custom_data(bag_path, {**custom, 'scara_smc.scheduling': yaml.safe_dump(
+            scheduling, sort_keys=True)})
     # what the nodes say they published and the bag does not hold (real time: a writer's
     # KEEP_LAST history overwritten before the recorder took it, after a stall)
     missing, published_counts = {}, observer.published_counts()
@@ -336,7 +388,7 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
     return {'samples': samples, 'wall_time_s': wall,
             'published_counts': published_counts, 'missing_messages': missing,
             'real_time_factor': (samples - 1) * plant_values['period'] / wall,
-            'exit_codes': codes, 'time_mode': time_mode,
+            'exit_codes': codes, 'time_mode': time_mode, 'recorder': recorder_text,
             'recorded_counts': dict(recorder.counts) if recorder else None,
             'plant_loop': _status_values(plant_status), 'scheduling': scheduling,
             'clock_topic': CLOCK}
