@@ -190,7 +190,14 @@ def _stop_all(procs) -> dict:
     for proc in procs.values():
         if proc.poll() is None:
             os.killpg(proc.pid, 2)
-    return {name: proc.wait(timeout=20) for name, proc in procs.items()}
+    codes = {}
+    for name, proc in procs.items():
+        try:
+            codes[name] = proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:  # never leave a node behind
+            os.killpg(proc.pid, 9)
+            codes[name] = proc.wait()
+    return codes
 
 
 def test_remapped_setpoint_topics_start_and_complete(tmp_path):

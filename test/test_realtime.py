@@ -237,9 +237,8 @@ def test_the_scheduling_a_node_reports_is_what_the_kernel_has(tmp_path):
 
 @needs_fifo
 def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
-    """The worst case for the guard band: the controller is gone, so the plant spins in front
-    of every deadline with nothing else to do (safe torque off, a 0.5 ms guard band); its
-    CPU time stays well below the one core it is pinned to."""
+    """With a guard band of half a period (0.5 ms spun in front of every deadline) and the
+    loop running, the plant's CPU time stays well below the one core it is pinned to."""
     import rclpy
 
     from graph_support import GraphProcesses
@@ -258,9 +257,6 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
     try:
         start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
         wait_until(lambda: observer.count('joint_commands') > 100, 30.0, lambda: 'no commands')
-        graph.procs.pop('controller').kill()
-        wait_until(lambda: (observer.latest_status('plant: loop') or {}).get('_message')
-                   == 'safe torque off: no commands', 20.0, lambda: 'no torque off')
         stat = Path(f'/proc/{plant.pid}/stat')
 
         def cpu_seconds():

@@ -121,7 +121,12 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
             m.clock if topic == '/clock' else m.header.stamp for m in messages)]
         assert len(stamps) >= 1000 and stamps == [k * 1_000_000 for k in range(len(stamps))], \
             topic
-    assert np.isfinite(record.x_desired).all()
+    # the cut may leave the last joint states without their setpoints (the recorder took
+    # the trajectory's messages later than the plant's): the reference is there up to those
+    last_setpoint = max(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                        for m in topics['/setpoint/pose'])
+    covered = record.t <= last_setpoint + 1e-9
+    assert covered.sum() >= 1000 and np.isfinite(record.x_desired[covered]).all()
     assert run_parameters is not None  # the run's parameters.yaml went into the bag
     assert run_parameters['plant']['path.hold_duration'] == 30.0
     again = subprocess.run([str(BIN / 'bag_recover'), str(recovered)], capture_output=True,
