@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from scara_smc import realtime  # noqa: E402
+from scara_smc import build, realtime  # noqa: E402
 from scara_smc.tools.ros_env import use_localhost_ros  # noqa: E402
 
 PERIOD_NS = 1_000_000
@@ -33,11 +33,10 @@ PRIORITIES = {'pacer': 80, 'echo': 75}
 
 
 def _cpus(role: str, args) -> tuple[int, ...]:
-    """--pin: the pacer on the last CPU, the echo on the one before (as cpus: auto)."""
-    cpus = realtime.available_cpus()
-    if not args.pin or len(cpus) < 2:
+    """--pin: the pacer where cpus: auto puts the plant, the echo where it puts the rest."""
+    if not args.pin:
         return ()
-    return (cpus[-1],) if role == 'pacer' else (cpus[-2],)
+    return build.auto_cpus(build.PACING_NODE if role == 'pacer' else 'controller')
 
 
 def _node(role: str, args):

@@ -84,6 +84,12 @@ class SchedulingOutcome:
     idle_poll: bool = False
     refused: list[str] = field(default_factory=list)
 
+    def describe(self) -> str:
+        """One line: 'fifo priority 80, CPUs 1, memory locked, idle CPUs poll'."""
+        return (f'{self.policy} priority {self.priority}, CPUs {cpu_list_text(self.cpus)}, '
+                f"memory {'locked' if self.memory_locked else 'not locked'}"
+                + (', idle CPUs poll' if self.idle_poll else ''))
+
     def as_dict(self) -> dict:
         return {'policy': self.policy, 'priority': self.priority,
                 'cpus': cpu_list_text(self.cpus), 'memory_locked': self.memory_locked,

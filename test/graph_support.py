@@ -67,14 +67,19 @@ def parameter_file(path: Path, shared: dict | None = None, **nodes: dict) -> Pat
 
 
 class GraphProcesses:
-    """Node processes, each in its own process group; stopped with SIGINT, then SIGKILL."""
+    """Node processes, each in its own process group; stopped with SIGINT, then SIGKILL.
 
-    def __init__(self, executables, params_file: Path, log_dir: Path) -> None:
+    ``extra_args``: more ROS arguments per executable (remaps, -p); ``prefix``: a command the
+    executables run under (prlimit, setpriv)."""
+
+    def __init__(self, executables, params_file: Path, log_dir: Path,
+                 extra_args: dict[str, list[str]] | None = None, prefix=()) -> None:
         self.procs = {}
         for name in executables:
             log = open(log_dir / f'{name}.log', 'w')
             self.procs[name] = subprocess.Popen(
-                [str(BIN / name), '--ros-args', '--params-file', str(params_file)],
+                [*prefix, str(BIN / name), '--ros-args', '--params-file', str(params_file),
+                 *(extra_args or {}).get(name, [])],
                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         self.log_dir = log_dir
 

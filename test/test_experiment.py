@@ -248,7 +248,7 @@ def _ros2_without_bag(folder: Path) -> Path:
     stub.write_text(f'''#!/bin/sh
 if [ "$1 $2 $3" = "pkg prefix scara_smc" ]; then echo {sys.prefix}; exit 0; fi
 if [ "$1 $2" = "run scara_smc" ]; then exe=$3; shift 3; exec "{BIN}/$exe" "$@"; fi
-echo "ros2: error: argument Call \\`ros2 <command> -h\\` for more detailed usage.: invalid choice: '$1'" >&2
+echo "ros2: error: argument verb: invalid choice: '$1'" >&2
 exit 2
 ''')
     stub.chmod(0o755)

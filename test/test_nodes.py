@@ -15,7 +15,8 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
-from graph_support import BIN, GraphProcesses, parameter_file, real_time_observer_runner, xy
+from graph_support import (
+    BIN, SEPARATE, GraphProcesses, parameter_file, real_time_observer_runner, xy)
 from scara_smc import build, parameters
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.nodes.common import stream_qos, to_ns, to_time
@@ -176,57 +177,30 @@ def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
     observer.destroy_node()
 
 
-def _node_processes(tmp_path, params, extra_args):
-    procs = {}
-    for name in ('plant', 'trajectory', 'controller'):
-        log = open(tmp_path / f'{name}.log', 'w')
-        procs[name] = subprocess.Popen(
-            [str(BIN / name), '--ros-args', '--params-file', str(params), *extra_args[name]],
-            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    return procs
-
-
-def _stop_all(procs) -> dict:
-    for proc in procs.values():
-        if proc.poll() is None:
-            os.killpg(proc.pid, 2)
-    codes = {}
-    for name, proc in procs.items():
-        try:
-            codes[name] = proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:  # never leave a node behind
-            os.killpg(proc.pid, 9)
-            codes[name] = proc.wait()
-    return codes
-
-
 def test_remapped_setpoint_topics_start_and_complete(tmp_path):
     """Remaps given to every node: the plant counts the endpoints by their remapped names
     and says what it waits for."""
     params = parameter_file(tmp_path / 'p.yaml', {'required_subscriber': ''},
                             plant={'start_settle_time': 0.1})
     remaps = ['-r', 'setpoint/pose:=reference/pose', '-r', 'setpoint/twist:=reference/twist']
-    procs = _node_processes(tmp_path, params, {n: remaps for n in ('plant', 'trajectory',
-                                                                     'controller')})
+    graph = GraphProcesses(SEPARATE, params, tmp_path, {n: remaps for n in SEPARATE})
     try:
         deadline = time.monotonic() + 60
-        while 'experiment complete' not in (tmp_path / 'plant.log').read_text():
-            assert all(p.poll() is None for p in procs.values()), \
-                (tmp_path / 'plant.log').read_text()
-            assert time.monotonic() < deadline, (tmp_path / 'plant.log').read_text()
+        while 'experiment complete' not in graph.log('plant'):
+            graph.check_alive()
+            assert time.monotonic() < deadline, graph.log('plant')
             time.sleep(0.1)
-        trajectory_log = (tmp_path / 'trajectory.log').read_text()
+        trajectory_log = graph.log('trajectory')
         assert '/reference/pose' in trajectory_log and '/reference/twist' in trajectory_log
     finally:
-        assert set(_stop_all(procs).values()) == {0}
+        assert set(graph.stop(timeout=20).values()) == {0}
 
 
 def test_a_renamed_node_takes_its_private_topics_along(tmp_path):
     params = parameter_file(tmp_path / 'p.yaml', {'required_subscriber': ''},
                             plant={'autostart': False})
-    procs = _node_processes(tmp_path, params, {'plant': ['-r', '__node:=arm'],
-                                               'trajectory': [],
-                                               'controller': ['-r', '__node:=arm_ctl']})
+    graph = GraphProcesses(SEPARATE, params, tmp_path, {'plant': ['-r', '__node:=arm'],
+                                                        'controller': ['-r', '__node:=arm_ctl']})
     probe = Node('rename_probe')
     wanted = {'arm': {'/arm/true_joint_states', '/joint_states'},
               'arm_ctl': {'/arm_ctl/force', '/arm_ctl/sliding_surface',
@@ -247,7 +221,7 @@ def test_a_renamed_node_takes_its_private_topics_along(tmp_path):
                        for node in wanted for t in published(node))
     finally:
         probe.destroy_node()
-        _stop_all(procs)
+        graph.stop(timeout=20)
 
 
 def test_colcon_build_installs_executables_that_start(tmp_path):

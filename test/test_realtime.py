@@ -6,7 +6,6 @@ and the refusal path drops that capability and the rtprio limit in a child proce
 import os
 import random
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -18,7 +17,7 @@ import yaml
 
 from scara_smc import build, parameters, realtime
 from scara_smc.nodes.runtime import command_line_values
-from graph_support import parameter_file, real_time_observer_runner
+from graph_support import GraphProcesses, parameter_file, real_time_observer_runner
 
 BIN = Path(sys.executable).parent
 CAN_SET_FIFO = True
@@ -143,14 +142,12 @@ def test_bad_scheduling_stops_the_node_in_one_line_with_exit_code_2(argument, na
 # --- the kernel -------------------------------------------------------------------------------
 
 def _start_plant(tmp_path, prefix=(), **plant_values):
+    """A real-time plant alone (waiting for ~/start): its process, its log."""
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.2},
                             plant={'autostart': False, **plant_values})
-    log = open(tmp_path / 'plant.log', 'w')
-    proc = subprocess.Popen([*prefix, str(BIN / 'plant'), '--ros-args', '--params-file',
-                             str(params)], stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
-    return proc, tmp_path / 'plant.log'
+    graph = GraphProcesses(['plant'], params, tmp_path, prefix=prefix)
+    return graph.procs['plant'], tmp_path / 'plant.log', graph
 
 
 def _wait_for_log(proc, log: Path, text: str, timeout: float = 30.0) -> str:
@@ -162,16 +159,6 @@ def _wait_for_log(proc, log: Path, text: str, timeout: float = 30.0) -> str:
     return log.read_text()
 
 
-def _stop(proc) -> int:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-    try:
-        return proc.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        return proc.wait()
-
-
 UNPRIVILEGED = ['prlimit', '--rtprio=0', '--memlock=65536', '--', 'setpriv',
                 '--inh-caps=-sys_nice,-ipc_lock', '--bounding-set=-sys_nice,-ipc_lock']
 needs_setpriv = pytest.mark.skipif(not (shutil.which('setpriv') and shutil.which('prlimit')),
@@ -180,7 +167,7 @@ needs_setpriv = pytest.mark.skipif(not (shutil.which('setpriv') and shutil.which
 
 @needs_setpriv
 def test_a_refused_request_warns_naming_the_parameter_and_the_node_runs_on(tmp_path):
-    proc, log = _start_plant(tmp_path, UNPRIVILEGED)
+    proc, log, graph = _start_plant(tmp_path, UNPRIVILEGED)
     try:
         text = _wait_for_log(proc, log, 'scheduling refused')
         warning = next(line for line in text.splitlines() if 'scheduling refused' in line)
@@ -189,12 +176,12 @@ def test_a_refused_request_warns_naming_the_parameter_and_the_node_runs_on(tmp_p
         _wait_for_log(proc, log, 'waiting for ~/start')
         assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER  # it runs on as it is
     finally:
-        assert _stop(proc) == 0
+        assert graph.stop(timeout=20) == {'plant': 0}
 
 
 @needs_setpriv
 def test_a_refused_request_with_required_is_an_error_with_exit_code_2(tmp_path):
-    proc, log = _start_plant(tmp_path, UNPRIVILEGED, **{'scheduling.required': True})
+    proc, log, _ = _start_plant(tmp_path, UNPRIVILEGED, **{'scheduling.required': True})
     assert proc.wait(timeout=60) == 2
     lines = log.read_text().strip().splitlines()
     assert len(lines) == 1 and 'scheduling refused' in lines[0]
@@ -206,7 +193,7 @@ def test_the_scheduling_a_node_reports_is_what_the_kernel_has(tmp_path):
 
     from scara_smc.tools.observer import ExperimentObserver, ObserverRunner, wait_until
     cpu = realtime.available_cpus()[-1]
-    proc, log = _start_plant(tmp_path, **{'scheduling.priority': 33,
+    proc, log, graph = _start_plant(tmp_path, **{'scheduling.priority': 33,
                                           'scheduling.cpus': str(cpu)})
     rclpy.init()
     observer = ExperimentObserver([], 'real_time')
@@ -232,7 +219,7 @@ def test_the_scheduling_a_node_reports_is_what_the_kernel_has(tmp_path):
         runner.stop()
         observer.destroy_node()
         rclpy.try_shutdown()
-        assert _stop(proc) == 0
+        assert graph.stop(timeout=20) == {'plant': 0}
 
 
 @needs_fifo
@@ -241,7 +228,6 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
     loop running, the plant's CPU time stays well below the one core it is pinned to."""
     import rclpy
 
-    from graph_support import GraphProcesses
     from scara_smc.tools.observer import (
         ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',

@@ -203,12 +203,9 @@ def scheduling_status(node: Node, kind: str) -> tuple[str, int, str, dict]:
     if outcome is None:
         return (f'{kind}: scheduling', WARN, 'not applied', {})
     values = outcome.as_dict()
-    message = f"{values['policy']} {values['priority']}, memory " + (
-        'locked' if outcome.memory_locked else 'not locked') + (
-        ', idle CPUs poll' if outcome.idle_poll else '')
     return (f'{kind}: scheduling', WARN if outcome.refused else OK,
-            message + (' (refused: ' + values['refused'] + ')' if outcome.refused else ''),
-            values)
+            outcome.describe()
+            + (' (refused: ' + values['refused'] + ')' if outcome.refused else ''), values)
 
 
 def apply_time_mode(node: Node, time_mode: str) -> None:

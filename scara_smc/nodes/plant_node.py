@@ -172,9 +172,9 @@ class PlantNode(Node):
 
     def _check_autostart(self) -> None:
         missing = [] if self._started else self.missing_links()
-        if missing:
-            self._events('info', 'waiting', 'waiting to start for ' + ', '.join(missing))
         if self._started or missing:
+            if missing:
+                self._events('info', 'waiting', 'waiting to start for ' + ', '.join(missing))
             self._ready_since = None
             return
         now = time.monotonic()

@@ -117,9 +117,9 @@ def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
 
 # --- scheduling ------------------------------------------------------------------------------
 
-def refusal_message(kind: str, outcome: realtime.SchedulingOutcome) -> str:
+def refusal_message(outcome: realtime.SchedulingOutcome) -> str:
     """One line: what was refused, what the process runs with, and how to allow it."""
-    return (f"{kind}: scheduling refused ({'; '.join(outcome.refused)}; parameters "
+    return (f"scheduling refused ({'; '.join(outcome.refused)}; parameters "
             'scheduling.policy, scheduling.priority, scheduling.cpus, scheduling.lock_memory, '
             'scheduling.cpu_idle); '
             f'running with {outcome.policy} priority {outcome.priority}. To allow it: '
@@ -140,9 +140,8 @@ def schedule_worker_threads(kind: str, values: dict[str, Any]) -> realtime.Sched
     the request, while the main thread, and so every child it starts, keeps normal
     scheduling. A refusal is reported in the outcome (ParameterError if malformed).
     """
-    request = build.scheduling_request(values, kind)
     workers = [tid for tid in realtime.thread_ids() if tid != os.getpid()]
-    return realtime.apply_scheduling(request, workers or [0])
+    return apply_process_scheduling(kind, values, workers or [0])[1]
 
 
 # --- the process -----------------------------------------------------------------------------
@@ -181,7 +180,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         print(f'{kind}: {error}', file=sys.stderr, flush=True)
         return 2
     if outcome.refused and values.get('scheduling.required'):
-        print(refusal_message(kind, outcome), file=sys.stderr, flush=True)
+        print(f'{kind}: {refusal_message(outcome)}', file=sys.stderr, flush=True)
         return 2
     # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
     # can still deliver what subscribers have not acknowledged before the nodes go away.
@@ -198,7 +197,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             request, outcome = apply_process_scheduling(kind, declared,
                                                         realtime.thread_ids())
         if outcome.refused and declared['scheduling.required']:
-            raise ParameterError(refusal_message(kind, outcome).partition(': ')[2])
+            raise ParameterError(refusal_message(outcome))
     except ParameterError as error:
         name = getattr(factory, 'default_name', 'scara_smc')
         print(f'{name}: {error}', file=sys.stderr, flush=True)
@@ -209,13 +208,9 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     for node in nodes:
         node.scheduling = outcome
     if outcome.refused:
-        nodes[0].get_logger().warning(refusal_message(kind, outcome).partition(': ')[2])
+        nodes[0].get_logger().warning(refusal_message(outcome))
     else:
-        nodes[0].get_logger().info(
-            f'scheduling: {outcome.policy} priority {outcome.priority}, CPUs '
-            f'{realtime.cpu_list_text(outcome.cpus)}, memory '
-            + ('locked' if outcome.memory_locked else 'not locked')
-            + (', idle CPUs poll' if outcome.idle_poll else ''))
+        nodes[0].get_logger().info(f'scheduling: {outcome.describe()}')
     return _spin(nodes, stop)
 
 

@@ -38,6 +38,7 @@ from scara_smc.tools.ros_env import use_localhost_ros
 
 NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
 RECORDER = 'recorder'  # its parameter section (scheduling of the recording threads)
+SCHEDULING_KEY = 'scara_smc.scheduling'  # custom_data entry: what each process got
 COMPOSED_EXECUTABLE = 'composed'
 # Wall-clock limits, s: discovery of the whole graph, and the settle time after it.
 CONNECT_TIMEOUT = 30.0
@@ -292,7 +293,7 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         runner = ObserverRunner([observer])
         recorder_scheduling = schedule_worker_threads(RECORDER, values[RECORDER])
         if recorder_scheduling.refused:
-            message = refusal_message(RECORDER, recorder_scheduling)
+            message = f'{RECORDER}: {refusal_message(recorder_scheduling)}'
             if values[RECORDER]['scheduling.required']:
                 raise ExperimentError(message)
             print(f'experiment: warning: {message}', file=sys.stderr, flush=True)
@@ -360,9 +361,9 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         scheduling = {node: _status_values(observer.latest_status(f'{node}: scheduling'))
                       for node in NODE_EXECUTABLES}
         scheduling[RECORDER] = recorder_scheduling.as_dict()
+        custom[SCHEDULING_KEY] = yaml.safe_dump(scheduling, sort_keys=True)
         if recorder is not None:
-            recorder.set_custom_data('scara_smc.scheduling',
-                                     yaml.safe_dump(scheduling, sort_keys=True))
+            recorder.set_custom_data(SCHEDULING_KEY, custom[SCHEDULING_KEY])
     finally:
         codes = stop_children(children, (lambda: drain(recorder)) if recorder else None)
         if recorder is not None:
@@ -376,8 +377,7 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         if not (bag_path / 'metadata.yaml').is_file():
             raise ExperimentError(f'ros2 bag record left no metadata.yaml in {bag_path} '
                                   f"(log: {logs / 'ros2_bag.log'})")
-        add_custom_data(bag_path, {**custom, 'scara_smc.scheduling': yaml.safe_dump(
-            scheduling, sort_keys=True)})
+        add_custom_data(bag_path, custom)
     # what the nodes say they published and the bag does not hold (real time: a writer's
     # KEEP_LAST history overwritten before the recorder took it, after a stall)
     missing, published_counts = {}, observer.published_counts()

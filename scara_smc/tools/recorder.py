@@ -140,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     """``recorder -o BAG [--real-time] [--command-interface ...]``: record until Ctrl-C."""
     from scara_smc.tools.observer import (
         ExperimentObserver, ObserverRunner, recorded_streams)
+    from scara_smc.nodes.runtime import (
+        command_line_values, refusal_message, schedule_worker_threads)
     from scara_smc.tools.ros_env import use_localhost_ros
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
@@ -163,6 +165,13 @@ def main(argv: list[str] | None = None) -> int:
                                   use_sim_time=args.time_mode == 'lock_step')
     recorder = BagRecorder(Path(args.output), observer, streams)
     runner = ObserverRunner([observer])
+    # the recording threads below the loop in real time (the recorder section; the files and
+    # -p values of --ros-args apply), as inside experiment
+    values = {**command_line_values('recorder', ['recorder', *ros_args]),
+              'time_mode': args.time_mode}
+    scheduling = schedule_worker_threads('recorder', values)
+    if scheduling.refused:
+        print(f'recorder: warning: {refusal_message(scheduling)}', file=sys.stderr, flush=True)
     try:
         import time
         while rclpy.ok() and observer.missing_connections(include_start=False):
