@@ -1,8 +1,8 @@
 """Recorder throughput: messages per second the built-in recorder writes with zero loss.
 
 A second process publishes N sensor_msgs/JointState per topic on K topics as fast as the
-reliable KEEP_ALL QoS lets it (a recorder that falls behind slows the publisher down, as in
-the lock-step graph); the recorder in this process writes them to an MCAP bag. Prints the
+reliable KEEP_ALL QoS lets it (a recorder that falls behind slows the publisher down); the
+recorder in this process writes them to an MCAP bag. Prints the
 rate and checks that the bag holds every message.
 
 Run: .venv/bin/python bench/recorder.py [--messages 20000] [--topics 1,3,9]
@@ -22,15 +22,19 @@ from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
-from scara_smc.nodes.common import stream_qos
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
 from scara_smc.tools.observer import ExperimentObserver, ObserverRunner, Stream
 from scara_smc.tools.recorder import BagRecorder
+
+# the publisher waits for the recorder instead of overwriting what it has not acknowledged
+FLOW_CONTROLLED = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def publish(topics: int, messages: int) -> None:
     rclpy.init()
     node = Node('bench_blaster')
-    pubs = [node.create_publisher(JointState, f'bench_topic_{i}', stream_qos('lock_step'))
+    pubs = [node.create_publisher(JointState, f'bench_topic_{i}', FLOW_CONTROLLED)
             for i in range(topics)]
     while any(p.get_subscription_count() < 1 for p in pubs):
         time.sleep(0.01)
@@ -55,7 +59,7 @@ def measure(topics: int, messages: int) -> tuple[float, bool, int]:
             first.append(time.monotonic())
         recorder.write(topic, data, time.monotonic_ns())
 
-    observer = ExperimentObserver(streams, 'lock_step', raw=True, on_message=on_message,
+    observer = ExperimentObserver(streams, raw=True, on_message=on_message,
                                   name='bench_recorder')
     bag = Path(tempfile.mkdtemp(prefix='bench_recorder_')) / 'bag'
     recorder = BagRecorder(bag, observer, streams)

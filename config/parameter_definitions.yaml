@@ -45,7 +45,9 @@ required_subscriber:
   description: >-
     Fully qualified name of a node (a recorder) that must have subscribed to every per-period
     topic a node publishes before that node sends its first sample; empty for none. The
-    experiment tool sets it to its own recorder so that the bag misses no first sample.
+    experiment tool sets it to its own recorder so that the bag misses no first sample; with
+    the standalone recorder, give /scara_smc_recorder. In lock-step the plant also waits
+    while that recorder reports (on <name>/progress) that it has fallen behind.
 diagnostics_period:
   type: double
   nodes: [plant, trajectory, controller]
@@ -104,7 +106,7 @@ arm.link2_length:
 
 path.start:
   type: double_array
-  nodes: [plant, trajectory]
+  nodes: [plant, trajectory, controller]
   length: 2
   unit: m
   at_least: -20.0
@@ -112,7 +114,7 @@ path.start:
   description: Start point (x, y) of the straight-line path in base_link.
 path.end:
   type: double_array
-  nodes: [plant, trajectory]
+  nodes: [plant, trajectory, controller]
   length: 2
   unit: m
   at_least: -20.0
@@ -120,35 +122,35 @@ path.end:
   description: End point (x, y) of the straight-line path in base_link.
 path.ramp_up_duration:
   type: double
-  nodes: [plant, trajectory]
+  nodes: [plant, trajectory, controller]
   unit: s
   greater_than: 0.0
   at_most: 3600.0
   description: Duration of the 1 - cos acceleration ramp.
 path.cruise_duration:
   type: double
-  nodes: [plant, trajectory]
+  nodes: [plant, trajectory, controller]
   unit: s
   at_least: 0.0
   at_most: 3600.0
   description: Duration of the constant-speed segment.
 path.ramp_down_duration:
   type: double
-  nodes: [plant, trajectory]
+  nodes: [plant, trajectory, controller]
   unit: s
   greater_than: 0.0
   at_most: 3600.0
   description: Duration of the 1 - cos deceleration ramp.
 path.hold_duration:
   type: double
-  nodes: [plant, trajectory]
+  nodes: [plant, trajectory, controller]
   unit: s
   at_least: 0.0
   at_most: 86400.0
   description: Time the tip holds the end point; the experiment lasts ramps + cruise + hold.
 path.workspace_margin:
   type: double
-  nodes: [plant, trajectory]
+  nodes: [plant, trajectory, controller]
   unit: m
   at_least: 0.0
   at_most: 1.0
@@ -264,6 +266,22 @@ autostart:
   description: >-
     Start the experiment by itself once the controller and trajectory are connected. When
     false, the plant waits for a call of its ~/start service (std_srvs/Trigger).
+after_run:
+  type: string
+  nodes: [plant]
+  choices: [idle, hold, exit]
+  description: >-
+    What the plant does after the last sample. idle: stays up (services, parameters,
+    /diagnostics) and publishes nothing more; hold: publishes the final joint state every
+    hold_publish_period s, so that viewers and robot_state_publisher stay live; exit: the
+    process ends with code 0 once its subscribers have what it published.
+hold_publish_period:
+  type: double
+  nodes: [plant]
+  unit: s
+  greater_than: 0.0
+  at_most: 3600.0
+  description: Wall-clock interval of the final joint state with after_run hold.
 start_settle_time:
   type: double
   nodes: [plant]

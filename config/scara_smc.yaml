@@ -2,7 +2,8 @@
 # Control in Cartesian Space with Sliding Modes", Section IV.
 #
 # A ROS 2 parameter file: `--ros-args --params-file config/scara_smc.yaml`. Values under /**
-# are read by every node that declares them; each node section holds that node's own values.
+# are read by every node that declares them (the others ignore them); the node sections at the
+# end hold only what differs between nodes.
 # Types, units and allowed ranges of every entry: parameter_definitions.yaml beside this file.
 /**:
   ros__parameters:
@@ -29,9 +30,7 @@
       ramp_down_duration: 0.5           # s
       hold_duration: 0.5                # s; the experiment lasts the sum: 2.5 s
       workspace_margin: 0.02            # m kept from the singular boundary of the workspace
-
-plant:
-  ros__parameters:
+    # plant
     coulomb_friction: [3.0, 1.67]       # f1, f2, N m (Table 1, best reading)
     torque_limits: [245.0, 39.2]        # amplifier saturation, N m (Table 1)
     encoder_counts_per_revolution: 153600
@@ -48,42 +47,26 @@ plant:
     friction_scale: 1.0                 # x coulomb_friction
     measurement_delay_samples: 0        # joint states this many samples late
     autostart: true                     # start once connected (false: wait for ~/start)
+    after_run: idle                     # idle | hold (final state every hold_publish_period) | exit
+    hold_publish_period: 0.1            # s
     start_settle_time: 0.5              # s after the graph is connected
     lock_step_timeout: 5.0              # s of wall time for a command before aborting
     late_period_tolerance: 0.5          # real_time: late if woken > 0.5 T after a deadline
     command_timeout_periods: 5          # real_time: safe torque off after 5 periods silent
     deadline_spin_margin: 0.00015       # real_time: s polled before each deadline
-    scheduling:                         # auto: SCHED_FIFO in real_time; the loop's top priority
-      policy: auto
+    scheduling:                         # real_time: SCHED_FIFO; the plant's values (the loop's
+      policy: auto                      # top priority); controller and trajectory go below it
       priority: 80
       cpus: auto
       lock_memory: auto
       cpu_idle: auto
       required: false
-
-trajectory:
-  ros__parameters:
+    # trajectory
     lookahead_samples: 50               # setpoints published ahead of the clock
     setpoint_batch_samples: 5           # real_time: setpoints go out every 5 periods
     setpoint_phase: 0.5                 # real_time: half a period after the plant's deadline
-    scheduling:                         # below the plant and the controller
-      policy: auto
-      priority: 70
-      cpus: auto
-      lock_memory: auto
-      cpu_idle: auto
-      required: false
-
-controller:
-  ros__parameters:
+    # controller
     state_timeout_periods: 5            # real_time: input stale after 5 periods silent
-    scheduling:                         # below the plant, above the trajectory
-      policy: auto
-      priority: 75
-      cpus: auto
-      lock_memory: auto
-      cpu_idle: auto
-      required: false
     control_law: chattering_free_smc
     nominal_configuration: [0.0, 1.5707963267948966]  # rad: Mn = diag of Lambda here (eq. 57)
     chattering_free_smc:                # eq. (60)
@@ -110,12 +93,22 @@ controller:
       model_inertia_scale: 1.0          # 1 = the nominal arm's p1, p2, p3
       force_limit: [150.0, 150.0]       # N
 
+# Node sections only for what differs between nodes. A node's own section beats `-p` on the
+# command line (rclcpp#953), so everything a user may want to change with `-p` is above.
+trajectory:
+  ros__parameters:
+    scheduling:
+      priority: 70                      # below the plant and the controller
+
+controller:
+  ros__parameters:
+    scheduling:
+      priority: 75                      # below the plant, above the trajectory
+
 recorder:                               # the bag recorder of experiment and of recorder
   ros__parameters:
     scheduling:                         # below the loop, above normal processes
-      policy: auto
       priority: 10
       cpus: ''
       lock_memory: unlocked
       cpu_idle: default
-      required: false

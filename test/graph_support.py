@@ -117,8 +117,7 @@ def running_graph(executables, params_file: Path, log_dir: Path):
 def run_experiment(executables, params_file: Path, log_dir: Path, samples: int,
                    command_interface: str = 'joint_state', timeout: float = 120.0):
     """Run the graph to completion; return the observer's messages by topic and exit codes."""
-    observer = ExperimentObserver(experiment_streams(command_interface, lock_step=True),
-                                  'lock_step')
+    observer = ExperimentObserver(experiment_streams(command_interface, lock_step=True))
     runner = ObserverRunner([observer])
     graph = GraphProcesses(executables, params_file, log_dir)
     try:

@@ -293,3 +293,18 @@ def test_progress_shows_no_real_time_factor_before_it_means_something(capsys):
     progress.started -= 1.0  # a second later
     progress.show(1300, force=True)
     assert '1.30x real time' in capsys.readouterr().err
+
+
+def test_the_bag_says_what_the_nodes_ran_with(default_run):
+    import yaml
+    run_dir, _ = default_run
+    info = yaml.safe_load((run_dir / 'bag' / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']
+    assert info['ros_distro'] == os.environ.get('ROS_DISTRO', 'jazzy')
+    stored = read_record(run_dir / 'bag').parameters
+    ran_with = yaml.safe_load((run_dir / 'parameters.yaml').read_text())
+    assert stored['plant']['autostart'] is False and stored['plant']['after_run'] == 'idle'
+    for node in ('plant', 'trajectory', 'controller'):
+        assert stored[node]['required_subscriber'] == '/' + experiment.OBSERVER_NAME
+        assert ran_with[node]['ros__parameters']['required_subscriber'] == \
+            stored[node]['required_subscriber']

@@ -134,12 +134,44 @@ def test_live_gain_change_takes_effect_and_out_of_bounds_is_refused(tmp_path):
         assert graph.stop()['controller'] == 0
 
 
+def test_p_beats_the_installed_file_and_a_shadowed_p_is_named(tmp_path):
+    """The usual ``--params-file <installed file> -p ...`` reaches the node; a ``-p`` that a
+    node section overrides (ROS 2 gives node sections precedence) is warned about."""
+    installed = parameters.share_path(parameters.DEFAULT_PARAMETER_FILE)
+    own = parameter_file(tmp_path / 'own.yaml', controller={'scheduling': {'priority': 42}})
+    graph = GraphProcesses(['controller'], installed, tmp_path, extra_args={'controller': [
+        '--params-file', str(own), '-p', 'chattering_free_smc.update_gain:=[0.2, 0.3]',
+        '-p', 'scheduling.priority:=60']})
+    probe = Probe()
+    client = AsyncParameterClient(probe, 'controller')
+    runner = ObserverRunner([probe])
+    try:
+        wait_until(lambda: client.services_are_ready(), 30.0, lambda: 'no parameter services',
+                   alive=graph.check_alive)
+        future = client.get_parameters(['chattering_free_smc.update_gain',
+                                         'scheduling.priority'])
+        wait_until(future.done, 10.0, lambda: 'get_parameters unanswered')
+        gain, priority = future.result().values
+        assert list(gain.double_array_value) == [0.2, 0.3]
+        assert priority.integer_value == 42
+        wait_until(lambda: 'shadowed' in graph.log('controller'), 10.0,
+                   lambda: graph.log('controller'))
+        warnings = [line for line in graph.log('controller').splitlines()
+                    if 'shadowed' in line]
+        assert len(warnings) == 1, warnings  # update_gain is not shadowed
+        assert 'scheduling.priority:=60' in warnings[0] and str(own) in warnings[0]
+    finally:
+        runner.stop()
+        probe.destroy_node()
+        assert graph.stop()['controller'] == 0
+
+
 def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time'},
                             plant={'autostart': False})
     values = parameters.node_values('plant', [params])
     samples = build.sample_count(values['period'], build.path(values).duration) + 1
-    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False), 'real_time')
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False))
     runner = real_time_observer_runner(observer)
     graph = GraphProcesses(['composed'], params, tmp_path)
     try:

@@ -32,3 +32,19 @@ def test_repeats_are_held_back_and_counted_in_the_next_message():
     assert lines.lines[-1] == ('warning', 'safe torque off (4 more since the last such message)')
     log('error', 'abort', 'gave up')
     assert lines.lines[-1] == ('error', 'gave up')
+
+
+def test_the_last_message_of_a_burst_is_logged_by_flush_once_its_interval_passed():
+    lines = Lines()
+    log = RateLimitedLog(lines, interval=0.2)
+    log('warning', 'stale', 'input stale 1')
+    log('info', 'fresh', 'fresh 1')
+    log('warning', 'stale', 'input stale 2')  # held: within the interval
+    log('warning', 'stale', 'input stale 3')
+    log.flush()  # too early: nothing yet
+    assert lines.lines == [('warning', 'input stale 1'), ('info', 'fresh 1')]
+    time.sleep(0.25)
+    log.flush()
+    assert lines.lines[-1] == ('warning', 'input stale 3 (1 more since the last such message)')
+    log.flush()
+    assert len(lines.lines) == 3  # flushed once

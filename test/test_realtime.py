@@ -196,7 +196,7 @@ def test_the_scheduling_a_node_reports_is_what_the_kernel_has(tmp_path):
     proc, log, graph = _start_plant(tmp_path, **{'scheduling.priority': 33,
                                           'scheduling.cpus': str(cpu)})
     rclpy.init()
-    observer = ExperimentObserver([], 'real_time')
+    observer = ExperimentObserver([])
     runner = ObserverRunner([observer])
     try:
         wait_until(lambda: observer.latest_status('plant: scheduling') is not None, 30.0,
@@ -235,8 +235,7 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
                                                   'path.hold_duration': 30.0},
                             plant={'autostart': False, 'deadline_spin_margin': 0.0005})
     rclpy.init()
-    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False),
-                                  'real_time')
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False))
     runner = real_time_observer_runner(observer)
     graph = GraphProcesses(['plant', 'trajectory', 'controller'], params, tmp_path)
     plant = graph.procs['plant']

@@ -174,8 +174,7 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
                             plant={'autostart': False, 'command_timeout_periods': 50},
                             controller={'state_timeout_periods': 50})
     rclpy.init()
-    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False),
-                                  'real_time')
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False))
     runner = real_time_observer_runner(observer)
     graph = GraphProcesses(['plant', 'trajectory', 'controller'], params, tmp_path)
 

@@ -57,29 +57,43 @@ _ROS_TYPES = {
 
 # Samples a real-time writer keeps for a subscriber that falls behind.
 REAL_TIME_HISTORY_DEPTH = 1000
+# Samples a lock-step writer keeps for a subscriber that falls behind.
+LOCK_STEP_HISTORY_DEPTH = 5000
+# lock_step: the plant waits while the recorder it was told of (required_subscriber) reports
+# more than this many joint states fewer than published (on <recorder>/progress), and the
+# recorder reports every RECORDER_PROGRESS_EVERY joint states.
+RECORDER_MAX_LAG = 1000
+RECORDER_PROGRESS_EVERY = 100
+RECORDER_PROGRESS = 'progress'  # the recorder's ~/progress, std_msgs/UInt64
 
 
 def stream_qos(time_mode: str) -> QoSProfile:
-    """QoS of the per-period topics.
+    """QoS of the per-period topics: reliable, volatile, KEEP_LAST.
 
-    lock_step: reliable and KEEP_ALL. No sample is ever dropped from a writer's history:
-    a subscriber that falls behind (a recorder) slows the publisher down instead of losing
-    messages, which is what makes a lock-step bag complete. Fast DDS bounds the history
-    (5000 samples); a subscriber that stops acknowledging makes publish() fail after ~100 ms
-    rather than block forever.
-    real_time: reliable, KEEP_LAST 1000 (1 s at 1 ms): a stalled subscriber must never
-    block the 1 kHz loop, so old samples are overwritten instead; a second of history lets a
-    recorder catch up after the stalls of a shared host (tens of ms) without losing any.
-    Both are volatile: the graph starts only when every endpoint is matched.
+    A writer never waits for a subscriber: once its history is full, the oldest sample is
+    overwritten, so a subscriber that stalls (a suspended ``ros2 topic echo``, a node that
+    never takes its messages) can only lose samples itself; it cannot block or fail the
+    loop. The graph's own subscribers lose nothing for other reasons: in lock-step the
+    controller answers every sample before the next, and the plant waits for the recorder
+    (RECORDER_MAX_LAG, well inside LOCK_STEP_HISTORY_DEPTH). In real time a second of
+    history (REAL_TIME_HISTORY_DEPTH) lets a recorder catch up after the stalls of a shared
+    host (tens of ms). Volatile: the graph starts only when every endpoint is matched.
     """
-    if time_mode == 'lock_step':
-        return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REAL_TIME_HISTORY_DEPTH,
+    depth = LOCK_STEP_HISTORY_DEPTH if time_mode == 'lock_step' else REAL_TIME_HISTORY_DEPTH
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def recorder_qos() -> QoSProfile:
+    """QoS of a recorder's subscriptions to the per-period topics: reliable and KEEP_ALL,
+    so that what was delivered stays until it is taken, however far the recorder falls
+    behind (the writers' histories, stream_qos, bound how far that may be)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -209,8 +223,18 @@ def scheduling_status(node: Node, kind: str) -> tuple[str, int, str, dict]:
 
 
 def apply_time_mode(node: Node, time_mode: str) -> None:
-    """lock_step runs every node on simulated time from /clock; real_time on the wall clock."""
-    node.set_parameters([Parameter('use_sim_time', value=time_mode == 'lock_step')])
+    """lock_step runs every node on simulated time from /clock; real_time on the wall clock.
+
+    A ``use_sim_time`` given on the command line or in a file that says otherwise is not
+    applied, and the node says so."""
+    sim_time = time_mode == 'lock_step'
+    given = node._parameter_overrides.get('use_sim_time')  # rclpy keeps no other record
+    if given is not None and given.value != sim_time:
+        source = "the plant's /clock" if sim_time else 'the wall clock'
+        node.get_logger().warning(
+            f'use_sim_time:={str(given.value).lower()} is not applied: time_mode {time_mode} '
+            f'runs on {source} (use_sim_time {str(sim_time).lower()})')
+    node.set_parameters([Parameter('use_sim_time', value=sim_time)])
 
 
 class RateLimitedLog:
@@ -218,24 +242,40 @@ class RateLimitedLog:
 
     rclpy's logger inspects the caller's frame on every call, throttled or not (about
     0.2-0.3 ms here): called from a 1 kHz loop it would itself make the periods late that
-    the watchdogs then report. The check here costs a dictionary lookup.
+    the watchdogs then report. The check here costs a dictionary lookup. ``flush()`` (from a
+    node's slow timer) logs the newest message held back once its interval has passed, so
+    the last event of a burst is never lost.
     """
 
     def __init__(self, logger, interval: float = 1.0) -> None:
         self._logger = logger
         self._interval = interval
         self._last: dict[str, float] = {}
-        self._held: dict[str, int] = {}
+        self._held: dict[str, tuple[int, str, str]] = {}  # event: count, severity, message
 
     def __call__(self, severity: str, event: str, message: str) -> None:
         """Log ``message`` (``severity``: info, warning, error) unless ``event`` was logged
         less than ``interval`` s ago; a later message says how many were held back."""
         now = time.monotonic()
         if now - self._last.get(event, -math.inf) < self._interval:
-            self._held[event] = self._held.get(event, 0) + 1
+            count = self._held.get(event, (0, '', ''))[0]
+            self._held[event] = (count + 1, severity, message)
             return
+        self._emit(now, severity, event, message, self._held.pop(event, (0,))[0])
+
+    def forget(self, event: str) -> None:
+        """Drop what is held back of ``event`` (it no longer holds: 'waiting' once started)."""
+        self._held.pop(event, None)
+
+    def flush(self) -> None:
+        """Log the newest held-back message of each event whose interval has passed."""
+        now = time.monotonic()
+        for event in [e for e in self._held if now - self._last[e] >= self._interval]:
+            count, severity, message = self._held.pop(event)
+            self._emit(now, severity, event, message, count - 1)
+
+    def _emit(self, now: float, severity: str, event: str, message: str, held: int) -> None:
         self._last[event] = now
-        held = self._held.pop(event, 0)
         text = message + (f' ({held} more since the last such message)' if held else '')
         # one call site per severity: rclpy refuses two severities from the same line
         if severity == 'info':

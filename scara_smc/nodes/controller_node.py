@@ -33,7 +33,7 @@ from scara_smc.nodes.common import (
     SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, MatchGate, MessageError,
     RateLimitedLog, apply_time_mode, check_parameter_changes, checked_setpoint,
     declare_node_parameters, diagnostic_array, ordered_joint_values, plain, private,
-    scheduling_status, steady_clock, stream_qos, to_ns)
+    period_ns, scheduling_status, steady_clock, stream_qos, to_ns)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.setpoints import SetpointBuffer
 
@@ -88,12 +88,17 @@ class ControllerNode(Node):
             msg.header.frame_id = frame
         self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
                            held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
-                           rejected_setpoints=0)
+                           rejected_setpoints=0, states_after_run=0)
         self._compute_s = []
         self._events = RateLimitedLog(self.get_logger())
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=steady_clock())
         self._state_timeout = values['state_timeout_periods'] * values['period']
+        # the run: sample 0 is the first setpoint's stamp, the last follows from path.*
+        self._run_length_ns = build.sample_count(values['period'], build.path(values).duration
+                                                 ) * period_ns(values['period'])
+        self._final_stamp: int | None = None
+        self._complete = False
         self._last_state_at: float | None = None
         self._stale = False
         if not self._lock_step:
@@ -136,7 +141,10 @@ class ControllerNode(Node):
         except MessageError as error:
             self._reject('rejected_setpoints', 'setpoint', error)
             return
-        add(to_ns(header.stamp), value)
+        stamp = to_ns(header.stamp)
+        if self._final_stamp is None:
+            self._final_stamp = stamp + self._run_length_ns
+        add(stamp, value)
         self._serve_pending()
 
     def _reject(self, counter: str, what: str, error: Exception) -> None:
@@ -154,7 +162,7 @@ class ControllerNode(Node):
 
     def _check_input(self) -> None:
         """real_time: report stale joint states (the law runs only in answer to a state)."""
-        if self._last_state_at is None:
+        if self._last_state_at is None or self._complete:
             return
         stale = time.monotonic() - self._last_state_at > self._state_timeout
         if stale and not self._stale:
@@ -165,6 +173,9 @@ class ControllerNode(Node):
             self._publish_diagnostics()
 
     def _on_joint_state(self, msg: JointState) -> None:
+        if self._complete:  # the plant holding its final state after the run
+            self._stats['states_after_run'] += 1
+            return
         self._last_state_at = time.monotonic()
         if self._stale:
             self._stale = False
@@ -219,6 +230,12 @@ class ControllerNode(Node):
         self._setpoints.discard_before(stamp_ns)
         self._stats['samples'] += 1
         self._compute_s.append(time.perf_counter() - started)
+        if self._final_stamp is not None and stamp_ns >= self._final_stamp:
+            self._complete = True
+            self._stale = False
+            self.get_logger().info(f"experiment complete: {self._stats['samples']} samples "
+                                   'answered')
+            self._publish_diagnostics()
 
     def _publish_evaluation(self, stamp, out) -> None:
         self._force.header.stamp = self._sliding.header.stamp = self._error.header.stamp = stamp
@@ -230,6 +247,7 @@ class ControllerNode(Node):
         self._error_pub.publish(self._error)
 
     def _publish_diagnostics(self) -> None:
+        self._events.flush()
         stats = dict(self._stats)
         if self._compute_s:
             stats['compute_mean_us'] = 1e6 * sum(self._compute_s) / len(self._compute_s)
@@ -238,9 +256,11 @@ class ControllerNode(Node):
         stats.update({name: str(self._values[name]) for name in self._values
                       if name.startswith(self._gain_prefix)})
         stats['input_stale'] = self._stale
+        stats['finished'] = self._complete
         rejected = stats['rejected_states'] or stats['rejected_setpoints']
         level = ERROR if self._stale else WARN if rejected else OK
         message = ('input stale: no joint states' if self._stale
+                   else f"{self._values['control_law']}: complete" if self._complete
                    else self._values['control_law'])
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
             ('controller: loop', level, message, stats), scheduling_status(self, 'controller')]))

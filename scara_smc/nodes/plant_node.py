@@ -37,15 +37,15 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, UInt64
 from std_srvs.srv import Trigger
 
 from scara_smc import build
 from scara_smc.core import dynamics
 from scara_smc.core.encoder import JointEncoders
 from scara_smc.nodes.common import (
-    CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK, MatchGate,
-    SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
+    CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK,
+    PROGRESS_QOS, RECORDER_MAX_LAG, RECORDER_PROGRESS, MatchGate, SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
     apply_time_mode, declare_node_parameters, diagnostic_array, ordered_joint_values,
     period_ns, private, scheduling_status, steady_clock, stream_qos, to_ns, to_time)
 from scara_smc.nodes.runtime import run_nodes
@@ -76,6 +76,9 @@ class PlantNode(Node):
         self._lock_step = values['time_mode'] == 'lock_step'
         self._timeout = values['lock_step_timeout']
         self._settle = values['start_settle_time']
+        self._after_run = values['after_run']
+        self._hold_period = values['hold_publish_period']
+        self._hold_timer = None
         self._late_tolerance_ns = round(values['late_period_tolerance'] * self._period_ns)
         self._spin_margin_ns = round(values['deadline_spin_margin'] * 1e9)
         self._evaluation_every = values['evaluation_period_samples']
@@ -98,6 +101,13 @@ class PlantNode(Node):
         self.create_service(Trigger, '~/start', self._on_start_request)
         writers = [p for p in (self._state_pub, self._true_pub, self._clock_pub) if p]
         self._gate = MatchGate(self, writers, values['required_subscriber'])
+        # lock_step: the recorder's count of joint states received, if it reports one
+        self._recorded: int | None = None
+        self._recorder_wait_since: float | None = None
+        self._progress_sub = (self.create_subscription(
+            UInt64, f"{values['required_subscriber']}/{RECORDER_PROGRESS}",
+            self._on_recorder_progress, PROGRESS_QOS)
+            if self._lock_step and values['required_subscriber'] else None)
 
         self._steady = steady_clock()
         self._sample = -1  # index of the last published sample; -1 before start
@@ -150,20 +160,22 @@ class PlantNode(Node):
     # --- starting -----------------------------------------------------------------------
 
     def missing_links(self) -> list[str]:
-        """What the plant still waits for before it can start: a publisher of commands, a
-        subscriber of joint states, and a publisher and a subscriber of each setpoint topic,
-        all by their resolved (remapped) names."""
+        """What the plant still waits for before it can start: a controller (a publisher of
+        commands) subscribed to the joint states and to both setpoint topics, and a publisher
+        of each setpoint topic, all by their resolved (remapped) names. Another subscriber
+        of those topics (a recorder) does not stand in for the controller."""
+        command_topic = self._command_sub.topic_name
+        controllers = _node_names(self.get_publishers_info_by_topic(command_topic))
+        if not controllers:
+            return [f'a publisher on {command_topic} (the controller)']
         missing = []
-        if self._command_sub.get_publisher_count() < 1:
-            missing.append(f'a publisher on {self._command_sub.topic_name}')
-        if self._state_pub.get_subscription_count() < 1:
-            missing.append(f'a subscriber on {self._state_pub.topic_name}')
-        for topic in (SETPOINT_POSE, SETPOINT_TWIST):
-            name = self.resolve_topic_name(topic)  # count_*() apply no remap rules
-            if self.count_publishers(name) < 1:
-                missing.append(f'a publisher on {name}')
-            if self.count_subscribers(name) < 1:
-                missing.append(f'a subscriber on {name}')
+        setpoints = [self.resolve_topic_name(t) for t in (SETPOINT_POSE, SETPOINT_TWIST)]
+        for topic in (self._state_pub.topic_name, *setpoints):
+            if not controllers & _node_names(self.get_subscriptions_info_by_topic(topic)):
+                missing.append(f"{' or '.join(sorted(controllers))} subscribed to {topic}")
+        for topic in setpoints:
+            if self.count_publishers(topic) < 1:  # count_*() apply no remap rules
+                missing.append(f'a publisher on {topic} (the trajectory)')
         return missing
 
     def graph_connected(self) -> bool:
@@ -199,6 +211,7 @@ class PlantNode(Node):
 
     def _begin(self) -> None:
         self._started = True
+        self._events.forget('waiting')
         self._gate.when_open(self._first_sample)
 
     def _first_sample(self) -> None:
@@ -252,8 +265,27 @@ class PlantNode(Node):
         self._finished = True
         self._awaiting_stamp = None
         self.deadline_clock = None
-        self.get_logger().info(f'experiment complete: {self._sample + 1} samples')
+        self.get_logger().info(f'experiment complete: {self._sample + 1} samples; after_run '
+                               f'{self._after_run}')
         self._publish_diagnostics()
+        if self._after_run == 'hold':
+            self._hold_timer = self.create_timer(self._hold_period, self._hold_final_state,
+                                                 clock=self._steady)
+        elif self._after_run == 'exit':
+            rclpy.try_shutdown(context=self.context)  # the runtime flushes, then exits 0
+
+    def _hold_final_state(self) -> None:
+        """after_run hold: the final measured joint state again, stamped now: in lock-step
+        simulated time goes on in steps of hold_publish_period (on /clock as well)."""
+        msg = self._state_msg
+        if self._lock_step:
+            stamp = to_time(to_ns(msg.header.stamp) + round(self._hold_period * 1e9))
+            self._clock_pub.publish(Clock(clock=stamp))
+        else:
+            stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = stamp
+        msg.velocity = (0.0, 0.0)
+        self._state_pub.publish(msg)
 
     # --- commands -----------------------------------------------------------------------
 
@@ -285,8 +317,9 @@ class PlantNode(Node):
         if self._finished or self._sample < 0:
             return
         if self._lock_step:
-            if stamp is not None and stamp != self._awaiting_stamp:
-                self._stats['stale_commands'] += 1
+            if self._awaiting_stamp is None or (stamp is not None
+                                                and stamp != self._awaiting_stamp):
+                self._stats['stale_commands'] += 1  # answered already, or not this sample
                 return
             self._stats['commands'] += 1
             self._latencies.record((time.monotonic() - self._published_at) * 1e6)
@@ -294,7 +327,8 @@ class PlantNode(Node):
                 self._finish()
                 return
             self._advance(torque)
-            self._publish_sample(self._sample + 1)
+            self._awaiting_stamp = None
+            self._next_lock_step_sample()
             return
         # real_time: the newest command is held until the next one, even when it answers an
         # older sample than the last published (it is late, but still the freshest torque)
@@ -318,6 +352,25 @@ class PlantNode(Node):
             self._advance(torque)
         if self._diagnostics_due:  # the slack of this period
             self._publish_diagnostics()
+
+    def _recorder_behind(self) -> bool:
+        """lock_step: the recorder reports more than RECORDER_MAX_LAG joint states fewer
+        than published (only a recorder that reports its progress is waited for)."""
+        return (self._recorded is not None and self._progress_sub.get_publisher_count() > 0
+                and self._published - self._recorded > RECORDER_MAX_LAG)
+
+    def _next_lock_step_sample(self) -> None:
+        if self._recorder_behind():
+            if self._recorder_wait_since is None:
+                self._recorder_wait_since = time.monotonic()
+            return
+        self._recorder_wait_since = None
+        self._publish_sample(self._sample + 1)
+
+    def _on_recorder_progress(self, msg: UInt64) -> None:
+        self._recorded = msg.data
+        if self._recorder_wait_since is not None and not self._finished:
+            self._next_lock_step_sample()
 
     # --- real-time loop ---------------------------------------------------------------
 
@@ -358,19 +411,29 @@ class PlantNode(Node):
     # --- watchdog and diagnostics -------------------------------------------------------
 
     def _check_watchdog(self) -> None:
-        if self._awaiting_stamp is None or self._finished or self._sample < 0:
+        if self._finished or self._sample < 0:
+            return
+        if self._recorder_wait_since is not None:
+            if time.monotonic() - self._recorder_wait_since > self._timeout:
+                self._abort(f'the recorder {self._progress_sub.topic_name} reports '
+                            f'{self._recorded} of {self._published} joint states and has not '
+                            f'caught up within lock_step_timeout = {self._timeout:g} s')
+            return
+        if self._awaiting_stamp is None:
             return
         waited = time.monotonic() - self._published_at
         if waited > self._timeout:
             t = self._sample * self._period
-            message = (f'no command for sample {self._sample} (t = {t:.3f}'
-                       f' s) within lock_step_timeout = {self._timeout:g} s: is the controller '
-                       'running and publishing on ' + self._command_sub.topic_name + '?')
-            self.get_logger().error(message)
-            self._publish_diagnostics(ERROR, message)
-            self.exit_code = 1
-            self._finished = True
-            rclpy.try_shutdown(context=self.context)
+            self._abort(f'no command for sample {self._sample} (t = {t:.3f}'
+                        f' s) within lock_step_timeout = {self._timeout:g} s: is the controller '
+                        'running and publishing on ' + self._command_sub.topic_name + '?')
+
+    def _abort(self, message: str) -> None:
+        self.get_logger().error(message)
+        self._publish_diagnostics(ERROR, message)
+        self.exit_code = 1
+        self._finished = True
+        rclpy.try_shutdown(context=self.context)
 
     def loop_statistics(self) -> dict:
         """Counters and timing of the loop so far (also published on /diagnostics).
@@ -396,6 +459,7 @@ class PlantNode(Node):
     def _on_diagnostics_timer(self) -> None:
         """Publish now unless the real-time loop runs: then in its next slack."""
         if self.deadline_clock is None:
+            self._events.flush()
             self._publish_diagnostics()
         else:
             self._diagnostics_due = True
@@ -413,6 +477,11 @@ class PlantNode(Node):
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostic_array(stamp, [('plant: loop', level, message, stats),
                                                         scheduling_status(self, 'plant')]))
+
+
+def _node_names(endpoints) -> set[str]:
+    """Fully qualified node names of graph endpoints (TopicEndpointInfo)."""
+    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints}
 
 
 def main(args=None) -> int:

@@ -64,14 +64,10 @@ def _ros_arguments(argv: list[str]) -> list[str]:
     return found
 
 
-def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
-    """Parameters of the node ``kind`` as rcl resolves them from ``argv``, checked.
-
-    Package defaults (``/**`` and the ``kind`` section), then the ``/**`` sections of each
-    --params-file, then ``-p`` values (which count as wildcards), then the sections naming
-    the node (``plant``, ``/plant``, ``/ns/plant``, ``/**/plant``; a ``__node`` or ``__ns``
-    remap renames it), which beat wildcards as in rcl.
-    """
+def _resolve_command_line(kind: str, argv: list[str]
+                          ) -> tuple[dict[str, Any], dict[str, tuple[Any, Any, str]]]:
+    """Values of ``kind`` as rcl resolves ``argv``, and the ``-p`` values a node section
+    shadows: name -> (the -p value, the value used, the file that holds it)."""
     args = _ros_arguments(argv)
     files, cli, name, namespace = [], {}, kind, ''
     for flag, value in zip(args, args[1:] + ['']):
@@ -94,7 +90,7 @@ def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
     defaults = parameters.read_parameter_file(
         parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
     values = {**defaults.get('/**', {}), **defaults.get(kind, {})}
-    wildcard, specific = {}, {}
+    wildcard, specific, source = {}, {}, {}
     for path in files:
         try:
             sections = parameters.read_parameter_file(path)
@@ -104,6 +100,7 @@ def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
         for section, body in sections.items():
             if section in own:
                 specific.update(body)
+                source.update(dict.fromkeys(body, path))
     values.update(wildcard)
     values.update(cli)
     values.update(specific)
@@ -112,7 +109,31 @@ def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
     for key, definition in declared.items():
         if key in result:
             definition.check(result[key])
-    return result
+    shadowed = {key: (cli[key], specific[key], source[key]) for key in cli
+                if key in declared and key in specific and specific[key] != cli[key]}
+    return result, shadowed
+
+
+def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
+    """Parameters of the node ``kind`` as rcl resolves them from ``argv``, checked.
+
+    Package defaults (``/**`` and the ``kind`` section), then the ``/**`` sections of each
+    --params-file, then ``-p`` values (which count as wildcards), then the sections naming
+    the node (``plant``, ``/plant``, ``/ns/plant``, ``/**/plant``; a ``__node`` or ``__ns``
+    remap renames it), which beat wildcards as in rcl.
+    """
+    return _resolve_command_line(kind, argv)[0]
+
+
+def shadowed_warnings(kind: str, argv: list[str]) -> list[str]:
+    """One line per ``-p`` value that a section naming the node overrides (rclcpp#953)."""
+    try:
+        shadowed = _resolve_command_line(kind, argv)[1]
+    except (ParameterError, FileNotFoundError):
+        return []  # reported where the values are resolved
+    return [f"-p {key}:={cli} is shadowed by the node's own section in {path}, which sets "
+            f'{used}; a node section beats -p in ROS 2: change the value there, or move it '
+            "under '/**'" for key, (cli, used, path) in shadowed.items()]
 
 
 # --- scheduling ------------------------------------------------------------------------------
@@ -205,8 +226,10 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             node.destroy_node()
         rclpy.try_shutdown()
         return 2
-    for node in nodes:
+    for node, factory in zip(nodes, factories):
         node.scheduling = outcome
+        for warning in shadowed_warnings(getattr(factory, 'default_name', kind), argv):
+            node.get_logger().warning(warning)
     if outcome.refused:
         nodes[0].get_logger().warning(refusal_message(outcome))
     else:

@@ -75,8 +75,18 @@ def resolve(files, overrides) -> dict[str, dict[str, Any]]:
     return values
 
 
+def as_run(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The values the nodes of an experiment run with: the plant waits for ~/start and does
+    nothing after the last sample, and every node waits for the experiment's recorder."""
+    run = {node: dict(node_values) for node, node_values in values.items()}
+    run['plant'].update(autostart=False, after_run='idle')
+    for node in NODE_EXECUTABLES:
+        run[node]['required_subscriber'] = '/' + OBSERVER_NAME
+    return run
+
+
 def write_parameter_file(values: dict[str, dict[str, Any]], path: Path) -> Path:
-    """A ROS parameter file with each node's complete values; the plant waits for ~/start."""
+    """A ROS parameter file with each node's complete values (``as_run``)."""
     body = {}
     for node, node_values in values.items():
         tree: dict[str, Any] = {}
@@ -87,9 +97,6 @@ def write_parameter_file(values: dict[str, dict[str, Any]], path: Path) -> Path:
                 branch = branch.setdefault(part, {})
             branch[parts[-1]] = value
         body[node] = {'ros__parameters': tree}
-    body['plant']['ros__parameters']['autostart'] = False
-    for node in NODE_EXECUTABLES:
-        body[node]['ros__parameters']['required_subscriber'] = '/' + OBSERVER_NAME
     path.write_text('# every value each node of this run used (written by experiment)\n'
                     + yaml.safe_dump(body, sort_keys=False))
     return path
@@ -283,7 +290,7 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             recorder.write(topic, data, observer.receive_time_ns())
 
         observer = ExperimentObserver(
-            streams, time_mode, raw=not use_ros2_bag,
+            streams, raw=not use_ros2_bag,
             on_message=None if use_ros2_bag else on_message, use_sim_time=lock_step,
             name=OBSERVER_NAME)
         custom = {'scara_smc.parameters': yaml.safe_dump(values, sort_keys=True),
@@ -439,7 +446,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     try:
-        values = resolve(args.params_file, dict(args.overrides))
+        values = as_run(resolve(args.params_file, dict(args.overrides)))
     except (parameters.ParameterError, FileNotFoundError) as error:
         print(f'experiment: {error}', file=sys.stderr)
         return 2

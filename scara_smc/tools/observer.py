@@ -2,7 +2,9 @@
 collects every message of the experiment's topics and tells when the run is complete.
 
 Used by the recorder, the orchestrator and the tests. It subscribes with the graph's own
-stream QoS (reliable, KEEP_ALL in lock-step), so it receives every message.
+stream QoS and reports on ``~/progress`` how many joint states it has received, which the
+lock-step plant waits for when the observer is its required_subscriber: so it receives
+every message however far behind it falls.
 """
 from __future__ import annotations
 
@@ -14,10 +16,11 @@ from typing import Any, Callable
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, UInt64
 from std_srvs.srv import Trigger
 
 from scara_smc.nodes import common
@@ -78,7 +81,7 @@ class ExperimentObserver(Node):
     without it, messages are kept in ``messages[topic]``.
     """
 
-    def __init__(self, streams: list[Stream], time_mode: str, *, raw: bool = False,
+    def __init__(self, streams: list[Stream], *, raw: bool = False,
                  on_message: Callable[[str, Any], None] | None = None,
                  plant_name: str = '/plant', name: str = 'experiment_observer',
                  use_sim_time: bool = False) -> None:
@@ -92,13 +95,16 @@ class ExperimentObserver(Node):
         self.counts: dict[str, int] = {s.topic: 0 for s in streams}
         self._on_message = on_message
         self._lock = threading.Lock()
-        qos = common.stream_qos(time_mode)
+        qos = common.recorder_qos()
         self._stream_subs = {
             s.topic: self.create_subscription(
                 s.type, s.topic, self._handler(s.topic),
                 qos if s.per_period else common.DIAGNOSTICS_QOS, raw=raw)
             for s in streams}
         self._start_client = self.create_client(Trigger, f'{plant_name}/start')
+        self._progress_pub = self.create_publisher(UInt64, f'~/{common.RECORDER_PROGRESS}',
+                                                   common.PROGRESS_QOS)
+        self._progress = UInt64()
         self.diagnostics: list[DiagnosticArray] = []
         self.create_subscription(DiagnosticArray, common.DIAGNOSTICS, self._on_diagnostics,
                                  common.DIAGNOSTICS_QOS)
@@ -138,10 +144,14 @@ class ExperimentObserver(Node):
         def handle(msg) -> None:
             with self._lock:
                 self.counts[topic] += 1
+                count = self.counts[topic]
                 if self._on_message is None:
                     self.messages[topic].append(msg)
             if self._on_message is not None:
                 self._on_message(topic, msg)
+            if topic == common.JOINT_STATES and count % common.RECORDER_PROGRESS_EVERY == 0:
+                self._progress.data = count
+                self._progress_pub.publish(self._progress)
         return handle
 
     def receive_time_ns(self) -> int:
@@ -186,8 +196,11 @@ class ObserverRunner:
         self._thread.start()
 
     def _spin(self) -> None:
-        while not self._stop.is_set() and rclpy.ok():
-            self._executor.spin_once(timeout_sec=self._spin_timeout)
+        try:
+            while not self._stop.is_set() and rclpy.ok():
+                self._executor.spin_once(timeout_sec=self._spin_timeout)
+        except ExternalShutdownException:  # rclpy shut down (Ctrl-C): the thread ends
+            pass
 
     def stop(self) -> None:
         self._stop.set()

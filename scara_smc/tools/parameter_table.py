@@ -5,15 +5,20 @@ from scara_smc import parameters
 
 
 def table() -> str:
-    """One markdown table row per parameter: name, nodes, type, default, unit, rule, meaning."""
+    """One markdown table row per parameter: name, nodes, default (and the node sections that
+    differ), allowed values, meaning."""
     defaults = parameters.read_parameter_file(
         parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
     lines = ['| parameter | nodes | default | allowed | description |',
              '|---|---|---|---|---|']
     for name, d in parameters.definitions().items():
-        default = next((section[name] for section in defaults.values() if name in section), '')
+        shared = defaults.get('/**', {})
+        values = ([f'`{shared[name]}`'] if name in shared else []) + [
+            f"{node}: `{section[name]!s}`" if section[name] != '' else f"{node}: `''`"
+            for node, section in defaults.items() if node != '/**' and name in section]
+        default = '; '.join(values)
         tunable = ' (tunable at runtime)' if d.tunable else ''
-        lines.append(f"| `{name}` | {', '.join(d.nodes)} | `{default}` | {d.allowed()} | "
+        lines.append(f"| `{name}` | {', '.join(d.nodes)} | {default} | {d.allowed()} | "
                      f"{' '.join(d.description.split())}{tunable} |")
     return '\n'.join(lines)
 

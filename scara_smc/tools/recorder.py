@@ -9,26 +9,35 @@ recorder's clock: simulated time in lock-step (as ``ros2 bag record --use-sim-ti
 time in real time.
 
 Executable: ``recorder -o BAG`` records the experiment's topics until Ctrl-C (the experiment
-tool runs the same recorder inside its own process).
+tool runs the same recorder inside its own process). Its node is /scara_smc_recorder: nodes
+started with ``-p required_subscriber:=/scara_smc_recorder`` wait for it before their first
+sample (and, in lock-step, whenever it falls behind), so the bag starts at sample 0.
 """
 from __future__ import annotations
 
 import argparse
+import os
+import signal
+import struct
 import sys
 import threading
 from pathlib import Path
 
 import rclpy
+import yaml
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import (
     Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from scara_smc.nodes.common import JOINT_STATES
 from scara_smc.tools.observer import Stream
 
 BAG_VERSION = 9  # rosbag2 0.26 (Jazzy)
+ROS_DISTRO = 'jazzy'  # the distribution the package is built for
 
 
 def _duration(d) -> QosTime:
@@ -129,6 +138,25 @@ class BagRecorder:
             if not self._connections:
                 self.open_topics({s.topic: s.topic for s in self._streams})
             self._writer.close()
+            set_ros_distro(self.path)
+
+
+def set_ros_distro(bag: Path) -> None:
+    """metadata.yaml names the ROS distribution (rosbags writes its own name there), as
+    rosbag2 does: $ROS_DISTRO, or jazzy, the distribution this package is for. The copy of
+    the metadata inside the MCAP file keeps what rosbags wrote."""
+    path = Path(bag) / 'metadata.yaml'
+    metadata = yaml.safe_load(path.read_text())
+    metadata['rosbag2_bagfile_information']['ros_distro'] = os.environ.get(
+        'ROS_DISTRO', ROS_DISTRO)
+    path.write_text(yaml.safe_dump(metadata, sort_keys=False))
+
+
+def header_stamp_ns(cdr: bytes) -> int:
+    """The header stamp of a serialised message that starts with a std_msgs/Header, ns."""
+    little_endian = cdr[1] & 1  # CDR encapsulation: 0x0001 little, 0x0000 big endian
+    sec, nanosec = struct.unpack_from('<iI' if little_endian else '>iI', cdr, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def _type_name(msg_type: type) -> str:
@@ -136,8 +164,16 @@ def _type_name(msg_type: type) -> str:
     return f'{module[0]}/msg/{msg_type.__name__}'
 
 
+RECORDER_NODE = 'scara_smc_recorder'
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``recorder -o BAG [--real-time] [--command-interface ...]``: record until Ctrl-C."""
+    """Record the experiment's topics to an MCAP bag until Ctrl-C (SIGINT) or SIGTERM.
+
+    For a bag from sample 0, start the nodes with -p
+    required_subscriber:=/scara_smc_recorder: they wait for this recorder. Without it, nodes
+    that start by themselves (autostart) may run before the recorder is connected, and the
+    bag then starts later (the recorder says so when it stops)."""
     from scara_smc.tools.observer import (
         ExperimentObserver, ObserverRunner, recorded_streams)
     from scara_smc.nodes.runtime import (
@@ -146,23 +182,30 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     argv = argv[:len(argv) - len(ros_args)]
-    parser = argparse.ArgumentParser(prog='recorder', description=main.__doc__)
+    parser = argparse.ArgumentParser(prog='recorder', description=' '.join(main.__doc__.split()))
     parser.add_argument('-o', '--output', required=True, help='bag folder to create')
     parser.add_argument('--time-mode', choices=['lock_step', 'real_time'], default='lock_step')
     parser.add_argument('--command-interface', choices=['joint_state', 'float64_multi_array'],
                         default='joint_state')
     args = parser.parse_args(argv)
     use_localhost_ros()
-    rclpy.init(args=['recorder', *ros_args])
+    # SIGINT and SIGTERM end the loop below (not inside rclpy), so the bag is closed in order
+    rclpy.init(args=['recorder', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    lock_step = args.time_mode == 'lock_step'
+    first_stamp_ns: list[int] = []
     streams = recorded_streams(args.command_interface, args.time_mode == 'lock_step')
     recorder: BagRecorder | None = None
 
     def on_message(topic, data):
+        if not first_stamp_ns and topic == JOINT_STATES:
+            first_stamp_ns.append(header_stamp_ns(data))
         recorder.write(topic, data, observer.receive_time_ns())
 
-    observer = ExperimentObserver(streams, args.time_mode, raw=True, on_message=on_message,
-                                  name='scara_smc_recorder',
-                                  use_sim_time=args.time_mode == 'lock_step')
+    observer = ExperimentObserver(streams, raw=True, on_message=on_message,
+                                  name=RECORDER_NODE, use_sim_time=lock_step)
     recorder = BagRecorder(Path(args.output), observer, streams)
     runner = ObserverRunner([observer])
     # the recording threads below the loop in real time (the recorder section; the files and
@@ -173,19 +216,20 @@ def main(argv: list[str] | None = None) -> int:
     if scheduling.refused:
         print(f'recorder: warning: {refusal_message(scheduling)}', file=sys.stderr, flush=True)
     try:
-        import time
-        while rclpy.ok() and observer.missing_connections(include_start=False):
-            time.sleep(0.05)
+        while not stop.is_set() and observer.missing_connections(include_start=False):
+            stop.wait(0.05)
         recorder.open_topics({s.topic: observer.resolved_topic(s.topic) for s in streams})
         print(f'recorder: recording {len(streams)} topics to {args.output}', flush=True)
-        while rclpy.ok():
-            time.sleep(0.1)
-    except KeyboardInterrupt:
-        pass
+        stop.wait()
     finally:
         runner.stop()
         recorder.close()
         print(f'recorder: {sum(recorder.counts.values())} messages in {args.output}', flush=True)
+        if lock_step and first_stamp_ns and first_stamp_ns[0] > 0:
+            print(f'recorder: warning: the bag starts at t = {first_stamp_ns[0] * 1e-9:.3f} s: '
+                  'the plant started before this recorder was connected; for a bag from '
+                  f'sample 0 start the nodes with -p required_subscriber:=/{RECORDER_NODE}',
+                  file=sys.stderr, flush=True)
         observer.destroy_node()
         rclpy.try_shutdown()
     return 0

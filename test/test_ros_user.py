@@ -1,0 +1,209 @@
+"""What a ROS 2 user does by hand: the standalone recorder with autostarting nodes, the
+plant's choice after the run, the controller's state after it, start-up readiness."""
+import json
+import signal
+import subprocess
+import time
+
+import pytest
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.node import Node
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from graph_support import BIN, SEPARATE, GraphProcesses, parameter_file
+from scara_smc import build, parameters
+from scara_smc.nodes import common
+from scara_smc.tools.observer import ObserverRunner, wait_until
+
+SHORT_PATH = {'ramp_up_duration': 0.2, 'cruise_duration': 0.2, 'ramp_down_duration': 0.2,
+              'hold_duration': 0.1}
+SAMPLES = build.sample_count(0.001, build.path(parameters.node_values('trajectory', overrides={
+    f'path.{k}': v for k, v in SHORT_PATH.items()})).duration) + 1
+
+
+@pytest.fixture(scope='module', autouse=True)
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+class Watcher(Node):
+    """Counts joint states and commands and keeps the newest status of each name."""
+
+    def __init__(self) -> None:
+        super().__init__('ros_user_watcher')
+        self.states = self.commands = 0
+        self.status = {}
+        qos = common.stream_qos('lock_step')
+        self.create_subscription(JointState, common.JOINT_STATES, self._on_state, qos)
+        self.create_subscription(JointState, common.COMMAND_TOPICS['joint_state'],
+                                 self._on_command, qos)
+        self.create_subscription(DiagnosticArray, common.DIAGNOSTICS, self._on_diagnostics,
+                                 common.DIAGNOSTICS_QOS)
+
+    def _on_state(self, msg) -> None:
+        self.states += 1
+
+    def _on_command(self, msg) -> None:
+        self.commands += 1
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            self.status[status.name] = (status.level, status.message,
+                                        {kv.key: kv.value for kv in status.values})
+
+
+def test_standalone_recorder_with_autostarting_nodes_records_from_sample_0(tmp_path):
+    bag = tmp_path / 'bag'
+    recorder = subprocess.Popen([str(BIN / 'recorder'), '-o', str(bag)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    graph = None
+    try:
+        params = parameter_file(tmp_path / 'p.yaml', {
+            'path': SHORT_PATH, 'required_subscriber': '/scara_smc_recorder'})
+        graph = GraphProcesses(SEPARATE, params, tmp_path)  # autostart: true
+        wait_until(lambda: 'experiment complete' in graph.log('plant'), 60.0,
+                   lambda: graph.log('plant'), alive=graph.check_alive)
+        time.sleep(0.5)
+        recorder.send_signal(signal.SIGINT)
+        out, err = recorder.communicate(timeout=30)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+        if graph is not None:
+            graph.stop()
+    assert recorder.returncode == 0, err
+    assert 'Traceback' not in err and 'warning' not in err, err
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    for topic in ('/joint_states', '/setpoint/pose', '/joint_commands', '/clock'):
+        assert counts[topic] == SAMPLES, counts
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['ros_distro'] in ('jazzy', __import__('os').environ.get('ROS_DISTRO'))
+
+
+def test_recorder_help_names_only_options_it_has():
+    out = subprocess.run([str(BIN / 'recorder'), '--help'], capture_output=True, text=True,
+                         timeout=30).stdout
+    assert '--real-time' not in out and '--time-mode' in out
+    assert 'required_subscriber:=/scara_smc_recorder' in out.replace('\n', ' ').replace(
+        '  ', ' ')
+
+
+@pytest.mark.parametrize('after_run', ['hold', 'exit'])
+def test_the_plant_after_the_run_and_the_controller_reports_complete(tmp_path, after_run):
+    params = parameter_file(tmp_path / 'p.yaml', {'path': SHORT_PATH, 'required_subscriber': ''},
+                            plant={'after_run': after_run, 'hold_publish_period': 0.05,
+                                   'autostart': False})
+    watcher = Watcher()
+    runner = ObserverRunner([watcher])
+    graph = GraphProcesses(SEPARATE, params, tmp_path,
+                           extra_args={'controller': ['-p', 'use_sim_time:=false']})
+    try:
+        start_when_connected(watcher, graph)
+        wait_until(lambda: watcher.commands >= SAMPLES, 60.0,
+                   lambda: f'{watcher.commands} commands',
+                   alive=graph.check_alive if after_run == 'hold' else None)
+        if after_run == 'exit':
+            assert graph.procs['plant'].wait(timeout=30) == 0
+        else:
+            wait_until(lambda: watcher.states >= SAMPLES + 5, 10.0,
+                       lambda: f'{watcher.states} states: the plant does not hold')
+        wait_until(lambda: watcher.status.get('controller: loop', (0, ''))[1].endswith(
+            'complete'), 10.0, lambda: str(watcher.status.get('controller: loop')))
+        level, message, values = watcher.status['controller: loop']
+        assert level == DiagnosticStatus.OK and values['finished'] == 'True'
+        time.sleep(0.3)
+        assert watcher.commands == SAMPLES  # no command in answer to a held state
+        if after_run == 'hold':
+            wait_until(lambda: int(watcher.status['controller: loop'][2]['states_after_run'])
+                       > 0, 10.0, lambda: str(watcher.status['controller: loop']))
+            assert watcher.status['controller: loop'][0] == DiagnosticStatus.OK  # not stale
+        assert 'use_sim_time:=false is not applied' in graph.log('controller')
+    finally:
+        graph.stop()
+        runner.stop()
+        watcher.destroy_node()
+
+
+def call_start(node: Node) -> Trigger.Response:
+    """One call of /plant/start."""
+    client = node.create_client(Trigger, '/plant/start')
+    wait_until(client.service_is_ready, 30.0, lambda: 'no /plant/start')
+    future = client.call_async(Trigger.Request())
+    wait_until(future.done, 10.0, lambda: '/plant/start unanswered')
+    node.destroy_client(client)
+    return future.result()
+
+
+def start_when_connected(watcher: Watcher, graph: GraphProcesses) -> None:
+    """Start the plant once the watcher is matched with the plant and the controller."""
+    wait_until(lambda: watcher.count_publishers(common.JOINT_STATES) >= 1
+               and watcher.count_publishers(common.COMMAND_TOPICS['joint_state']) >= 1,
+               30.0, lambda: 'watcher not connected', alive=graph.check_alive)
+    time.sleep(0.5)  # discovery is one-sided for a moment
+    deadline = time.monotonic() + 20.0
+    while not (response := call_start(watcher)).success:
+        assert time.monotonic() < deadline, response.message
+        time.sleep(0.2)
+
+
+class FakeGraph(Node):
+    """A 'controller' that publishes commands and subscribes to joint states only, a
+    'trajectory' publishing setpoints, and a 'recorder' subscribed to the setpoints."""
+
+    def __init__(self, name: str, publish=(), subscribe=()) -> None:
+        super().__init__(name)
+        qos = common.stream_qos('lock_step')
+        types = {common.JOINT_STATES: JointState, common.COMMAND_TOPICS['joint_state']:
+                 JointState, common.SETPOINT_POSE: PoseStamped,
+                 common.SETPOINT_TWIST: TwistStamped}
+        self.pubs = [self.create_publisher(types[t], t, qos) for t in publish]
+        self.subs = [self.create_subscription(types[t], t, lambda m: None, qos)
+                     for t in subscribe]
+
+
+def test_a_recorder_on_the_setpoints_does_not_stand_in_for_the_controller(tmp_path):
+    params = parameter_file(tmp_path / 'p.yaml', {'required_subscriber': ''},
+                            plant={'autostart': False})
+    graph = GraphProcesses(['plant'], params, tmp_path)
+    setpoints = (common.SETPOINT_POSE, common.SETPOINT_TWIST)
+    controller = FakeGraph('controller', publish=[common.COMMAND_TOPICS['joint_state']],
+                           subscribe=[common.JOINT_STATES])
+    others = [FakeGraph('trajectory', publish=setpoints),
+              FakeGraph('scara_smc_recorder', subscribe=setpoints)]
+    runner = ObserverRunner([controller, *others])
+    client = controller.create_client(Trigger, '/plant/start')
+    try:
+        wait_until(client.service_is_ready, 30.0, lambda: 'no ~/start',
+                   alive=graph.check_alive)
+
+        def answer():
+            future = client.call_async(Trigger.Request())
+            wait_until(future.done, 10.0, lambda: '~/start unanswered')
+            return future.result()
+        deadline = time.monotonic() + 20.0
+        while 'publisher on' in (response := answer()).message and time.monotonic() < deadline:
+            time.sleep(0.2)  # until discovery has shown the fake nodes to the plant
+        assert not response.success
+        assert '/controller subscribed to /setpoint/pose' in response.message, response.message
+        assert '/controller subscribed to /setpoint/twist' in response.message
+        assert '/joint_states' not in response.message
+        controller.subs += [controller.create_subscription(
+            t, topic, lambda m: None, common.stream_qos('lock_step'))
+            for t, topic in ((PoseStamped, setpoints[0]), (TwistStamped, setpoints[1]))]
+        deadline = time.monotonic() + 20.0
+        while not (response := answer()).success and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert response.success, response.message
+    finally:
+        graph.stop()
+        runner.stop()
+        for node in (controller, *others):
+            node.destroy_node()

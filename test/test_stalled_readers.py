@@ -1,0 +1,128 @@
+"""Readers that are not part of the graph cannot stop or slow the lock-step loop into
+failure; the graph's own recorder loses nothing even when it stalls."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import rclpy
+import pytest
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from graph_support import SEPARATE, GraphProcesses, parameter_file
+from scara_smc import build, parameters
+from scara_smc.nodes import common
+from scara_smc.tools.observer import (
+    ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+
+# A reliable reader of /joint_states in a process of its own: 'hoard' keeps every message
+# and never takes one (its history fills and it stops acknowledging); 'echo' takes them like
+# `ros2 topic echo` and is then suspended with SIGSTOP.
+FOREIGN_READER = '''
+import sys, time, rclpy
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = Node('foreign_' + sys.argv[1])
+qos = (QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+       if sys.argv[1] == 'hoard' else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+node.create_subscription(JointState, '/joint_states', lambda msg: None, qos)
+print('ready', flush=True)
+if sys.argv[1] == 'hoard':
+    while True:
+        time.sleep(1.0)
+rclpy.spin(node)
+'''
+# more samples than a writer's history holds, so that a reader that never acknowledges
+# would fill it
+CRUISE_DURATION = 5.0
+
+
+@pytest.fixture(scope='module', autouse=True)
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+class Counter(Node):
+    """Counts /joint_states as a bystander (not the plant's required subscriber)."""
+
+    def __init__(self) -> None:
+        super().__init__('joint_state_counter')
+        self.count = 0
+        self.create_subscription(JointState, common.JOINT_STATES, self._on_state,
+                                 common.stream_qos('lock_step'))
+
+    def _on_state(self, msg) -> None:
+        self.count += 1
+
+
+def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lose(tmp_path):
+    path = {'cruise_duration': CRUISE_DURATION}
+    samples = build.sample_count(0.001, build.path(parameters.node_values(
+        'trajectory', overrides={f'path.{k}': v for k, v in path.items()})).duration) + 1
+    assert samples > common.LOCK_STEP_HISTORY_DEPTH
+    foreign = {}
+    for kind in ('hoard', 'echo'):
+        foreign[kind] = subprocess.Popen([sys.executable, '-c', FOREIGN_READER, kind],
+                                         stdout=subprocess.PIPE, text=True)
+    stalled, release = threading.Event(), threading.Event()
+    stall_at = 2 * common.RECORDER_PROGRESS_EVERY
+
+    def on_message(topic, msg):
+        if topic == common.JOINT_STATES and not stalled.is_set() and msg.header.stamp.nanosec \
+                == (stall_at - 1) * 1_000_000:
+            stalled.set()
+            release.wait(timeout=30.0)  # the recorder stalls here
+
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=True),
+                                  on_message=on_message)
+    counter = Counter()
+    runner, counter_runner = ObserverRunner([observer]), ObserverRunner([counter])
+    graph = None
+    try:
+        for proc in foreign.values():
+            assert proc.stdout.readline().strip() == 'ready'
+        params = parameter_file(tmp_path / 'p.yaml', {'path': path}, plant={
+            'lock_step_timeout': 30.0, 'autostart': False})  # longer than the stall
+        graph = GraphProcesses(SEPARATE, params, tmp_path)
+        wait_until(lambda: counter.count_subscribers(common.JOINT_STATES) >= 5, 30.0,
+                   lambda: 'readers not discovered', alive=graph.check_alive)
+        time.sleep(1.0)  # the foreign readers matched by the plant's writer as well
+        os.kill(foreign['echo'].pid, signal.SIGSTOP)
+        start_experiment(observer, connect_timeout=30.0, settle=0.2, alive=graph.check_alive)
+        wait_until(stalled.is_set, 60.0, lambda: f'recorder never reached {stall_at}',
+                   alive=graph.check_alive)
+        # the plant goes on only as far as the recorder's reported progress allows
+        seen = -1
+        while counter.count != seen:
+            seen = counter.count
+            time.sleep(0.5)
+        limit = common.RECORDER_MAX_LAG + stall_at + 1
+        assert common.RECORDER_MAX_LAG < counter.count <= limit, counter.count
+        release.set()
+        wait_until(lambda: observer.samples_complete(samples), 120.0,
+                   lambda: f'incomplete: {observer.counts}', alive=graph.check_alive)
+        for stream in observer.streams:
+            assert observer.count(stream.topic) == stream.expected(samples), stream.topic
+        assert counter.count == samples  # a reader that keeps up loses nothing either
+        log = graph.log('plant')
+        assert f'experiment complete: {samples} samples' in log
+        assert 'Failed to publish' not in log and 'Traceback' not in log
+    finally:
+        release.set()
+        if graph is not None:
+            graph.stop()
+        runner.stop()
+        counter_runner.stop()
+        observer.destroy_node()
+        counter.destroy_node()
+        for proc in foreign.values():
+            proc.send_signal(signal.SIGCONT)
+            proc.kill()
+            proc.wait()
