@@ -42,7 +42,8 @@ def _cpus(role: str, args) -> tuple[int, ...]:
 def _node(role: str, args):
     request = realtime.SchedulingRequest(args.policy, PRIORITIES[role], _cpus(role, args),
                                          lock_memory=args.lock_memory,
-                                         idle_poll=args.idle_poll)
+                                         idle_poll=args.idle_poll,
+                                         cpu_time_limit_s=1.0)  # a runaway ends, not starves
     outcome = realtime.apply_scheduling(request)  # before rclpy.init, as the nodes do
     import rclpy
     from rclpy.experimental import EventsExecutor

@@ -48,6 +48,29 @@ required_subscriber:
     experiment tool sets it to its own recorder so that the bag misses no first sample; with
     the standalone recorder, give /scara_smc_recorder. In lock-step the plant also waits
     while that recorder reports (on <name>/progress) that it has fallen behind.
+graph_nodes.plant:
+  type: string
+  nodes: [plant, trajectory, controller]
+  description: >-
+    The plant's node name, relative to each node's namespace or absolute: the only node
+    whose joint states and /clock the others act on. Any other publisher there is an
+    intruder: the nodes go safe, say so on /diagnostics, and experiment fails the run.
+graph_nodes.trajectory:
+  type: string
+  nodes: [plant, trajectory, controller]
+  description: The trajectory generator's node name, the only publisher of setpoints.
+graph_nodes.controller:
+  type: string
+  nodes: [plant, trajectory, controller]
+  description: The controller's node name, the only publisher of commands.
+graph_check_period:
+  type: double
+  nodes: [plant, trajectory, controller]
+  unit: s
+  greater_than: 0.0
+  at_most: 10.0
+  description: >-
+    Wall-clock interval at which each node looks for unexpected publishers on its inputs.
 diagnostics_period:
   type: double
   nodes: [plant, trajectory, controller]
@@ -371,6 +394,17 @@ scheduling.cpu_idle:
     virtual machine, halting exits to the host: the state-to-command round trip halves
     here); it burns the idle CPU time of the whole machine while held. default: leave the
     idle states alone. auto: poll under fifo or rr.
+scheduling.cpu_time_limit:
+  type: double
+  nodes: [plant, trajectory, controller, recorder]
+  unit: s
+  at_least: 0.0
+  at_most: 3600.0
+  description: >-
+    Under fifo or rr, the CPU time one thread may use without blocking before the kernel
+    ends the process (RLIMIT_RTTIME: SIGXCPU, SIGKILL a second later); 0 for no limit. The
+    loops block every period, so only a thread spinning out of control (inside DDS, say)
+    reaches it, instead of starving every other process of its CPU.
 scheduling.required:
   type: bool
   nodes: [plant, trajectory, controller, recorder]

@@ -13,6 +13,11 @@
     command_interface: joint_state      # joint_state | float64_multi_array (ros2_control)
     frame_id: base_link
     diagnostics_period: 1.0             # s of wall time between /diagnostics
+    graph_nodes:                        # the only publishers each node acts on
+      plant: plant                      # (relative to the node's namespace, or absolute)
+      trajectory: trajectory
+      controller: controller
+    graph_check_period: 0.1             # s between looks for other publishers on the inputs
     required_subscriber: ''             # node that must be subscribed before sample 0
     evaluation_period_samples: 1        # true state, F, sigma, e on every n-th sample
     clock_period_samples: 1             # lock_step: /clock on every n-th sample
@@ -60,6 +65,7 @@
       cpus: auto
       lock_memory: auto
       cpu_idle: auto
+      cpu_time_limit: 1.0               # s a real-time thread may run without blocking
       required: false
     # trajectory
     lookahead_samples: 50               # setpoints published ahead of the clock
@@ -112,3 +118,4 @@ recorder:                               # the bag recorder of experiment and of 
       cpus: ''
       lock_memory: unlocked
       cpu_idle: default
+      cpu_time_limit: 5.0               # its threads take bursts of messages after a stall

@@ -200,7 +200,8 @@ def scheduling_request(values: Values, node: str) -> SchedulingRequest:
     request = SchedulingRequest(
         policy=policy, priority=values['scheduling.priority'], cpus=cpus,
         lock_memory=lock == 'locked' or (lock == 'auto' and real_time),
-        idle_poll=idle == 'poll' or (idle == 'auto' and real_time))
+        idle_poll=idle == 'poll' or (idle == 'auto' and real_time),
+        cpu_time_limit_s=values['scheduling.cpu_time_limit'])
     try:
         check_request(request)
     except RequestError as error:

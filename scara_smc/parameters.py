@@ -7,7 +7,9 @@ the ROS-free simulator reads the same files, so both see the same values and the
 """
 from __future__ import annotations
 
+import difflib
 import math
+import re
 import sys
 from dataclasses import dataclass
 from functools import lru_cache
@@ -27,6 +29,89 @@ _ARRAY_TYPES = {'double_array': float, 'string_array': str, 'integer_array': int
 
 class ParameterError(ValueError):
     """A parameter value is not allowed; the message names the parameter and the rule."""
+
+
+# Parameters every rclpy node has; a file may set them for any node.
+ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+ROS_PARAMETER_PREFIXES = ('qos_overrides.',)
+# Node sections a parameter file of this package may have (besides /**).
+SECTION_NODES = (*NODE_NAMES, 'recorder')
+
+# --- YAML as rcl reads it --------------------------------------------------------------------
+# rcl_yaml_param_parser types a plain (unquoted) scalar itself: one of these words is a bool,
+# then what strtol reads whole is an integer, then what strtod reads whole is a double, else
+# a string; a quoted scalar is always a string. PyYAML's YAML 1.1 rules differ (1e-3 and
+# 1.0e308 are strings there, 'yes' a bool in both).
+_RCL_TRUE = ('Y', 'y', 'yes', 'Yes', 'YES', 'true', 'True', 'TRUE', 'on', 'On', 'ON')
+_RCL_FALSE = ('N', 'n', 'no', 'No', 'NO', 'false', 'False', 'FALSE', 'off', 'Off', 'OFF')
+_INTEGER = re.compile(r'[-+]?[0-9]+')
+_DOUBLE = re.compile(r'[-+]?(([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?|inf|infinity|nan)',
+                     re.IGNORECASE)
+_PLAIN = 'tag:scara_smc,2026:rcl-plain'
+
+
+class RclLoader(yaml.SafeLoader):
+    """A YAML loader that types plain scalars as rcl does (see above)."""
+
+
+RclLoader.yaml_implicit_resolvers = {}
+RclLoader.add_implicit_resolver(_PLAIN, re.compile(r'.*', re.DOTALL), None)
+
+
+def _rcl_scalar(loader: RclLoader, node: yaml.ScalarNode) -> Any:
+    text = loader.construct_scalar(node)
+    if text in _RCL_TRUE:
+        return True
+    if text in _RCL_FALSE:
+        return False
+    if _INTEGER.fullmatch(text):
+        return int(text)
+    if _DOUBLE.fullmatch(text):
+        return float(text)
+    return text
+
+
+RclLoader.add_constructor(_PLAIN, _rcl_scalar)
+
+
+def load_yaml(text: str, what: str) -> Any:
+    """``text`` read as rcl reads YAML; ParameterError in one line naming ``what``."""
+    try:
+        return yaml.load(text, Loader=RclLoader)  # noqa: S506 (a SafeLoader)
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark
+        where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
+        raise ParameterError(f'{what}: not valid YAML: {error.problem or error}{where}') from None
+    except yaml.YAMLError as error:
+        raise ParameterError(f'{what}: not valid YAML: {" ".join(str(error).split())}') from None
+    except RecursionError:
+        raise ParameterError(f'{what}: a recursive YAML alias') from None
+
+
+def closest(name: str, known: Iterable[str]) -> str:
+    """' (closest: x)' for the nearest known name, or ''."""
+    known = list(known)
+    match = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+    if not match:  # a typo in the last part of a dotted name
+        tails = {k.rsplit('.', 1)[-1]: k for k in known}
+        tail = difflib.get_close_matches(name.rsplit('.', 1)[-1], list(tails), n=1, cutoff=0.75)
+        match = [tails[tail[0]]] if tail else []
+    return f' (closest: {match[0]})' if match else ''
+
+
+def is_known(name: str) -> bool:
+    """A parameter of some node of this package, or one every ROS node has."""
+    return (name in definitions() or name in ROS_PARAMETERS
+            or name.startswith(ROS_PARAMETER_PREFIXES))
+
+
+def unknown_name(name: str, where: str) -> str:
+    return f"unknown parameter '{name}'{where}{closest(name, definitions())}"
+
+
+def unknown_section(section: str, where: str) -> str:
+    return (f"section '{section}'{where} is not a node of scara_smc"
+            f"{closest(section.strip('/'), SECTION_NODES)}")
 
 
 @dataclass(frozen=True)
@@ -169,15 +254,54 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
 
 
 def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Values of a ROS parameter file, per section (``/**`` and node names), flattened."""
-    raw = yaml.safe_load(Path(path).read_text()) or {}
+    """Values of a ROS parameter file, per section (``/**`` and node names), flattened.
+
+    Read as rcl reads it (RclLoader); anything that is not a parameter file (missing, a
+    folder, binary, broken YAML, not a mapping of sections) is a one-line ParameterError."""
+    try:
+        text = Path(path).read_text()
+    except IsADirectoryError:
+        raise ParameterError(f'{path}: a folder, not a parameter file') from None
+    except UnicodeDecodeError:
+        raise ParameterError(f'{path}: not a text file') from None
+    except OSError as error:
+        raise ParameterError(f'{path}: {error.strerror}') from None
+    raw = load_yaml(text, str(path))
+    if raw is None:
+        return {}
+    if not isinstance(raw, Mapping):
+        raise ParameterError(f'{path}: not a parameter file (the top level is a '
+                             f'{type(raw).__name__}, not node sections)')
     sections = {}
     for section, body in raw.items():
         if not isinstance(body, Mapping) or 'ros__parameters' not in body:
             raise ParameterError(f"{path}: section '{section}' has no ros__parameters")
-        key = '/**' if section in ('/**', '**') else section.lstrip('/')
+        if not isinstance(body['ros__parameters'], Mapping):
+            raise ParameterError(f"{path}: section '{section}': ros__parameters is not a "
+                                 'mapping of names to values')
+        key = '/**' if section in ('/**', '**') else str(section).lstrip('/')
         sections[key] = flatten(body['ros__parameters'])
     return sections
+
+
+def check_known(files: Iterable[str | Path] = (),
+                overrides: Mapping[str, Any] | None = None) -> None:
+    """ParameterError for the first section or name that no node of the graph knows, in the
+    files (sections: /** or a node of the graph) and in ``[node:]name`` overrides."""
+    for path in files:
+        for section, values in read_parameter_file(path).items():
+            if section != '/**' and section.rsplit('/', 1)[-1] not in SECTION_NODES:
+                raise ParameterError(unknown_section(section, f' of {path}'))
+            for name in values:
+                if not is_known(name):
+                    raise ParameterError(unknown_name(name, f" in section '{section}' of {path}"))
+    for key in overrides or {}:
+        node, _, name = key.rpartition(':')
+        if node and node not in SECTION_NODES:
+            raise ParameterError(f"--set {key}: node '{node}' is not a node of scara_smc"
+                                 f'{closest(node, SECTION_NODES)}')
+        if not is_known(name):
+            raise ParameterError(unknown_name(name, f' (--set {key})'))
 
 
 def node_values(node: str, files: Iterable[str | Path] = (),
@@ -188,6 +312,7 @@ def node_values(node: str, files: Iterable[str | Path] = (),
     default file always comes first. ``overrides`` maps ``name`` (every node) or
     ``node:name`` (one node) to a value. Every value the node declares is checked.
     """
+    check_known(files, overrides)
     values: dict[str, Any] = {}
     for path in (share_path(DEFAULT_PARAMETER_FILE), *files):
         sections = read_parameter_file(path)

@@ -58,7 +58,9 @@ class SchedulingRequest:
     policy: 'other', 'fifo' or 'rr'; priority: 1-99 for fifo/rr (ignored for other);
     cpus: CPUs to run on (empty: leave the affinity alone); lock_memory: mlockall
     (MCL_CURRENT | MCL_FUTURE), so that no page fault stalls a period; idle_poll: hold a 0 us
-    CPU latency request while the process lives.
+    CPU latency request while the process lives; cpu_time_limit_s: under fifo or rr, the CPU
+    time a thread may use without blocking before the kernel stops the process
+    (RLIMIT_RTTIME: SIGXCPU, then SIGKILL a second later; 0: no limit).
     """
 
     policy: str = 'other'
@@ -66,6 +68,7 @@ class SchedulingRequest:
     cpus: tuple[int, ...] = ()
     lock_memory: bool = False
     idle_poll: bool = False
+    cpu_time_limit_s: float = 0.0
 
     @property
     def real_time(self) -> bool:
@@ -179,6 +182,16 @@ def current_scheduling(pid: int = 0) -> SchedulingOutcome:
                              memory_locked=memory_locked(pid))
 
 
+def limit_real_time_cpu(seconds: float) -> None:
+    """RLIMIT_RTTIME for this process: a real-time thread that runs ``seconds`` without a
+    blocking system call gets SIGXCPU (which ends a Python process), and SIGKILL one second
+    later. Every loop here blocks each period, so only a runaway (a thread spinning inside a
+    library) reaches it, and then it cannot starve the machine."""
+    import resource
+    soft = round(seconds * 1e6)
+    resource.setrlimit(resource.RLIMIT_RTTIME, (soft, soft + 1_000_000))
+
+
 def apply_scheduling(request: SchedulingRequest, threads: list[int] | None = None
                      ) -> SchedulingOutcome:
     """Apply ``request`` to ``threads`` (default: the calling thread, whose children inherit
@@ -208,6 +221,11 @@ def apply_scheduling(request: SchedulingRequest, threads: list[int] | None = Non
             if error.errno in (errno.ENOMEM, errno.EPERM):
                 reason += ' (RLIMIT_MEMLOCK or CAP_IPC_LOCK)'
             refused.append(f'lock_memory: {reason}')
+    if request.real_time and request.cpu_time_limit_s > 0:
+        try:
+            limit_real_time_cpu(request.cpu_time_limit_s)
+        except (OSError, ValueError) as error:
+            refused.append(f'cpu_time_limit (RLIMIT_RTTIME): {error}')
     if request.idle_poll:
         try:
             hold_idle_polling()

@@ -87,6 +87,15 @@ def test_nothing_readable_is_an_error(complete, tmp_path):
     killed = _killed_copy(complete, tmp_path, 200)  # header and part of the first chunk
     with pytest.raises(bag_recover.RecoveryError, match='no readable message'):
         bag_recover.recover(killed, tmp_path / 'out')
+    assert not (tmp_path / 'out').exists()  # no empty bag left behind
+
+
+def test_a_truncated_bag_with_a_metadata_file_is_recovered_not_called_complete(
+        complete, tmp_path, capfd):
+    killed = _killed_copy(complete, tmp_path, complete.stat().st_size // 2)
+    shutil.copy(complete.parent / 'metadata.yaml', killed / 'metadata.yaml')
+    assert bag_recover.main([str(killed), '-o', str(tmp_path / 'out')]) == 0
+    assert '/joint_states:' in capfd.readouterr().out
 
 
 def test_cli_refuses_a_complete_bag_and_an_existing_output(complete, tmp_path, capfd):

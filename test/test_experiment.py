@@ -308,3 +308,45 @@ def test_the_bag_says_what_the_nodes_ran_with(default_run):
         assert stored[node]['required_subscriber'] == '/' + experiment.OBSERVER_NAME
         assert ran_with[node]['ros__parameters']['required_subscriber'] == \
             stored[node]['required_subscriber']
+
+
+def test_report_leaves_out_foreign_and_repeated_joint_states_and_says_so(default_run, tmp_path):
+    """A bag with a JointState of other joints and a repeated sample (a second publisher)
+    is reported with those left out and the run marked as not clean."""
+    import shutil
+
+    import yaml
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+    run_dir, _ = default_run
+    source = run_dir / 'bag'
+    bag = tmp_path / 'bag'
+    store = get_typestore(Stores.ROS2_JAZZY)
+    custom = yaml.safe_load((source / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']['custom_data']
+    with AnyReader([source]) as reader, Writer(bag, version=9,
+                                               storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=store)
+                       for c in reader.connections}
+        for key, value in custom.items():
+            writer.set_custom_data(key, value)
+        for connection, time_ns, raw in reader.messages():
+            writer.write(connections[connection.topic], time_ns, raw)
+            if connection.topic == '/joint_states' and time_ns == reader.start_time:
+                writer.write(connections[connection.topic], time_ns, raw)  # a repeat
+                msg = reader.deserialize(raw, connection.msgtype)
+                msg.name, msg.position = ['wrist_joint'], np.zeros(1)
+                msg.velocity, msg.effort = np.zeros(1), np.zeros(1)
+                writer.write(connections[connection.topic], time_ns,
+                             store.serialize_cdr(msg, connection.msgtype))
+    proc = subprocess.run([str(BIN / 'report'), str(bag), '-o', str(tmp_path / 'out')],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert 'without the joints' in proc.stderr and 'repeat a stamp' in proc.stderr
+    result = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
+    clean = json.loads((run_dir / 'metrics.json').read_text())
+    assert result['complete'] is False and clean['complete'] is True
+    assert result['samples'] == clean['samples']  # the bag's samples, each once
+    assert result['tracking_error_m'] == clean['tracking_error_m']
+    assert 'Not a clean run' in (tmp_path / 'out' / 'report.md').read_text()
+    shutil.rmtree(tmp_path / 'out')

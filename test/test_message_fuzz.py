@@ -1,6 +1,7 @@
 """Property-based fuzzing of every message handler: bad messages are rejected and counted,
 never applied to the physics or sent to a motor."""
 import math
+import time
 
 import pytest
 import rclpy
@@ -69,12 +70,19 @@ def test_plant_rejects_unusable_array_commands(nodes, data):
 stamps = iter(range(1, 10 ** 9))
 
 
+def next_sample_stamp(controller) -> int:
+    """The stamp of the sample after the last one answered, ns (lock-step: the only one the
+    controller takes next)."""
+    previous = controller._previous_stamp
+    return 1_000_000 if previous is None else previous + 1_000_000
+
+
 @FUZZ
 @given(joint_names=names, position=numbers, velocity=numbers)
 def test_controller_commands_only_on_usable_joint_states(nodes, joint_names, position,
                                                          velocity):
     _, controller = nodes
-    stamp = to_time(next(stamps) * 1_000_000)
+    stamp = to_time(next_sample_stamp(controller))
     for msg, value in ((PoseStamped(), 'pose'), (TwistStamped(), 'twist')):
         msg.header.stamp, msg.header.frame_id = stamp, 'base_link'
         if value == 'pose':
@@ -109,7 +117,7 @@ def test_controller_rejects_setpoints_from_the_wrong_frame_or_not_finite(nodes, 
 def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
     _, controller = nodes
     controller._gate._open = True
-    later = (next(stamps) + 1) * 1_000_000
+    later = next_sample_stamp(controller)
     for stamp in (later - 1_000_000, later):
         controller._setpoints.add_position(stamp, (-0.3, 0.3))
         controller._setpoints.add_velocity(stamp, (0.0, 0.0))
@@ -124,3 +132,46 @@ def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
     controller._on_joint_state(state(later - 1_000_000))
     assert controller._stats['rejected_states'] == rejected + 1
     assert controller._stats['samples'] == sent
+
+
+def test_controller_rejects_a_joint_state_ahead_of_the_schedule(nodes):
+    _, controller = nodes
+    controller._gate._open = True
+    ahead = next_sample_stamp(controller) + 3_000_000  # three samples further on
+    controller._setpoints.add_position(ahead, (-0.3, 0.3))
+    controller._setpoints.add_velocity(ahead, (0.0, 0.0))
+    msg = JointState(name=JOINTS, position=[1.7, 1.6], velocity=[0.0, 0.0])
+    msg.header.stamp = to_time(ahead)
+    sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
+    controller._on_joint_state(msg)
+    assert controller._stats['rejected_states'] == rejected + 1
+    assert controller._stats['samples'] == sent and controller._previous_stamp < ahead
+
+
+def test_real_time_plant_refuses_a_command_for_a_sample_not_yet_published(nodes):
+    plant = PlantNode(parameter_overrides=[
+        Parameter('required_subscriber', value=''), Parameter('autostart', value=False),
+        Parameter('time_mode', value='real_time')])
+    try:
+        plant._sample, plant._origin_ns = 10, 5_000_000_000  # sample 10 is out
+        forged = plant._origin_ns + 10 ** 12  # far in the future
+        plant._on_command((1.0, 1.0), forged)
+        assert plant._stats['future_commands'] == 1 and plant._held_command == (0.0, 0.0)
+        genuine = plant._origin_ns + 10 * plant._period_ns
+        plant._on_command((2.0, 2.0), genuine)  # not made to look stale by the forgery
+        assert plant._held_command == (2.0, 2.0) and plant._stats['stale_commands'] == 0
+    finally:
+        plant.destroy_node()
+
+
+def test_lock_step_plant_names_commands_for_other_samples_when_it_gives_up(nodes, monkeypatch):
+    plant, _ = nodes
+    aborted = []
+    monkeypatch.setattr(plant, '_abort', aborted.append)
+    monkeypatch.setattr(plant, '_sample', 5)
+    monkeypatch.setattr(plant, '_awaiting_stamp', 5_000_000)
+    monkeypatch.setattr(plant, '_out_of_step', (0, None))
+    plant._on_command((1.0, 1.0), 9_000_000)  # answers a sample that was never published
+    monkeypatch.setattr(plant, '_published_at', time.monotonic() - 2 * plant._timeout)
+    plant._check_watchdog()
+    assert len(aborted) == 1 and 'out of step' in aborted[0] and 't = 0.009 s' in aborted[0]

@@ -41,9 +41,15 @@ def ros():
     ('controller', 'control_law:=pid', 'control_law'),
     ('controller', 'chattering_free_smc.sliding_slope:=[100.0, nan]',
      'chattering_free_smc.sliding_slope'),
+    ('controller', 'chattering_free_smc.update_gian:=[0.1, 0.1]',
+     'chattering_free_smc.update_gian'),
+    ('plant', 'coulomb_friction:=[1e-3, 1e-3]', 'period'),  # a double to rcl: accepted
 ])
 def test_bad_parameter_stops_the_node_with_one_line_naming_it(executable, argument, name):
-    proc = subprocess.run([str(BIN / executable), '--ros-args', '-p', argument],
+    if name == 'period':  # the value is good, the period is not: refused for that alone
+        argument = [argument, '-p', 'period:=0.0']
+    proc = subprocess.run([str(BIN / executable), '--ros-args', '-p', *(
+        argument if isinstance(argument, list) else [argument])],
                           capture_output=True, text=True, timeout=30)
     assert proc.returncode == 2
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
@@ -67,7 +73,9 @@ class Probe(Node):
 
 
 def test_live_gain_change_takes_effect_and_out_of_bounds_is_refused(tmp_path):
-    params = parameter_file(tmp_path / 'p.yaml', {'required_subscriber': ''})
+    params = parameter_file(tmp_path / 'p.yaml', {  # the probe is plant and trajectory here
+        'required_subscriber': '', 'graph_nodes': {'plant': 'controller_probe',
+                                                   'trajectory': 'controller_probe'}})
     graph = GraphProcesses(['controller'], params, tmp_path)
     probe = Probe()
     client = AsyncParameterClient(probe, 'controller')
@@ -303,3 +311,22 @@ def test_colcon_build_installs_executables_that_start(tmp_path):
         os.killpg(proc.pid, 2)
         assert proc.wait(timeout=20) == 0
         watcher.destroy_node()
+
+
+def test_a_typo_in_the_nodes_own_section_stops_it_and_one_under_wildcards_is_warned(tmp_path):
+    own = tmp_path / 'own.yaml'
+    own.write_text('controller:\n  ros__parameters:\n    control_lwa: sign_smc\n')
+    proc = subprocess.run([str(BIN / 'controller'), '--ros-args', '--params-file', str(own)],
+                          capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "unknown parameter 'control_lwa'" in proc.stderr and 'control_law' in proc.stderr
+    shared = parameter_file(tmp_path / 'shared.yaml', {'contrl_law': 'sign_smc'},
+                            contoller={'control_law': 'sign_smc'})
+    graph = GraphProcesses(['controller'], shared, tmp_path)
+    try:
+        wait_until(lambda: 'contrl_law' in graph.log('controller')
+                   and 'contoller' in graph.log('controller'), 30.0,
+                   lambda: graph.log('controller'), alive=graph.check_alive)
+        assert 'closest: control_law' in graph.log('controller')
+    finally:
+        assert graph.stop()['controller'] == 0

@@ -79,3 +79,72 @@ def test_readme_parameter_reference_is_current():
     block = readme.split('<!-- parameter-table:start -->\n')[1].split(
         '\n<!-- parameter-table:end -->')[0]
     assert block == table(), 'README is stale: python -m scara_smc.tools.parameter_table'
+
+
+def test_parameter_files_are_typed_as_rcl_types_them(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    period: 1e-3\n    frame_id: "1e-3"\n'
+                    '    arm:\n      p1: 3.1877e0\n    payload_mass: 1.0e308\n')
+    values = parameters.read_parameter_file(path)['/**']
+    assert values['period'] == 0.001 and values['frame_id'] == '1e-3'
+    assert values['arm.p1'] == 3.1877 and values['payload_mass'] == 1.0e308
+    with pytest.raises(parameters.ParameterError, match="'payload_mass' = 1e\\+308"):
+        parameters.node_values('plant', [path])  # a double, out of its range, not a string
+
+
+TYPOS = {
+    'name': ('controller:\n  ros__parameters:\n    chattering_free_smc:\n'
+             '      update_gian: [0.1, 0.1]\n',
+             "'chattering_free_smc.update_gian'", 'chattering_free_smc.update_gain'),
+    'section': ('contoller:\n  ros__parameters:\n    control_law: sign_smc\n',
+                "'contoller'", 'controller'),
+    'syntax': ('/**:\n  ros__parameters:\n    period: [0.001\n', 'not valid YAML', 'line'),
+    'binary': (b'\x00\xff\xfe\x00', 'not a text file', ''),
+    'top level': ('- 1\n- 2\n', 'not a parameter file', 'list'),
+    'alias': ('/**:\n  ros__parameters:\n    joint_names: &x [*x]\n', "'joint_names'", ''),
+}
+
+
+@pytest.mark.parametrize('tool', ['experiment', 'simulate', 'sweep', 'compare'])
+@pytest.mark.parametrize('case', sorted(TYPOS))
+def test_tools_refuse_bad_files_in_one_line(tmp_path, tool, case):
+    import subprocess
+    import sys
+    from pathlib import Path
+    text, named, hint = TYPOS[case]
+    path = tmp_path / 'p.yaml'
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    proc = subprocess.run([str(Path(sys.executable).parent / tool), '--params-file', str(path)],
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert named in lines[0] and hint in lines[0] and 'Traceback' not in proc.stderr
+
+
+@pytest.mark.parametrize('argument, named, hint', [
+    ('contoller:control_law=sign_smc', "'contoller'", 'controller'),
+    ('chattering_free_smc.update_gian=[0.1,0.1]', 'update_gian', 'update_gain'),
+    ('period=[0.001', 'not valid YAML', ''),
+])
+def test_a_bad_set_is_refused_in_one_line(tmp_path, argument, named, hint):
+    import subprocess
+    import sys
+    from pathlib import Path
+    proc = subprocess.run([str(Path(sys.executable).parent / 'simulate'), '--set', argument],
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2, proc.stderr
+    assert named in lines[-1] and hint in lines[-1] and 'Traceback' not in proc.stderr
+
+
+def test_an_unwritable_run_folder_is_one_line(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    (tmp_path / 'file').write_text('')
+    from scara_smc.tools.ros_env import without_domain_id
+    proc = subprocess.run([str(Path(sys.executable).parent / 'experiment'), '--runs-dir',
+                           str(tmp_path / 'file' / 'runs'), '--quiet'],
+                          capture_output=True, text=True, timeout=60, env=without_domain_id())
+    assert proc.returncode == 2 and 'cannot write the run folder' in proc.stderr
+    assert 'Traceback' not in proc.stderr

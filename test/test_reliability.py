@@ -209,3 +209,86 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
         runner.stop()
         observer.destroy_node()
         rclpy.try_shutdown()
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A folder on a 4 MiB file system (tmpfs), or None where mounting is not allowed."""
+    folder = tmp_path / 'small'
+    folder.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=4m', 'tmpfs', str(folder)],
+                             capture_output=True).returncode == 0
+    yield folder if mounted else None
+    if mounted:
+        subprocess.run(['umount', '-l', str(folder)], check=False)
+
+
+def test_a_full_disk_fails_the_experiment_at_once_and_keeps_the_bag_recoverable(
+        tmp_path, small_disk):
+    import resource
+    limit = None
+    if small_disk is None:  # a file-size limit stands in: writes past it fail with EFBIG
+        limit = 1536 * 1024
+    runs = small_disk if small_disk is not None else tmp_path / 'runs'
+
+    def limit_files():
+        if limit is not None:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    started = time.monotonic()
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(runs), '--name', 'full',
+                             '--quiet', '--no-report'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ENV, preexec_fn=limit_files)
+    if small_disk is not None:  # the bag fits when the run starts; then the disk fills up
+        bag = runs / 'full' / 'bag'
+        deadline = time.monotonic() + 60
+        while not any(bag.glob('*.mcap')) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        free = __import__('shutil').disk_usage(small_disk).free
+        (small_disk / 'filler').write_bytes(b'\0' * (free - (1280 << 10)))  # 1 chunk
+    _, stderr = proc.communicate(timeout=120)
+    elapsed = time.monotonic() - started
+    assert proc.returncode == 1, stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and 'recording failed' in lines[0], stderr
+    assert ('No space left on device' in lines[0] or 'File too large' in lines[0])
+    assert 'Traceback' not in stderr and elapsed < 60  # not --timeout (600 s)
+    recovered = tmp_path / 'recovered'
+    rec = subprocess.run([str(BIN / 'bag_recover'), str(runs / 'full' / 'bag'), '-o',
+                          str(recovered)], capture_output=True, text=True, timeout=60)
+    assert rec.returncode == 0, rec.stdout + rec.stderr
+    from rosbags.highlevel import AnyReader
+    with AnyReader([recovered]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts.get('/joint_states', 0) > 100, counts
+
+
+def test_a_run_that_cannot_fit_or_finish_is_refused_before_it_starts(tmp_path, small_disk):
+    cases = [(['--set', 'time_mode=real_time', '--timeout', '2', '--runs-dir',
+               str(tmp_path)], 'longer than --timeout 2 s')]
+    if small_disk is not None:
+        cases.append((['--set', 'path.hold_duration=30.0', '--runs-dir', str(small_disk)],
+                       'GB free in'))
+    for arguments, reason in cases:
+        started = time.monotonic()
+        proc = subprocess.run([str(BIN / 'experiment'), *arguments], capture_output=True,
+                              text=True, timeout=60, env=ENV)
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        assert proc.returncode == 2 and len(lines) == 1 and reason in lines[0], proc.stderr
+        assert 'a bag of about' in lines[0] and time.monotonic() - started < 20
+
+
+@pytest.mark.parametrize('delay', [0.5, 1.0, 1.5])
+def test_ctrl_c_in_the_first_second_is_one_line_and_leaves_nothing(tmp_path, delay):
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                             'r', '--no-report', '--quiet'], stderr=subprocess.PIPE, text=True,
+                            env=ENV)
+    time.sleep(delay)
+    children = children_of(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert 'Traceback' not in err and 'interrupted' in err, err
+    if 'bag closed' in err:
+        assert (tmp_path / 'r' / 'bag' / 'metadata.yaml').is_file()
+    time.sleep(0.5)
+    assert not [pid for pid in children if alive(pid)]

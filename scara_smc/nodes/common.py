@@ -236,6 +236,77 @@ def apply_time_mode(node: Node, time_mode: str) -> None:
             f'runs on {source} (use_sim_time {str(sim_time).lower()})')
     node.set_parameters([Parameter('use_sim_time', value=sim_time)])
 
+    def refuse(changes):
+        if any(change.name == 'use_sim_time' for change in changes):
+            return SetParametersResult(successful=False, reason=(
+                f'use_sim_time follows time_mode ({time_mode}) and cannot be changed'))
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(refuse)
+
+
+# --- publishers the graph expects ----------------------------------------------------------
+
+def graph_node_name(node: Node, name: str) -> str:
+    """A graph_nodes.* value as a fully qualified node name: a relative name is in the
+    namespace of ``node`` ('controller' -> '/ns/controller')."""
+    if name.startswith('/'):
+        return name
+    return f"{node.get_namespace().rstrip('/')}/{name}"
+
+
+def endpoint_node_names(endpoints) -> set[str]:
+    """Fully qualified node names of graph endpoints (TopicEndpointInfo)."""
+    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints}
+
+
+class InputGuard:
+    """Watches who publishes on a node's inputs: ``expected`` maps a topic (as the node
+    resolves it) to the fully qualified names of the nodes allowed to publish there.
+
+    rclpy 7.1 tells a callback nothing about the writer of a message (MessageInfo has no
+    publisher gid), so the graph is looked at instead, on a slow timer: a writer appears in
+    the graph when DDS discovers it, before its first message can be taken."""
+
+    # A writer's node name reaches the graph shortly after the writer itself; one that stays
+    # without a name this long (a bare DDS writer) is an intruder too.
+    UNNAMED_GRACE = 2.0  # s
+    UNNAMED = '(a writer without a ROS node name)'
+
+    def __init__(self, node: Node, expected: dict[str, set[str]]) -> None:
+        self._node = node
+        self.expected = expected
+        self.intruders: dict[str, set[str]] = {}  # topic: node names, once seen (latched)
+        self._unnamed_since: dict[tuple, float] = {}
+
+    def _publishers(self, topic: str) -> set[str]:
+        names = set()
+        for endpoint in self._node.get_publishers_info_by_topic(topic):
+            if endpoint.node_name != '_NODE_NAME_UNKNOWN_':
+                names |= endpoint_node_names([endpoint])
+                continue
+            key = (topic, bytes(endpoint.endpoint_gid))
+            since = self._unnamed_since.setdefault(key, time.monotonic())
+            if time.monotonic() - since > self.UNNAMED_GRACE:
+                names.add(self.UNNAMED)
+        return names
+
+    def check(self) -> dict[str, set[str]]:
+        """Topics with publishers that are not expected (new ones only), and latch them."""
+        new = {}
+        for topic, allowed in self.expected.items():
+            found = self._publishers(topic)
+            foreign = found - allowed - self.intruders.get(topic, set())
+            if foreign:
+                new[topic] = foreign
+                self.intruders.setdefault(topic, set()).update(foreign)
+        return new
+
+    def describe(self, intruders: dict[str, set[str]] | None = None) -> str:
+        """'/rogue publishes on /joint_commands (expected: /controller)'."""
+        return '; '.join(f"{', '.join(sorted(names))} publishes on {topic} (expected: "
+                         f"{', '.join(sorted(self.expected[topic]))})"
+                         for topic, names in sorted((intruders or self.intruders).items()))
+
 
 class RateLimitedLog:
     """Logs each kind of loop event at most once per ``interval`` s and counts the rest.

@@ -30,9 +30,10 @@ from std_msgs.msg import Float64MultiArray
 from scara_smc import build
 from scara_smc.nodes.common import (
     COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
-    SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, MatchGate, MessageError,
+    SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, InputGuard, MatchGate, MessageError,
     RateLimitedLog, apply_time_mode, check_parameter_changes, checked_setpoint,
-    declare_node_parameters, diagnostic_array, ordered_joint_values, plain, private,
+    declare_node_parameters, diagnostic_array, graph_node_name, ordered_joint_values, plain,
+    private,
     period_ns, scheduling_status, steady_clock, stream_qos, to_ns)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.setpoints import SetpointBuffer
@@ -70,8 +71,16 @@ class ControllerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._state_sub = self.create_subscription(JointState, JOINT_STATES,
                                                    self._on_joint_state, qos)
-        self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos)
-        self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos)
+        pose_sub = self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos)
+        twist_sub = self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos)
+        plant = graph_node_name(self, values['graph_nodes.plant'])
+        trajectory = graph_node_name(self, values['graph_nodes.trajectory'])
+        self._guard = InputGuard(self, {self._state_sub.topic_name: {plant},
+                                        pose_sub.topic_name: {trajectory},
+                                        twist_sub.topic_name: {trajectory}})
+        self._intruded = False
+        self.create_timer(values['graph_check_period'], self._check_inputs,
+                          clock=steady_clock())
         self._gate = MatchGate(self, [self._command_pub, self._force_pub, self._sliding_pub,
                                       self._error_pub], values['required_subscriber'])
         self.add_on_set_parameters_callback(self._check_gains)
@@ -88,7 +97,8 @@ class ControllerNode(Node):
             msg.header.frame_id = frame
         self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
                            held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
-                           rejected_setpoints=0, states_after_run=0)
+                           rejected_setpoints=0, states_after_run=0, intruder_events=0,
+                           ignored_states=0)
         self._compute_s = []
         self._events = RateLimitedLog(self.get_logger())
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
@@ -98,6 +108,7 @@ class ControllerNode(Node):
         self._run_length_ns = build.sample_count(values['period'], build.path(values).duration
                                                  ) * period_ns(values['period'])
         self._final_stamp: int | None = None
+        self._period_ns = period_ns(values['period'])
         self._complete = False
         self._last_state_at: float | None = None
         self._stale = False
@@ -172,7 +183,18 @@ class ControllerNode(Node):
             self._stats['stale_events'] += 1
             self._publish_diagnostics()
 
+    def _check_inputs(self) -> None:
+        new = self._guard.check()
+        if new:
+            self._intruded = True
+            self._stats['intruder_events'] += 1
+            self.get_logger().error(f'intruder: {self._guard.describe(new)}; not commanding')
+            self._publish_diagnostics()
+
     def _on_joint_state(self, msg: JointState) -> None:
+        if self._intruded:  # states or setpoints from another node: command nothing
+            self._stats['ignored_states'] += 1
+            return
         if self._complete:  # the plant holding its final state after the run
             self._stats['states_after_run'] += 1
             return
@@ -211,6 +233,9 @@ class ControllerNode(Node):
             if self._previous_stamp is not None and stamp_ns <= self._previous_stamp:
                 raise MessageError(f'stamp {stamp_ns} ns is not after the last state\'s '
                                    f'{self._previous_stamp} ns')
+            if stamp_ns > self._latest_plausible_stamp():
+                raise MessageError(f'stamp {stamp_ns} ns is ahead of the schedule (at most '
+                                   f'{self._latest_plausible_stamp()} ns)')
         except MessageError as error:
             self._reject('rejected_states', 'joint state', error)
             return
@@ -237,6 +262,15 @@ class ControllerNode(Node):
                                    'answered')
             self._publish_diagnostics()
 
+    def _latest_plausible_stamp(self) -> int:
+        """The newest stamp a joint state may have, ns: lock-step, the sample after the last
+        one answered (the plant publishes one sample at a time); real time, the wall clock
+        plus state_timeout (the plant's clock is this machine's)."""
+        if self._lock_step:
+            return (self._period_ns if self._previous_stamp is None
+                    else self._previous_stamp + self._period_ns)
+        return time.time_ns() + round(self._state_timeout * 1e9)
+
     def _publish_evaluation(self, stamp, out) -> None:
         self._force.header.stamp = self._sliding.header.stamp = self._error.header.stamp = stamp
         self._force.wrench.force.x, self._force.wrench.force.y = out.force
@@ -257,9 +291,11 @@ class ControllerNode(Node):
                       if name.startswith(self._gain_prefix)})
         stats['input_stale'] = self._stale
         stats['finished'] = self._complete
+        stats['intruders'] = self._guard.describe()
         rejected = stats['rejected_states'] or stats['rejected_setpoints']
-        level = ERROR if self._stale else WARN if rejected else OK
-        message = ('input stale: no joint states' if self._stale
+        level = ERROR if self._stale or self._intruded else WARN if rejected else OK
+        message = ('intruder: ' + stats['intruders'] + '; not commanding' if self._intruded
+                   else 'input stale: no joint states' if self._stale
                    else f"{self._values['control_law']}: complete" if self._complete
                    else self._values['control_law'])
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [

@@ -45,8 +45,9 @@ from scara_smc.core import dynamics
 from scara_smc.core.encoder import JointEncoders
 from scara_smc.nodes.common import (
     CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK,
-    PROGRESS_QOS, RECORDER_MAX_LAG, RECORDER_PROGRESS, MatchGate, SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
-    apply_time_mode, declare_node_parameters, diagnostic_array, ordered_joint_values,
+    PROGRESS_QOS, RECORDER_MAX_LAG, RECORDER_PROGRESS, InputGuard, MatchGate, SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
+    apply_time_mode, declare_node_parameters, diagnostic_array, endpoint_node_names,
+    graph_node_name, ordered_joint_values,
     period_ns, private, scheduling_status, steady_clock, stream_qos, to_ns, to_time)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock, Histogram
@@ -110,6 +111,13 @@ class PlantNode(Node):
             if self._lock_step and values['required_subscriber'] else None)
 
         self._steady = steady_clock()
+        expected = {self._command_sub.topic_name: {
+            graph_node_name(self, values['graph_nodes.controller'])}}
+        if self._progress_sub is not None:
+            expected[self._progress_sub.topic_name] = {values['required_subscriber']}
+        self._guard = InputGuard(self, expected)
+        self._intruded = False
+        self.create_timer(values['graph_check_period'], self._check_inputs, clock=self._steady)
         self._sample = -1  # index of the last published sample; -1 before start
         self._state_sample = 0  # index of the sample time self._state belongs to
         self._published = 0  # joint states published
@@ -128,8 +136,11 @@ class PlantNode(Node):
         self._stats = dict(commands=0, rejected_commands=0, stale_commands=0,
                            saturated_samples=0, late_periods=0, missed_periods=0,
                            answered_in_time=0, late_commands=0, torque_off_periods=0,
-                           torque_off_events=0)
+                           torque_off_events=0, intruder_events=0, ignored_commands=0,
+                           future_commands=0)
         self._held_stamp = -1
+        # lock_step: commands for other samples since the last one published, and the newest
+        self._out_of_step: tuple[int, int | None] = (0, None)
         self._torque_off = False
         # counted in the plant's own periods, not in wall time: a stall of the whole process
         # (the host descheduling it) delays plant and controller alike and is no fault of
@@ -164,14 +175,16 @@ class PlantNode(Node):
         commands) subscribed to the joint states and to both setpoint topics, and a publisher
         of each setpoint topic, all by their resolved (remapped) names. Another subscriber
         of those topics (a recorder) does not stand in for the controller."""
+        if self._intruded:
+            return ['no intruder: ' + self._guard.describe()]
         command_topic = self._command_sub.topic_name
-        controllers = _node_names(self.get_publishers_info_by_topic(command_topic))
+        controllers = endpoint_node_names(self.get_publishers_info_by_topic(command_topic))
         if not controllers:
             return [f'a publisher on {command_topic} (the controller)']
         missing = []
         setpoints = [self.resolve_topic_name(t) for t in (SETPOINT_POSE, SETPOINT_TWIST)]
         for topic in (self._state_pub.topic_name, *setpoints):
-            if not controllers & _node_names(self.get_subscriptions_info_by_topic(topic)):
+            if not controllers & endpoint_node_names(self.get_subscriptions_info_by_topic(topic)):
                 missing.append(f"{' or '.join(sorted(controllers))} subscribed to {topic}")
         for topic in setpoints:
             if self.count_publishers(topic) < 1:  # count_*() apply no remap rules
@@ -244,6 +257,7 @@ class PlantNode(Node):
         msg.header.stamp = stamp
         msg.position, msg.velocity, msg.effort = q_measured, qd_measured, self._applied
         self._awaiting_stamp = to_ns(stamp)
+        self._out_of_step = (0, None)
         self._published_at = time.monotonic()
         self._state_pub.publish(msg)
         if self._published % self._evaluation_every == 0:
@@ -316,10 +330,14 @@ class PlantNode(Node):
         """A command answering the sample stamped ``stamp`` (None: the latest sample)."""
         if self._finished or self._sample < 0:
             return
+        if self._intruded:  # another node publishes commands: none is trusted any more
+            self._stats['ignored_commands'] += 1
+            return
         if self._lock_step:
             if self._awaiting_stamp is None or (stamp is not None
                                                 and stamp != self._awaiting_stamp):
                 self._stats['stale_commands'] += 1  # answered already, or not this sample
+                self._out_of_step = (self._out_of_step[0] + 1, stamp)
                 return
             self._stats['commands'] += 1
             self._latencies.record((time.monotonic() - self._published_at) * 1e6)
@@ -331,7 +349,12 @@ class PlantNode(Node):
             self._next_lock_step_sample()
             return
         # real_time: the newest command is held until the next one, even when it answers an
-        # older sample than the last published (it is late, but still the freshest torque)
+        # older sample than the last published (it is late, but still the freshest torque);
+        # one that answers a sample not yet published is forged or out of step
+        if stamp is not None and stamp > self._newest_sample_stamp():
+            self._stats['future_commands'] += 1
+            self._reject(f'stamp {stamp} ns answers no published sample yet')
+            return
         if stamp is not None and stamp <= self._held_stamp:
             self._stats['stale_commands'] += 1
             return
@@ -352,6 +375,31 @@ class PlantNode(Node):
             self._advance(torque)
         if self._diagnostics_due:  # the slack of this period
             self._publish_diagnostics()
+
+    def _newest_sample_stamp(self) -> int:
+        """real_time: stamp of the newest published sample, ns."""
+        return self._origin_ns + self._sample * self._period_ns
+
+    # --- intruders ----------------------------------------------------------------------
+
+    def _check_inputs(self) -> None:
+        new = self._guard.check()
+        if not new:
+            return
+        self._intruded = True
+        self._stats['intruder_events'] += 1
+        message = 'intruder: ' + self._guard.describe(new)
+        if self._lock_step and self._sample >= 0 and not self._finished:
+            self._abort(message + '; the run is stopped')
+            return
+        if not self._lock_step:  # safe torque off for the rest of the run
+            self._held_command = (0.0, 0.0)
+            if not self._torque_off:
+                self._torque_off = True
+                self._stats['torque_off_events'] += 1
+        self.get_logger().error(message + ('; safe torque off, commands ignored'
+                                           if self._sample >= 0 else '; not starting'))
+        self._publish_diagnostics()
 
     def _recorder_behind(self) -> bool:
         """lock_step: the recorder reports more than RECORDER_MAX_LAG joint states fewer
@@ -424,9 +472,16 @@ class PlantNode(Node):
         waited = time.monotonic() - self._published_at
         if waited > self._timeout:
             t = self._sample * self._period
+            count, newest = self._out_of_step
+            if count:
+                cause = (f'{count} command(s) for other samples arrived meanwhile (the newest '
+                         f'for t = {(newest or 0) * 1e-9:.3f} s): plant and controller are out '
+                         'of step (a restarted node, or forged joint states or commands)')
+            else:
+                cause = ('is the controller running and publishing on '
+                         f'{self._command_sub.topic_name}?')
             self._abort(f'no command for sample {self._sample} (t = {t:.3f}'
-                        f' s) within lock_step_timeout = {self._timeout:g} s: is the controller '
-                        'running and publishing on ' + self._command_sub.topic_name + '?')
+                        f' s) within lock_step_timeout = {self._timeout:g} s: {cause}')
 
     def _abort(self, message: str) -> None:
         self.get_logger().error(message)
@@ -467,6 +522,8 @@ class PlantNode(Node):
     def _publish_diagnostics(self, level=None, message: str | None = None) -> None:
         self._diagnostics_due = self._diagnostics_waited = False
         stats = self.loop_statistics()
+        if level is None and self._intruded:
+            level, message = ERROR, 'intruder: ' + self._guard.describe()
         if level is None:
             level = WARN if (stats['rejected_commands'] or stats['late_periods']
                              or self._torque_off) else OK
@@ -474,14 +531,10 @@ class PlantNode(Node):
                        if self._sample < 0 else 'safe torque off: no commands'
                        if self._torque_off else 'running')
         stats['torque_off'] = self._torque_off
+        stats['intruders'] = self._guard.describe()
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostic_array(stamp, [('plant: loop', level, message, stats),
                                                         scheduling_status(self, 'plant')]))
-
-
-def _node_names(endpoints) -> set[str]:
-    """Fully qualified node names of graph endpoints (TopicEndpointInfo)."""
-    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints}
 
 
 def main(args=None) -> int:

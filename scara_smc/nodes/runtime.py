@@ -25,7 +25,6 @@ import time
 from typing import Any, Callable
 
 import rclpy
-import yaml
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -34,6 +33,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from scara_smc import build, parameters, realtime
 from scara_smc.parameters import ParameterError
+from scara_smc.tools.ros_env import remove_broken_shm_segments
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
@@ -65,9 +65,14 @@ def _ros_arguments(argv: list[str]) -> list[str]:
 
 
 def _resolve_command_line(kind: str, argv: list[str]
-                          ) -> tuple[dict[str, Any], dict[str, tuple[Any, Any, str]]]:
-    """Values of ``kind`` as rcl resolves ``argv``, and the ``-p`` values a node section
-    shadows: name -> (the -p value, the value used, the file that holds it)."""
+                          ) -> tuple[dict[str, Any], dict[str, tuple[Any, Any, str]], list[str]]:
+    """Values of ``kind`` as rcl resolves ``argv``; the ``-p`` values a node section
+    shadows: name -> (the -p value, the value used, the file that holds it); and warnings.
+
+    A name the node does not know, in ``-p`` or in a section naming the node, is a
+    ParameterError; under ``/**`` (which a file shared with other packages' nodes may
+    use) a name that no node of this package knows is a warning, and so is a section whose
+    name is a near miss of this node's."""
     args = _ros_arguments(argv)
     files, cli, name, namespace = [], {}, kind, ''
     for flag, value in zip(args, args[1:] + ['']):
@@ -77,7 +82,7 @@ def _resolve_command_line(kind: str, argv: list[str]
             key, sep, raw = value.partition(':=')
             if not sep:
                 raise ParameterError(f"-p {value}: expected name:=value")
-            cli[key] = yaml.safe_load(raw)
+            cli[key] = parameters.load_yaml(raw, f'-p {value}')
         elif flag in ('-r', '--remap'):
             target, _, replacement = value.rpartition(':=')
             node_prefix, _, what = target.rpartition(':')
@@ -90,28 +95,44 @@ def _resolve_command_line(kind: str, argv: list[str]
     defaults = parameters.read_parameter_file(
         parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
     values = {**defaults.get('/**', {}), **defaults.get(kind, {})}
-    wildcard, specific, source = {}, {}, {}
+    declared = parameters.definitions_for(kind)
+    known = set(declared) | set(parameters.ROS_PARAMETERS)
+
+    def own_name(key: str) -> bool:
+        return key in known or key.startswith(parameters.ROS_PARAMETER_PREFIXES)
+    for key in cli:
+        if not own_name(key):
+            raise ParameterError(parameters.unknown_name(key, f' (-p) for {kind}'))
+    wildcard, specific, source, warnings = {}, {}, {}, []
     for path in files:
-        try:
-            sections = parameters.read_parameter_file(path)
-        except OSError as error:
-            raise ParameterError(f'--params-file {path}: {error.strerror}') from None
+        sections = parameters.read_parameter_file(path)
         wildcard.update(sections.get('/**', {}))
+        for key in sections.get('/**', {}):
+            if not parameters.is_known(key):
+                warnings.append(parameters.unknown_name(key, f" under '/**' in {path}")
+                                + ': no node of scara_smc uses it')
         for section, body in sections.items():
             if section in own:
+                for key in body:
+                    if not own_name(key):
+                        raise ParameterError(parameters.unknown_name(
+                            key, f" in section '{section}' of {path}"))
                 specific.update(body)
                 source.update(dict.fromkeys(body, path))
+            elif (section != '/**' and (tail := section.rsplit('/', 1)[-1]) != name
+                  and tail not in parameters.SECTION_NODES and parameters.closest(tail, [name])):
+                warnings.append(f"section '{section}' of {path} does not name this node "
+                                f"('{full_name}'): is it a typo?")
     values.update(wildcard)
     values.update(cli)
     values.update(specific)
-    declared = parameters.definitions_for(kind)
     result = {key: values[key] for key in declared if key in values}
     for key, definition in declared.items():
         if key in result:
             definition.check(result[key])
     shadowed = {key: (cli[key], specific[key], source[key]) for key in cli
                 if key in declared and key in specific and specific[key] != cli[key]}
-    return result, shadowed
+    return result, shadowed, warnings
 
 
 def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
@@ -125,15 +146,16 @@ def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
     return _resolve_command_line(kind, argv)[0]
 
 
-def shadowed_warnings(kind: str, argv: list[str]) -> list[str]:
-    """One line per ``-p`` value that a section naming the node overrides (rclcpp#953)."""
+def command_line_warnings(kind: str, argv: list[str]) -> list[str]:
+    """One line per ``-p`` value that a section naming the node overrides (rclcpp#953), per
+    unknown name under ``/**`` and per section that looks meant for this node."""
     try:
-        shadowed = _resolve_command_line(kind, argv)[1]
+        _, shadowed, warnings = _resolve_command_line(kind, argv)
     except (ParameterError, FileNotFoundError):
         return []  # reported where the values are resolved
     return [f"-p {key}:={cli} is shadowed by the node's own section in {path}, which sets "
             f'{used}; a node section beats -p in ROS 2: change the value there, or move it '
-            "under '/**'" for key, (cli, used, path) in shadowed.items()]
+            "under '/**'" for key, (cli, used, path) in shadowed.items()] + warnings
 
 
 # --- scheduling ------------------------------------------------------------------------------
@@ -203,6 +225,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     if outcome.refused and values.get('scheduling.required'):
         print(f'{kind}: {refusal_message(outcome)}', file=sys.stderr, flush=True)
         return 2
+    # a segment a killed process left half-made would hang rclpy.init below for ever
+    remove_broken_shm_segments()
     # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
     # can still deliver what subscribers have not acknowledged before the nodes go away.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -228,7 +252,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         return 2
     for node, factory in zip(nodes, factories):
         node.scheduling = outcome
-        for warning in shadowed_warnings(getattr(factory, 'default_name', kind), argv):
+        for warning in command_line_warnings(getattr(factory, 'default_name', kind), argv):
             node.get_logger().warning(warning)
     if outcome.refused:
         nodes[0].get_logger().warning(refusal_message(outcome))

@@ -31,9 +31,10 @@ from sensor_msgs.msg import JointState
 
 from scara_smc import build
 from scara_smc.nodes.common import (
-    CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, JOINT_STATES, OK, SETPOINT_POSE, SETPOINT_TWIST,
-    MatchGate, apply_time_mode, declare_node_parameters, diagnostic_array, period_ns,
-    scheduling_status, steady_clock, stream_qos, to_ns, to_time)
+    CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK, SETPOINT_POSE,
+    SETPOINT_TWIST, InputGuard, MatchGate, apply_time_mode, declare_node_parameters,
+    diagnostic_array, graph_node_name, period_ns, scheduling_status, steady_clock,
+    stream_qos, to_ns, to_time)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock
 
@@ -74,11 +75,18 @@ class TrajectoryNode(Node):
         # real_time: the clock the runtime paces the batches on, once t0 is known
         self.deadline_clock: DeadlineClock | None = None
         if self._lock_step:
-            self.create_subscription(Clock, CLOCK, self._on_clock, qos)
+            clock_sub = self.create_subscription(Clock, CLOCK, self._on_clock, qos)
+            watched = clock_sub.topic_name
         else:
             self._first_state = self.create_subscription(
                 JointState, JOINT_STATES, self._on_first_state,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+            watched = self._first_state.topic_name
+        self._guard = InputGuard(self, {watched: {
+            graph_node_name(self, values['graph_nodes.plant'])}})
+        self._intruded = False
+        self.create_timer(values['graph_check_period'], self._check_inputs,
+                          clock=steady_clock())
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=steady_clock())
         self.get_logger().info(
@@ -87,12 +95,22 @@ class TrajectoryNode(Node):
             f'{self._lookahead} samples ahead'
             + ('' if self._lock_step else f', in batches of {self._batch}'))
 
+    def _check_inputs(self) -> None:
+        new = self._guard.check()
+        if new:
+            self._intruded = True
+            self.deadline_clock = None
+            self.get_logger().error(f'intruder: {self._guard.describe(new)}; no more setpoints')
+            self._publish_diagnostics()
+
     def publish_through(self, sample: int) -> None:
         """Publish every sample up to ``sample`` (bounded by the end of the experiment).
 
         Nothing goes out before every subscriber is matched (MatchGate): in lock-step the
         controller simply waits for its first setpoint meanwhile.
         """
+        if self._intruded:  # the clock may be forged: publish nothing more
+            return
         self._target = max(self._target, sample)
         self._gate.when_open(self._publish_pending)
 
@@ -137,8 +155,11 @@ class TrajectoryNode(Node):
         stats = dict(published=self._next, last_sample=self._last_sample,
                      lookahead_samples=self._lookahead)
         done = self._next > self._last_sample
+        stats['intruders'] = self._guard.describe()
+        level, message = ((ERROR, 'intruder: ' + stats['intruders'] + '; no more setpoints')
+                          if self._intruded else (OK, 'complete' if done else 'running'))
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
-            ('trajectory: setpoints', OK, 'complete' if done else 'running', stats),
+            ('trajectory: setpoints', level, message, stats),
             scheduling_status(self, 'trajectory')]))
 
 

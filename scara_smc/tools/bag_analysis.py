@@ -42,6 +42,9 @@ class ExperimentRecord:
     measured_error: np.ndarray | None
     counts: dict[str, int] = field(default_factory=dict)
     parameters: dict[str, dict[str, Any]] | None = None
+    # what makes the run less than a complete, clean run (foreign or duplicate messages,
+    # missing samples, safe-torque-off or missed periods, intruders); empty when clean
+    problems: list[str] = field(default_factory=list)
 
 
 def _stamp(msg) -> int:
@@ -101,14 +104,48 @@ def at_stamps(msgs: list | None, extract, stamps: list[int]) -> np.ndarray:
     return out
 
 
+def _usable(msg, joint_names: list[str], *fields: str) -> bool:
+    names = list(msg.name)
+    return all(names.count(j) == 1 for j in joint_names) and all(
+        len(getattr(msg, f)) == len(names) for f in fields)
+
+
+def _plant_status(diagnostics: list | None) -> dict[str, str]:
+    """Key-values of the last 'plant: loop' status in the bag, with its message as _message."""
+    for array in reversed(diagnostics or []):
+        for status in array.status:
+            if status.name == 'plant: loop':
+                return {kv.key: kv.value for kv in status.values} | {'_message': status.message}
+    return {}
+
+
 def read_record(bag: Path) -> ExperimentRecord:
-    """The experiment's time series from a bag; the joint states define the samples."""
+    """The experiment's time series from a bag; the joint states define the samples.
+
+    Joint states that do not name the joints, or repeat a stamp already seen, are left out
+    and counted in ``problems``, as are samples missing against the run's parameters and
+    what the plant reported (safe torque off, missed periods, intruders)."""
     topics, run_parameters = read_messages(bag)
     states = _find(topics, 'joint_states')
     if not states:
         raise ValueError(f'{bag}: no joint_states topic')
-    joint_names = (run_parameters or {}).get('plant', {}).get('joint_names') or list(
-        states[0].name)
+    plant_values = (run_parameters or {}).get('plant', {})
+    joint_names = plant_values.get('joint_names') or list(states[0].name)
+    problems = []
+    usable = [m for m in states if _usable(m, joint_names, 'position', 'velocity', 'effort')]
+    if len(usable) < len(states):
+        problems.append(f'{len(states) - len(usable)} joint state(s) without the joints '
+                        f"{', '.join(joint_names)} (not from this plant), left out")
+    seen, states = set(), []
+    for m in usable:
+        if _stamp(m) not in seen:
+            seen.add(_stamp(m))
+            states.append(m)
+    if len(states) < len(usable):
+        problems.append(f'{len(usable) - len(states)} joint state(s) repeat a stamp (two '
+                        'publishers on one domain?), left out')
+    if not states:
+        raise ValueError(f'{bag}: no joint state names the joints {", ".join(joint_names)}')
     stamps = [_stamp(m) for m in states]
     index = {s: i for i, s in enumerate(stamps)}
     n = len(states)
@@ -123,8 +160,10 @@ def read_record(bag: Path) -> ExperimentRecord:
                 out[i] = extract(m)
         return out
 
-    true = _find(topics, 'plant/true_joint_states')
-    commands = _find(topics, 'joint_commands')
+    true = [m for m in _find(topics, 'plant/true_joint_states') or []
+            if _usable(m, joint_names, 'position')]
+    commands = [m for m in _find(topics, 'joint_commands') or []
+                if _usable(m, joint_names, 'effort')]
     if commands:
         torque = by_stamp(commands, lambda m: _ordered(m, 'effort', joint_names))
     else:
@@ -146,7 +185,28 @@ def read_record(bag: Path) -> ExperimentRecord:
         measured_error=by_stamp(_find(topics, 'controller/tracking_error'),
                                 lambda m: _xy(m.vector)),
         counts={topic: len(msgs) for topic, msgs in topics.items()},
-        parameters=run_parameters)
+        parameters=run_parameters,
+        problems=problems + _run_problems(run_parameters, len(states),
+                                          _plant_status(topics.get('/diagnostics'))))
+
+
+def _run_problems(run_parameters, samples: int, plant: dict[str, str]) -> list[str]:
+    """Samples missing against the parameters, and what the plant reported at the end."""
+    problems = []
+    if run_parameters:
+        expected = build.sample_count(run_parameters['plant']['period'], build.path(
+            run_parameters['trajectory']).duration) + 1
+        if samples != expected:
+            problems.append(f'{samples} of the run\'s {expected} samples recorded')
+    if plant:
+        for key, what in (('torque_off_periods', 'periods of safe torque off'),
+                          ('missed_periods', 'missed periods'),
+                          ('ignored_commands', 'commands ignored')):
+            if int(plant.get(key, 0) or 0):
+                problems.append(f'{plant[key]} {what} (plant)')
+        if plant.get('intruders'):
+            problems.append(f"intruder: {plant['intruders']}")
+    return problems
 
 
 def record_parameters(record: ExperimentRecord,

@@ -135,12 +135,33 @@ def recover(bag: Path, output: Path) -> Recovery:
         for channel_id, channel in channels.items():  # topics that had no message yet
             if channel_id not in connections:
                 connections[channel_id] = _connection(writer, channel, schemas, typestore)
-    finally:
         writer.close()
+    except BaseException:
+        _remove(output)
+        raise
     if not result.messages:
+        _remove(output)  # no empty bag left behind
         raise RecoveryError(f'{source}: no readable message '
                             f'({result.stopped_by or "the file holds none"})')
     return result
+
+
+def _remove(output: Path) -> None:
+    import shutil
+    shutil.rmtree(output, ignore_errors=True)
+
+
+def is_complete(bag: Path) -> bool:
+    """True if ``bag`` is a closed bag: a metadata.yaml and an MCAP file whose summary
+    (written last, on close) reads back."""
+    from mcap.reader import make_reader
+    if not (Path(bag) / 'metadata.yaml').is_file():
+        return False
+    try:
+        with mcap_file(bag).open('rb') as stream:
+            return make_reader(stream).get_summary() is not None
+    except (RecoveryError, McapError, EOFError, ValueError, KeyError, struct.error, OSError):
+        return False
 
 
 def _connection(writer: Writer, channel: Channel, schemas: dict[int, Schema], typestore):
@@ -162,9 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('-o', '--output', type=Path,
                         help='new bag folder (default: BAG_recovered beside BAG)')
     args = parser.parse_args(argv)
-    if args.bag.is_dir() and (args.bag / 'metadata.yaml').is_file():
-        print(f'bag_recover: {args.bag} is complete (it has metadata.yaml): nothing to recover',
-              file=sys.stderr)
+    if args.bag.is_dir() and is_complete(args.bag):
+        print(f'bag_recover: {args.bag} is complete (metadata.yaml and a readable summary): '
+              'nothing to recover', file=sys.stderr)
         return 2
     output = args.output or args.bag.resolve().with_name(args.bag.resolve().stem + '_recovered')
     try:

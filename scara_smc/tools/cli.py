@@ -4,15 +4,19 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-import yaml
+from scara_smc import parameters
 
 
 def parse_override(text: str) -> tuple[str, Any]:
-    """'name=value' or 'node:name=value' to (key, value); the value is read as YAML."""
+    """'name=value' or 'node:name=value' to (key, value); the value is read as rcl reads a
+    YAML value (parameters.load_yaml)."""
     key, sep, raw = text.partition('=')
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"expected name=value, got '{text}'")
-    return key.strip(), yaml.safe_load(raw)
+    try:
+        return key.strip(), parameters.load_yaml(raw, f'--set {text}')
+    except parameters.ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:

@@ -155,7 +155,11 @@ def main(argv: list[str] | None = None) -> int:
     except parameters.ParameterError as error:
         print(f'compare: {error}', file=sys.stderr)
         return 2
-    args.output.mkdir(parents=True, exist_ok=True)
+    try:
+        args.output.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(f'compare: cannot write {args.output}: {error.strerror or error}', file=sys.stderr)
+        return 2
     cases = []
     total = len(laws) * len(chosen)
     for i, (scenario, law) in enumerate((s, law) for s in chosen for law in laws):

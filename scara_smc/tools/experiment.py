@@ -31,10 +31,9 @@ from typing import Any
 import yaml
 
 from scara_smc import build, parameters
-from scara_smc.nodes.common import REAL_TIME_HISTORY_DEPTH
-from scara_smc.nodes.runtime import SUPERVISOR_ENV, refusal_message, schedule_worker_threads
 from scara_smc.tools.cli import add_parameter_arguments
-from scara_smc.tools.ros_env import use_localhost_ros
+from scara_smc.tools.ros_env import (
+    DomainInUse, lock_given_domain_id, remove_broken_shm_segments, use_localhost_ros)
 
 NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
 RECORDER = 'recorder'  # its parameter section (scheduling of the recording threads)
@@ -44,6 +43,7 @@ COMPOSED_EXECUTABLE = 'composed'
 CONNECT_TIMEOUT = 30.0
 SETTLE_TIME = 0.3
 STOP_TIMEOUT = 20.0  # > the nodes flush timeout (10 s)
+ABORT_STOP_TIMEOUT = 2.0  # after a failure: what is still unsent no longer matters
 # After the nodes stop, the recorder keeps taking messages until none came for DRAIN_QUIET s.
 DRAIN_QUIET = 0.3
 DRAIN_TIMEOUT = 10.0
@@ -207,15 +207,24 @@ class Child:
         return code
 
 
-def stop_children(children: list[Child], drain=None) -> dict[str, int]:
+def stop_children(children: list[Child], drain=None, timeout: float = STOP_TIMEOUT
+                  ) -> dict[str, int]:
     """Stop the first child (the plant, which drives the loop), let ``drain`` take what the
-    others still have to deliver, then stop the rest in order."""
+    others still have to deliver, then stop the rest together; each gets ``timeout`` s to
+    exit before SIGKILL."""
     codes = {}
-    for i, child in enumerate(children):
+    if not children:
+        return codes
+    first, rest = children[0], children[1:]
+    first.interrupt()
+    codes[first.name] = first.wait(timeout)
+    if drain is not None:
+        drain()
+    for child in rest:
         child.interrupt()
-        codes[child.name] = child.wait(STOP_TIMEOUT)
-        if i == 0 and drain is not None:
-            drain()
+    deadline = time.monotonic() + timeout
+    for child in rest:
+        codes[child.name] = child.wait(max(deadline - time.monotonic(), 0.0))
     return codes
 
 
@@ -257,6 +266,9 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
     """Run the graph, record the bag; return run facts (samples, wall time, exit codes)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+
+    from scara_smc.nodes.runtime import (
+        SUPERVISOR_ENV, refusal_message, schedule_worker_threads)
 
     from scara_smc.nodes.common import CLOCK
     from scara_smc.tools.observer import (
@@ -316,7 +328,17 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
                 command.append('--use-sim-time')
             children.append(Child('ros2_bag', command + topics, logs / 'ros2_bag.log', env))
 
+        graph_checked = [0.0]
+
         def alive() -> None:
+            if recorder is not None and recorder.failure is not None:
+                raise ExperimentError(recording_failed(recorder))
+            if time.monotonic() - graph_checked[0] > GRAPH_CHECK_PERIOD:
+                graph_checked[0] = time.monotonic()
+                if intruders := observer.intruders():
+                    raise ExperimentError(f'intruder on the domain: {intruders}; the run is '
+                                          'stopped (ROS_DOMAIN_ID='
+                                          f"{os.environ['ROS_DOMAIN_ID']})")
             for child in children:
                 child.check()
 
@@ -372,7 +394,11 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         if recorder is not None:
             recorder.set_custom_data(SCHEDULING_KEY, custom[SCHEDULING_KEY])
     finally:
-        codes = stop_children(children, (lambda: drain(recorder)) if recorder else None)
+        # a failed run (not an interruption, whose bag is kept complete) stops at once: the
+        # nodes' flush would wait for acknowledgements of a reader that is dead
+        failing = sys.exc_info()[0] not in (None, Interrupted)
+        codes = stop_children(children, (lambda: drain(recorder)) if recorder else None,
+                              ABORT_STOP_TIMEOUT if failing else STOP_TIMEOUT)
         if recorder is not None:
             drain(recorder)
         if runner is not None:
@@ -380,6 +406,8 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         if recorder is not None:
             recorder.close()
         rclpy.try_shutdown()
+    if recorder is not None and recorder.failure is not None:
+        raise ExperimentError(recording_failed(recorder))
     if use_ros2_bag:  # closed by now: give it what the built-in recorder writes itself
         if not (bag_path / 'metadata.yaml').is_file():
             raise ExperimentError(f'ros2 bag record left no metadata.yaml in {bag_path} '
@@ -392,6 +420,7 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
         for topic, published in published_counts.items():
             if published > recorder.counts.get(topic, 0):
                 missing[topic] = published - recorder.counts.get(topic, 0)
+        check_counts(streams, samples, lock_step, recorder.counts)
     return {'samples': samples, 'wall_time_s': wall,
             'published_counts': published_counts, 'missing_messages': missing,
             'real_time_factor': (samples - 1) * plant_values['period'] / wall,
@@ -399,6 +428,64 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             'recorded_counts': dict(recorder.counts) if recorder else None,
             'plant_loop': _status_values(plant_status), 'scheduling': scheduling,
             'clock_topic': CLOCK}
+
+
+# s between the orchestrator's looks at the graph for publishers that are not the graph's
+GRAPH_CHECK_PERIOD = 0.2
+# a bag above this size is announced before the run starts
+LARGE_BAG_BYTES = 1 << 30
+
+
+def size_check(values: dict[str, dict[str, Any]], run_dir: Path, timeout: float
+               ) -> tuple[str | None, str | None]:
+    """Before a run: a reason to refuse it (the bag does not fit on the disk, a real-time run
+    longer than ``timeout``), and a note for a large bag or a lock-step run that --timeout
+    may end."""
+    from scara_smc.tools.observer import recorded_streams
+    from scara_smc.tools.recorder import estimated_bag_bytes
+    plant = values['plant']
+    duration = build.path(values['trajectory']).duration
+    samples = build.sample_count(plant['period'], duration) + 1
+    streams = recorded_streams(plant['command_interface'], plant['time_mode'] == 'lock_step',
+                               plant['evaluation_period_samples'], plant['clock_period_samples'])
+    size = estimated_bag_bytes(streams, samples, len(plant['joint_names']))
+    existing = next(p for p in (run_dir, *run_dir.parents) if p.exists())
+    free = shutil.disk_usage(existing).free
+    what = f'{duration:g} s of experiment ({samples} samples), a bag of about {size / 1e9:.2g} GB'
+    if size > free:
+        return f'{what}: more than the {free / 1e9:.2g} GB free in {existing}', None
+    if plant['time_mode'] == 'real_time' and duration > timeout:
+        return f'{what}, in real time: longer than --timeout {timeout:g} s', None
+    notes = []
+    if size > LARGE_BAG_BYTES:
+        notes.append(f'{what} ({free / 1e9:.2g} GB free)')
+    if plant['time_mode'] == 'lock_step' and duration > timeout / 2:
+        notes.append(f'lock-step runs at about real time here: --timeout {timeout:g} s may end '
+                     f'this {duration:g} s run first')
+    return None, '; '.join(notes) or None
+
+
+def check_counts(streams, samples: int, lock_step: bool, recorded: dict[str, int]) -> None:
+    """What a run promises: never more messages on a per-period topic than the run has
+    samples for it and, in lock-step, exactly that many. ExperimentError naming the topic."""
+    for stream in streams:
+        if not stream.per_period:
+            continue
+        count, expected = recorded.get(stream.topic, 0), stream.expected(samples)
+        if count > expected:
+            raise ExperimentError(
+                f'{count} messages on {stream.topic} where the run has {expected} samples: '
+                f"another publisher on the domain (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')})")
+        if lock_step and count < expected:
+            raise ExperimentError(f'{count} messages on {stream.topic} where lock-step '
+                                  f'promises {expected}: the bag is incomplete')
+
+
+def recording_failed(recorder) -> str:
+    """One line: why the bag stopped, and how to read what it holds."""
+    error = recorder.failure
+    return (f'recording failed: {error.strerror or error} ({recorder.path}); the nodes are '
+            f'stopped; what was written before: bag_recover {recorder.path}')
 
 
 def _status_values(status: dict | None) -> dict:
@@ -428,6 +515,20 @@ def _ros2_bag_subscribed(observer, streams) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Interrupted (SIGINT, SIGTERM) before the run: one line, nothing left behind."""
+    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _main(argv)
+    except Interrupted as why:
+        print(f'\nexperiment: interrupted ({why}) before the run started; nothing was started',
+              file=sys.stderr)
+        return 130
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog='experiment', description=__doc__.split('\n\n')[0])
     add_parameter_arguments(parser)
     parser.add_argument('--name', help='run name (default: the date and time)')
@@ -455,25 +556,42 @@ def main(argv: list[str] | None = None) -> int:
     if run_dir.exists():
         print(f'experiment: {run_dir} exists; choose another --name', file=sys.stderr)
         return 2
-    run_dir.mkdir(parents=True)
-    write_parameter_file(values, run_dir / 'parameters.yaml')
+    problem, note = size_check(values, run_dir, args.timeout)
+    if problem:
+        print(f'experiment: {problem}', file=sys.stderr)
+        return 2
+    if note and not args.quiet:
+        print(f'experiment: {note}', file=sys.stderr)
+    try:
+        lock_given_domain_id()
+    except DomainInUse as error:
+        print(f'experiment: {error}', file=sys.stderr)
+        return 2
+    try:
+        run_dir.mkdir(parents=True)
+        write_parameter_file(values, run_dir / 'parameters.yaml')
+    except OSError as error:
+        print(f'experiment: cannot write the run folder {run_dir}: '
+              f'{error.strerror or error}', file=sys.stderr)
+        return 2
     use_localhost_ros(os.environ)
+    remove_broken_shm_segments()
 
-    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         facts = run(args, values, run_dir)
     except Interrupted as why:
-        print(f'\nexperiment: interrupted ({why}); children stopped, bag closed: {run_dir}',
+        bag = run_dir / 'bag'
+        what = ('bag closed' if (bag / 'metadata.yaml').is_file() else
+                'the bag was cut (bag_recover reads it)' if bag.exists() else 'no bag written')
+        print(f'\nexperiment: interrupted ({why}); children stopped, {what}: {run_dir}',
               file=sys.stderr)
         return 130
     except ExperimentError as error:
         print(f'\nexperiment: {error}', file=sys.stderr)
         return 1
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     (run_dir / 'run.json').write_text(json.dumps(facts, indent=2) + '\n')
     if facts['missing_messages']:
+        from scara_smc.nodes.common import REAL_TIME_HISTORY_DEPTH
         print('experiment: warning: the bag misses messages the nodes published (real time '
               f'keeps the last {REAL_TIME_HISTORY_DEPTH} per topic for a subscriber that falls '
               'behind): '

@@ -105,6 +105,10 @@ class ExperimentObserver(Node):
         self._progress_pub = self.create_publisher(UInt64, f'~/{common.RECORDER_PROGRESS}',
                                                    common.PROGRESS_QOS)
         self._progress = UInt64()
+        # every per-period stream has one publisher, the node of the graph that owns it
+        self.guard = common.InputGuard(self, {
+            self._stream_subs[s.topic].topic_name: {'/' + s.publisher}
+            for s in streams if s.per_period and s.publisher})
         self.diagnostics: list[DiagnosticArray] = []
         self.create_subscription(DiagnosticArray, common.DIAGNOSTICS, self._on_diagnostics,
                                  common.DIAGNOSTICS_QOS)
@@ -122,6 +126,17 @@ class ExperimentObserver(Node):
                         return {kv.key: kv.value for kv in status.values} | {
                             '_message': status.message, '_level': status.level}
         return None
+
+    def intruders(self) -> str:
+        """'' or who publishes where they should not: seen in the graph by this observer,
+        or reported on /diagnostics by a node of the graph."""
+        self.guard.check()
+        reports = [self.guard.describe()] if self.guard.intruders else []
+        for name in ('plant: loop', 'trajectory: setpoints', 'controller: loop'):
+            seen = (self.latest_status(name) or {}).get('intruders')
+            if seen:
+                reports.append(f"{name.split(':')[0]} reports {seen}")
+        return '; '.join(reports)
 
     def published_counts(self) -> dict[str, int]:
         """Messages each node reports (on /diagnostics) to have published per stream so far.

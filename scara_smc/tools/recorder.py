@@ -79,6 +79,7 @@ class BagRecorder:
     def __init__(self, path: Path, node: Node, streams: list[Stream],
                  custom_data: dict[str, str] | None = None) -> None:
         self.path = Path(path)
+        self.failure: OSError | None = None  # the error that stopped the recording
         self._node = node
         self._streams = streams
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
@@ -111,14 +112,21 @@ class BagRecorder:
                 self._write(topic, data, stamp)
 
     def write(self, topic: str, data: bytes, stamp_ns: int) -> None:
-        """Write one message (CDR bytes) received at ``stamp_ns``."""
+        """Write one message (CDR bytes) received at ``stamp_ns``.
+
+        A write that fails (disk full, file too large) stops the recording: ``failure``
+        holds the error and nothing more is written, so that the chunks already on disk stay
+        readable (bag_recover)."""
         with self._lock:
-            if self._closed:
+            if self._closed or self.failure is not None:
                 return
             if not self._connections:
                 self._early.append((topic, bytes(data), stamp_ns))
                 return
-            self._write(topic, data, stamp_ns)
+            try:
+                self._write(topic, data, stamp_ns)
+            except OSError as error:
+                self.failure = error
 
     def _write(self, topic: str, data: bytes, stamp_ns: int) -> None:
         self._writer.write(self._connections[topic], stamp_ns, data)
@@ -135,10 +143,15 @@ class BagRecorder:
             if self._closed:
                 return
             self._closed = True
+            if self.failure is not None:  # the file ends with the last complete chunk
+                return
             if not self._connections:
                 self.open_topics({s.topic: s.topic for s in self._streams})
-            self._writer.close()
-            set_ros_distro(self.path)
+            try:
+                self._writer.close()
+                set_ros_distro(self.path)
+            except OSError as error:
+                self.failure = error
 
 
 def set_ros_distro(bag: Path) -> None:
@@ -150,6 +163,31 @@ def set_ros_distro(bag: Path) -> None:
     metadata['rosbag2_bagfile_information']['ros_distro'] = os.environ.get(
         'ROS_DISTRO', ROS_DISTRO)
     path.write_text(yaml.safe_dump(metadata, sort_keys=False))
+
+
+# MCAP bytes around each message: its record header (opcode, length, channel, sequence,
+# log and publish time: 31) and its entry in the chunk's message index (16)
+MCAP_BYTES_PER_MESSAGE = 47
+
+
+def estimated_bag_bytes(streams: list[Stream], samples: int, joints: int) -> int:
+    """Size of a bag of ``samples`` samples of the per-period ``streams``, bytes: each
+    stream's serialised message (JointState with ``joints`` joints) and MCAP's own bytes."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    total = 0
+    for stream in streams:
+        if not stream.per_period:
+            continue
+        msg = stream.type()
+        if isinstance(msg, JointState):
+            msg.name = ['joint_name_x'] * joints
+            msg.position = msg.velocity = msg.effort = [0.0] * joints
+        elif hasattr(msg, 'data'):
+            msg.data = [0.0] * joints
+        size = len(serialize_message(msg)) + MCAP_BYTES_PER_MESSAGE
+        total += size * stream.expected(samples)
+    return total
 
 
 def header_stamp_ns(cdr: bytes) -> int:

@@ -111,12 +111,18 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     result = record_metrics(record, values).as_dict()
     result['samples'] = int(len(record.t))
     result['message_counts'] = record.counts
+    result['problems'] = record.problems
+    result['complete'] = not record.problems
     result.update(extra or {})
     (out / 'metrics.json').write_text(json.dumps(result, indent=2) + '\n')
     figures = write_figures(record, values, out)
     lines = [f'# Experiment report: {bag.name}', '',
              f'Bag: `{bag}` ({result["samples"]} samples, '
              f'{record.t[-1]:.3f} s). Metrics: `metrics.json`.', '']
+    if record.problems:
+        lines += ['**Not a clean run**: the metrics below describe what was recorded, not the '
+                  'experiment as configured.', '']
+        lines += [f'- {problem}' for problem in record.problems] + ['']
     lines += [f'- {line}' for line in summary_lines(result)]
     lines += ['', '## Figures', '']
     for figure in figures:
@@ -143,7 +149,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f'report: {args.bag} is not a rosbag2 folder (no metadata.yaml)', file=sys.stderr)
         return 2
     out = args.output or args.bag.resolve().parent
-    result = write_report(args.bag, out, args.params_file, dict(args.overrides))
+    try:
+        result = write_report(args.bag, out, args.params_file, dict(args.overrides))
+    except (ValueError, OSError) as error:  # a bag that holds no experiment, a full disk
+        print(f'report: {error}', file=sys.stderr)
+        return 1
+    for problem in result['problems']:
+        print(f'report: warning: {problem}', file=sys.stderr)
     for line in summary_lines(result):
         print(line)
     print(f'report: {out / "report.md"}')

@@ -16,7 +16,36 @@ from typing import IO, MutableMapping
 # Domain ids 1..100 (0 is the ROS default, left to interactive use; ids above 101 collide
 # with ephemeral ports under Fast DDS's default port mapping).
 DOMAIN_IDS = range(1, 101)
-_held: list[IO] = []
+_held: dict[int, IO] = {}  # domain id: its lock, held while this process runs
+
+
+class DomainInUse(RuntimeError):
+    """The ROS_DOMAIN_ID the user set is held by another scara_smc run on this machine."""
+
+
+def _lock(domain_id: int) -> IO | None:
+    lock = open(Path(tempfile.gettempdir()) / f'scara_smc_ros_domain_{domain_id}.lock', 'w')
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        lock.close()
+        return None
+    return lock
+
+
+def lock_given_domain_id(environ: MutableMapping[str, str] = os.environ) -> None:
+    """Hold the lock of a ROS_DOMAIN_ID set by the user, as claim_domain_id does for its own:
+    two experiments on one domain would drive each other's nodes. DomainInUse if another
+    run holds it."""
+    value = environ.get('ROS_DOMAIN_ID', '')
+    if not value.isdigit() or int(value) in _held:
+        return
+    lock = _lock(int(value))
+    if lock is None:
+        raise DomainInUse(f'ROS_DOMAIN_ID={value} is in use by another scara_smc run on this '
+                          'machine (an experiment or a test session): two graphs on one '
+                          'domain drive each other\'s nodes; unset it to get a free one')
+    _held[int(value)] = lock
 
 
 def claim_domain_id(start: int | None = None) -> int:
@@ -28,13 +57,10 @@ def claim_domain_id(start: int | None = None) -> int:
     ids = list(DOMAIN_IDS)
     first = (os.getpid() if start is None else start) % len(ids)
     for domain_id in ids[first:] + ids[:first]:
-        lock = open(Path(tempfile.gettempdir()) / f'scara_smc_ros_domain_{domain_id}.lock', 'w')
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            lock.close()
+        lock = _lock(domain_id)
+        if lock is None:
             continue
-        _held.append(lock)
+        _held[domain_id] = lock
         return domain_id
     raise RuntimeError('every ROS domain id in 1..100 is held by another scara_smc run')
 
@@ -59,3 +85,46 @@ def use_localhost_ros(environ: MutableMapping[str, str] = os.environ) -> Mutable
     if 'ROS_DOMAIN_ID' not in environ:
         environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
     return environ
+
+
+# --- Fast DDS shared memory left by killed processes -------------------------------------------
+SHM_FOLDER = Path('/dev/shm')
+# boost::interprocess writes the state of a managed segment in its first 32-bit word
+_SEGMENT_INITIALISED = 2
+# a segment is initialised within microseconds of its creation; one still not, after this
+# long, belongs to a process killed while it was creating it
+BROKEN_SEGMENT_AGE = 10.0  # s
+
+
+def remove_broken_shm_segments(folder: Path = SHM_FOLDER) -> list[str]:
+    """Delete Fast DDS shared-memory segments that a killed process left half-initialised.
+
+    A participant that opens such a segment (the port of a later participant on the same
+    domain) waits for its initialisation forever, inside rclpy.init or node creation, where
+    no signal reaches Python. Segments of live or cleanly ended participants are initialised
+    and left alone. Returns the names removed."""
+    import struct
+    import time
+    removed = []
+    try:
+        entries = list(folder.glob('fastrtps_*'))
+    except OSError:
+        return removed
+    now = time.time()
+    for path in entries:
+        if path.name.endswith(('_el', '_mutex', '_sl')):
+            continue
+        try:
+            info = path.stat()
+            with open(path, 'rb') as segment:
+                head = segment.read(4)
+        except OSError:
+            continue
+        state = struct.unpack('<I', head)[0] if len(head) == 4 else None
+        if state != _SEGMENT_INITIALISED and now - info.st_mtime > BROKEN_SEGMENT_AGE:
+            try:
+                path.unlink()
+                removed.append(path.name)
+            except OSError:
+                pass
+    return removed

@@ -55,6 +55,11 @@ def main(argv: list[str] | None = None) -> int:
     except parameters.ParameterError as error:
         print(f'sweep: {error}', file=sys.stderr)
         return 2
+    try:  # before the runs, not after them
+        args.output.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(f'sweep: cannot write {args.output}: {error.strerror or error}', file=sys.stderr)
+        return 2
     names = SWEPT_GAINS[args.law]
     grid = np.array(list(itertools.product(args.factors, repeat=len(names))))
     grid = np.vstack([np.ones(len(names)), grid])  # row 0: the configured gains

@@ -1,0 +1,113 @@
+"""A peer on the experiment's domain: another writer on the graph's inputs is found, the
+nodes go safe and the experiment fails naming it; domains are not shared."""
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from scara_smc.tools.ros_env import without_domain_id
+
+BIN = Path(sys.executable).parent
+ENV = without_domain_id()
+
+# well-formed commands from a node that is not the controller
+ROGUE = '''
+import sys, time, rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from scara_smc.nodes.common import stream_qos
+rclpy.init()
+node = Node('rogue_commander')
+pub = node.create_publisher(JointState, '/joint_commands', stream_qos(sys.argv[1]))
+print('ready', flush=True)
+while rclpy.ok():
+    pub.publish(JointState(name=['base_joint', 'elbow_joint'], effort=[5.0, 5.0]))
+    time.sleep(0.01)
+'''
+
+
+@pytest.mark.parametrize('time_mode', ['lock_step', 'real_time'])
+def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                             'r', '--no-report', '--set', f'time_mode={time_mode}', '--set',
+                             'path.hold_duration=20.0'], stderr=subprocess.PIPE, text=True,
+                            env=ENV)
+    rogue = None
+    try:
+        first = proc.stderr.readline()
+        domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
+        while 't =' not in proc.stderr.read(80):  # the run is under way
+            assert proc.poll() is None
+        rogue = subprocess.Popen([sys.executable, '-c', ROGUE, time_mode],
+                                 stdout=subprocess.PIPE, text=True,
+                                 env=dict(os.environ, ROS_DOMAIN_ID=domain))
+        started = time.monotonic()
+        _, rest = proc.communicate(timeout=120)
+        elapsed = time.monotonic() - started
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        if rogue is not None:
+            rogue.kill()
+            rogue.wait()
+    lines = [line for line in rest.splitlines() if line.strip() and 't =' not in line]
+    assert proc.returncode == 1, rest
+    assert 'intruder' in lines[-1] and '/rogue_commander' in lines[-1], rest
+    assert '/joint_commands' in lines[-1] and 'Traceback' not in rest
+    assert elapsed < 30  # long before the 20 s hold is over
+
+
+def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_path):
+    import rclpy
+    from graph_support import SEPARATE, GraphProcesses, parameter_file, \
+        real_time_observer_runner
+    from scara_smc.tools.observer import (
+        ExperimentObserver, experiment_streams, start_experiment, wait_until)
+    params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
+                                                  'diagnostics_period': 0.1,
+                                                  'path': {'hold_duration': 20.0}},
+                            plant={'autostart': False})
+    rclpy.init()
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False))
+    runner = real_time_observer_runner(observer)
+    graph = GraphProcesses(SEPARATE, params, tmp_path)
+    rogue = None
+    try:
+        start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
+        wait_until(lambda: observer.count('joint_commands') > 200, 30.0, lambda: 'no commands',
+                   alive=graph.check_alive)
+        rogue = subprocess.Popen([sys.executable, '-c', ROGUE, 'real_time'],
+                                 stdout=subprocess.PIPE, text=True)
+        assert rogue.stdout.readline().strip() == 'ready'
+        status = lambda: observer.latest_status('plant: loop') or {}  # noqa: E731
+        wait_until(lambda: status().get('_message', '').startswith('intruder'), 20.0,
+                   lambda: str(status()), alive=graph.check_alive)
+        assert '/rogue_commander publishes on /joint_commands' in status()['_message']
+        time.sleep(0.5)  # the controller still commands: the plant ignores every command
+        stats = status()
+        assert stats['torque_off'] == 'True' and int(stats['ignored_commands']) > 100
+        assert 'safe torque off, commands ignored' in graph.log('plant')
+    finally:
+        if rogue is not None:
+            rogue.kill()
+            rogue.wait()
+        codes = graph.stop()
+        runner.stop()
+        observer.destroy_node()
+        rclpy.try_shutdown()
+    assert codes == dict.fromkeys(SEPARATE, 0), codes  # each stopped in order, none killed
+
+
+def test_a_domain_another_run_holds_is_refused(tmp_path):
+    from scara_smc.tools.ros_env import claim_domain_id
+    held = claim_domain_id()  # held by this test session from here on
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--quiet'],
+                          capture_output=True, text=True, timeout=60,
+                          env=dict(ENV, ROS_DOMAIN_ID=str(held)))
+    assert proc.returncode == 2, proc.stderr
+    assert f'ROS_DOMAIN_ID={held} is in use' in proc.stderr
+    assert not any(tmp_path.iterdir())  # nothing started, nothing written
