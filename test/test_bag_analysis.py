@@ -34,3 +34,15 @@ def test_real_time_states_get_the_setpoint_interpolated_to_their_stamp():
 
 def test_no_setpoints_give_nan():
     assert np.isnan(at_stamps(None, _xy, [1, 2])).all()
+
+
+def test_run_problems_name_what_the_plant_and_the_controller_reported():
+    from scara_smc import parameters
+    from scara_smc.tools.bag_analysis import _run_problems
+    values = parameters.graph_values()
+    assert _run_problems(values, 2501, {}, {}) == []
+    problems = _run_problems(values, 2400, {'torque_off_periods': '7', 'missed_periods': '0'},
+                             {'gain_changes': '2', 'intruders': ''})
+    assert problems == ["2400 of the run's 2501 samples recorded",
+                        '7 periods of safe torque off (plant)',
+                        'the gains were changed 2 time(s) during the run (parameter service)']

@@ -110,11 +110,11 @@ def _usable(msg, joint_names: list[str], *fields: str) -> bool:
         len(getattr(msg, f)) == len(names) for f in fields)
 
 
-def _plant_status(diagnostics: list | None) -> dict[str, str]:
-    """Key-values of the last 'plant: loop' status in the bag, with its message as _message."""
+def _last_status(diagnostics: list | None, name: str) -> dict[str, str]:
+    """Key-values of the last status ``name`` in the bag, with its message as _message."""
     for array in reversed(diagnostics or []):
         for status in array.status:
-            if status.name == 'plant: loop':
+            if status.name == name:
                 return {kv.key: kv.value for kv in status.values} | {'_message': status.message}
     return {}
 
@@ -186,12 +186,15 @@ def read_record(bag: Path) -> ExperimentRecord:
                                 lambda m: _xy(m.vector)),
         counts={topic: len(msgs) for topic, msgs in topics.items()},
         parameters=run_parameters,
-        problems=problems + _run_problems(run_parameters, len(states),
-                                          _plant_status(topics.get('/diagnostics'))))
+        problems=problems + _run_problems(
+            run_parameters, len(states), _last_status(topics.get('/diagnostics'), 'plant: loop'),
+            _last_status(topics.get('/diagnostics'), 'controller: loop')))
 
 
-def _run_problems(run_parameters, samples: int, plant: dict[str, str]) -> list[str]:
-    """Samples missing against the parameters, and what the plant reported at the end."""
+def _run_problems(run_parameters, samples: int, plant: dict[str, str],
+                  controller: dict[str, str]) -> list[str]:
+    """Samples missing against the parameters, and what the plant and the controller
+    reported at the end (any parameter service client may change the gains)."""
     problems = []
     if run_parameters:
         expected = build.sample_count(run_parameters['plant']['period'], build.path(
@@ -206,6 +209,11 @@ def _run_problems(run_parameters, samples: int, plant: dict[str, str]) -> list[s
                 problems.append(f'{plant[key]} {what} (plant)')
         if plant.get('intruders'):
             problems.append(f"intruder: {plant['intruders']}")
+    if int(controller.get('gain_changes', 0) or 0):
+        problems.append(f"the gains were changed {controller['gain_changes']} time(s) during "
+                        'the run (parameter service)')
+    if controller.get('intruders'):
+        problems.append(f"intruder: {controller['intruders']}")
     return problems
 
 
