@@ -12,7 +12,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.rviz')),
+        ('share/' + package_name + '/urdf', glob('urdf/*.urdf')),
     ],
     install_requires=['setuptools'],
     # colcon test runs pytest only for a package that declares it (else unittest: 0 tests)
@@ -36,6 +37,7 @@ setup(
             'compare = scara_smc.tools.compare:main',
             'sweep = scara_smc.tools.sweep_cli:main',
             'bag_recover = scara_smc.tools.bag_recover:main',
+            'write_urdf = scara_smc.tools.write_urdf:main',
         ],
     },
 )

@@ -37,8 +37,20 @@ command_interface:
     JointGroupEffortController takes it.
 frame_id:
   type: string
-  nodes: [trajectory, controller]
-  description: Frame of the setpoints and of the task-space force (the arm's base).
+  nodes: [plant, trajectory, controller]
+  description: >-
+    Frame of the setpoints, of the task-space force and of the markers: the arm's base, the
+    root link of the plant's robot_description.
+marker_period_samples:
+  type: integer
+  nodes: [plant, trajectory]
+  at_least: 0
+  at_most: 100000
+  description: >-
+    Markers for viewers (visualization_msgs/MarkerArray on ~/markers, in frame_id) on every
+    n-th sample: the plant draws the arm at its encoder angles, the trajectory the desired
+    point (and the whole path once at the start); 0 for none. Not on the 1 ms loop's
+    deadline: the plant builds them after the joint state is out.
 required_subscriber:
   type: string
   nodes: [plant, trajectory, controller]
@@ -402,9 +414,10 @@ scheduling.cpu_time_limit:
   at_most: 3600.0
   description: >-
     Under fifo or rr, the CPU time one thread may use without blocking before the kernel
-    ends the process (RLIMIT_RTTIME: SIGXCPU, SIGKILL a second later); 0 for no limit. The
-    loops block every period, so only a thread spinning out of control (inside DDS, say)
-    reaches it, instead of starving every other process of its CPU.
+    ends the process (RLIMIT_RTTIME: SIGXCPU, SIGKILL a second later); 0 for no limit. A
+    guard against a thread spinning out of control (as Fast DDS's shared-memory transport
+    can after a reader dies) starving the machine; off by default, because a loop that is
+    saturated (a loaded host, every period's work near 1 ms) does not block either.
 scheduling.required:
   type: bool
   nodes: [plant, trajectory, controller, recorder]

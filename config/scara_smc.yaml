@@ -21,6 +21,7 @@
     required_subscriber: ''             # node that must be subscribed before sample 0
     evaluation_period_samples: 1        # true state, F, sigma, e on every n-th sample
     clock_period_samples: 1             # lock_step: /clock on every n-th sample
+    marker_period_samples: 40           # ~/markers on every n-th sample (25 Hz); 0: none
     arm:                                # the arm as known to the controller and the plant
       p1: 3.1877                        # kg m^2, eq. (38)
       p2: 0.1168                        # kg m^2
@@ -65,7 +66,7 @@
       cpus: auto
       lock_memory: auto
       cpu_idle: auto
-      cpu_time_limit: 1.0               # s a real-time thread may run without blocking
+      cpu_time_limit: 0.0               # s without blocking before SIGXCPU; 0: no limit
       required: false
     # trajectory
     lookahead_samples: 50               # setpoints published ahead of the clock
@@ -118,4 +119,3 @@ recorder:                               # the bag recorder of experiment and of 
       cpus: ''
       lock_memory: unlocked
       cpu_idle: default
-      cpu_time_limit: 5.0               # its threads take bursts of messages after a stall

@@ -48,6 +48,17 @@ def arm_parameters(values: Values) -> ArmParameters:
         raise _reraise(error) from None
 
 
+def robot_description(values: Values) -> str:
+    """The URDF of the arm from ``arm.*``, ``joint_names``, ``torque_limits`` and
+    ``frame_id`` (core.description)."""
+    from scara_smc.core.description import urdf
+    try:
+        return urdf(arm_parameters(values), values['joint_names'], values['torque_limits'],
+                    values['frame_id'])
+    except ValueError as error:
+        raise _reraise(error) from None
+
+
 def path(values: Values) -> StraightLinePath:
     """The straight-line path from ``path.*``, checked against the workspace of ``arm.*``."""
     try:

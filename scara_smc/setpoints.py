@@ -35,9 +35,6 @@ class SetpointBuffer:
         self._complete: dict[int, Setpoint] = {}
         self._stamps: list[int] = []  # complete stamps, ascending
 
-    def __len__(self) -> int:
-        return len(self._stamps)
-
     def add_position(self, stamp: int, position: Vec2) -> None:
         self._add(stamp, 0, position)
 

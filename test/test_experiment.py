@@ -350,3 +350,45 @@ def test_report_leaves_out_foreign_and_repeated_joint_states_and_says_so(default
     assert result['tracking_error_m'] == clean['tracking_error_m']
     assert 'Not a clean run' in (tmp_path / 'out' / 'report.md').read_text()
     shutil.rmtree(tmp_path / 'out')
+
+
+def test_the_bag_draws_the_arm_without_tf(default_run):
+    """robot_description once, the arm's markers and the desired point on every
+    marker_period_samples-th sample, the path once: what a viewer needs from the bag."""
+    from scara_smc import build
+    run_dir, _ = default_run
+    values = parameters.graph_values()
+    every = values['plant']['marker_period_samples']
+    samples = len(simulate(values).t)
+    with AnyReader([run_dir / 'bag']) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        description = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+                       if c.topic == '/robot_description']
+        arms = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+                if c.topic == '/plant/markers']
+    assert len(description) == 1
+    assert description[0].data == build.robot_description(values['plant'])
+    assert counts['/plant/markers'] == -(-samples // every)
+    assert counts['/trajectory/markers'] == -(-samples // every) + 1  # and the path, once
+    start = values['trajectory']['path.start']
+    tip = arms[0].markers[0].points[-1]
+    assert (tip.x, tip.y) == pytest.approx(start, abs=1e-4)  # at rest on the path's start
+    assert arms[0].markers[0].header.frame_id == 'base_link'
+
+
+def test_the_report_animates_the_run_and_says_what_it_cost(default_run, tmp_path):
+    from PIL import Image
+    run_dir, _ = default_run
+    result = json.loads((run_dir / 'metrics.json').read_text())
+    with Image.open(run_dir / 'animation.gif') as gif:
+        frames = gif.n_frames
+    duration = result['samples'] * 0.001
+    assert frames == pytest.approx(duration * 12, abs=2)  # real time at 12 frames/s
+    assert '](animation.gif)' in (run_dir / 'report.md').read_text()
+    assert result['report_timing']['animation_s'] > 0
+    proc = subprocess.run([str(BIN / 'report'), str(run_dir / 'bag'), '-o', str(tmp_path),
+                           '--no-animation'], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert not (tmp_path / 'animation.gif').exists()
+    assert 'animation_s' not in json.loads((tmp_path / 'metrics.json').read_text())[
+        'report_timing']

@@ -115,7 +115,8 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     # in its own order, so a chunk boundary cuts them at different places.)
     topics, run_parameters = bag_analysis.read_messages(recovered)
     for topic, messages in topics.items():
-        if topic == '/diagnostics':
+        if topic in ('/diagnostics', '/robot_description', '/plant/markers',
+                     '/trajectory/markers'):  # not per period
             continue
         stamps = [(t.sec * 1_000_000_000 + t.nanosec) for t in (
             m.clock if topic == '/clock' else m.header.stamp for m in messages)]

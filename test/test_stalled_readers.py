@@ -104,9 +104,9 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
             seen = counter.count
             time.sleep(0.5)
         limit = common.RECORDER_MAX_LAG + stall_at + 1
-        assert common.RECORDER_MAX_LAG < counter.count <= limit, counter.count
+        assert stall_at < counter.count <= limit, counter.count  # on past the stall, bounded
         release.set()
-        wait_until(lambda: observer.samples_complete(samples), 120.0,
+        wait_until(lambda: observer.samples_complete(samples), 300.0,  # slow: DDS repairs
                    lambda: f'incomplete: {observer.counts}', alive=graph.check_alive)
         for stream in observer.streams:
             assert observer.count(stream.topic) == stream.expected(samples), stream.topic

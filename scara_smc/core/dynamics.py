@@ -162,7 +162,9 @@ def _violation(ops, mode, qdd, phi, f):
 
 
 def _modes(ops, plant: PlantParameters, tau1, tau2, q1, q2, v1, v2):
-    """Friction modes (see friction_modes) for floats or arrays of arms."""
+    """Friction mode of each joint (floats or arrays of arms), see the module docstring:
+    sliding joints keep the sign of their velocity; joints at rest take the consistent mode
+    of the complementarity problem; a frictionless joint at rest slides."""
     if ops is SCALAR and v1 != 0.0 and v2 != 0.0:  # the common case of the servo loop
         return ops.sign(v1), ops.sign(v2)
     f1, f2 = plant.coulomb_friction
@@ -189,32 +191,12 @@ def _modes(ops, plant: PlantParameters, tau1, tau2, q1, q2, v1, v2):
     return chosen1, chosen2  # a residual violation only comes from rounding at a boundary
 
 
-def friction_modes(plant: PlantParameters, state: ArmState, tau: Vec2) -> tuple[int, int]:
-    """Friction mode of each joint at ``state`` under torque ``tau`` (see module docstring).
-
-    Sliding joints keep the sign of their velocity. Joints at rest take the consistent mode of
-    the complementarity problem; a frictionless joint at rest slides (its friction is zero).
-    """
-    return _modes(SCALAR, plant, tau[0], tau[1], *state.q, *state.qd)
-
-
 def _derivative(ops, plant, tau1, tau2, mode1, mode2, q1, q2, qd1, qd2):
     m = mass_matrix_from_trig(plant.arm, ops.cos(q2))
     b1, b2 = _free_torque(ops, plant, tau1, tau2, q1, q2, qd1, qd2)
     f1, f2 = plant.coulomb_friction
     qdd1, qdd2, _, _ = _accelerations(m, b1, b2, f1, f2, mode1, mode2)
     return qdd1, qdd2
-
-
-def joint_accelerations(plant: PlantParameters, state: ArmState, tau: Vec2,
-                        modes: tuple[int, int] | None = None) -> Vec2:
-    """q'' from eq. (22), q'' = M^-1 (tau + J^T F_ext - c - f), with the given friction modes.
-
-    Without ``modes`` they are decided by friction_modes().
-    """
-    if modes is None:
-        modes = friction_modes(plant, state, tau)
-    return _derivative(SCALAR, plant, tau[0], tau[1], *modes, *state.q, *state.qd)
 
 
 def _rk4(ops, plant, tau1, tau2, q1, q2, v1, v2, h):

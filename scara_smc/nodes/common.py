@@ -33,6 +33,9 @@ SLIDING_SURFACE = 'controller/sliding_surface'
 TRACKING_ERROR = 'controller/tracking_error'
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
+ROBOT_DESCRIPTION = 'robot_description'
+PLANT_MARKERS = 'plant/markers'
+TRAJECTORY_MARKERS = 'trajectory/markers'
 
 COMMAND_TOPICS = {'joint_state': JOINT_COMMANDS,
                   'float64_multi_array': EFFORT_CONTROLLER_COMMANDS}
@@ -94,6 +97,12 @@ def recorder_qos() -> QoSProfile:
 
 
 PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+# robot_description as robot_state_publisher offers it: the last message kept for late joiners
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# markers come every marker_period_samples: 100 of them outlast the lock-step recorder's
+# largest lag (RECORDER_MAX_LAG samples)
+MARKER_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -267,28 +276,17 @@ class InputGuard:
     publisher gid), so the graph is looked at instead, on a slow timer: a writer appears in
     the graph when DDS discovers it, before its first message can be taken."""
 
-    # A writer's node name reaches the graph shortly after the writer itself; one that stays
-    # without a name this long (a bare DDS writer) is an intruder too.
-    UNNAMED_GRACE = 2.0  # s
-    UNNAMED = '(a writer without a ROS node name)'
-
     def __init__(self, node: Node, expected: dict[str, set[str]]) -> None:
         self._node = node
         self.expected = expected
         self.intruders: dict[str, set[str]] = {}  # topic: node names, once seen (latched)
-        self._unnamed_since: dict[tuple, float] = {}
 
     def _publishers(self, topic: str) -> set[str]:
-        names = set()
-        for endpoint in self._node.get_publishers_info_by_topic(topic):
-            if endpoint.node_name != '_NODE_NAME_UNKNOWN_':
-                names |= endpoint_node_names([endpoint])
-                continue
-            key = (topic, bytes(endpoint.endpoint_gid))
-            since = self._unnamed_since.setdefault(key, time.monotonic())
-            if time.monotonic() - since > self.UNNAMED_GRACE:
-                names.add(self.UNNAMED)
-        return names
+        # A writer's node name reaches the graph shortly after the writer itself, and the
+        # writers of a killed process lose theirs until their lease ends: those are not
+        # judged (a bare DDS writer, with no ROS node, is therefore not caught either).
+        return endpoint_node_names(e for e in self._node.get_publishers_info_by_topic(topic)
+                                   if e.node_name != '_NODE_NAME_UNKNOWN_')
 
     def check(self) -> dict[str, set[str]]:
         """Topics with publishers that are not expected (new ones only), and latch them."""
@@ -387,12 +385,15 @@ class MatchGate:
     has matched at least as many subscriptions as the ROS graph shows on that topic and, if
     ``required_subscriber`` names a node (a recorder), until that node is among them. Once
     open, the gate stays open (later subscribers get what comes after they join).
+    ``optional`` writers (markers: a recorder may leave them out) only wait for the readers
+    the graph already shows.
     """
 
     def __init__(self, node: Node, publishers: list, required_subscriber: str = '',
-                 poll_interval: float = 0.01) -> None:
+                 poll_interval: float = 0.01, optional: list = ()) -> None:
         self._node = node
         self._publishers = publishers
+        self._optional = list(optional)
         self._required = required_subscriber
         self._poll_interval = poll_interval
         self._open = False
@@ -401,12 +402,13 @@ class MatchGate:
 
     def is_open(self) -> bool:
         if not self._open:
-            self._open = all(self._matched(p) for p in self._publishers)
+            self._open = (all(self._matched(p) for p in self._publishers)
+                          and all(self._matched(p, required=False) for p in self._optional))
         return self._open
 
-    def _matched(self, publisher) -> bool:
+    def _matched(self, publisher, required: bool = True) -> bool:
         readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
-        if self._required and self._required not in {
+        if required and self._required and self._required not in {
                 f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in readers}:
             return False
         return publisher.get_subscription_count() >= len(readers)

@@ -34,21 +34,24 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from visualization_msgs.msg import MarkerArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, UInt64
+from std_msgs.msg import Float64MultiArray, String, UInt64
 from std_srvs.srv import Trigger
 
 from scara_smc import build
 from scara_smc.core import dynamics
 from scara_smc.core.encoder import JointEncoders
 from scara_smc.nodes.common import (
-    CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK,
-    PROGRESS_QOS, RECORDER_MAX_LAG, RECORDER_PROGRESS, InputGuard, MatchGate, SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
+    CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, LATCHED_QOS,
+    MARKER_QOS, OK, PLANT_MARKERS, PROGRESS_QOS, ROBOT_DESCRIPTION, RECORDER_MAX_LAG, RECORDER_PROGRESS, InputGuard, MatchGate, SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
     apply_time_mode, declare_node_parameters, diagnostic_array, endpoint_node_names,
     graph_node_name, ordered_joint_values,
     period_ns, private, scheduling_status, steady_clock, stream_qos, to_ns, to_time)
+from scara_smc.core.description import link_points
+from scara_smc.nodes.markers import arm_markers
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock, Histogram
 
@@ -92,6 +95,13 @@ class PlantNode(Node):
         self._true_pub = self.create_publisher(JointState, private(TRUE_JOINT_STATES), qos)
         self._clock_pub = self.create_publisher(Clock, CLOCK, qos) if self._lock_step else None
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        # as robot_state_publisher offers it, so that one on a full install needs no setup
+        self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION, LATCHED_QOS)
+        self._description_pub.publish(String(data=build.robot_description(values)))
+        self._marker_pub = self.create_publisher(MarkerArray, private(PLANT_MARKERS), MARKER_QOS)
+        self._marker_every = values['marker_period_samples']
+        self._arm = build.arm_parameters(values)
+        self._frame = values['frame_id']
         interface = values['command_interface']
         if interface == 'joint_state':
             self._command_sub = self.create_subscription(
@@ -101,7 +111,8 @@ class PlantNode(Node):
                 Float64MultiArray, COMMAND_TOPICS[interface], self._on_array_command, qos)
         self.create_service(Trigger, '~/start', self._on_start_request)
         writers = [p for p in (self._state_pub, self._true_pub, self._clock_pub) if p]
-        self._gate = MatchGate(self, writers, values['required_subscriber'])
+        self._gate = MatchGate(self, writers, values['required_subscriber'],
+                               optional=[self._marker_pub])
         # lock_step: the recorder's count of joint states received, if it reports one
         self._recorded: int | None = None
         self._recorder_wait_since: float | None = None
@@ -260,6 +271,9 @@ class PlantNode(Node):
         self._out_of_step = (0, None)
         self._published_at = time.monotonic()
         self._state_pub.publish(msg)
+        if self._marker_every and index % self._marker_every == 0:
+            self._marker_pub.publish(arm_markers(link_points(self._arm, q_measured),
+                                                 self._frame, stamp))
         if self._published % self._evaluation_every == 0:
             true = self._true_msg
             true.header.stamp = stamp

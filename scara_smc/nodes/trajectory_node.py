@@ -28,13 +28,15 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build
 from scara_smc.nodes.common import (
-    CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, OK, SETPOINT_POSE,
-    SETPOINT_TWIST, InputGuard, MatchGate, apply_time_mode, declare_node_parameters,
-    diagnostic_array, graph_node_name, period_ns, scheduling_status, steady_clock,
+    CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, MARKER_QOS, OK, SETPOINT_POSE,
+    SETPOINT_TWIST, TRAJECTORY_MARKERS, InputGuard, MatchGate, apply_time_mode, declare_node_parameters,
+    diagnostic_array, graph_node_name, period_ns, private, scheduling_status, steady_clock,
     stream_qos, to_ns, to_time)
+from scara_smc.nodes.markers import desired_point_markers, path_markers
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock
 
@@ -59,6 +61,10 @@ class TrajectoryNode(Node):
         self._pose_pub = self.create_publisher(PoseStamped, SETPOINT_POSE, qos)
         self._twist_pub = self.create_publisher(TwistStamped, SETPOINT_TWIST, qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, private(TRAJECTORY_MARKERS),
+                                                 MARKER_QOS)
+        self._marker_every = values['marker_period_samples']
+        self._frame = values['frame_id']
         self._pose = PoseStamped()
         self._pose.header.frame_id = values['frame_id']
         self._pose.pose.orientation.w = 1.0
@@ -67,7 +73,7 @@ class TrajectoryNode(Node):
         self._next = 0  # next sample to publish
         self._target = -1  # last sample asked for
         self._gate = MatchGate(self, [self._pose_pub, self._twist_pub],
-                               values['required_subscriber'])
+                               values['required_subscriber'], optional=[self._marker_pub])
         self._origin_ns = 0  # stamp of sample 0, ns (real_time: the wall clock)
         self._batch = values['setpoint_batch_samples']
         self._phase_ns = round(values['setpoint_phase'] * self._period_ns)
@@ -120,6 +126,11 @@ class TrajectoryNode(Node):
             k = self._next
             setpoint = self._path.sample(build.sample_time(k, self._period))
             stamp = to_time(self._origin_ns + k * self._period_ns)
+            if self._marker_every and k == 0:
+                self._marker_pub.publish(path_markers(self._path_points(), self._frame, stamp))
+            if self._marker_every and k % self._marker_every == 0:
+                self._marker_pub.publish(desired_point_markers(setpoint.position, self._frame,
+                                                               stamp))
             self._pose.header.stamp = stamp
             self._pose.pose.position.x, self._pose.pose.position.y = setpoint.position
             self._twist.header.stamp = stamp
@@ -127,6 +138,12 @@ class TrajectoryNode(Node):
             self._pose_pub.publish(self._pose)
             self._twist_pub.publish(self._twist)
             self._next += 1
+
+    def _path_points(self) -> list:
+        """The path drawn: its position every marker period."""
+        every = self._marker_every
+        return [self._path.sample(build.sample_time(k, self._period)).position
+                for k in range(0, self._last_sample + 1, every)]
 
     def _on_clock(self, msg: Clock) -> None:
         self.publish_through(to_ns(msg.clock) // self._period_ns + self._lookahead)

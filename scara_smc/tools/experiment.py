@@ -543,6 +543,8 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument('--timeout', type=float, default=600.0,
                         help='wall-clock limit of the run once started, s (default 600)')
     parser.add_argument('--no-report', action='store_true', help='record only')
+    parser.add_argument('--no-animation', action='store_true',
+                        help='report without animation.gif (for long runs)')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
     args = parser.parse_args(argv)
 
@@ -606,7 +608,8 @@ def _main(argv: list[str] | None) -> int:
         print(f'experiment: bag in {run_dir / "bag"}')
         return 0
     from scara_smc.tools.report import summary_lines, write_report
-    result = write_report(run_dir / 'bag', run_dir, extra={'run': facts})
+    result = write_report(run_dir / 'bag', run_dir, extra={'run': facts},
+                          animation=not args.no_animation)
     print(f"experiment: {facts['samples']} samples in {facts['wall_time_s']:.2f} s "
           f"({facts['real_time_factor']:.2f}x real time)")
     for line in summary_lines(result):

@@ -20,8 +20,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, UInt64
+from std_msgs.msg import Float64MultiArray, String, UInt64
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from scara_smc.nodes import common
 
@@ -37,6 +38,7 @@ class Stream:
     publisher: str = ''
     per_period: bool = True
     every: int = 1
+    latched: bool = False  # transient local: robot_description
 
     def expected(self, samples: int) -> int:
         """Messages in a run of ``samples`` samples (samples 0, every, 2 every, ...)."""
@@ -65,9 +67,13 @@ def experiment_streams(command_interface: str, lock_step: bool,
 
 def recorded_streams(command_interface: str, lock_step: bool,
                      evaluation_every: int = 1, clock_every: int = 1) -> list[Stream]:
-    """Everything an experiment bag holds: the per-period streams and /diagnostics."""
+    """Everything an experiment bag holds: the per-period streams, /diagnostics, the robot
+    description and the markers (so that a viewer draws the arm from the bag alone)."""
     return experiment_streams(command_interface, lock_step, evaluation_every, clock_every) + [
-        Stream(common.DIAGNOSTICS, DiagnosticArray, per_period=False)]
+        Stream(common.DIAGNOSTICS, DiagnosticArray, per_period=False),
+        Stream(common.ROBOT_DESCRIPTION, String, 'plant', per_period=False, latched=True),
+        Stream(common.PLANT_MARKERS, MarkerArray, 'plant', per_period=False),
+        Stream(common.TRAJECTORY_MARKERS, MarkerArray, 'trajectory', per_period=False)]
 
 
 class GraphTimeout(RuntimeError):
@@ -99,7 +105,9 @@ class ExperimentObserver(Node):
         self._stream_subs = {
             s.topic: self.create_subscription(
                 s.type, s.topic, self._handler(s.topic),
-                qos if s.per_period else common.DIAGNOSTICS_QOS, raw=raw)
+                qos if s.per_period else common.LATCHED_QOS if s.latched
+                else common.DIAGNOSTICS_QOS if s.topic == common.DIAGNOSTICS
+                else common.MARKER_QOS, raw=raw)
             for s in streams}
         self._start_client = self.create_client(Trigger, f'{plant_name}/start')
         self._progress_pub = self.create_publisher(UInt64, f'~/{common.RECORDER_PROGRESS}',

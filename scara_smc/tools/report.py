@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from scara_smc import build
 from scara_smc.tools.bag_analysis import (
     ExperimentRecord, read_record, record_metrics, record_parameters, task_forces,
     tip_positions)
@@ -87,6 +88,61 @@ def write_figures(record: ExperimentRecord, values: dict, out: Path) -> list[Pat
     return [out / name for name in FIGURES if (out / name).exists()]
 
 
+ANIMATION = 'animation.gif'
+
+
+def write_animation(record: ExperimentRecord, values: dict, path: Path, speed: float = 1.0,
+                    fps: float = 12.0, max_frames: int = 300) -> int:
+    """An animated GIF of the run: the arm at its true (else measured) angles over the
+    desired path with the tip's trace, and the tip error against time. ``speed``: 1 is real
+    time, 0.5 half as fast; at most ``max_frames`` frames (longer runs skip more samples).
+    Returns the number of frames."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    from scara_smc.core.description import link_points
+    arm = build.arm_parameters(values['plant'])
+    q = record.q_true if record.q_true is not None and not np.isnan(record.q_true).any() \
+        else record.q_measured
+    tip = tip_positions(record, values)
+    error_mm = np.linalg.norm(record.x_desired - tip, axis=1) * 1e3
+    t = record.t
+    # simulated time per frame: speed / fps
+    step = max(1, round(speed / (fps * max(float(np.median(np.diff(t))), 1e-9))))
+    frames = list(range(0, len(t), step))[:max_frames]
+    fig, (ax_arm, ax_err) = plt.subplots(1, 2, figsize=(9.0, 4.0), dpi=80,
+                                         gridspec_kw={'width_ratios': [1.1, 1.0]})
+    reach = arm.link1_length + arm.link2_length
+    ax_arm.set(xlim=(-reach, reach), ylim=(-0.15 * reach, reach), aspect='equal',
+               xlabel='x [m]', ylabel='y [m]', title='arm (base_link)')
+    ax_arm.plot(record.x_desired[:, 0], record.x_desired[:, 1], color='0.6', linewidth=2.0,
+                label='desired path')
+    trace, = ax_arm.plot([], [], color='tab:orange', linewidth=1.0, label='tip')
+    links, = ax_arm.plot([], [], 'o-', color='tab:blue', linewidth=4.0, markersize=6)
+    ax_arm.legend(loc='lower right', fontsize=8)
+    ax_err.plot(t, error_mm, color='tab:red', linewidth=0.9)
+    ax_err.set(xlabel='time [s]', ylabel='|e| [mm]', title='tip error')
+    ax_err.grid(True, alpha=0.3)
+    cursor = ax_err.axvline(t[0], color='k', linewidth=0.8)
+    label = ax_arm.text(0.02, 0.95, '', transform=ax_arm.transAxes, fontsize=9)
+    fig.tight_layout()
+
+    def draw(i):
+        points = np.array(link_points(arm, q[i]))
+        links.set_data(points[:, 0], points[:, 1])
+        trace.set_data(tip[:i + 1, 0], tip[:i + 1, 1])
+        cursor.set_xdata([t[i], t[i]])
+        label.set_text(f't = {t[i]:.3f} s  ({speed:g}x)')
+        return links, trace, cursor, label
+
+    animation = FuncAnimation(fig, draw, frames=frames, blit=True)
+    animation.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return len(frames)
+
+
 def summary_lines(m: dict[str, Any]) -> list[str]:
     """A few lines of the metrics, in mm, N and N m."""
     tracking, cruise = m['tracking_error_m'], m['tracking_error_cruise_m']
@@ -103,9 +159,13 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
 
 
 def write_report(bag: Path, out: Path, files=(), overrides=None,
-                 extra: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Figures, metrics.json and report.md for ``bag`` in ``out``; returns the metrics."""
+                 extra: dict[str, Any] | None = None, animation: bool = True,
+                 animation_speed: float = 1.0) -> dict[str, Any]:
+    """Figures, the animation (unless ``animation`` is false), metrics.json and report.md for
+    ``bag`` in ``out``; returns the metrics (with the time each part took)."""
+    import time
     out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
     record = read_record(bag)
     values = record_parameters(record, files, overrides)
     result = record_metrics(record, values).as_dict()
@@ -114,8 +174,17 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     result['problems'] = record.problems
     result['complete'] = not record.problems
     result.update(extra or {})
-    (out / 'metrics.json').write_text(json.dumps(result, indent=2) + '\n')
+    timing = {'read_and_metrics_s': time.perf_counter() - started}
+    started = time.perf_counter()
     figures = write_figures(record, values, out)
+    timing['figures_s'] = time.perf_counter() - started
+    frames = 0
+    if animation:
+        started = time.perf_counter()
+        frames = write_animation(record, values, out / ANIMATION, animation_speed)
+        timing['animation_s'] = time.perf_counter() - started
+    result['report_timing'] = timing
+    (out / 'metrics.json').write_text(json.dumps(result, indent=2) + '\n')
     lines = [f'# Experiment report: {bag.name}', '',
              f'Bag: `{bag}` ({result["samples"]} samples, '
              f'{record.t[-1]:.3f} s). Metrics: `metrics.json`.', '']
@@ -125,8 +194,13 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
         lines += [f'- {problem}' for problem in record.problems] + ['']
     lines += [f'- {line}' for line in summary_lines(result)]
     lines += ['', '## Figures', '']
+    if frames:
+        lines += [f'![The run, animated ({animation_speed:g}x real time, {frames} frames)]'
+                  f'({ANIMATION})', '']
     for figure in figures:
         lines += [f'![{FIGURES[figure.name]}]({figure.name})', '']
+    lines += ['Report timing: ' + ', '.join(f"{k.removesuffix('_s').replace('_', ' ')} "
+                                            f'{v:.2f} s' for k, v in timing.items()), '']
     lines += ['## Messages per topic', '', '| topic | messages |', '|---|---|']
     lines += [f'| `{topic}` | {count} |' for topic, count in sorted(record.counts.items())]
     lines += ['', '## Parameters', '',
@@ -144,13 +218,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('-o', '--output', type=Path,
                         help='output folder (default: the folder holding the bag)')
     add_parameter_arguments(parser)
+    parser.add_argument('--no-animation', action='store_true',
+                        help='skip animation.gif (its cost is in metrics.json: report_timing)')
+    parser.add_argument('--animation-speed', type=float, default=1.0,
+                        help='playback speed of the animation: 1 real time (default), '
+                             '0.25 four times slower')
     args = parser.parse_args(argv)
     if not (args.bag / 'metadata.yaml').is_file():
         print(f'report: {args.bag} is not a rosbag2 folder (no metadata.yaml)', file=sys.stderr)
         return 2
     out = args.output or args.bag.resolve().parent
     try:
-        result = write_report(args.bag, out, args.params_file, dict(args.overrides))
+        result = write_report(args.bag, out, args.params_file, dict(args.overrides),
+                              animation=not args.no_animation,
+                              animation_speed=args.animation_speed)
     except (ValueError, OSError) as error:  # a bag that holds no experiment, a full disk
         print(f'report: {error}', file=sys.stderr)
         return 1
