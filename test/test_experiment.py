@@ -330,9 +330,11 @@ def test_report_leaves_out_foreign_and_repeated_joint_states_and_says_so(default
                        for c in reader.connections}
         for key, value in custom.items():
             writer.set_custom_data(key, value)
+        first = True
         for connection, time_ns, raw in reader.messages():
             writer.write(connections[connection.topic], time_ns, raw)
-            if connection.topic == '/joint_states' and time_ns == reader.start_time:
+            if connection.topic == '/joint_states' and first:  # after sample 0:
+                first = False
                 writer.write(connections[connection.topic], time_ns, raw)  # a repeat
                 msg = reader.deserialize(raw, connection.msgtype)
                 msg.name, msg.position = ['wrist_joint'], np.zeros(1)

@@ -264,8 +264,12 @@ def graph_node_name(node: Node, name: str) -> str:
 
 
 def endpoint_node_names(endpoints) -> set[str]:
-    """Fully qualified node names of graph endpoints (TopicEndpointInfo)."""
-    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints}
+    """Fully qualified node names of graph endpoints (TopicEndpointInfo), leaving out those
+    whose node is not known (yet): a writer's or reader's node name reaches the graph shortly
+    after the endpoint itself, and a killed process's endpoints lose theirs until their
+    lease ends. (A bare DDS endpoint, with no ROS node, is therefore never named.)"""
+    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints
+            if e.node_name != '_NODE_NAME_UNKNOWN_'}
 
 
 class InputGuard:
@@ -282,11 +286,7 @@ class InputGuard:
         self.intruders: dict[str, set[str]] = {}  # topic: node names, once seen (latched)
 
     def _publishers(self, topic: str) -> set[str]:
-        # A writer's node name reaches the graph shortly after the writer itself, and the
-        # writers of a killed process lose theirs until their lease ends: those are not
-        # judged (a bare DDS writer, with no ROS node, is therefore not caught either).
-        return endpoint_node_names(e for e in self._node.get_publishers_info_by_topic(topic)
-                                   if e.node_name != '_NODE_NAME_UNKNOWN_')
+        return endpoint_node_names(self._node.get_publishers_info_by_topic(topic))
 
     def check(self) -> dict[str, set[str]]:
         """Topics with publishers that are not expected (new ones only), and latch them."""
