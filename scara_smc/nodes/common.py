@@ -408,8 +408,7 @@ class MatchGate:
 
     def _matched(self, publisher, required: bool = True) -> bool:
         readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
-        if required and self._required and self._required not in {
-                f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in readers}:
+        if required and self._required and self._required not in endpoint_node_names(readers):
             return False
         return publisher.get_subscription_count() >= len(readers)
 

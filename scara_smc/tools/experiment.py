@@ -272,18 +272,14 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
 
     from scara_smc.nodes.common import CLOCK
     from scara_smc.tools.observer import (
-        ExperimentObserver, GraphTimeout, ObserverRunner, recorded_streams, start_experiment,
+        ExperimentObserver, GraphTimeout, ObserverRunner, start_experiment,
         wait_until)
     from scara_smc.tools.recorder import BagRecorder
 
     plant_values = values['plant']
     time_mode = plant_values['time_mode']
     lock_step = time_mode == 'lock_step'
-    samples = build.sample_count(plant_values['period'],
-                                 build.path(values['trajectory']).duration) + 1
-    streams = recorded_streams(plant_values['command_interface'], lock_step,
-                               plant_values['evaluation_period_samples'],
-                               plant_values['clock_period_samples'])
+    _, samples, streams = run_shape(values)
     params_file = run_dir / 'parameters.yaml'
     logs = run_dir / 'logs'
     logs.mkdir()
@@ -436,18 +432,24 @@ GRAPH_CHECK_PERIOD = 0.2
 LARGE_BAG_BYTES = 1 << 30
 
 
+def run_shape(values: dict[str, dict[str, Any]]) -> tuple[float, int, list]:
+    """The run's duration (s), its number of samples and the streams its bag holds."""
+    from scara_smc.tools.observer import recorded_streams
+    plant = values['plant']
+    duration = build.path(values['trajectory']).duration
+    streams = recorded_streams(plant['command_interface'], plant['time_mode'] == 'lock_step',
+                               plant['evaluation_period_samples'], plant['clock_period_samples'])
+    return duration, build.sample_count(plant['period'], duration) + 1, streams
+
+
 def size_check(values: dict[str, dict[str, Any]], run_dir: Path, timeout: float
                ) -> tuple[str | None, str | None]:
     """Before a run: a reason to refuse it (the bag does not fit on the disk, a real-time run
     longer than ``timeout``), and a note for a large bag or a lock-step run that --timeout
     may end."""
-    from scara_smc.tools.observer import recorded_streams
     from scara_smc.tools.recorder import estimated_bag_bytes
     plant = values['plant']
-    duration = build.path(values['trajectory']).duration
-    samples = build.sample_count(plant['period'], duration) + 1
-    streams = recorded_streams(plant['command_interface'], plant['time_mode'] == 'lock_step',
-                               plant['evaluation_period_samples'], plant['clock_period_samples'])
+    duration, samples, streams = run_shape(values)
     size = estimated_bag_bytes(streams, samples, len(plant['joint_names']))
     existing = next(p for p in (run_dir, *run_dir.parents) if p.exists())
     free = shutil.disk_usage(existing).free
