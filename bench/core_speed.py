@@ -32,7 +32,7 @@ def main() -> None:
     parser.add_argument('--repeat', type=int, default=5)
     args = parser.parse_args()
     values = parameters.graph_values()
-    law = build.control_law(values['controller'])
+    law = build.controller(values["controller"])
     plant = build.plant_parameters(values['plant'])
     start = build.initial_state(values['plant'])
     moving = ArmState(start.q, (0.8, -0.6))

@@ -483,7 +483,7 @@ control_law:
   nodes: [controller]
   choices: [chattering_free_smc, sign_smc, boundary_layer_smc, cartesian_pd, computed_torque]
   description: >-
-    The control law the controller runs (equations in scara_smc/core/control.py). Its gains
+    The control law the controller runs (equations in scara_smc/core/laws/<control_law>.py). Its gains
     are the parameters named <control_law>.*.
 nominal_configuration:
   type: double_array

@@ -7,19 +7,17 @@ ParameterError that names the parameter.
 from __future__ import annotations
 
 import math
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 from scara_smc.core.arm import (
     ArmParameters, UnreachableError, inverse_kinematics, nominal_task_inertia, with_tip_payload)
-from scara_smc.core.control import (
-    BoundaryLayerSmcGains, CartesianPd, CartesianPdGains, ChatteringFreeGains,
-    ChatteringFreeSlidingMode, ComputedTorque, ComputedTorqueGains, SignSmcGains,
-    SlidingModeControl)
 from scara_smc.core.disturbance import DelayLine, TipDisturbance
 from scara_smc.core.dynamics import ArmState, PlantParameters
-from scara_smc.core.encoder import Encoder
+from scara_smc.core.encoder import Encoder, JointEncoders
+from scara_smc.core.laws import ControlLaw, Controller, LawModel, laws
 from scara_smc.core.trajectory import StraightLinePath, check_reachable
+from scara_smc import parameters
 from scara_smc.parameters import ParameterError
 from scara_smc.realtime import (
     REAL_TIME_POLICIES, RequestError, SchedulingRequest, available_cpus, check_request,
@@ -106,6 +104,48 @@ def sample_time(k: int, period: float) -> float:
     return k * period
 
 
+@dataclass(frozen=True)
+class ExperimentSetup:
+    """The plant side of one run, built once from parameter values (experiment_setup):
+    what the plant node, the simulator and the sweep all run.
+
+    plant: the physical arm. initial_state: at rest at the initial pose. encoder: of both
+    joints. disturbance: the tip force over time. measurement_delay_samples: how late the
+    readings are handed on. path: the setpoints. period: T, s. samples: N + 1 (k = 0..N).
+    """
+
+    plant: PlantParameters
+    initial_state: ArmState
+    encoder: Encoder
+    disturbance: TipDisturbance
+    measurement_delay_samples: int
+    path: StraightLinePath
+    period: float
+    samples: int
+
+    def joint_encoders(self) -> JointEncoders:
+        """Fresh encoders whose previous counts are those of the initial pose."""
+        return JointEncoders(self.encoder, self.period, self.initial_state.q)
+
+    def delay_line(self) -> DelayLine:
+        """A fresh delay line of the measurements."""
+        return DelayLine(self.measurement_delay_samples)
+
+    def sample_time(self, k: int) -> float:
+        """Time of sample k, s."""
+        return sample_time(k, self.period)
+
+
+def experiment_setup(values: Values) -> ExperimentSetup:
+    """The run's plant side from the plant's parameter values (it declares path.* too)."""
+    line = path(values)
+    return ExperimentSetup(
+        plant=plant_parameters(values), initial_state=initial_state(values),
+        encoder=encoder(values), disturbance=tip_disturbance(values),
+        measurement_delay_samples=values['measurement_delay_samples'], path=line,
+        period=values['period'], samples=sample_count(values['period'], line.duration) + 1)
+
+
 def encoder(values: Values) -> Encoder:
     """The joint encoders from ``encoder_counts_per_revolution``."""
     return Encoder(values['encoder_counts_per_revolution'])
@@ -134,11 +174,6 @@ def tip_disturbance(values: Values) -> TipDisturbance:
         raise _reraise(error) from None
 
 
-def measurement_delay(values: Values) -> DelayLine:
-    """The delay line of the joint measurements (``measurement_delay_samples``)."""
-    return DelayLine(values['measurement_delay_samples'])
-
-
 def initial_state(values: Values) -> ArmState:
     """The arm at rest at its initial pose (``initial_pose``)."""
     if values['initial_pose'] == 'joint_positions':
@@ -158,12 +193,8 @@ def law_gains(values: Values, law: str | None = None):
     if law not in LAWS:
         raise ParameterError(f"parameter 'control_law' = {law!r}: unknown; allowed: "
                              + ', '.join(LAWS))
-    gains_type = LAWS[law][0]
-    try:
-        return gains_type(**{f.name: _gain(values[f'{law}.{f.name}'])
-                             for f in fields(gains_type)})
-    except ValueError as error:
-        raise _reraise(error) from None
+    gains_type = LAWS[law].Gains
+    return gains_type(**{f.name: _gain(values[f'{law}.{f.name}']) for f in fields(gains_type)})
 
 
 def _gain(value):
@@ -232,34 +263,30 @@ def auto_cpus(node: str) -> tuple[int, ...]:
 def check_graph(values: Mapping[str, Values]) -> None:
     """Build everything each node builds at start from ``values`` (node -> values), so that
     the cross-parameter checks fail here, naming the parameter, before any node starts."""
-    plant, trajectory, controller = values['plant'], values['trajectory'], values['controller']
-    plant_parameters(plant)
-    initial_state(plant)
-    tip_disturbance(plant)
-    measurement_delay(plant)
-    path(plant)
-    path(trajectory)
-    lookahead_samples(trajectory)
-    control_law(controller)
+    experiment_setup(values['plant'])
+    path(values['trajectory'])
+    lookahead_samples(values['trajectory'])
+    control_law(values['controller'])
     for node, node_values in values.items():
         scheduling_request(node_values, node)
 
 
-LAWS = {
-    'chattering_free_smc': (
-        ChatteringFreeGains,
-        lambda arm, mn, g, period: ChatteringFreeSlidingMode(arm, mn, g, period)),
-    'sign_smc': (SignSmcGains, lambda arm, mn, g, period: SlidingModeControl(arm, mn, g, period)),
-    'boundary_layer_smc': (
-        BoundaryLayerSmcGains, lambda arm, mn, g, period: SlidingModeControl(arm, mn, g, period)),
-    'cartesian_pd': (CartesianPdGains, lambda arm, mn, g, period: CartesianPd(arm, g)),
-    'computed_torque': (ComputedTorqueGains,
-                        lambda arm, mn, g, period: ComputedTorque(arm, g, period)),
-}
+# The laws in the order of control_law's choices (every choice is a module of core.laws).
+LAWS: dict[str, type[ControlLaw]] = {
+    name: laws()[name] for name in parameters.definitions()['control_law'].choices}
 
 
-def control_law(values: Values):
-    """The controller's law (``control_law``) with its gains from ``<law>.*``."""
-    gains = law_gains(values)
-    make = LAWS[values['control_law']][1]
-    return make(arm_parameters(values), nominal_inertia(values), gains, values['period'])
+def law_model(values: Values) -> LawModel:
+    """What the controller's law knows: ``arm.*``, Mn at ``nominal_configuration``, ``period``."""
+    return LawModel(arm_parameters(values), nominal_inertia(values), values['period'])
+
+
+def control_law(values: Values, law: str | None = None, gains=None) -> ControlLaw:
+    """``law`` (default: ``control_law``) with ``gains`` (default: from ``<law>.*``)."""
+    law = law or values['control_law']
+    return LAWS[law](law_model(values), law_gains(values, law) if gains is None else gains)
+
+
+def controller(values: Values) -> Controller:
+    """The controller's law with its state, one sample at a time."""
+    return Controller(control_law(values))

@@ -21,7 +21,6 @@ import numpy as np
 from scara_smc import build
 from scara_smc.core import dynamics, metrics
 from scara_smc.core.arm import forward_kinematics
-from scara_smc.core.encoder import JointEncoders
 
 
 @dataclass
@@ -59,24 +58,18 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     ``values`` maps 'plant', 'trajectory' and 'controller' to their parameter values, as
     scara_smc.parameters.graph_values() returns them.
     """
-    plant_values, path_values = values['plant'], values['trajectory']
-    plant = build.plant_parameters(plant_values)
-    state = build.initial_state(plant_values)
-    period = plant_values['period']
-    encoders = JointEncoders(build.encoder(plant_values), period, state.q)
-    disturbance = build.tip_disturbance(plant_values)
-    delay = build.measurement_delay(plant_values)
-    line = build.path(path_values)
-    law = build.control_law(values['controller'])
-    count = build.sample_count(path_values['period'], line.duration) + 1
+    setup = build.experiment_setup(values['plant'])
+    plant, state, count = setup.plant, setup.initial_state, setup.samples
+    encoders, delay = setup.joint_encoders(), setup.delay_line()
+    law = build.controller(values['controller'])
 
     names = ('q', 'qd', 'q_measured', 'qd_measured', 'x', 'x_desired', 'v_desired',
              'measured_error', 'sliding', 'force', 'torque', 'applied_torque')
     rows: dict[str, list] = {name: [] for name in names}
-    t = [build.sample_time(k, path_values['period']) for k in range(count)]
+    t = [setup.sample_time(k) for k in range(count)]
     for k in range(count):
         q_measured, qd_measured = delay.push(encoders.read(state.q))
-        setpoint = line.sample(t[k])
+        setpoint = setup.path.sample(t[k])
         out = law.update(q_measured, qd_measured, setpoint.position, setpoint.velocity)
         for name, value in (('q', state.q), ('qd', state.qd), ('q_measured', q_measured),
                             ('qd_measured', qd_measured),
@@ -86,8 +79,8 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
                             ('force', out.force), ('torque', out.torque)):
             rows[name].append(value)
         if k + 1 < count:
-            state, applied = dynamics.step(disturbance.acting_on(plant, t[k]), state,
-                                           out.torque, period)
+            state, applied = dynamics.step(setup.disturbance.acting_on(plant, t[k]), state,
+                                           out.torque, setup.period)
         else:
             applied = (0.0, 0.0)
         rows['applied_torque'].append(applied)

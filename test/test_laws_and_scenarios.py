@@ -34,11 +34,11 @@ def by_law():
     return {law: run(control_law=law) for law in build.LAWS}
 
 
-def test_every_law_is_bounded_and_documented():
-    assert set(TRACKING_BOUNDS) == set(build.LAWS)
-    text = Path(build.__file__).with_name('core').joinpath('control.py').read_text()
+def test_every_law_is_a_choice_bounded_and_documented():
+    from scara_smc.core import laws
+    assert set(TRACKING_BOUNDS) == set(build.LAWS) == set(laws.laws())
     for law in build.LAWS:
-        assert f'``{law}``' in text
+        assert f'``{law}``' in laws.__doc__
 
 
 @pytest.mark.parametrize('law', list(TRACKING_BOUNDS))
@@ -90,7 +90,7 @@ def test_a_scenario_changes_the_plant_and_not_the_controller():
     assert plant.arm.p1 > base.arm.p1
     assert plant.coulomb_friction[0] == 1.5 * base.coulomb_friction[0]
     law, base_law = build.control_law(heavy['controller']), build.control_law(nominal['controller'])
-    assert law.nominal_inertia == base_law.nominal_inertia
+    assert law.model.nominal_inertia == base_law.model.nominal_inertia
     assert not np.array_equal(simulate(heavy).q, simulate(nominal).q)
 
 

@@ -12,17 +12,19 @@ from hypothesis.extra.numpy import arrays
 
 from scara_smc import parameters
 from scara_smc.simulate import experiment_metrics, simulate
-from scara_smc.sweep import SWEPT_LAWS, pareto_front, sweep
+from scara_smc import build
+from scara_smc.sweep import pareto_front, sweep
 
 BIN = Path(sys.executable).parent
 
 
-@pytest.mark.parametrize('law', SWEPT_LAWS)
+@pytest.mark.parametrize('law', list(build.LAWS))
 def test_a_swept_run_is_the_simulators_run(law):
     values = parameters.graph_values(overrides={'control_law': law})
     reference = experiment_metrics(simulate(values))
     other = {'chattering_free_smc': 'update_gain', 'sign_smc': 'switching_gain',
-             'boundary_layer_smc': 'switching_gain'}[law]
+             'boundary_layer_smc': 'switching_gain', 'cartesian_pd': 'stiffness',
+             'computed_torque': 'damping'}[law]
     base = np.array(values['controller'][f'{law}.{other}'])
     result = sweep(values, law, {other: np.vstack([base, 2 * base, base])})
     assert result.rms_error[0] == pytest.approx(reference.tracking.rms, rel=1e-9)

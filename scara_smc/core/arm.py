@@ -150,15 +150,24 @@ def jacobian(arm: ArmParameters, q: Vec2) -> Mat2:
     return jacobian_from_trig(arm, *joint_trig(q))
 
 
-def jacobian_rate_times_velocity(arm: ArmParameters, q: Vec2, qd: Vec2) -> Vec2:
+def jacobian_rate_times_velocity_from_trig(arm: ArmParameters, c1, s1, c12, s12, qd1, qd2):
     """J'(q, q') q', the velocity-product part of the tip acceleration x'' = J q'' + J' q', m/s^2::
 
         J' q' = -[L1 c1 q1'^2 + L2 c12 (q1' + q2')^2,  L1 s1 q1'^2 + L2 s12 (q1' + q2')^2]
     """
-    c1, s1, c12, s12 = joint_trig(q)
-    w1, w12 = qd[0] * qd[0], (qd[0] + qd[1]) ** 2
+    w1, w12 = qd1 * qd1, (qd1 + qd2) * (qd1 + qd2)
     a, b = arm.link1_length, arm.link2_length
     return (-(a * c1 * w1 + b * c12 * w12), -(a * s1 * w1 + b * s12 * w12))
+
+
+def jacobian_rate_times_velocity(arm: ArmParameters, q: Vec2, qd: Vec2) -> Vec2:
+    """J'(q, q') q' (jacobian_rate_times_velocity_from_trig), m/s^2."""
+    return jacobian_rate_times_velocity_from_trig(arm, *joint_trig(q), qd[0], qd[1])
+
+
+def elbow_trig(c1, s1, c12, s12):
+    """(cos q2, sin q2) from the terms of joint_trig: q2 = (q1 + q2) - q1."""
+    return c12 * c1 + s12 * s1, s12 * c1 - c12 * s1
 
 
 def tip_velocity(jac: Mat2, qd: Vec2) -> Vec2:
@@ -221,14 +230,20 @@ def transpose2(a: Mat2) -> Mat2:
 
 # --- task space --------------------------------------------------------------------------
 
-def task_space_inertia(arm: ArmParameters, q: Vec2) -> Mat2:
-    """Task-space inertia Lambda = J^-T M J^-1 of eqs. (24)-(25), kg.
+def task_space_inertia_from_trig(arm: ArmParameters, c1, s1, c12, s12):
+    """Task-space inertia Lambda = J^-T M J^-1 of eqs. (24)-(25), kg; arithmetic only.
 
     Lambda is the inverse of the input gain B2 = J M^-1 J^T of eq. (49); it is singular where
     J is (q2 = 0 or pi).
     """
-    jac_inv = inverse2(jacobian(arm, q))
-    return matmul2(transpose2(jac_inv), matmul2(mass_matrix(arm, q), jac_inv))
+    jac_inv = inverse2(jacobian_from_trig(arm, c1, s1, c12, s12))
+    cos_q2 = elbow_trig(c1, s1, c12, s12)[0]
+    return matmul2(transpose2(jac_inv), matmul2(mass_matrix_from_trig(arm, cos_q2), jac_inv))
+
+
+def task_space_inertia(arm: ArmParameters, q: Vec2) -> Mat2:
+    """Lambda(q) of eqs. (24)-(25) (task_space_inertia_from_trig), kg."""
+    return task_space_inertia_from_trig(arm, *joint_trig(q))
 
 
 def nominal_task_inertia(arm: ArmParameters, nominal_configuration: Vec2) -> Vec2:

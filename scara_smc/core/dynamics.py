@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scara_smc.core.arithmetic import ARRAY, SCALAR
 from scara_smc.core.arm import (
     ArmParameters, Vec2, coriolis_centrifugal_from_trig, jacobian_from_trig, joint_torque,
     mass_matrix_from_trig)
@@ -78,43 +79,6 @@ def saturate(torque: Vec2, limits: Vec2) -> Vec2:
             min(max(torque[1], -limits[1]), limits[1]))
 
 
-class _ScalarOps:
-    """Plain-float operations (the 1 ms servo loop: one arm, no numpy overhead)."""
-
-    cos = staticmethod(math.cos)
-    sin = staticmethod(math.sin)
-    abs = staticmethod(abs)
-    any = staticmethod(bool)
-
-    @staticmethod
-    def where(condition, a, b):
-        return a if condition else b
-
-    @staticmethod
-    def sign(x):
-        return SLIDE_POSITIVE if x > 0.0 else SLIDE_NEGATIVE if x < 0.0 else STICK
-
-    @staticmethod
-    def maximum(a, b):
-        return a if a > b else b
-
-
-class _ArrayOps:
-    """Element-wise numpy operations (many arms stepped together, one per array element)."""
-
-    cos = staticmethod(np.cos)
-    sin = staticmethod(np.sin)
-    abs = staticmethod(np.abs)
-    any = staticmethod(np.any)
-    where = staticmethod(np.where)
-    maximum = staticmethod(np.maximum)
-
-    @staticmethod
-    def sign(x):
-        return np.sign(x).astype(np.int8)
-
-
-SCALAR, ARRAY = _ScalarOps(), _ArrayOps()
 
 
 def _free_torque(ops, plant: PlantParameters, tau1, tau2, q1, q2, qd1, qd2):

@@ -48,7 +48,7 @@ class ControllerNode(Node):
         super().__init__(self.default_name, **kwargs)
         values = declare_node_parameters(self, 'controller')
         self._values = values
-        self._law = build.control_law(values)
+        self._law = build.controller(values)
         self._gain_prefix = values['control_law'] + '.'
         self._joint_names = list(values['joint_names'])
         self._lock_step = values['time_mode'] == 'lock_step'

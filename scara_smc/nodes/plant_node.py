@@ -43,7 +43,6 @@ from std_srvs.srv import Trigger
 
 from scara_smc import build
 from scara_smc.core import dynamics
-from scara_smc.core.encoder import JointEncoders
 from scara_smc.nodes.common import (
     CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, LATCHED_QOS,
     MARKER_QOS, OK, PLANT_MARKERS, PROGRESS_QOS, ROBOT_DESCRIPTION, RECORDER_MAX_LAG, RECORDER_PROGRESS, InputGuard, MatchGate, SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
@@ -68,14 +67,14 @@ class PlantNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(self.default_name, **kwargs)
         values = declare_node_parameters(self, 'plant')
-        self._plant = build.plant_parameters(values)
-        self._state = build.initial_state(values)
-        self._period = values['period']
+        setup = build.experiment_setup(values)
+        self._plant, self._state = setup.plant, setup.initial_state
+        self._period = setup.period
         self._period_ns = period_ns(self._period)
-        self._last_sample = build.sample_count(self._period, build.path(values).duration)
-        self._encoders = JointEncoders(build.encoder(values), self._period, self._state.q)
-        self._disturbance = build.tip_disturbance(values)
-        self._delay = build.measurement_delay(values)
+        self._last_sample = setup.samples - 1
+        self._encoders = setup.joint_encoders()
+        self._disturbance = setup.disturbance
+        self._delay = setup.delay_line()
         self._joint_names = list(values['joint_names'])
         self._lock_step = values['time_mode'] == 'lock_step'
         self._timeout = values['lock_step_timeout']
@@ -100,7 +99,7 @@ class PlantNode(Node):
         self._description_pub.publish(String(data=build.robot_description(values)))
         self._marker_pub = self.create_publisher(MarkerArray, private(PLANT_MARKERS), MARKER_QOS)
         self._marker_every = values['marker_period_samples']
-        self._arm = build.arm_parameters(values)
+        self._arm = setup.plant.arm  # its geometry, for the markers
         self._frame = values['frame_id']
         interface = values['command_interface']
         if interface == 'joint_state':

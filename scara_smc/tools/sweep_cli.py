@@ -1,9 +1,9 @@
 """``sweep``: tracking error against chattering over a grid of gains, with the Pareto front.
 
 ROS-free: every run of the grid is stepped together in numpy arrays (scara_smc.sweep). The
-grid multiplies the configured gains (both axes alike) by the given factors:
-chattering_free_smc sweeps c, d and k; sign_smc sweeps eta; boundary_layer_smc eta and phi.
-Factor 1 everywhere is the configured (for chattering_free_smc: the paper's) gain set.
+grid multiplies the configured gains of any law (both axes alike) by the given factors; by
+default every gain but force_limit is swept (chattering_free_smc: c, d and k), --gains names
+others. Factor 1 everywhere is the configured (for chattering_free_smc: the paper's) gain set.
 
 Writes sweep.csv (one row per run) and pareto.png (RMS error against torque variation, the
 non-dominated runs joined, the configured gains marked) into --output.
@@ -20,14 +20,29 @@ from pathlib import Path
 import numpy as np
 
 from scara_smc import build, parameters
-from scara_smc.sweep import SWEPT_LAWS, pareto_front, sweep
+from scara_smc.sweep import pareto_front, sweep
 from scara_smc.tools.cli import add_parameter_arguments
 
-SWEPT_GAINS = {
-    'chattering_free_smc': ('sliding_slope', 'lyapunov_rate', 'update_gain'),
-    'sign_smc': ('switching_gain',),
-    'boundary_layer_smc': ('switching_gain', 'boundary_layer'),
-}
+# not swept unless asked for: the bound of the force, not a gain of the law's dynamics
+UNSWEPT_BY_DEFAULT = ('force_limit',)
+
+
+def swept_gains(base, requested: str | None) -> tuple[str, ...]:
+    """The gains of ``base`` to sweep: the comma list ``requested`` or every gain but
+    UNSWEPT_BY_DEFAULT; ValueError naming an unknown one."""
+    known = [f for f in base.__dataclass_fields__]
+    if not requested:
+        return tuple(name for name in known if name not in UNSWEPT_BY_DEFAULT)
+    names = tuple(name.strip() for name in requested.split(','))
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"--gains: {', '.join(unknown)} not a gain of this law; its gains: "
+                         + ', '.join(known))
+    return names
+
+
+def _columns(name: str, value) -> list[str]:
+    return [f'{name}_{axis}' for axis in 'xy'] if np.ndim(value) else [name]
 
 
 def factors(text: str) -> np.ndarray:
@@ -41,7 +56,9 @@ def factors(text: str) -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='sweep', description=__doc__.split('\n\n')[0])
     add_parameter_arguments(parser)
-    parser.add_argument('--law', choices=SWEPT_LAWS, default='chattering_free_smc')
+    parser.add_argument('--law', choices=list(build.LAWS), default='chattering_free_smc')
+    parser.add_argument('--gains', help='comma list of the gains to sweep (default: all but '
+                                         + ', '.join(UNSWEPT_BY_DEFAULT) + ')')
     parser.add_argument('--factors', default='0.3:3:10', type=factors,
                         help="factors of each swept gain: 'low:high:count' (log-spaced) or "
                              "a comma list (default 0.3:3:10; with three gains, 1000 runs)")
@@ -52,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         values = parameters.graph_values(args.params_file, overrides)
         base = build.law_gains(values['controller'], args.law)
-    except parameters.ParameterError as error:
+        names = swept_gains(base, args.gains)
+    except ValueError as error:
         print(f'sweep: {error}', file=sys.stderr)
         return 2
     try:  # before the runs, not after them
@@ -60,10 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as error:
         print(f'sweep: cannot write {args.output}: {error.strerror or error}', file=sys.stderr)
         return 2
-    names = SWEPT_GAINS[args.law]
     grid = np.array(list(itertools.product(args.factors, repeat=len(names))))
     grid = np.vstack([np.ones(len(names)), grid])  # row 0: the configured gains
-    gains = {name: grid[:, [i]] * np.array(getattr(base, name)) for i, name in enumerate(names)}
+    gains = {name: np.multiply.outer(grid[:, i], np.array(getattr(base, name)))
+             for i, name in enumerate(names)}
 
     from tqdm import tqdm
     bar = tqdm(total=None, unit='sample', disable=args.no_progress, file=sys.stderr,
@@ -85,10 +103,10 @@ def main(argv: list[str] | None = None) -> int:
     args.output.mkdir(parents=True, exist_ok=True)
     with open(args.output / 'sweep.csv', 'w', newline='') as stream:
         writer = csv.writer(stream)
-        writer.writerow([f'{n}_{axis}' for n in names for axis in 'xy']
+        writer.writerow([c for n in names for c in _columns(n, getattr(base, n))]
                         + ['rms_error_m', 'max_error_m', 'torque_variation_Nm_per_s', 'pareto'])
         for i in range(len(grid)):
-            writer.writerow([v for n in names for v in gains[n][i]]
+            writer.writerow([v for n in names for v in np.atleast_1d(gains[n][i])]
                             + [result.rms_error[i], result.max_error[i],
                                result.torque_variation[i], int(front[i])])
     write_figure(args.output / 'pareto.png', costs, front, finite, args.law)

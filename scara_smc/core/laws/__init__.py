@@ -1,0 +1,97 @@
+"""Cartesian-space control laws: the paper's chattering-free sliding-mode law and baselines.
+
+All laws read what the DSP read: quantised joint angles and encoder-differenced joint
+velocities, plus the desired tip position and velocity. They return the task-space force F
+(saturated per axis at ``force_limit``) and the joint torques tau = J(q)^T F (eq. 26).
+
+==========================  =============================================================
+``chattering_free_smc``     F(k) = sat[F(k-1) + Mn K (D sigma + sigma')]     (eqs. 17, 56-59)
+``sign_smc``                F = Mn (x_d'' + G1 e') + eta sign(sigma)          (Slotine-Sastry)
+``boundary_layer_smc``      F = Mn (x_d'' + G1 e') + eta sat(sigma / phi)     (Slotine 1984)
+``cartesian_pd``            F = Kp e + Kd e'
+``computed_torque``         F = L(q) (x_d'' + Kd e' + Kp e) + L(q) (J M^-1 c - J' q')
+==========================  =============================================================
+
+sigma = G1 e + e' (eq. 53) throughout; Mn is the diagonal nominal inertia of eq. (57); x_d''
+is the backward difference of the velocity reference (zero at the first sample).
+
+Each law is a module of this package that sets ``LAW`` to a class of the ControlLaw shape:
+its ``Gains`` dataclass (the fields are the names of its parameters), one constructor
+signature, and its state kept outside it, as in python-control's ``update(t, x, u, params)``
+systems. ``step`` is arithmetic on its inputs, so one law's code serves the servo loop
+(floats, SCALAR) and a sweep of many runs at once (arrays, ARRAY). A new law is its module
+plus its parameter definitions and values; nothing here lists the laws.
+"""
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from functools import lru_cache
+from typing import Any, ClassVar, Protocol
+
+from scara_smc.core.arithmetic import SCALAR
+from scara_smc.core.arm import Vec2, joint_trig
+from scara_smc.core.laws.terms import ControlOutput, LawInputs, LawModel
+
+__all__ = ['ControlLaw', 'ControlOutput', 'Controller', 'LawInputs', 'LawModel', 'laws']
+
+
+class ControlLaw(Protocol):
+    """What every law is: built from the model and its gains, stepped with explicit state."""
+
+    Gains: ClassVar[type]
+    model: LawModel
+    gains: Any
+
+    def __init__(self, model: LawModel, gains: Any) -> None: ...
+
+    def initial_state(self) -> Any:
+        """The state before the first sample."""
+
+    def step(self, state: Any, inputs: LawInputs, ops=SCALAR) -> tuple[ControlOutput, Any]:
+        """One sample: the output and the next state (``ops``: SCALAR or ARRAY)."""
+
+
+@lru_cache(maxsize=None)
+def laws() -> dict[str, type[ControlLaw]]:
+    """Every law of this package by name (its module's name), in alphabetical order."""
+    found = {}
+    for module in pkgutil.iter_modules(__path__):
+        law = getattr(importlib.import_module(f'{__name__}.{module.name}'), 'LAW', None)
+        if law is not None:
+            found[module.name] = law
+    return dict(sorted(found.items()))
+
+
+class Controller:
+    """A law with its state, one sample at a time on floats (the controller node and the
+    simulator). Setting ``gains`` takes effect at the next sample; the state is kept."""
+
+    def __init__(self, law: ControlLaw) -> None:
+        self.law = law
+        self.reset()
+
+    @property
+    def model(self) -> LawModel:
+        return self.law.model
+
+    @property
+    def gains(self):
+        return self.law.gains
+
+    @gains.setter
+    def gains(self, gains) -> None:
+        self.law.gains = gains
+
+    def reset(self) -> None:
+        """Forget the law's state (start of an experiment)."""
+        self._state = self.law.initial_state()
+
+    def update(self, q: Vec2, qd: Vec2, desired_position: Vec2, desired_velocity: Vec2,
+               elapsed: float | None = None) -> ControlOutput:
+        """One sample from measured joints q (rad), qd (rad/s) and the setpoint; ``elapsed``
+        is the time since the previous sample (s, the T of eq. 59), by default the period."""
+        inputs = LawInputs(joint_trig(q), qd, desired_position, desired_velocity,
+                           self.law.model.period if elapsed is None else elapsed)
+        out, self._state = self.law.step(self._state, inputs)
+        return out

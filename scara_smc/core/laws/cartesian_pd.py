@@ -1,0 +1,42 @@
+"""Cartesian PD: F = Kp e + Kd e' (a spring and damper pulling the tip to the setpoint)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from scara_smc.core.arithmetic import SCALAR
+from scara_smc.core.arm import Vec2
+from scara_smc.core.laws.terms import (
+    ControlOutput, LawInputs, LawModel, clamp_force, output, tracking_state)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """stiffness: Kp per axis (N/m); damping: Kd per axis (N s/m); force_limit (N)."""
+
+    stiffness: Vec2
+    damping: Vec2
+    force_limit: Vec2
+
+
+class CartesianPd:
+    """The law of the module docstring; it has no state."""
+
+    Gains = Gains
+
+    def __init__(self, model: LawModel, gains: Gains) -> None:
+        self.model = model
+        self.gains = gains
+
+    def initial_state(self) -> None:
+        return None
+
+    def step(self, state: None, inputs: LawInputs, ops=SCALAR) -> tuple[ControlOutput, None]:
+        g = self.gains
+        track = tracking_state(self.model.arm, inputs)
+        e, ed = track.error, track.error_rate
+        force = clamp_force(ops, (g.stiffness[0] * e[0] + g.damping[0] * ed[0],
+                                  g.stiffness[1] * e[1] + g.damping[1] * ed[1]), g.force_limit)
+        return output(track, (0.0, 0.0), force), None
+
+
+LAW = CartesianPd

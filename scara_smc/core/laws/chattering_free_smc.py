@@ -1,0 +1,81 @@
+"""The paper's chattering-free sliding-mode law, eqs. (17) and (56)-(59)::
+
+    sigma(k)  = G1 e(k) + e'(k)
+    sigma'(k) = (sigma(k) - sigma(k-1)) / T
+    F(k)      = sat[ F(k-1) + Mn K (D sigma(k) + sigma'(k)) ]
+    tau(k)    = J(q(k))^T F(k)
+
+F(k-1) is the stored *saturated* force, which is the anti-windup. The only model it uses is
+the diagonal nominal task inertia Mn (arm.nominal_task_inertia). At the first sample
+sigma(k-1) is taken equal to sigma(k) (no derivative kick) and F(k-1) = 0.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from scara_smc.core.arithmetic import SCALAR
+from scara_smc.core.arm import Vec2
+from scara_smc.core.laws.terms import (
+    ControlOutput, LawInputs, LawModel, clamp_force, output, sliding_surface, tracking_state)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of the chattering-free law (paper eq. 60 gives c, d, k).
+
+    sliding_slope: (c11, c22) slopes of the sliding lines, 1/s.
+    lyapunov_rate: (d11, d22) diagonal of D in V' = -sigma^T D sigma, 1/s.
+    update_gain: (k11, k22) diagonal of the tuning gain K, dimensionless.
+    force_limit: bound of the saturation sat[.] on each axis of F, N.
+    """
+
+    sliding_slope: Vec2
+    lyapunov_rate: Vec2
+    update_gain: Vec2
+    force_limit: Vec2
+
+
+@dataclass(frozen=True)
+class State:
+    """F(k-1), N (saturated), and sigma(k-1), m/s (None before the first sample)."""
+
+    force: Vec2
+    sliding: Vec2 | None
+
+
+def force_update(previous_force, sigma, previous_sigma, nominal_inertia, update_gain,
+                 lyapunov_rate, interval):
+    """F(k) of eq. (17) before sat[.], per axis i::
+
+        F_i(k-1) + Mn_i K_i (D_i sigma_i(k) + (sigma_i(k) - sigma_i(k-1)) / T)
+    """
+    f, mn, k, d, s, s0 = (previous_force, nominal_inertia, update_gain, lyapunov_rate, sigma,
+                          previous_sigma)
+    return (f[0] + mn[0] * k[0] * (d[0] * s[0] + (s[0] - s0[0]) / interval),
+            f[1] + mn[1] * k[1] * (d[1] * s[1] + (s[1] - s0[1]) / interval))
+
+
+class ChatteringFreeSmc:
+    """The law of the module docstring."""
+
+    Gains = Gains
+
+    def __init__(self, model: LawModel, gains: Gains) -> None:
+        self.model = model
+        self.gains = gains
+
+    def initial_state(self) -> State:
+        return State((0.0, 0.0), None)
+
+    def step(self, state: State, inputs: LawInputs, ops=SCALAR) -> tuple[ControlOutput, State]:
+        g = self.gains
+        track = tracking_state(self.model.arm, inputs)
+        sigma = sliding_surface(g.sliding_slope, track.error, track.error_rate)
+        previous = sigma if state.sliding is None else state.sliding
+        force = clamp_force(ops, force_update(
+            state.force, sigma, previous, self.model.nominal_inertia, g.update_gain,
+            g.lyapunov_rate, inputs.interval), g.force_limit)
+        return output(track, sigma, force), State(force, sigma)
+
+
+LAW = ChatteringFreeSmc
