@@ -56,6 +56,7 @@ def main() -> None:
     print(f'simulate {duration:g} s experiment: {sim_s:.3f} s = {duration / sim_s:5.1f}x real time '
           '(target >= 20)')
     import numpy as np
+
     from scara_smc.sweep import sweep
     runs = 1000
     gains = np.linspace(0.5, 2.0, runs)[:, None] * np.array(law.gains.update_gain)

@@ -71,7 +71,7 @@ def draw(path: Path, figures: dict[str, tuple[float, float]], floor: dict[str, f
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
     width = 0.38
-    for i, (title, (separate, composed)) in enumerate(figures.items()):
+    for i, (separate, composed) in enumerate(figures.values()):
         for offset, value, color, label in ((-width / 2, separate, 'tab:blue', '3 processes'),
                                             (width / 2, composed, 'tab:orange', 'composed')):
             ax.bar(i + offset, value, width, color=color, label=label if i == 0 else None)

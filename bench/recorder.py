@@ -19,10 +19,9 @@ from pathlib import Path
 import benchlib
 import rclpy
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
-
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from scara_smc.tools.observer import ExperimentObserver, ObserverRunner, Stream
 from scara_smc.tools.recorder import BagRecorder

@@ -1,35 +1,45 @@
-# Definitions of every scara_smc parameter, declared once: type, unit, allowed values, which
-# nodes declare it and whether it may change while the node runs. The values themselves live
-# in scara_smc.yaml. Each node builds its ROS ParameterDescriptors and its validation from
-# this file, and so does the ROS-free simulator.
-#
-# Keys: type (double | integer | bool | string | double_array | string_array), nodes,
-# description, unit, length (arrays), greater_than / at_least / at_most (scalars and array
-# elements), choices (strings), tunable (may be set at runtime; default false).
+# Definitions of every scara_smc parameter, declared once, in generate_parameter_library's
+# terms: type (double, int, bool, string, double_array, int_array, string_array), description,
+# read_only (false: may be set while the node runs) and validation with that library's
+# validators (gt<>, gt_eq<>, lt_eq<>, bounds<>, fixed_size<>, element_bounds<>,
+# lower_element_bounds<>, upper_element_bounds<>, one_of<>) plus one of this package,
+# scara_smc::element_gt (every element > its argument). Nested keys are the dotted names.
+# Two keys are this package's own: nodes (which nodes declare the parameter) and unit.
+# The values live in scara_smc.yaml. Rules that tie several parameters together are small
+# functions in scara_smc/rules.py. Each node builds its ROS ParameterDescriptors and its
+# checks from this file, and so do the ROS-free tools.
 
 joint_names:
   type: string_array
   nodes: [plant, controller]
-  length: 2
+  read_only: true
+  validation:
+    fixed_size<>: [2]
   description: Names of the base and elbow joints, in that order.
 period:
   type: double
   nodes: [plant, trajectory, controller]
   unit: s
-  greater_than: 0.0
-  at_most: 0.1
+  read_only: true
+  validation:
+    gt<>: [0.0]
+    lt_eq<>: [0.1]
   description: Servo sample period T.
 time_mode:
   type: string
   nodes: [plant, trajectory, controller, recorder]
-  choices: [lock_step, real_time]
+  read_only: true
+  validation:
+    one_of<>: [[lock_step, real_time]]
   description: >-
-    lock_step: the plant publishes simulated time on /clock and advances a period only when
-    the command answering the last state has arrived. real_time: wall-clock periods.
+    lock_step: the plant publishes simulated time on /clock and advances a period only when the
+    command answering the last state has arrived. real_time: wall-clock periods.
 command_interface:
   type: string
   nodes: [plant, controller]
-  choices: [joint_state, float64_multi_array]
+  read_only: true
+  validation:
+    one_of<>: [[joint_state, float64_multi_array]]
   description: >-
     joint_state: sensor_msgs/JointState with names and effort on joint_commands, stamped with
     the state it answers. float64_multi_array: std_msgs/Float64MultiArray on
@@ -38,273 +48,325 @@ command_interface:
 frame_id:
   type: string
   nodes: [plant, trajectory, controller]
+  read_only: true
   description: >-
-    Frame of the setpoints, of the task-space force and of the markers: the arm's base, the
-    root link of the plant's robot_description.
+    Frame of the setpoints, of the task-space force and of the markers: the arm's base, the root
+    link of the plant's robot_description.
 marker_period_samples:
-  type: integer
+  type: int
   nodes: [plant, trajectory]
-  at_least: 0
-  at_most: 100000
+  read_only: true
+  validation:
+    bounds<>: [0, 100000]
   description: >-
-    Markers for viewers (visualization_msgs/MarkerArray on ~/markers, in frame_id) on every
-    n-th sample: the plant draws the arm at its encoder angles, the trajectory the desired
-    point (and the whole path once at the start); 0 for none. Not on the 1 ms loop's
-    deadline: the plant builds them after the joint state is out.
+    Markers for viewers (visualization_msgs/MarkerArray on ~/markers, in frame_id) on every n-th
+    sample: the plant draws the arm at its encoder angles, the trajectory the desired point (and
+    the whole path once at the start); 0 for none. Not on the 1 ms loop's deadline: the plant
+    builds them after the joint state is out.
 required_subscriber:
   type: string
   nodes: [plant, trajectory, controller]
+  read_only: true
   description: >-
     Fully qualified name of a node (a recorder) that must have subscribed to every per-period
     topic a node publishes before that node sends its first sample; empty for none. The
-    experiment tool sets it to its own recorder so that the bag misses no first sample; with
-    the standalone recorder, give /scara_smc_recorder. In lock-step the plant also waits
-    while that recorder reports (on <name>/progress) that it has fallen behind.
-graph_nodes.plant:
-  type: string
-  nodes: [plant, trajectory, controller]
-  description: >-
-    The plant's node name, relative to each node's namespace or absolute: the only node
-    whose joint states and /clock the others act on. Any other publisher there is an
-    intruder: the nodes go safe, say so on /diagnostics, and experiment fails the run.
-graph_nodes.trajectory:
-  type: string
-  nodes: [plant, trajectory, controller]
-  description: The trajectory generator's node name, the only publisher of setpoints.
-graph_nodes.controller:
-  type: string
-  nodes: [plant, trajectory, controller]
-  description: The controller's node name, the only publisher of commands.
+    experiment tool sets it to its own recorder so that the bag misses no first sample; with the
+    standalone recorder, give /scara_smc_recorder. In lock-step the plant also waits while that
+    recorder reports (on <name>/progress) that it has fallen behind.
+
+graph_nodes:
+  plant:
+    type: string
+    nodes: [plant, trajectory, controller]
+    read_only: true
+    description: >-
+      The plant's node name, relative to each node's namespace or absolute: the only node whose
+      joint states and /clock the others act on. Any other publisher there is an intruder: the
+      nodes go safe, say so on /diagnostics, and experiment fails the run.
+  trajectory:
+    type: string
+    nodes: [plant, trajectory, controller]
+    read_only: true
+    description: The trajectory generator's node name, the only publisher of setpoints.
+  controller:
+    type: string
+    nodes: [plant, trajectory, controller]
+    read_only: true
+    description: The controller's node name, the only publisher of commands.
 graph_check_period:
   type: double
   nodes: [plant, trajectory, controller]
   unit: s
-  greater_than: 0.0
-  at_most: 10.0
+  read_only: true
+  validation:
+    gt<>: [0.0]
+    lt_eq<>: [10.0]
   description: >-
     Wall-clock interval at which each node looks for unexpected publishers on its inputs.
 diagnostics_period:
   type: double
   nodes: [plant, trajectory, controller]
   unit: s
-  greater_than: 0.0
-  at_most: 3600.0
+  read_only: true
+  validation:
+    gt<>: [0.0]
+    lt_eq<>: [3600.0]
   description: Wall-clock interval between loop statistics on /diagnostics.
-
 evaluation_period_samples:
-  type: integer
+  type: int
   nodes: [plant, controller]
   unit: samples
-  at_least: 1
-  at_most: 1000
-  description: >
-    plant/true_joint_states and the controller's force, sliding_surface and tracking_error
-    are published on every n-th sample (1 = every sample). The loop itself (joint_states,
-    setpoints, commands) is never thinned; report then takes the tip from the encoders and
-    F from the commands (tau = J^T F), and a period costs four publications fewer.
-
-arm.p1:
-  type: double
-  nodes: [plant, controller]
-  unit: kg m^2
-  greater_than: 0.0
-  at_most: 1000.0
-  description: Inertia parameter p1 of M(q), eq. (38).
-arm.p2:
-  type: double
-  nodes: [plant, controller]
-  unit: kg m^2
-  greater_than: 0.0
-  at_most: 1000.0
-  description: Inertia parameter p2 of M(q), eq. (38).
-arm.p3:
-  type: double
-  nodes: [plant, controller]
-  unit: kg m^2
-  at_least: 0.0
-  at_most: 1000.0
-  description: Inertia parameter p3 of M(q), eq. (38).
-arm.link1_length:
-  type: double
-  nodes: [plant, trajectory, controller]
-  unit: m
-  greater_than: 0.0
-  at_most: 10.0
-  description: Length L1 of link 1 (base to elbow).
-arm.link2_length:
-  type: double
-  nodes: [plant, trajectory, controller]
-  unit: m
-  greater_than: 0.0
-  at_most: 10.0
-  description: Length L2 of link 2 (elbow to tip).
-
-path.start:
-  type: double_array
-  nodes: [plant, trajectory, controller]
-  length: 2
-  unit: m
-  at_least: -20.0
-  at_most: 20.0
-  description: Start point (x, y) of the straight-line path in base_link.
-path.end:
-  type: double_array
-  nodes: [plant, trajectory, controller]
-  length: 2
-  unit: m
-  at_least: -20.0
-  at_most: 20.0
-  description: End point (x, y) of the straight-line path in base_link.
-path.ramp_up_duration:
-  type: double
-  nodes: [plant, trajectory, controller]
-  unit: s
-  greater_than: 0.0
-  at_most: 3600.0
-  description: Duration of the 1 - cos acceleration ramp.
-path.cruise_duration:
-  type: double
-  nodes: [plant, trajectory, controller]
-  unit: s
-  at_least: 0.0
-  at_most: 3600.0
-  description: Duration of the constant-speed segment.
-path.ramp_down_duration:
-  type: double
-  nodes: [plant, trajectory, controller]
-  unit: s
-  greater_than: 0.0
-  at_most: 3600.0
-  description: Duration of the 1 - cos deceleration ramp.
-path.hold_duration:
-  type: double
-  nodes: [plant, trajectory, controller]
-  unit: s
-  at_least: 0.0
-  at_most: 86400.0
-  description: Time the tip holds the end point; the experiment lasts ramps + cruise + hold.
-path.workspace_margin:
-  type: double
-  nodes: [plant, trajectory, controller]
-  unit: m
-  at_least: 0.0
-  at_most: 1.0
+  read_only: true
+  validation:
+    bounds<>: [1, 1000]
   description: >-
-    Smallest distance the path may come to the boundary of the reachable annulus
-    |L1 - L2| <= r <= L1 + L2, where the arm is singular.
+    plant/true_joint_states and the controller's force, sliding_surface and tracking_error are
+    published on every n-th sample (1 = every sample). The loop itself (joint_states, setpoints,
+    commands) is never thinned; report then takes the tip from the encoders and F from the
+    commands (tau = J^T F), and a period costs four publications fewer.
 
+arm:
+  p1:
+    type: double
+    nodes: [plant, controller]
+    unit: kg m^2
+    read_only: true
+    validation:
+      gt<>: [0.0]
+      lt_eq<>: [1000.0]
+    description: Inertia parameter p1 of M(q), eq. (38).
+  p2:
+    type: double
+    nodes: [plant, controller]
+    unit: kg m^2
+    read_only: true
+    validation:
+      gt<>: [0.0]
+      lt_eq<>: [1000.0]
+    description: Inertia parameter p2 of M(q), eq. (38).
+  p3:
+    type: double
+    nodes: [plant, controller]
+    unit: kg m^2
+    read_only: true
+    validation:
+      bounds<>: [0.0, 1000.0]
+    description: Inertia parameter p3 of M(q), eq. (38).
+  link1_length:
+    type: double
+    nodes: [plant, trajectory, controller]
+    unit: m
+    read_only: true
+    validation:
+      gt<>: [0.0]
+      lt_eq<>: [10.0]
+    description: Length L1 of link 1 (base to elbow).
+  link2_length:
+    type: double
+    nodes: [plant, trajectory, controller]
+    unit: m
+    read_only: true
+    validation:
+      gt<>: [0.0]
+      lt_eq<>: [10.0]
+    description: Length L2 of link 2 (elbow to tip).
+
+path:
+  start:
+    type: double_array
+    nodes: [plant, trajectory, controller]
+    unit: m
+    read_only: true
+    validation:
+      fixed_size<>: [2]
+      element_bounds<>: [-20.0, 20.0]
+    description: Start point (x, y) of the straight-line path in base_link.
+  end:
+    type: double_array
+    nodes: [plant, trajectory, controller]
+    unit: m
+    read_only: true
+    validation:
+      fixed_size<>: [2]
+      element_bounds<>: [-20.0, 20.0]
+    description: End point (x, y) of the straight-line path in base_link.
+  ramp_up_duration:
+    type: double
+    nodes: [plant, trajectory, controller]
+    unit: s
+    read_only: true
+    validation:
+      gt<>: [0.0]
+      lt_eq<>: [3600.0]
+    description: Duration of the 1 - cos acceleration ramp.
+  cruise_duration:
+    type: double
+    nodes: [plant, trajectory, controller]
+    unit: s
+    read_only: true
+    validation:
+      bounds<>: [0.0, 3600.0]
+    description: Duration of the constant-speed segment.
+  ramp_down_duration:
+    type: double
+    nodes: [plant, trajectory, controller]
+    unit: s
+    read_only: true
+    validation:
+      gt<>: [0.0]
+      lt_eq<>: [3600.0]
+    description: Duration of the 1 - cos deceleration ramp.
+  hold_duration:
+    type: double
+    nodes: [plant, trajectory, controller]
+    unit: s
+    read_only: true
+    validation:
+      bounds<>: [0.0, 86400.0]
+    description: Time the tip holds the end point; the experiment lasts ramps + cruise + hold.
+  workspace_margin:
+    type: double
+    nodes: [plant, trajectory, controller]
+    unit: m
+    read_only: true
+    validation:
+      bounds<>: [0.0, 1.0]
+    description: >-
+      Smallest distance the path may come to the boundary of the reachable annulus |L1 - L2| <=
+      r <= L1 + L2, where the arm is singular.
 coulomb_friction:
   type: double_array
   nodes: [plant]
-  length: 2
   unit: N m
-  at_least: 0.0
-  at_most: 1000.0
+  read_only: true
+  validation:
+    fixed_size<>: [2]
+    element_bounds<>: [0.0, 1000.0]
   description: Coulomb friction torques f1, f2 of the base and elbow joints.
 torque_limits:
   type: double_array
   nodes: [plant]
-  length: 2
   unit: N m
-  greater_than: 0.0
-  at_most: 10000.0
+  read_only: true
+  validation:
+    fixed_size<>: [2]
+    "scara_smc::element_gt": [0.0]
+    upper_element_bounds<>: [10000.0]
   description: Amplifier saturation of the base and elbow torques.
 encoder_counts_per_revolution:
-  type: integer
+  type: int
   nodes: [plant]
-  at_least: 1
-  at_most: 1000000000
+  read_only: true
+  validation:
+    bounds<>: [1, 1000000000]
   description: Encoder counts per joint revolution; the position quantum is 2 pi / N rad.
 integration_substeps:
-  type: integer
+  type: int
   nodes: [plant]
-  at_least: 1
-  at_most: 1000
+  read_only: true
+  validation:
+    bounds<>: [1, 1000]
   description: RK4 sub-steps per period (friction reversals are resolved to one sub-step).
 initial_pose:
   type: string
   nodes: [plant]
-  choices: [from_path, joint_positions]
+  read_only: true
+  validation:
+    one_of<>: [[from_path, joint_positions]]
   description: >-
-    from_path: start at rest with the tip on path.start (inverse kinematics, branch
-    elbow_sign). joint_positions: start at rest at initial_joint_positions.
+    from_path: start at rest with the tip on path.start (inverse kinematics, branch elbow_sign).
+    joint_positions: start at rest at initial_joint_positions.
 elbow_sign:
-  type: integer
+  type: int
   nodes: [plant]
-  choices: [-1, 1]
+  read_only: true
+  validation:
+    one_of<>: [[-1, 1]]
   description: Inverse-kinematics branch, the sign of q2.
 initial_joint_positions:
   type: double_array
   nodes: [plant]
-  length: 2
   unit: rad
-  at_least: -6.283185307179586
-  at_most: 6.283185307179586
+  read_only: true
+  validation:
+    fixed_size<>: [2]
+    element_bounds<>: [-6.283185307179586, 6.283185307179586]
   description: Initial joint angles when initial_pose is joint_positions.
 tip_disturbance_force:
   type: double_array
   nodes: [plant]
-  length: 2
   unit: N
-  at_least: -10000.0
-  at_most: 10000.0
+  read_only: true
+  validation:
+    fixed_size<>: [2]
+    element_bounds<>: [-10000.0, 10000.0]
   description: >-
-    Amplitude of the external force the environment applies to the tip (base_link frame);
-    the controller is not told.
+    Amplitude of the external force the environment applies to the tip (base_link frame); the
+    controller is not told.
 tip_disturbance_profile:
   type: string
   nodes: [plant]
-  choices: [constant, step, sinusoid]
+  read_only: true
+  validation:
+    one_of<>: [[constant, step, sinusoid]]
   description: >-
-    constant: always the amplitude; step: the amplitude from tip_disturbance_start on;
-    sinusoid: amplitude x sin(2 pi f (t - tip_disturbance_start)) from then on.
+    constant: always the amplitude; step: the amplitude from tip_disturbance_start on; sinusoid:
+    amplitude x sin(2 pi f (t - tip_disturbance_start)) from then on.
 tip_disturbance_start:
   type: double
   nodes: [plant]
   unit: s
-  at_least: 0.0
-  at_most: 86400.0
+  read_only: true
+  validation:
+    bounds<>: [0.0, 86400.0]
   description: Onset of a step or sinusoidal tip force.
 tip_disturbance_frequency:
   type: double
   nodes: [plant]
   unit: Hz
-  at_least: 0.0
-  at_most: 500.0
+  read_only: true
+  validation:
+    bounds<>: [0.0, 500.0]
   description: Frequency f of a sinusoidal tip force.
 payload_mass:
   type: double
   nodes: [plant]
   unit: kg
-  at_least: 0.0
-  at_most: 1000.0
+  read_only: true
+  validation:
+    bounds<>: [0.0, 1000.0]
   description: >-
     Point mass carried at the tip (adds m (L1^2 + L2^2), m L2^2, m L1 L2 to p1, p2, p3); the
     controller keeps its nominal model.
 friction_scale:
   type: double
   nodes: [plant]
-  at_least: 0.0
-  at_most: 100.0
+  read_only: true
+  validation:
+    bounds<>: [0.0, 100.0]
   description: The plant's Coulomb friction is coulomb_friction times this.
 measurement_delay_samples:
-  type: integer
+  type: int
   nodes: [plant]
-  at_least: 0
-  at_most: 1000
+  read_only: true
+  validation:
+    bounds<>: [0, 1000]
   description: >-
     Joint states report the encoders as they read this many samples earlier (sensor and
     transport delay).
 autostart:
   type: bool
   nodes: [plant]
+  read_only: true
   description: >-
-    Start the experiment by itself once the controller and trajectory are connected. When
-    false, the plant waits for a call of its ~/start service (std_srvs/Trigger).
+    Start the experiment by itself once the controller and trajectory are connected. When false,
+    the plant waits for a call of its ~/start service (std_srvs/Trigger).
 after_run:
   type: string
   nodes: [plant]
-  choices: [idle, hold, exit]
+  read_only: true
+  validation:
+    one_of<>: [[idle, hold, exit]]
   description: >-
     What the plant does after the last sample. idle: stays up (services, parameters,
     /diagnostics) and publishes nothing more; hold: publishes the final joint state every
@@ -314,344 +376,378 @@ hold_publish_period:
   type: double
   nodes: [plant]
   unit: s
-  greater_than: 0.0
-  at_most: 3600.0
+  read_only: true
+  validation:
+    gt<>: [0.0]
+    lt_eq<>: [3600.0]
   description: Wall-clock interval of the final joint state with after_run hold.
 start_settle_time:
   type: double
   nodes: [plant]
   unit: s
-  at_least: 0.0
-  at_most: 60.0
+  read_only: true
+  validation:
+    bounds<>: [0.0, 60.0]
   description: With autostart, wall time to wait after the graph is connected before sample 0.
 lock_step_timeout:
   type: double
   nodes: [plant]
   unit: s
-  greater_than: 0.0
-  at_most: 3600.0
+  read_only: true
+  validation:
+    gt<>: [0.0]
+    lt_eq<>: [3600.0]
   description: >-
     lock_step: wall time the plant waits for the command answering a state; past it the
     experiment is aborted with an error (exit code 1) instead of waiting forever.
 command_timeout_periods:
-  type: integer
+  type: int
   nodes: [plant]
-  at_least: 1
-  at_most: 100000
+  read_only: true
+  validation:
+    bounds<>: [1, 100000]
   description: >-
-    real_time: with no valid command for this many of its periods the plant applies zero
-    torque (safe torque off) until commands return. Counted in the plant's own periods, so
-    a stall of the host that delays plant and controller alike does not trip it.
+    real_time: with no valid command for this many of its periods the plant applies zero torque
+    (safe torque off) until commands return. Counted in the plant's own periods, so a stall of
+    the host that delays plant and controller alike does not trip it.
 state_timeout_periods:
-  type: integer
+  type: int
   nodes: [controller]
-  at_least: 1
-  at_most: 100000
+  read_only: true
+  validation:
+    bounds<>: [1, 100000]
   description: >-
-    real_time: with no joint state for this many periods the controller reports its input
-    stale on /diagnostics (it commands only in answer to a state, so it stops commanding);
-    checked every half timeout, so reported within 1.5 timeouts.
+    real_time: with no joint state for this many periods the controller reports its input stale
+    on /diagnostics (it commands only in answer to a state, so it stops commanding); checked
+    every half timeout, so reported within 1.5 timeouts.
 late_period_tolerance:
   type: double
   nodes: [plant]
-  at_least: 0.0
-  at_most: 100.0
+  read_only: true
+  validation:
+    bounds<>: [0.0, 100.0]
   description: >-
-    real_time: a period counts as late when the plant wakes more than this fraction of a
-    period after its deadline.
+    real_time: a period counts as late when the plant wakes more than this fraction of a period
+    after its deadline.
 
-scheduling.policy:
-  type: string
-  nodes: [plant, trajectory, controller, recorder]
-  choices: [auto, other, fifo, rr]
-  description: >-
-    Linux scheduling policy of the node's process, set before rclpy.init so that the DDS
-    threads inherit it: other (SCHED_OTHER, time sharing), fifo (SCHED_FIFO), rr (SCHED_RR).
-    auto: fifo in real_time, other (left alone) in lock_step. The composed executable uses
-    the plant's values. recorder: the bag recorder of the experiment tool (and of the
-    recorder executable), applied to its recording threads only, below the loop's
-    priorities and above every normal process. Refused (no CAP_SYS_NICE, rtprio limit 0): one warning, the node runs
-    on with what it has, unless scheduling.required.
-scheduling.priority:
-  type: integer
-  nodes: [plant, trajectory, controller, recorder]
-  at_least: 1
-  at_most: 99
-  description: >-
-    Static priority under fifo or rr (99 highest; the kernel's own real-time threads run at
-    50 on PREEMPT_RT, 99 for watchdogs). Ignored under other.
-scheduling.cpus:
-  type: string
-  nodes: [plant, trajectory, controller, recorder]
-  description: >-
-    CPUs the process may run on, in the Linux list format ('1', '0,1', '2-3'); empty to
-    leave the affinity alone. Each must exist on this machine. auto: under fifo or rr the
-    plant takes the last CPU the process may use and the other nodes the one before it (so
-    plant and controller never share a core and no message between them has to wake a
-    CPU that the other one's work is on); left alone under other or with a single CPU.
-scheduling.lock_memory:
-  type: string
-  nodes: [plant, trajectory, controller, recorder]
-  choices: [auto, locked, unlocked]
-  description: >-
-    locked: mlockall(MCL_CURRENT | MCL_FUTURE) before rclpy.init, so that no page fault
-    stalls a period; auto: locked under fifo or rr, else unlocked.
-scheduling.cpu_idle:
-  type: string
-  nodes: [plant, trajectory, controller, recorder]
-  choices: [auto, poll, default]
-  description: >-
-    poll: hold a 0 us CPU latency request (/dev/cpu_dma_latency) while the node runs, so that
-    idle CPUs poll instead of entering an idle state whose exit delays every wake-up (in a
-    virtual machine, halting exits to the host: the state-to-command round trip halves
-    here); it burns the idle CPU time of the whole machine while held. default: leave the
-    idle states alone. auto: poll under fifo or rr.
-scheduling.cpu_time_limit:
-  type: double
-  nodes: [plant, trajectory, controller, recorder]
-  unit: s
-  at_least: 0.0
-  at_most: 3600.0
-  description: >-
-    Under fifo or rr, the CPU time one thread may use without blocking before the kernel
-    ends the process (RLIMIT_RTTIME: SIGXCPU, SIGKILL a second later); 0 for no limit. A
-    guard against a thread spinning out of control (as Fast DDS's shared-memory transport
-    can after a reader dies) starving the machine; off by default, because a loop that is
-    saturated (a loaded host, every period's work near 1 ms) does not block either.
-scheduling.required:
-  type: bool
-  nodes: [plant, trajectory, controller, recorder]
-  description: >-
-    true: a refused scheduling request (policy, priority, cpus or memory lock) stops the node
-    with exit code 2 instead of a warning.
+scheduling:
+  policy:
+    type: string
+    nodes: [plant, trajectory, controller, recorder]
+    read_only: true
+    validation:
+      one_of<>: [[auto, other, fifo, rr]]
+    description: >-
+      Linux scheduling policy of the node's process, set before rclpy.init so that the DDS
+      threads inherit it: other (SCHED_OTHER, time sharing), fifo (SCHED_FIFO), rr (SCHED_RR).
+      auto: fifo in real_time, other (left alone) in lock_step. The composed executable uses the
+      plant's values. recorder: the bag recorder of the experiment tool (and of the recorder
+      executable), applied to its recording threads only, below the loop's priorities and above
+      every normal process. Refused (no CAP_SYS_NICE, rtprio limit 0): one warning, the node
+      runs on with what it has, unless scheduling.required.
+  priority:
+    type: int
+    nodes: [plant, trajectory, controller, recorder]
+    read_only: true
+    validation:
+      bounds<>: [1, 99]
+    description: >-
+      Static priority under fifo or rr (99 highest; the kernel's own real-time threads run at 50
+      on PREEMPT_RT, 99 for watchdogs). Ignored under other.
+  cpus:
+    type: string
+    nodes: [plant, trajectory, controller, recorder]
+    read_only: true
+    description: >-
+      CPUs the process may run on, in the Linux list format ('1', '0,1', '2-3'); empty to leave
+      the affinity alone. Each must exist on this machine. auto: under fifo or rr the plant
+      takes the last CPU the process may use and the other nodes the one before it (so plant and
+      controller never share a core and no message between them has to wake a CPU that the other
+      one's work is on); left alone under other or with a single CPU.
+  lock_memory:
+    type: string
+    nodes: [plant, trajectory, controller, recorder]
+    read_only: true
+    validation:
+      one_of<>: [[auto, locked, unlocked]]
+    description: >-
+      locked: mlockall(MCL_CURRENT | MCL_FUTURE) before rclpy.init, so that no page fault stalls
+      a period; auto: locked under fifo or rr, else unlocked.
+  cpu_idle:
+    type: string
+    nodes: [plant, trajectory, controller, recorder]
+    read_only: true
+    validation:
+      one_of<>: [[auto, poll, default]]
+    description: >-
+      poll: hold a 0 us CPU latency request (/dev/cpu_dma_latency) while the node runs, so that
+      idle CPUs poll instead of entering an idle state whose exit delays every wake-up (in a
+      virtual machine, halting exits to the host: the state-to-command round trip halves here);
+      it burns the idle CPU time of the whole machine while held. default: leave the idle states
+      alone. auto: poll under fifo or rr.
+  cpu_time_limit:
+    type: double
+    nodes: [plant, trajectory, controller, recorder]
+    unit: s
+    read_only: true
+    validation:
+      bounds<>: [0.0, 3600.0]
+    description: >-
+      Under fifo or rr, the CPU time one thread may use without blocking before the kernel ends
+      the process (RLIMIT_RTTIME: SIGXCPU, SIGKILL a second later); 0 for no limit. A guard
+      against a thread spinning out of control (as Fast DDS's shared-memory transport can when a
+      reader's port stays full) starving the machine. 1 s for the trajectory and the
+      controller, which block between their messages; off for the plant, whose loop does not
+      block when it is saturated (a loaded host, every period's work near 1 ms).
+  required:
+    type: bool
+    nodes: [plant, trajectory, controller, recorder]
+    read_only: true
+    description: >-
+      true: a refused scheduling request (policy, priority, cpus or memory lock) stops the node
+      with exit code 2 instead of a warning.
 deadline_spin_margin:
   type: double
   nodes: [plant]
   unit: s
-  at_least: 0.0
-  at_most: 0.01
+  read_only: true
+  validation:
+    bounds<>: [0.0, 0.01]
   description: >-
     real_time: the plant sleeps (handling messages) until this long before each absolute
     deadline k T of CLOCK_MONOTONIC and polls the executor for the rest, so it wakes on time
-    although the kernel's sleep wakes up to a few hundred us late. The busy part of a period
-    is bounded by this margin.
-
+    although the kernel's sleep wakes up to a few hundred us late. The busy part of a period is
+    bounded by this margin.
 clock_period_samples:
-  type: integer
+  type: int
   nodes: [plant, trajectory]
   unit: samples
-  at_least: 1
-  at_most: 1000
+  read_only: true
+  validation:
+    bounds<>: [1, 1000]
   description: >-
     lock_step: /clock is published on every n-th sample (1 = every sample). Nodes take their
     time from the stamps, not from /clock; fewer clock messages make a period cheaper.
-    lookahead_samples must be at least this. A bag's receive times (simulated time) then
-    advance in steps of n periods; the message stamps are exact.
-
+    lookahead_samples must be at least this. A bag's receive times (simulated time) then advance
+    in steps of n periods; the message stamps are exact.
 setpoint_batch_samples:
-  type: integer
+  type: int
   nodes: [trajectory]
   unit: samples
-  at_least: 1
-  at_most: 1000
+  read_only: true
+  validation:
+    bounds<>: [1, 1000]
   description: >-
     real_time: the trajectory wakes every this many periods and publishes the setpoints up to
-    lookahead_samples ahead in one batch (1: every period). lookahead_samples must be at
-    least this.
+    lookahead_samples ahead in one batch (1: every period). lookahead_samples must be at least
+    this.
 setpoint_phase:
   type: double
   nodes: [trajectory]
   unit: periods
-  at_least: 0.0
-  at_most: 1.0
+  read_only: true
+  validation:
+    bounds<>: [0.0, 1.0]
   description: >-
-    real_time: where in the period the trajectory's batches go out, as a fraction of the
-    period after the plant's deadline; the middle of the period is where the loop has its
-    slack (the command has come back, the next state is not due).
-
+    real_time: where in the period the trajectory's batches go out, as a fraction of the period
+    after the plant's deadline; the middle of the period is where the loop has its slack (the
+    command has come back, the next state is not due).
 lookahead_samples:
-  type: integer
+  type: int
   nodes: [trajectory]
-  at_least: 1
-  at_most: 100000
+  read_only: true
+  validation:
+    bounds<>: [1, 100000]
   description: >-
-    Setpoints are published this many samples ahead of the clock, so the controller always
-    holds the setpoint of the state it receives and no per-step hop is added.
-
+    Setpoints are published this many samples ahead of the clock, so the controller always holds
+    the setpoint of the state it receives and no per-step hop is added.
 control_law:
   type: string
   nodes: [controller]
-  choices: [chattering_free_smc, sign_smc, boundary_layer_smc, cartesian_pd, computed_torque]
+  read_only: true
+  validation:
+    one_of<>: [[chattering_free_smc, sign_smc, boundary_layer_smc, cartesian_pd, computed_torque]]
   description: >-
-    The control law the controller runs (equations in scara_smc/core/laws/<control_law>.py). Its gains
-    are the parameters named <control_law>.*.
+    The control law the controller runs (equations in scara_smc/core/laws/<control_law>.py). Its
+    gains are the parameters named <control_law>.*.
 nominal_configuration:
   type: double_array
   nodes: [controller]
-  length: 2
   unit: rad
-  at_least: -6.283185307179586
-  at_most: 6.283185307179586
+  read_only: true
+  validation:
+    fixed_size<>: [2]
+    element_bounds<>: [-6.283185307179586, 6.283185307179586]
   description: >-
-    Joint angles where the nominal inertia Mn is the diagonal of the task-space inertia
-    (eq. 57); the paper uses (0, pi/2). Must not be singular.
-chattering_free_smc.sliding_slope:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: 1/s
-  greater_than: 0.0
-  at_most: 10000.0
-  tunable: true
-  description: c11, c22, slopes of the sliding lines, G1 = diag(c11, c22) (eq. 54).
-chattering_free_smc.lyapunov_rate:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: 1/s
-  greater_than: 0.0
-  at_most: 10000.0
-  tunable: true
-  description: d11, d22, the diagonal of D in V' = -sigma^T D sigma (eq. 7).
-chattering_free_smc.update_gain:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  greater_than: 0.0
-  at_most: 10.0
-  tunable: true
-  description: k11, k22, the diagonal tuning gain K (dimensionless).
-chattering_free_smc.force_limit:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: Bound of the saturation sat[.] on each axis of F (eq. 17).
+    Joint angles where the nominal inertia Mn is the diagonal of the task-space inertia (eq.
+    57); the paper uses (0, pi/2). Must not be singular.
 
-sign_smc.sliding_slope:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: 1/s
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: c11, c22 of the sliding surface sigma = G1 e + e'.
-sign_smc.switching_gain:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: eta per axis, the amplitude of the switching term eta sign(sigma).
-sign_smc.force_limit:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: Saturation of each axis of F.
-boundary_layer_smc.sliding_slope:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: 1/s
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: c11, c22 of the sliding surface sigma = G1 e + e'.
-boundary_layer_smc.switching_gain:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: eta per axis, the amplitude of eta sat(sigma / phi).
-boundary_layer_smc.boundary_layer:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: m/s
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: phi per axis, the width of the boundary layer.
-boundary_layer_smc.force_limit:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: Saturation of each axis of F.
-cartesian_pd.stiffness:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N/m
-  greater_than: 0.0
-  at_most: 10000000.0
-  tunable: true
-  description: Kp per axis of F = Kp e + Kd e'.
-cartesian_pd.damping:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N s/m
-  greater_than: 0.0
-  at_most: 1000000.0
-  tunable: true
-  description: Kd per axis of F = Kp e + Kd e'.
-cartesian_pd.force_limit:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: Saturation of each axis of F.
-computed_torque.stiffness:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: 1/s^2
-  greater_than: 0.0
-  at_most: 10000000.0
-  tunable: true
-  description: Kp per axis of the error dynamics e'' + Kd e' + Kp e = 0.
-computed_torque.damping:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: 1/s
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: Kd per axis of the error dynamics e'' + Kd e' + Kp e = 0.
-computed_torque.model_inertia_scale:
-  type: double
-  nodes: [controller]
-  greater_than: 0.0
-  at_most: 100.0
-  tunable: true
-  description: The controller's model of p1, p2, p3 is the nominal arm's times this (1 = exact).
-computed_torque.force_limit:
-  type: double_array
-  nodes: [controller]
-  length: 2
-  unit: N
-  greater_than: 0.0
-  at_most: 100000.0
-  tunable: true
-  description: Saturation of each axis of F.
+chattering_free_smc:
+  sliding_slope:
+    type: double_array
+    nodes: [controller]
+    unit: 1/s
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [10000.0]
+    description: c11, c22, slopes of the sliding lines, G1 = diag(c11, c22) (eq. 54).
+  lyapunov_rate:
+    type: double_array
+    nodes: [controller]
+    unit: 1/s
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [10000.0]
+    description: d11, d22, the diagonal of D in V' = -sigma^T D sigma (eq. 7).
+  update_gain:
+    type: double_array
+    nodes: [controller]
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [10.0]
+    description: k11, k22, the diagonal tuning gain K (dimensionless).
+  force_limit:
+    type: double_array
+    nodes: [controller]
+    unit: N
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: Bound of the saturation sat[.] on each axis of F (eq. 17).
+
+sign_smc:
+  sliding_slope:
+    type: double_array
+    nodes: [controller]
+    unit: 1/s
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: c11, c22 of the sliding surface sigma = G1 e + e'.
+  switching_gain:
+    type: double_array
+    nodes: [controller]
+    unit: N
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: eta per axis, the amplitude of the switching term eta sign(sigma).
+  force_limit:
+    type: double_array
+    nodes: [controller]
+    unit: N
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: Saturation of each axis of F.
+
+boundary_layer_smc:
+  sliding_slope:
+    type: double_array
+    nodes: [controller]
+    unit: 1/s
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: c11, c22 of the sliding surface sigma = G1 e + e'.
+  switching_gain:
+    type: double_array
+    nodes: [controller]
+    unit: N
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: eta per axis, the amplitude of eta sat(sigma / phi).
+  boundary_layer:
+    type: double_array
+    nodes: [controller]
+    unit: m/s
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: phi per axis, the width of the boundary layer.
+  force_limit:
+    type: double_array
+    nodes: [controller]
+    unit: N
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: Saturation of each axis of F.
+
+cartesian_pd:
+  stiffness:
+    type: double_array
+    nodes: [controller]
+    unit: N/m
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [10000000.0]
+    description: Kp per axis of F = Kp e + Kd e'.
+  damping:
+    type: double_array
+    nodes: [controller]
+    unit: N s/m
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [1000000.0]
+    description: Kd per axis of F = Kp e + Kd e'.
+  force_limit:
+    type: double_array
+    nodes: [controller]
+    unit: N
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: Saturation of each axis of F.
+
+computed_torque:
+  stiffness:
+    type: double_array
+    nodes: [controller]
+    unit: 1/s^2
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [10000000.0]
+    description: Kp per axis of the error dynamics e'' + Kd e' + Kp e = 0.
+  damping:
+    type: double_array
+    nodes: [controller]
+    unit: 1/s
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: Kd per axis of the error dynamics e'' + Kd e' + Kp e = 0.
+  model_inertia_scale:
+    type: double
+    nodes: [controller]
+    validation:
+      gt<>: [0.0]
+      lt_eq<>: [100.0]
+    description: >-
+      The controller's model of p1, p2, p3 is the nominal arm's times this (1 = exact).
+  force_limit:
+    type: double_array
+    nodes: [controller]
+    unit: N
+    validation:
+      fixed_size<>: [2]
+      "scara_smc::element_gt": [0.0]
+      upper_element_bounds<>: [100000.0]
+    description: Saturation of each axis of F.

@@ -1,102 +1,73 @@
 """Core objects from parameter values (the dotted names of parameter_definitions.yaml).
 
-The one place where parameter names meet the ROS-free core: the nodes and the simulator both
-call these builders, so a value means the same thing everywhere. Every error is a
-ParameterError that names the parameter.
+The one place where parameter names meet the ROS-free core: the nodes, the simulator and the
+sweep all call these builders, so a value means the same thing everywhere. The values are
+checked before they get here (parameters.check_values: the definitions, then
+scara_smc.rules); the builders only build. What only the machine can refuse (a scheduling
+request) is a ParameterError naming the parameter.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
+from scara_smc import parameters
 from scara_smc.core.arm import (
-    ArmParameters, UnreachableError, inverse_kinematics, nominal_task_inertia, with_tip_payload)
+    ArmParameters,
+    inverse_kinematics,
+    nominal_task_inertia,
+    with_tip_payload,
+)
 from scara_smc.core.disturbance import DelayLine, TipDisturbance
 from scara_smc.core.dynamics import ArmState, PlantParameters
 from scara_smc.core.encoder import Encoder, JointEncoders
 from scara_smc.core.laws import ControlLaw, Controller, LawModel, laws
-from scara_smc.core.trajectory import StraightLinePath, check_reachable
-from scara_smc import parameters
+from scara_smc.core.trajectory import StraightLinePath
 from scara_smc.parameters import ParameterError
 from scara_smc.realtime import (
-    REAL_TIME_POLICIES, RequestError, SchedulingRequest, available_cpus, check_request,
-    parse_cpu_list)
+    REAL_TIME_POLICIES,
+    RequestError,
+    SchedulingRequest,
+    available_cpus,
+    check_request,
+    parse_cpu_list,
+)
+from scara_smc.rules import whole_periods
 
 Values = Mapping[str, Any]
-
-# |sin q2| below which a configuration counts as singular (det J = L1 L2 sin q2).
-SINGULARITY_TOLERANCE = 1e-6
-
 
 def _pair(values: Values, name: str) -> tuple[float, float]:
     return (values[name][0], values[name][1])
 
 
-def _reraise(error: ValueError) -> ParameterError:
-    return error if isinstance(error, ParameterError) else ParameterError(str(error))
-
-
 def arm_parameters(values: Values) -> ArmParameters:
     """ArmParameters from ``arm.*``."""
-    try:
-        return ArmParameters(values['arm.p1'], values['arm.p2'], values['arm.p3'],
-                             values['arm.link1_length'], values['arm.link2_length'])
-    except ValueError as error:
-        raise _reraise(error) from None
+    return ArmParameters(values['arm.p1'], values['arm.p2'], values['arm.p3'],
+                         values['arm.link1_length'], values['arm.link2_length'])
 
 
 def robot_description(values: Values) -> str:
     """The URDF of the arm from ``arm.*``, ``joint_names``, ``torque_limits`` and
     ``frame_id`` (core.description)."""
     from scara_smc.core.description import urdf
-    try:
-        return urdf(arm_parameters(values), values['joint_names'], values['torque_limits'],
-                    values['frame_id'])
-    except ValueError as error:
-        raise _reraise(error) from None
+    return urdf(arm_parameters(values), values['joint_names'], values['torque_limits'],
+                values['frame_id'])
 
 
 def path(values: Values) -> StraightLinePath:
-    """The straight-line path from ``path.*``, checked against the workspace of ``arm.*``."""
-    try:
-        line = StraightLinePath(_pair(values, 'path.start'), _pair(values, 'path.end'),
-                                values['path.ramp_up_duration'], values['path.cruise_duration'],
-                                values['path.ramp_down_duration'], values['path.hold_duration'])
-        check_reachable(line, values['arm.link1_length'], values['arm.link2_length'],
-                        values['path.workspace_margin'])
-    except ValueError as error:
-        raise _reraise(error) from None
-    sample_count(values['period'], line.duration)
-    return line
+    """The straight-line path from ``path.*``."""
+    return StraightLinePath(_pair(values, 'path.start'), _pair(values, 'path.end'),
+                            values['path.ramp_up_duration'], values['path.cruise_duration'],
+                            values['path.ramp_down_duration'], values['path.hold_duration'])
 
 
 def sample_count(period: float, duration: float) -> int:
-    """Number of periods in the experiment; the run has sample_count + 1 samples (0..N)."""
-    periods = duration / period
-    count = round(periods)
-    if count < 1 or abs(periods - count) > 1e-6 * max(1.0, periods):
-        raise ParameterError(
-            f"parameter 'period' = {period}: the experiment duration {duration} s "
-            '(sum of the path durations) must be a whole number of periods')
+    """Number of periods in the experiment; the run has sample_count + 1 samples (0..N).
+    ValueError unless ``duration`` is a whole number of periods (rules.whole_periods)."""
+    count = whole_periods(period, duration)
+    if count is None:
+        raise ValueError(f'{duration} s is not a whole number of {period} s periods')
     return count
-
-
-def lookahead_samples(values: Values) -> int:
-    """Setpoints published ahead of the clock; at least one clock period (and one batch of
-    setpoint_batch_samples), else the controller would wait for a setpoint that comes only
-    with a clock message (a batch) that never comes."""
-    lookahead, clock_every = values['lookahead_samples'], values['clock_period_samples']
-    if lookahead < clock_every:
-        raise ParameterError(
-            f"parameter 'lookahead_samples' = {lookahead}: must be at least "
-            f'clock_period_samples = {clock_every} (setpoints must reach the next clock)')
-    batch = values['setpoint_batch_samples']
-    if lookahead < batch:
-        raise ParameterError(
-            f"parameter 'lookahead_samples' = {lookahead}: must be at least "
-            f'setpoint_batch_samples = {batch} (setpoints must reach the next batch)')
-    return lookahead
 
 
 def sample_time(k: int, period: float) -> float:
@@ -154,24 +125,18 @@ def encoder(values: Values) -> Encoder:
 def plant_parameters(values: Values) -> PlantParameters:
     """The physical plant: ``arm.*`` plus ``payload_mass`` at the tip, friction times
     ``friction_scale``, torque limits and sub-steps (the tip force is set per period)."""
-    try:
-        scale = values['friction_scale']
-        friction = _pair(values, 'coulomb_friction')
-        return PlantParameters(with_tip_payload(arm_parameters(values), values['payload_mass']),
-                               (friction[0] * scale, friction[1] * scale),
-                               _pair(values, 'torque_limits'), values['integration_substeps'])
-    except ValueError as error:
-        raise _reraise(error) from None
+    scale = values['friction_scale']
+    friction = _pair(values, 'coulomb_friction')
+    return PlantParameters(with_tip_payload(arm_parameters(values), values['payload_mass']),
+                           (friction[0] * scale, friction[1] * scale),
+                           _pair(values, 'torque_limits'), values['integration_substeps'])
 
 
 def tip_disturbance(values: Values) -> TipDisturbance:
     """The external tip force from ``tip_disturbance_*``."""
-    try:
-        return TipDisturbance(_pair(values, 'tip_disturbance_force'),
-                              values['tip_disturbance_profile'], values['tip_disturbance_start'],
-                              values['tip_disturbance_frequency'])
-    except ValueError as error:
-        raise _reraise(error) from None
+    return TipDisturbance(_pair(values, 'tip_disturbance_force'),
+                          values['tip_disturbance_profile'], values['tip_disturbance_start'],
+                          values['tip_disturbance_frequency'])
 
 
 def initial_state(values: Values) -> ArmState:
@@ -179,11 +144,7 @@ def initial_state(values: Values) -> ArmState:
     if values['initial_pose'] == 'joint_positions':
         q = _pair(values, 'initial_joint_positions')
     else:
-        try:
-            q = inverse_kinematics(arm_parameters(values), path(values).start,
-                                   values['elbow_sign'])
-        except UnreachableError as error:
-            raise ParameterError(f"parameter 'path.start': {error}") from None
+        q = inverse_kinematics(arm_parameters(values), path(values).start, values['elbow_sign'])
     return ArmState(q, (0.0, 0.0))
 
 
@@ -203,13 +164,7 @@ def _gain(value):
 
 def nominal_inertia(values: Values) -> tuple[float, float]:
     """Mn (eq. 57) at ``nominal_configuration`` for the nominal arm ``arm.*``, kg."""
-    arm = arm_parameters(values)
-    q = _pair(values, 'nominal_configuration')
-    if abs(math.sin(q[1])) < SINGULARITY_TOLERANCE:
-        raise ParameterError(
-            f"parameter 'nominal_configuration' = {list(q)}: singular (sin q2 = 0); "
-            'the task-space inertia is unbounded there')
-    return nominal_task_inertia(arm, q)
+    return nominal_task_inertia(arm_parameters(values), _pair(values, 'nominal_configuration'))
 
 
 # With scheduling.cpus 'auto' under fifo or rr, the node that paces the loop takes the last
@@ -261,11 +216,10 @@ def auto_cpus(node: str) -> tuple[int, ...]:
 
 
 def check_graph(values: Mapping[str, Values]) -> None:
-    """Build everything each node builds at start from ``values`` (node -> values), so that
-    the cross-parameter checks fail here, naming the parameter, before any node starts."""
+    """Build what each node builds at start from checked ``values`` (node -> values) and
+    check each node's scheduling request on this machine, before any node starts."""
     experiment_setup(values['plant'])
     path(values['trajectory'])
-    lookahead_samples(values['trajectory'])
     control_law(values['controller'])
     for node, node_values in values.items():
         scheduling_request(node_values, node)

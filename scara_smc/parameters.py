@@ -1,7 +1,7 @@
 """Parameter definitions, validation and ROS parameter files, without ROS.
 
 ``config/parameter_definitions.yaml`` declares every parameter once (type, unit, bounds, the
-nodes that use it, whether it is tunable); ``config/scara_smc.yaml`` holds the values in ROS
+nodes that use it, whether it is read-only); ``config/scara_smc.yaml`` holds the values in ROS
 parameter-file form. The nodes build their ParameterDescriptors from these definitions, and
 the ROS-free simulator reads the same files, so both see the same values and the same checks.
 """
@@ -14,7 +14,7 @@ import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
@@ -23,8 +23,8 @@ NODE_NAMES = ('plant', 'trajectory', 'controller')
 DEFAULT_PARAMETER_FILE = 'scara_smc.yaml'
 DEFINITIONS_FILE = 'parameter_definitions.yaml'
 
-_SCALAR_TYPES = {'double': float, 'integer': int, 'bool': bool, 'string': str}
-_ARRAY_TYPES = {'double_array': float, 'string_array': str, 'integer_array': int}
+_SCALAR_TYPES = {'double': float, 'int': int, 'bool': bool, 'string': str}
+_ARRAY_TYPES = {'double_array': float, 'string_array': str, 'int_array': int}
 
 
 class ParameterError(ValueError):
@@ -114,21 +114,53 @@ def unknown_section(section: str, where: str) -> str:
             f"{closest(section.strip('/'), SECTION_NODES)}")
 
 
+def _number(value) -> str:
+    return f'{value:g}' if isinstance(value, float) else str(value)
+
+
+# Each validator: (value, *arguments) -> what is wrong, or None; and the rule in words.
+_SCALAR_VALIDATORS: dict[str, tuple[Callable[..., str | None], Callable[..., str]]] = {
+    'gt<>': (lambda v, x: None if v > x else f'{v} is not > {_number(x)}',
+             lambda x: f'> {_number(x)}'),
+    'gt_eq<>': (lambda v, x: None if v >= x else f'{v} is below {_number(x)}',
+                lambda x: f'>= {_number(x)}'),
+    'lt<>': (lambda v, x: None if v < x else f'{v} is not < {_number(x)}',
+             lambda x: f'< {_number(x)}'),
+    'lt_eq<>': (lambda v, x: None if v <= x else f'{v} is above {_number(x)}',
+                lambda x: f'<= {_number(x)}'),
+    'bounds<>': (lambda v, lo, hi: None if lo <= v <= hi else
+                 f'{v} is {"below " + _number(lo) if v < lo else "above " + _number(hi)}',
+                 lambda lo, hi: f'>= {_number(lo)} and <= {_number(hi)}'),
+    'one_of<>': (lambda v, choices: None if v in choices else f'{v!r} is not a known choice',
+                 lambda choices: 'one of ' + ', '.join(str(c) for c in choices)),
+}
+# array validators apply a scalar one to every element (or look at the length)
+_ELEMENT_VALIDATORS = {'element_bounds<>': 'bounds<>', 'lower_element_bounds<>': 'gt_eq<>',
+                       'upper_element_bounds<>': 'lt_eq<>', 'scara_smc::element_gt': 'gt<>'}
+
+
 @dataclass(frozen=True)
 class ParameterDefinition:
-    """One entry of parameter_definitions.yaml."""
+    """One parameter of parameter_definitions.yaml.
+
+    validation: (validator, arguments) pairs in generate_parameter_library's names.
+    read_only: false for the parameters that may change while a node runs.
+    """
 
     name: str
     type: str
     nodes: tuple[str, ...]
     description: str
     unit: str = ''
-    length: int | None = None
-    greater_than: float | None = None
-    at_least: float | None = None
-    at_most: float | None = None
-    choices: tuple | None = None
-    tunable: bool = False
+    read_only: bool = False
+    validation: tuple[tuple[str, tuple], ...] = ()
+
+    def __post_init__(self) -> None:
+        known = {*_SCALAR_VALIDATORS, *_ELEMENT_VALIDATORS, 'fixed_size<>'}
+        for validator, _ in self.validation:
+            if validator not in known:
+                raise ValueError(f'{DEFINITIONS_FILE}: {self.name}: unknown validator '
+                                 f'{validator!r}')
 
     @property
     def element_type(self) -> type:
@@ -138,22 +170,51 @@ class ParameterDefinition:
     def is_array(self) -> bool:
         return self.type in _ARRAY_TYPES
 
+    def argument(self, validator: str):
+        """The arguments of ``validator`` if the definition has it, else None."""
+        return next((args for name, args in self.validation if name == validator), None)
+
+    @property
+    def length(self) -> int | None:
+        """fixed_size<> of an array, or None."""
+        size = self.argument('fixed_size<>')
+        return None if size is None else size[0]
+
+    @property
+    def choices(self) -> tuple | None:
+        """one_of<> of a parameter, or None."""
+        choices = self.argument('one_of<>')
+        return None if choices is None else tuple(choices[0])
+
+    def range(self) -> tuple[float, float] | None:
+        """(low, high) when the value (scalars only) is bounded on both sides, for the
+        descriptor's floating_point_range or integer_range."""
+        if self.is_array:
+            return None
+        bounds = self.argument('bounds<>')
+        if bounds is not None:
+            return bounds[0], bounds[1]
+        low = self.argument('gt_eq<>') or self.argument('gt<>')
+        high = self.argument('lt_eq<>')
+        return (low[0], high[0]) if low is not None and high is not None else None
+
+    def _element_rules(self):
+        """(scalar validator, arguments) applying to the value or to each element."""
+        for validator, args in self.validation:
+            if validator == 'fixed_size<>':
+                continue
+            yield _ELEMENT_VALIDATORS.get(validator, validator), args
+
     def allowed(self) -> str:
         """The rule, in words: 'a double > 0 and <= 0.1 (s)'."""
-        kind = (f'{self.length} values of type {self.element_type.__name__}' if self.is_array
-                else f'a {self.type}')
-        rules = []
-        if self.choices is not None:
-            rules.append('one of ' + ', '.join(str(c) for c in self.choices))
-        if self.greater_than is not None:
-            rules.append(f'> {self.greater_than:g}')
-        if self.at_least is not None:
-            rules.append(f'>= {self.at_least:g}')
-        if self.at_most is not None:
-            rules.append(f'<= {self.at_most:g}')
-        separator = ', each ' if self.is_array else ', ' if self.choices is not None else ' '
-        text = kind + (separator if rules else '')
-        text += ' and '.join(rules)
+        kind = (f'{self.length} values of type {self.element_type.__name__}'
+                if self.is_array and self.length else
+                f'values of type {self.element_type.__name__}' if self.is_array
+                else 'an integer' if self.type == 'int' else f'a {self.type}')
+        rules = [_SCALAR_VALIDATORS[v][1](*args) for v, args in self._element_rules()]
+        separator = (', each ' if self.is_array else
+                     ', ' if self.choices is not None else ' ')
+        text = kind + (separator + ' and '.join(rules) if rules else '')
         return text + (f' ({self.unit})' if self.unit else '')
 
     def check(self, value: Any) -> None:
@@ -184,17 +245,12 @@ class ParameterDefinition:
             return f'expected {expected.__name__}, got bool'
         if not isinstance(element, expected):
             return f'expected {expected.__name__}, got {type(element).__name__}'
-        if expected in (float, int):
-            if expected is float and not math.isfinite(element):
-                return 'not a finite number'
-            if self.greater_than is not None and not element > self.greater_than:
-                return f'{element} is not > {self.greater_than:g}'
-            if self.at_least is not None and not element >= self.at_least:
-                return f'{element} is below {self.at_least:g}'
-            if self.at_most is not None and not element <= self.at_most:
-                return f'{element} is above {self.at_most:g}'
-        if self.choices is not None and element not in self.choices:
-            return f'{element!r} is not a known choice'
+        if expected is float and not math.isfinite(element):
+            return 'not a finite number'
+        for validator, args in self._element_rules():
+            problem = _SCALAR_VALIDATORS[validator][0](element, *args)
+            if problem:
+                return problem
         return None
 
 
@@ -207,7 +263,9 @@ def share_path(filename: str) -> Path:
     candidates = []
     try:
         from ament_index_python.packages import (  # noqa: PLC0415 (optional dependency)
-            PackageNotFoundError, get_package_share_directory)
+            PackageNotFoundError,
+            get_package_share_directory,
+        )
         try:
             candidates.append(Path(get_package_share_directory(PACKAGE)) / 'config')
         except (PackageNotFoundError, OSError):  # not installed, or no AMENT_PREFIX_PATH
@@ -224,16 +282,23 @@ def share_path(filename: str) -> Path:
 
 @lru_cache(maxsize=None)
 def definitions() -> dict[str, ParameterDefinition]:
-    """All parameter definitions, by name."""
+    """All parameter definitions, by dotted name (a mapping with a ``type`` is one; any other
+    mapping is a group of them, as in generate_parameter_library)."""
     raw = yaml.safe_load(share_path(DEFINITIONS_FILE).read_text())
-    result = {}
-    for name, entry in raw.items():
+    return dict(_definitions(raw, ''))
+
+
+def _definitions(tree: Mapping[str, Any], prefix: str):
+    for key, entry in tree.items():
+        name = prefix + key
+        if 'type' not in entry:
+            yield from _definitions(entry, name + '.')
+            continue
         entry = dict(entry)
         entry['nodes'] = tuple(entry['nodes'])
-        if 'choices' in entry:
-            entry['choices'] = tuple(entry['choices'])
-        result[name] = ParameterDefinition(name=name, **entry)
-    return result
+        entry['validation'] = tuple((validator, tuple(args or ()))
+                                    for validator, args in entry.get('validation', {}).items())
+        yield name, ParameterDefinition(name=name, **entry)
 
 
 def definitions_for(node: str) -> dict[str, ParameterDefinition]:
@@ -304,6 +369,23 @@ def check_known(files: Iterable[str | Path] = (),
             raise ParameterError(unknown_name(name, f' (--set {key})'))
 
 
+def check_values(node: str, values: Mapping[str, Any]) -> None:
+    """ParameterError for the first value of ``node`` its definition refuses, then for the
+    first rule of scara_smc.rules that the values break (the rules whose parameters the node
+    declares). The one check of parameter values, for the nodes and the ROS-free tools."""
+    declared = definitions_for(node)
+    for name, value in values.items():
+        if name in declared:
+            declared[name].check(value)
+    from scara_smc.rules import RULES  # noqa: PLC0415 (the rules use the core, this does not)
+    for rule in RULES:
+        if (rule.nodes is None or node in rule.nodes) and all(n in values for n in rule.reads):
+            problem = rule.check(values)
+            if problem:
+                raise ParameterError(
+                    f"parameter '{rule.parameter}' = {values[rule.parameter]!r}: {problem}")
+
+
 def node_values(node: str, files: Iterable[str | Path] = (),
                 overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Resolve a node's parameters as ROS does: defaults, then each file, then overrides.
@@ -327,8 +409,7 @@ def node_values(node: str, files: Iterable[str | Path] = (),
     if missing:
         raise ParameterError(f'{node}: no value for parameter(s) {", ".join(missing)}')
     result = {name: values[name] for name in declared}
-    for name, definition in declared.items():
-        definition.check(result[name])
+    check_values(node, result)
     return result
 
 

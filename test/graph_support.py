@@ -12,7 +12,12 @@ import numpy as np
 import yaml
 
 from scara_smc.tools.observer import (
-    ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+    ExperimentObserver,
+    ObserverRunner,
+    experiment_streams,
+    start_experiment,
+    wait_until,
+)
 
 BIN = Path(sys.executable).parent
 
@@ -91,7 +96,9 @@ class GraphProcesses:
     def log(self, name: str) -> str:
         return (self.log_dir / f'{name}.log').read_text()
 
-    def stop(self, timeout: float = 10.0) -> dict:
+    def stop(self, timeout: float = 15.0) -> dict:
+        """SIGINT, then SIGKILL after ``timeout`` s: more than a node's flush at exit (10 s),
+        so that a node still waiting for an acknowledgement is not counted as failed."""
         for proc in self.procs.values():
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGINT)

@@ -33,5 +33,5 @@ def test_backward_difference_velocity_counts_over_the_period():
 
 
 def test_non_positive_count_is_refused():
-    with pytest.raises(ValueError, match='encoder_counts_per_revolution'):
+    with pytest.raises(ValueError, match='counts per revolution'):
         Encoder(0)

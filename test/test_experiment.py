@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_support import alive, children_of
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -19,10 +20,8 @@ from rosbags.highlevel import AnyReader
 from scara_smc import parameters
 from scara_smc.simulate import experiment_metrics, simulate
 from scara_smc.tools import experiment
-from scara_smc.tools.bag_analysis import (
-    read_record, record_parameters, task_forces)
+from scara_smc.tools.bag_analysis import read_record, record_parameters, task_forces
 from scara_smc.tools.ros_env import without_domain_id
-from graph_support import alive, children_of
 
 BIN = Path(sys.executable).parent
 # Each experiment claims a ROS domain of its own (as it does for users who set none).
@@ -64,7 +63,7 @@ def test_mcap_library_decodes_the_bag_from_its_own_definitions(default_run):
     counts = {}
     with open(files[0], 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
+        for _, channel, _, decoded in reader.iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == '/joint_states' and counts[channel.topic] == 1:
                 assert list(decoded.name) == ['base_joint', 'elbow_joint']

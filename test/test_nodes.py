@@ -9,19 +9,30 @@ import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from graph_support import (
+    BIN,
+    SEPARATE,
+    GraphProcesses,
+    parameter_file,
+    real_time_observer_runner,
+    xy,
+)
 from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
-from graph_support import (
-    BIN, SEPARATE, GraphProcesses, parameter_file, real_time_observer_runner, xy)
 from scara_smc import build, parameters
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.nodes.common import stream_qos, to_ns, to_time
 from scara_smc.tools.observer import (
-    ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+    ExperimentObserver,
+    ObserverRunner,
+    experiment_streams,
+    start_experiment,
+    wait_until,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 

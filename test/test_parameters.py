@@ -2,7 +2,7 @@
 import pytest
 import yaml
 
-from scara_smc import build, parameters
+from scara_smc import parameters
 
 
 def test_every_value_of_the_default_file_is_defined_for_its_node():
@@ -47,12 +47,9 @@ def test_bad_values_are_refused_naming_the_parameter_and_the_rule(override, name
     ({'arm.p1': 0.2}, 'arm.p1'),
     ({'nominal_configuration': [0.0, 0.0]}, 'nominal_configuration'),
 ])
-def test_inconsistent_values_are_refused_by_the_builders(override, message):
-    values = parameters.graph_values(overrides=override)
+def test_inconsistent_values_are_refused_by_the_rules(override, message):
     with pytest.raises(parameters.ParameterError, match=message):
-        build.path(values['trajectory'])
-        build.plant_parameters(values['plant'])
-        build.control_law(values['controller'])
+        parameters.graph_values(overrides=override)
 
 
 def test_node_specific_override_reaches_only_that_node(tmp_path):
@@ -148,3 +145,23 @@ def test_an_unwritable_run_folder_is_one_line(tmp_path):
                           capture_output=True, text=True, timeout=60, env=without_domain_id())
     assert proc.returncode == 2 and 'cannot write the run folder' in proc.stderr
     assert 'Traceback' not in proc.stderr
+
+
+def test_every_rule_reads_defined_parameters_and_names_one_of_them():
+    from scara_smc.rules import RULES
+    known = parameters.definitions()
+    for rule in RULES:
+        assert rule.parameter in rule.reads, rule
+        assert set(rule.reads) <= set(known), rule
+        nodes = set.intersection(*(set(known[name].nodes) for name in rule.reads))
+        assert nodes, f'{rule.check.__name__}: no node declares all of {rule.reads}'
+
+
+def test_definitions_speak_generate_parameter_librarys_validators_only():
+    with pytest.raises(ValueError, match="unknown validator 'greater_than'"):
+        parameters.ParameterDefinition('x', 'double', ('plant',), 'x',
+                                       validation=(('greater_than', (0.0,)),))
+    definition = parameters.definitions()['period']
+    assert definition.validation == (('gt<>', (0.0,)), ('lt_eq<>', (0.1,)))
+    assert definition.range() == (0.0, 0.1) and definition.read_only
+    assert not parameters.definitions()['chattering_free_smc.update_gain'].read_only

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from graph_support import GraphProcesses, parameter_file, real_time_observer_runner
 
 from scara_smc import build, parameters, realtime
 from scara_smc.nodes.runtime import command_line_values
-from graph_support import GraphProcesses, parameter_file, real_time_observer_runner
 
 BIN = Path(sys.executable).parent
 CAN_SET_FIFO = True
@@ -229,7 +229,11 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
     import rclpy
 
     from scara_smc.tools.observer import (
-        ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+        ExperimentObserver,
+        experiment_streams,
+        start_experiment,
+        wait_until,
+    )
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.2,
                                                   'path.hold_duration': 30.0},

@@ -8,12 +8,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_support import (
+    GraphProcesses,
+    alive,
+    children_of,
+    parameter_file,
+    real_time_observer_runner,
+)
 
 from scara_smc import build, parameters
 from scara_smc.tools import bag_analysis
 from scara_smc.tools.ros_env import without_domain_id
-from graph_support import (
-    GraphProcesses, alive, children_of, parameter_file, real_time_observer_runner)
 
 BIN = Path(sys.executable).parent
 ENV = without_domain_id()
@@ -165,7 +170,11 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     import rclpy
 
     from scara_smc.tools.observer import (
-        ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+        ExperimentObserver,
+        experiment_streams,
+        start_experiment,
+        wait_until,
+    )
 
     # a timeout of 50 periods: on this shared machine commands are now and then a few
     # periods late, and the test is about a controller that is gone, not a late one

@@ -1,6 +1,5 @@
 """What a ROS 2 user does by hand: the standalone recorder with autostarting nodes, the
 plant's choice after the run, the controller's state after it, start-up readiness."""
-import json
 import signal
 import subprocess
 import time
@@ -10,12 +9,12 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
+from graph_support import BIN, SEPARATE, GraphProcesses, parameter_file
 from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from graph_support import BIN, SEPARATE, GraphProcesses, parameter_file
 from scara_smc import build, parameters
 from scara_smc.nodes import common
 from scara_smc.tools.observer import ObserverRunner, wait_until

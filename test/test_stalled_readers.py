@@ -7,16 +7,21 @@ import sys
 import threading
 import time
 
-import rclpy
 import pytest
+import rclpy
+from graph_support import SEPARATE, GraphProcesses, parameter_file
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from graph_support import SEPARATE, GraphProcesses, parameter_file
 from scara_smc import build, parameters
 from scara_smc.nodes import common
 from scara_smc.tools.observer import (
-    ExperimentObserver, ObserverRunner, experiment_streams, start_experiment, wait_until)
+    ExperimentObserver,
+    ObserverRunner,
+    experiment_streams,
+    start_experiment,
+    wait_until,
+)
 
 # A reliable reader of /joint_states in a process of its own: 'hoard' keeps every message
 # and never takes one (its history fills and it stops acknowledging); 'echo' takes them like

@@ -10,9 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from scara_smc import parameters
+from scara_smc import build, parameters
 from scara_smc.simulate import experiment_metrics, simulate
-from scara_smc import build
 from scara_smc.sweep import pareto_front, sweep
 
 BIN = Path(sys.executable).parent

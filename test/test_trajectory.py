@@ -1,11 +1,12 @@
 """The straight-line reference with 1 - cos speed ramps."""
 import math
+import re
 
 import numpy as np
 import pytest
 
 from scara_smc import build, parameters
-from scara_smc.core.trajectory import StraightLinePath, check_reachable
+from scara_smc.core.trajectory import StraightLinePath, line_reach_problem, point_reach_problem
 
 
 @pytest.fixture(scope='module')
@@ -63,17 +64,20 @@ def test_path_stays_on_the_line(path):
         assert abs(offset[0] * d[1] - offset[1] * d[0]) < 1e-12
 
 
-@pytest.mark.parametrize('start, end, message', [
-    ((-0.3, 0.3), (0.59, 0.1), 'exceeds the reach'),
-    ((-0.3, 0.1), (0.3, 0.1), 'passes .* from the base'),
-    ((0.0, 0.0), (0.3, 0.3), "'path.start'.* is inside"),
-])
-def test_paths_leaving_the_annulus_or_its_margin_are_rejected(start, end, message):
-    line = StraightLinePath(start, end, 0.5, 1.0, 0.5, 0.5)
-    with pytest.raises(ValueError, match=message):
-        check_reachable(line, 0.359, 0.24, 0.02)
+@pytest.mark.parametrize('point, message', [
+    ((0.59, 0.1), 'exceeds the reach'), ((0.0, 0.0), 'is inside'), ((0.08, 0.08), 'is inside')])
+def test_points_outside_the_annulus_or_its_margin_are_named(point, message):
+    assert re.search(message, point_reach_problem(point, 0.359, 0.24, 0.02))
+    assert point_reach_problem((-0.3, 0.3), 0.359, 0.24, 0.02) is None
+
+
+def test_a_line_through_the_folded_singularity_is_named():
+    line = StraightLinePath((-0.3, 0.1), (0.3, 0.1), 0.5, 1.0, 0.5, 0.5)
+    assert re.search('passes .* from the base', line_reach_problem(line, 0.359, 0.24, 0.02))
+    clear = StraightLinePath((-0.3, 0.3), (0.3, 0.3), 0.5, 1.0, 0.5, 0.5)
+    assert line_reach_problem(clear, 0.359, 0.24, 0.02) is None
 
 
 def test_zero_ramp_is_rejected():
-    with pytest.raises(ValueError, match='path.ramp_up_duration'):
+    with pytest.raises(ValueError, match='ramp_up_duration'):
         StraightLinePath((0.3, 0.0), (0.3, 0.2), 0.0, 1.0, 0.5, 0.5)

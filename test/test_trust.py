@@ -63,10 +63,14 @@ def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
 
 def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_path):
     import rclpy
-    from graph_support import SEPARATE, GraphProcesses, parameter_file, \
-        real_time_observer_runner
+    from graph_support import SEPARATE, GraphProcesses, parameter_file, real_time_observer_runner
+
     from scara_smc.tools.observer import (
-        ExperimentObserver, experiment_streams, start_experiment, wait_until)
+        ExperimentObserver,
+        experiment_streams,
+        start_experiment,
+        wait_until,
+    )
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.1,
                                                   'path': {'hold_duration': 20.0}},

@@ -49,12 +49,11 @@ class ArmParameters:
         p1, p2, p3 = self.p1, self.p2, self.p3
         if not (p2 > 0.0 and p1 > p2 and p2 * (p1 - p2) > p3 ** 2):
             raise ValueError(
-                f"parameter 'arm.p1' = {self.p1} (with arm.p2 = {self.p2}, arm.p3 = {self.p3}): "
-                'the mass matrix must be '
-                'positive definite for every q2, which needs p1 > p2 > 0 and p2 (p1 - p2) > p3^2')
+                f'p1 = {p1}, p2 = {p2}, p3 = {p3}: the mass matrix must be positive definite '
+                'for every q2, which needs p1 > p2 > 0 and p2 (p1 - p2) > p3^2')
         if not (self.link1_length > 0.0 and self.link2_length > 0.0):
-            raise ValueError(f"parameter 'arm.link1_length' = {self.link1_length} (with "
-                             f'arm.link2_length = {self.link2_length}): both must be > 0 m')
+            raise ValueError(f'link lengths {self.link1_length}, {self.link2_length}: both '
+                             'must be > 0 m')
 
     @property
     def reach_min(self) -> float:
@@ -187,7 +186,7 @@ def inverse_kinematics(arm: ArmParameters, point: Vec2, elbow_sign: int = 1) -> 
     Raises UnreachableError when the point lies outside |L1 - L2| <= r <= L1 + L2.
     """
     if elbow_sign not in (1, -1):
-        raise ValueError(f"parameter 'elbow_sign' = {elbow_sign}: must be +1 or -1")
+        raise ValueError(f'elbow_sign {elbow_sign}: must be +1 or -1')
     a, b = arm.link1_length, arm.link2_length
     x, y = point
     cos_q2 = (x * x + y * y - a * a - b * b) / (2.0 * a * b)

@@ -32,8 +32,7 @@ class TipDisturbance:
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
-            raise ValueError(f"parameter 'tip_disturbance_profile' = {self.profile!r}: "
-                             f"allowed: {', '.join(PROFILES)}")
+            raise ValueError(f"profile {self.profile!r}: allowed: {', '.join(PROFILES)}")
 
     def force(self, t: float) -> Vec2:
         """F_ext(t), N."""
@@ -57,7 +56,7 @@ class DelayLine(Generic[T]):
 
     def __init__(self, samples: int) -> None:
         if samples < 0:
-            raise ValueError(f"parameter 'measurement_delay_samples' = {samples}: must be >= 0")
+            raise ValueError(f'delay of {samples} samples: must be >= 0')
         self._samples = samples
         self._queue: collections.deque[T] = collections.deque()
 

@@ -31,8 +31,13 @@ import numpy as np
 
 from scara_smc.core.arithmetic import ARRAY, SCALAR
 from scara_smc.core.arm import (
-    ArmParameters, Vec2, coriolis_centrifugal_from_trig, jacobian_from_trig, joint_torque,
-    mass_matrix_from_trig)
+    ArmParameters,
+    Vec2,
+    coriolis_centrifugal_from_trig,
+    jacobian_from_trig,
+    joint_torque,
+    mass_matrix_from_trig,
+)
 
 STICK, SLIDE_POSITIVE, SLIDE_NEGATIVE = 0, 1, -1
 
@@ -56,13 +61,11 @@ class PlantParameters:
 
     def __post_init__(self) -> None:
         if min(self.coulomb_friction) < 0.0:
-            raise ValueError(f"parameter 'coulomb_friction' = {list(self.coulomb_friction)}: "
-                             'must be >= 0 N m')
+            raise ValueError(f'coulomb_friction {list(self.coulomb_friction)}: must be >= 0 N m')
         if min(self.torque_limits) <= 0.0:
-            raise ValueError(f"parameter 'torque_limits' = {list(self.torque_limits)}: "
-                             'must be > 0 N m')
+            raise ValueError(f'torque_limits {list(self.torque_limits)}: must be > 0 N m')
         if self.substeps < 1:
-            raise ValueError(f"parameter 'integration_substeps' = {self.substeps}: must be >= 1")
+            raise ValueError(f'substeps {self.substeps}: must be >= 1')
 
 
 @dataclass(frozen=True)

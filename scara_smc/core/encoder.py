@@ -21,9 +21,7 @@ class Encoder:
 
     def __post_init__(self) -> None:
         if self.counts_per_revolution < 1:
-            raise ValueError(f"parameter 'encoder_counts_per_revolution' = "
-                             f'{self.counts_per_revolution}: '
-                             'must be >= 1')
+            raise ValueError(f'{self.counts_per_revolution} counts per revolution: must be >= 1')
 
     @property
     def quantum(self) -> float:

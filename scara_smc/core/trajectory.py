@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 from scara_smc.core.arm import Vec2
 
+ZERO_LENGTH = 'the path has zero length'
+
 
 @dataclass(frozen=True)
 class PathSample:
@@ -42,13 +44,12 @@ class StraightLinePath:
     def __post_init__(self) -> None:
         for name in ('ramp_up_duration', 'ramp_down_duration'):
             if not getattr(self, name) > 0.0:
-                raise ValueError(f"parameter 'path.{name}' = {getattr(self, name)}: must be > 0 s")
+                raise ValueError(f'{name} {getattr(self, name)}: must be > 0 s')
         for name in ('cruise_duration', 'hold_duration'):
             if not getattr(self, name) >= 0.0:
-                raise ValueError(f"parameter 'path.{name}' = {getattr(self, name)}: must be >= 0 s")
+                raise ValueError(f'{name} {getattr(self, name)}: must be >= 0 s')
         if self.length == 0.0:
-            raise ValueError(f"parameter 'path.end' = {list(self.end)}: equals path.start; "
-                             'the path has zero length')
+            raise ValueError(f'end {list(self.end)} equals start: {ZERO_LENGTH}')
 
     @property
     def length(self) -> float:
@@ -112,31 +113,30 @@ def closest_approach_to_base(path: StraightLinePath) -> float:
     return math.hypot(ax + lam * dx, ay + lam * dy)
 
 
-def check_reachable(path: StraightLinePath, link1_length: float, link2_length: float,
-                    margin: float) -> None:
-    """Raise ValueError unless the whole segment stays ``margin`` metres inside the annulus.
-
-    The reachable set is |L1 - L2| <= r <= L1 + L2; its two boundary circles are the singular
-    configurations q2 = pi and q2 = 0, where J loses rank and Lambda is unbounded.
-    """
+def point_reach_problem(point: Vec2, link1_length: float, link2_length: float,
+                        margin: float) -> str | None:
+    """What keeps ``point`` from lying ``margin`` metres inside the reachable annulus
+    |L1 - L2| <= r <= L1 + L2, or None. Its two boundary circles are the singular
+    configurations q2 = pi and q2 = 0, where J loses rank and Lambda is unbounded."""
     inner = abs(link1_length - link2_length) + margin
     outer = link1_length + link2_length - margin
-    for name, point in (('path.start', path.start), ('path.end', path.end)):
-        r = math.hypot(*point)
-        if r > outer:
-            raise ValueError(
-                f"parameter '{name}' = [{point[0]}, {point[1]}]: radius {r:.4f} m exceeds "
-                'the reach '
-                f'L1 + L2 - path.workspace_margin = {outer:.4f} m')
-        if r < inner:
-            raise ValueError(
-                f"parameter '{name}' = [{point[0]}, {point[1]}]: radius {r:.4f} m is inside "
-                f'|L1 - L2| + path.workspace_margin = {inner:.4f} m (near the folded '
-                'singularity q2 = pi)')
+    r = math.hypot(*point)
+    if r > outer:
+        return f'radius {r:.4f} m exceeds the reach L1 + L2 - margin = {outer:.4f} m'
+    if r < inner:
+        return (f'radius {r:.4f} m is inside |L1 - L2| + margin = {inner:.4f} m '
+                '(near the folded singularity q2 = pi)')
+    return None
+
+
+def line_reach_problem(path: StraightLinePath, link1_length: float, link2_length: float,
+                       margin: float) -> str | None:
+    """What keeps the segment between two reachable end points from staying ``margin``
+    metres outside the inner circle of the annulus, or None."""
+    inner = abs(link1_length - link2_length) + margin
     closest = closest_approach_to_base(path)
     if closest < inner:
-        raise ValueError(
-            f"parameter 'path.end' = {list(path.end)} (from path.start = {list(path.start)}): "
-            'the line passes '
-            f'{closest:.4f} m from the base, inside |L1 - L2| + path.workspace_margin = '
-            f'{inner:.4f} m (near the folded singularity q2 = pi)')
+        return (f'the line passes {closest:.4f} m from the base, inside |L1 - L2| + margin = '
+                f'{inner:.4f} m (near the folded singularity q2 = pi)')
+    return None
+

@@ -10,7 +10,12 @@ from typing import Any, Callable, Iterable
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -50,10 +55,10 @@ def private(topic: str) -> str:
 
 
 _ROS_TYPES = {
-    'double': ParameterType.PARAMETER_DOUBLE, 'integer': ParameterType.PARAMETER_INTEGER,
+    'double': ParameterType.PARAMETER_DOUBLE, 'int': ParameterType.PARAMETER_INTEGER,
     'bool': ParameterType.PARAMETER_BOOL, 'string': ParameterType.PARAMETER_STRING,
     'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
-    'integer_array': ParameterType.PARAMETER_INTEGER_ARRAY,
+    'int_array': ParameterType.PARAMETER_INTEGER_ARRAY,
     'string_array': ParameterType.PARAMETER_STRING_ARRAY,
 }
 
@@ -134,19 +139,18 @@ def _descriptor(definition: ParameterDefinition, dynamic: bool) -> ParameterDesc
     descriptor = ParameterDescriptor(
         name=definition.name, description=' '.join(definition.description.split()),
         additional_constraints='allowed: ' + definition.allowed(),
-        read_only=not definition.tunable and not dynamic)
+        read_only=definition.read_only and not dynamic)
     if dynamic:
         descriptor.dynamic_typing = True
         return descriptor
     descriptor.type = _ROS_TYPES[definition.type]
-    low = definition.at_least if definition.at_least is not None else definition.greater_than
-    if not definition.is_array and low is not None and definition.at_most is not None:
-        if definition.type == 'double':
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(low), to_value=float(definition.at_most))]
-        elif definition.type == 'integer':
-            descriptor.integer_range = [
-                IntegerRange(from_value=int(low), to_value=int(definition.at_most), step=1)]
+    bounds = definition.range()
+    if bounds is not None and definition.type == 'double':
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]))]
+    elif bounds is not None and definition.type == 'int':
+        descriptor.integer_range = [
+            IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
     return descriptor
 
 
@@ -161,7 +165,7 @@ def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
     Defaults come from the package's config/scara_smc.yaml (``/**`` and the ``kind`` section);
     --params-file and -p overrides apply on top, as usual in ROS. Every value is checked
     against its definition before it is used (ParameterError names the first bad one); then
-    each parameter gets its typed, ranged, read-only-unless-tunable descriptor.
+    each parameter gets its typed, ranged, descriptor (read_only as defined).
     """
     sections = parameters.read_parameter_file(
         parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
@@ -172,30 +176,21 @@ def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
             raise ParameterError(f"parameter '{name}': no default in the package's parameter file")
         node.declare_parameter(name, defaults[name], _descriptor(definition, dynamic=True))
     values = {name: plain(node.get_parameter(name).value) for name in declared}
-    for name, definition in declared.items():
-        definition.check(values[name])
+    parameters.check_values(kind, values)
     for name, definition in declared.items():
         node.set_descriptor(name, _descriptor(definition, dynamic=False))
     node.parameter_values = values  # what the process runtime checks its scheduling against
     return values
 
 
-def check_parameter_changes(kind: str, changes: Iterable[Parameter],
-                            validate: Callable[[dict[str, Any]], None] | None = None
-                            ) -> SetParametersResult:
-    """on-set-parameters check: each new value against its definition, then ``validate``."""
+def check_parameter_changes(kind: str, current: dict[str, Any],
+                            changes: Iterable[Parameter]) -> SetParametersResult:
+    """on-set-parameters check: the ``current`` values with the changes, as at start
+    (parameters.check_values: definitions, then rules)."""
     declared = parameters.definitions_for(kind)
-    new_values = {}
+    changed = {c.name: plain(c.value) for c in changes if c.name in declared}
     try:
-        for change in changes:
-            definition = declared.get(change.name)
-            if definition is None:
-                continue
-            value = plain(change.value)
-            definition.check(value)
-            new_values[change.name] = value
-        if validate is not None:
-            validate(new_values)
+        parameters.check_values(kind, {**current, **changed})
     except ParameterError as error:
         return SetParametersResult(successful=False, reason=str(error))
     return SetParametersResult(successful=True)

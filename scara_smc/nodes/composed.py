@@ -7,9 +7,9 @@ period and runs lock-step several times faster.
 """
 from __future__ import annotations
 
-from scara_smc.nodes.runtime import run_nodes
 from scara_smc.nodes.controller_node import ControllerNode
 from scara_smc.nodes.plant_node import PlantNode
+from scara_smc.nodes.runtime import run_nodes
 from scara_smc.nodes.trajectory_node import TrajectoryNode
 
 GRAPH = (PlantNode, TrajectoryNode, ControllerNode)

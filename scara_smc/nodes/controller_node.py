@@ -29,12 +29,37 @@ from std_msgs.msg import Float64MultiArray
 
 from scara_smc import build
 from scara_smc.nodes.common import (
-    COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, FORCE, JOINT_STATES, OK, SETPOINT_POSE,
-    SETPOINT_TWIST, SLIDING_SURFACE, TRACKING_ERROR, WARN, InputGuard, MatchGate, MessageError,
-    RateLimitedLog, apply_time_mode, check_parameter_changes, checked_setpoint,
-    declare_node_parameters, diagnostic_array, graph_node_name, ordered_joint_values, plain,
+    COMMAND_TOPICS,
+    DIAGNOSTICS,
+    DIAGNOSTICS_QOS,
+    ERROR,
+    FORCE,
+    JOINT_STATES,
+    OK,
+    SETPOINT_POSE,
+    SETPOINT_TWIST,
+    SLIDING_SURFACE,
+    TRACKING_ERROR,
+    WARN,
+    InputGuard,
+    MatchGate,
+    MessageError,
+    RateLimitedLog,
+    apply_time_mode,
+    check_parameter_changes,
+    checked_setpoint,
+    declare_node_parameters,
+    diagnostic_array,
+    graph_node_name,
+    ordered_joint_values,
+    period_ns,
+    plain,
     private,
-    period_ns, scheduling_status, steady_clock, stream_qos, to_ns)
+    scheduling_status,
+    steady_clock,
+    stream_qos,
+    to_ns,
+)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.setpoints import SetpointBuffer
 
@@ -124,9 +149,7 @@ class ControllerNode(Node):
     # --- gains --------------------------------------------------------------------------
 
     def _check_gains(self, changes):
-        return check_parameter_changes(
-            'controller', changes,
-            lambda new: build.law_gains({**self._values, **new}))
+        return check_parameter_changes('controller', self._values, changes)
 
     def _apply_gains(self, changes) -> None:
         changed = {p.name: plain(p.value) for p in changes}

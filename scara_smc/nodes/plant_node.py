@@ -34,22 +34,53 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from visualization_msgs.msg import MarkerArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String, UInt64
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build
 from scara_smc.core import dynamics
-from scara_smc.nodes.common import (
-    CLOCK, COMMAND_TOPICS, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, LATCHED_QOS,
-    MARKER_QOS, OK, PLANT_MARKERS, PROGRESS_QOS, ROBOT_DESCRIPTION, RECORDER_MAX_LAG, RECORDER_PROGRESS, InputGuard, MatchGate, SETPOINT_POSE, SETPOINT_TWIST, TRUE_JOINT_STATES, WARN, MessageError, RateLimitedLog,
-    apply_time_mode, declare_node_parameters, diagnostic_array, endpoint_node_names,
-    graph_node_name, ordered_joint_values,
-    period_ns, private, scheduling_status, steady_clock, stream_qos, to_ns, to_time)
 from scara_smc.core.description import link_points
+from scara_smc.nodes.common import (
+    CLOCK,
+    COMMAND_TOPICS,
+    DIAGNOSTICS,
+    DIAGNOSTICS_QOS,
+    ERROR,
+    JOINT_STATES,
+    LATCHED_QOS,
+    MARKER_QOS,
+    OK,
+    PLANT_MARKERS,
+    PROGRESS_QOS,
+    RECORDER_MAX_LAG,
+    RECORDER_PROGRESS,
+    ROBOT_DESCRIPTION,
+    SETPOINT_POSE,
+    SETPOINT_TWIST,
+    TRUE_JOINT_STATES,
+    WARN,
+    InputGuard,
+    MatchGate,
+    MessageError,
+    RateLimitedLog,
+    apply_time_mode,
+    declare_node_parameters,
+    diagnostic_array,
+    endpoint_node_names,
+    graph_node_name,
+    ordered_joint_values,
+    period_ns,
+    private,
+    scheduling_status,
+    steady_clock,
+    stream_qos,
+    to_ns,
+    to_time,
+)
 from scara_smc.nodes.markers import arm_markers
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock, Histogram

@@ -33,7 +33,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from scara_smc import build, parameters, realtime
 from scara_smc.parameters import ParameterError
-from scara_smc.tools.ros_env import remove_broken_shm_segments, use_udp_transport
+from scara_smc.tools.ros_env import remove_broken_shm_segments
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
@@ -127,9 +127,7 @@ def _resolve_command_line(kind: str, argv: list[str]
     values.update(cli)
     values.update(specific)
     result = {key: values[key] for key in declared if key in values}
-    for key, definition in declared.items():
-        if key in result:
-            definition.check(result[key])
+    parameters.check_values(kind, result)
     shadowed = {key: (cli[key], specific[key], source[key]) for key in cli
                 if key in declared and key in specific and specific[key] != cli[key]}
     return result, shadowed, warnings
@@ -227,7 +225,6 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         return 2
     # a segment a killed process left half-made would hang rclpy.init below for ever
     remove_broken_shm_segments()
-    use_udp_transport()  # unless the user chose a transport (ros_env.DEFAULT_TRANSPORTS)
     # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
     # can still deliver what subscribers have not acknowledged before the nodes go away.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

@@ -32,10 +32,30 @@ from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build
 from scara_smc.nodes.common import (
-    CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, JOINT_STATES, MARKER_QOS, OK, SETPOINT_POSE,
-    SETPOINT_TWIST, TRAJECTORY_MARKERS, InputGuard, MatchGate, apply_time_mode, declare_node_parameters,
-    diagnostic_array, graph_node_name, period_ns, private, scheduling_status, steady_clock,
-    stream_qos, to_ns, to_time)
+    CLOCK,
+    DIAGNOSTICS,
+    DIAGNOSTICS_QOS,
+    ERROR,
+    JOINT_STATES,
+    MARKER_QOS,
+    OK,
+    SETPOINT_POSE,
+    SETPOINT_TWIST,
+    TRAJECTORY_MARKERS,
+    InputGuard,
+    MatchGate,
+    apply_time_mode,
+    declare_node_parameters,
+    diagnostic_array,
+    graph_node_name,
+    period_ns,
+    private,
+    scheduling_status,
+    steady_clock,
+    stream_qos,
+    to_ns,
+    to_time,
+)
 from scara_smc.nodes.markers import desired_point_markers, path_markers
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock
@@ -53,7 +73,7 @@ class TrajectoryNode(Node):
         self._period = values['period']
         self._period_ns = period_ns(self._period)
         self._last_sample = build.sample_count(self._period, self._path.duration)
-        self._lookahead = build.lookahead_samples(values)
+        self._lookahead = values['lookahead_samples']
         self._lock_step = values['time_mode'] == 'lock_step'
         apply_time_mode(self, values['time_mode'])
 

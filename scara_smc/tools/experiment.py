@@ -33,7 +33,11 @@ import yaml
 from scara_smc import build, parameters
 from scara_smc.tools.cli import add_parameter_arguments
 from scara_smc.tools.ros_env import (
-    DomainInUse, lock_given_domain_id, remove_broken_shm_segments, use_localhost_ros)
+    DomainInUse,
+    lock_given_domain_id,
+    remove_broken_shm_segments,
+    use_localhost_ros,
+)
 
 NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
 RECORDER = 'recorder'  # its parameter section (scheduling of the recording threads)
@@ -267,13 +271,15 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from scara_smc.nodes.runtime import (
-        SUPERVISOR_ENV, refusal_message, schedule_worker_threads)
-
     from scara_smc.nodes.common import CLOCK
+    from scara_smc.nodes.runtime import SUPERVISOR_ENV, refusal_message, schedule_worker_threads
     from scara_smc.tools.observer import (
-        ExperimentObserver, GraphTimeout, ObserverRunner, start_experiment,
-        wait_until)
+        ExperimentObserver,
+        GraphTimeout,
+        ObserverRunner,
+        start_experiment,
+        wait_until,
+    )
     from scara_smc.tools.recorder import BagRecorder
 
     plant_values = values['plant']
@@ -477,7 +483,8 @@ def check_counts(streams, samples: int, lock_step: bool, recorded: dict[str, int
         if count > expected:
             raise ExperimentError(
                 f'{count} messages on {stream.topic} where the run has {expected} samples: '
-                f"another publisher on the domain (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')})")
+                'another publisher on the domain '
+                f"(ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')})")
         if lock_step and count < expected:
             raise ExperimentError(f'{count} messages on {stream.topic} where lock-step '
                                   f'promises {expected}: the bag is incomplete')

@@ -29,7 +29,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import (
-    Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -212,10 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     required_subscriber:=/scara_smc_recorder: they wait for this recorder. Without it, nodes
     that start by themselves (autostart) may run before the recorder is connected, and the
     bag then starts later (the recorder says so when it stops)."""
-    from scara_smc.tools.observer import (
-        ExperimentObserver, ObserverRunner, recorded_streams)
     from scara_smc.nodes.runtime import (
-        command_line_values, refusal_message, schedule_worker_threads)
+        command_line_values,
+        refusal_message,
+        schedule_worker_threads,
+    )
+    from scara_smc.tools.observer import ExperimentObserver, ObserverRunner, recorded_streams
     from scara_smc.tools.ros_env import use_localhost_ros
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []

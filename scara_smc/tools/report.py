@@ -24,8 +24,13 @@ import yaml
 
 from scara_smc import build
 from scara_smc.tools.bag_analysis import (
-    ExperimentRecord, read_record, record_metrics, record_parameters, task_forces,
-    tip_positions)
+    ExperimentRecord,
+    read_record,
+    record_metrics,
+    record_parameters,
+    task_forces,
+    tip_positions,
+)
 from scara_smc.tools.cli import add_parameter_arguments
 
 FIGURES = {

@@ -72,27 +72,12 @@ def without_domain_id(environ: MutableMapping[str, str] = os.environ) -> dict[st
     return {k: v for k, v in environ.items() if k != 'ROS_DOMAIN_ID'}
 
 
-# Fast DDS transport of every process here, unless the user chose one: UDP on loopback.
-# Its shared-memory transport fails in two ways when processes are killed (a writer spins
-# at 100 % in publish() once a dead reader's port is full; a segment left half-made hangs
-# the next participant in rclpy.init), and on this machine UDP costs nothing measurable:
-# lock-step 0.85x against 0.90x real time, real time 98.7 % in time against 97.9 %.
-DEFAULT_TRANSPORTS = 'UDPv4'
-
-
-def use_udp_transport(environ: MutableMapping[str, str] = os.environ) -> None:
-    """FASTDDS_BUILTIN_TRANSPORTS=UDPv4 unless set (see DEFAULT_TRANSPORTS)."""
-    environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', DEFAULT_TRANSPORTS)
-
-
 def use_localhost_ros(environ: MutableMapping[str, str] = os.environ) -> MutableMapping[str, str]:
-    """Make ``environ`` loopback-only with a private domain id and the UDP transport, unless
-    the user set them.
+    """Make ``environ`` loopback-only with a private domain id, unless the user set them.
 
     ROS_LOCALHOST_ONLY (deprecated) and ROS_STATIC_PEERS are dropped when the range is set
     here, so that the range alone decides.
     """
-    use_udp_transport(environ)
     if 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in environ:
         environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         environ.pop('ROS_LOCALHOST_ONLY', None)

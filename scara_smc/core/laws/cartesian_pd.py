@@ -6,7 +6,13 @@ from dataclasses import dataclass
 from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2
 from scara_smc.core.laws.terms import (
-    ControlOutput, LawInputs, LawModel, clamp_force, output, tracking_state)
+    ControlOutput,
+    LawInputs,
+    LawModel,
+    clamp_force,
+    output,
+    tracking_state,
+)
 
 
 @dataclass(frozen=True)

@@ -14,11 +14,24 @@ from dataclasses import dataclass
 
 from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import (
-    Vec2, coriolis_centrifugal_from_trig, elbow_trig, jacobian_rate_times_velocity_from_trig,
-    mass_matrix_from_trig, solve2, task_space_inertia_from_trig, tip_velocity)
+    Vec2,
+    coriolis_centrifugal_from_trig,
+    elbow_trig,
+    jacobian_rate_times_velocity_from_trig,
+    mass_matrix_from_trig,
+    solve2,
+    task_space_inertia_from_trig,
+    tip_velocity,
+)
 from scara_smc.core.laws.terms import (
-    ControlOutput, LawInputs, LawModel, clamp_force, output, reference_acceleration,
-    tracking_state)
+    ControlOutput,
+    LawInputs,
+    LawModel,
+    clamp_force,
+    output,
+    reference_acceleration,
+    tracking_state,
+)
 
 
 @dataclass(frozen=True)

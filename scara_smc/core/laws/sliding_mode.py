@@ -11,8 +11,15 @@ from dataclasses import dataclass
 
 from scara_smc.core.arm import Vec2
 from scara_smc.core.laws.terms import (
-    ControlOutput, LawInputs, LawModel, clamp_force, output, reference_acceleration,
-    sliding_surface, tracking_state)
+    ControlOutput,
+    LawInputs,
+    LawModel,
+    clamp_force,
+    output,
+    reference_acceleration,
+    sliding_surface,
+    tracking_state,
+)
 
 
 @dataclass(frozen=True)

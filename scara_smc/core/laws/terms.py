@@ -9,8 +9,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from scara_smc.core.arm import (
-    ArmParameters, Vec2, forward_kinematics_from_trig, jacobian_from_trig, joint_torque,
-    tip_velocity)
+    ArmParameters,
+    Vec2,
+    forward_kinematics_from_trig,
+    jacobian_from_trig,
+    joint_torque,
+    tip_velocity,
+)
 
 
 @dataclass(frozen=True)
