@@ -25,7 +25,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
-from scara_smc.nodes.common import RateLimitedLog
+from scara_smc.nodes.diagnostics import RateLimitedLog
 
 
 def timer_cpu(executor_type, timers: int, seconds: float) -> tuple[float, float]:

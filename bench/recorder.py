@@ -23,7 +23,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
-from scara_smc.tools.observer import ExperimentObserver, ObserverRunner, Stream
+from scara_smc.nodes.observer import ExperimentObserver, ObserverRunner, Stream
 from scara_smc.tools.recorder import BagRecorder
 
 # the publisher waits for the recorder instead of overwriting what it has not acknowledged

@@ -24,7 +24,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from scara_smc.nodes.common import stream_qos
+from scara_smc.nodes.qos import stream_qos
 
 
 # Each measurement uses topics of its own (a suffix), so that no endpoint of an earlier one

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from scara_smc.tools.observer import (
+from scara_smc.nodes.observer import (
     ExperimentObserver,
     ObserverRunner,
     experiment_streams,
@@ -143,7 +143,7 @@ def run_experiment(executables, params_file: Path, log_dir: Path, samples: int,
 
 def missing_stamps(observer) -> str:
     """Which sample stamps (ms) each stamped stream lacks, for a failure message."""
-    from scara_smc.nodes.common import to_ns
+    from scara_smc.nodes.messages import to_ns
     report = []
     for topic, msgs in observer.messages.items():
         stamps = [to_ns(m.header.stamp) // 1_000_000 for m in msgs if hasattr(m, 'header')]

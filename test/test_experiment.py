@@ -4,6 +4,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -226,7 +227,8 @@ def test_interrupting_the_experiment_stops_every_child_and_closes_the_bag(tmp_pa
     kids = children_of(proc.pid)
     bag = tmp_path / 'interrupted' / 'bag'
     deadline = time.monotonic() + 60
-    while 'real time' not in (proc.stderr.readline() if proc.poll() is None else 'real time'):
+    while 'experiment: started' not in (proc.stderr.readline() if proc.poll() is None
+                                        else 'experiment: started'):
         assert time.monotonic() < deadline
     time.sleep(0.5)
     proc.send_signal(stop_signal)
@@ -284,14 +286,15 @@ def test_a_bag_recorded_elsewhere_gets_the_runs_parameters(default_run, tmp_path
     assert read_record(bag).parameters == read_record(run_dir / 'bag').parameters
 
 
-def test_progress_shows_no_real_time_factor_before_it_means_something(capsys):
+def test_progress_shows_no_real_time_factor_before_it_means_something():
     progress = experiment.Progress(2501, 0.001, quiet=False)
-    progress.show(300, force=True)  # within the first instant: no factor (it would be 300x)
-    line = capsys.readouterr().err
-    assert 't =   0.299' in line and 'x real time' not in line
+    progress.show(300)  # within the first instant: no factor (it would be 300x)
+    line = str(progress.bar)
+    assert 't =   0.299 / 2.500 s' in line and 'x real time' not in line
     progress.started -= 1.0  # a second later
-    progress.show(1300, force=True)
-    assert '1.30x real time' in capsys.readouterr().err
+    progress.show(1300)
+    assert re.search(r' 1\.(29|30)x real time', str(progress.bar))
+    progress.close()
 
 
 def test_the_bag_says_what_the_nodes_ran_with(default_run):

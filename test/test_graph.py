@@ -5,7 +5,7 @@ import rclpy
 from graph_support import SEPARATE, joint_arrays, parameter_file, run_experiment, xy
 
 from scara_smc import build, parameters
-from scara_smc.nodes.common import to_ns
+from scara_smc.nodes.messages import to_ns
 from scara_smc.simulate import experiment_metrics, simulate
 
 

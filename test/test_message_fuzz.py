@@ -12,8 +12,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from scara_smc.nodes.common import to_time
 from scara_smc.nodes.controller_node import ControllerNode
+from scara_smc.nodes.messages import to_time
 from scara_smc.nodes.plant_node import PlantNode
 
 JOINTS = ['base_joint', 'elbow_joint']

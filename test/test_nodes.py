@@ -25,14 +25,15 @@ from sensor_msgs.msg import JointState
 
 from scara_smc import build, parameters
 from scara_smc.core.arm import forward_kinematics
-from scara_smc.nodes.common import stream_qos, to_ns, to_time
-from scara_smc.tools.observer import (
+from scara_smc.nodes.messages import to_ns, to_time
+from scara_smc.nodes.observer import (
     ExperimentObserver,
     ObserverRunner,
     experiment_streams,
     start_experiment,
     wait_until,
 )
+from scara_smc.nodes.qos import stream_qos
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,7 +1,7 @@
 """RateLimitedLog: loop events reach the log at most once per interval, none uncounted."""
 import time
 
-from scara_smc.nodes.common import RateLimitedLog
+from scara_smc.nodes.diagnostics import RateLimitedLog
 
 
 class Lines:

@@ -169,7 +169,7 @@ def test_a_full_experiment_sends_nothing_off_loopback(tmp_path):
 def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     import rclpy
 
-    from scara_smc.tools.observer import (
+    from scara_smc.nodes.observer import (
         ExperimentObserver,
         experiment_streams,
         start_experiment,

@@ -16,8 +16,9 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from scara_smc import build, parameters
-from scara_smc.nodes import common
-from scara_smc.tools.observer import ObserverRunner, wait_until
+from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES, SETPOINT_POSE, SETPOINT_TWIST
+from scara_smc.nodes.observer import ObserverRunner, wait_until
+from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
 
 SHORT_PATH = {'ramp_up_duration': 0.2, 'cruise_duration': 0.2, 'ramp_down_duration': 0.2,
               'hold_duration': 0.1}
@@ -39,12 +40,12 @@ class Watcher(Node):
         super().__init__('ros_user_watcher')
         self.states = self.commands = 0
         self.status = {}
-        qos = common.stream_qos('lock_step')
-        self.create_subscription(JointState, common.JOINT_STATES, self._on_state, qos)
-        self.create_subscription(JointState, common.COMMAND_TOPICS['joint_state'],
+        qos = stream_qos('lock_step')
+        self.create_subscription(JointState, JOINT_STATES, self._on_state, qos)
+        self.create_subscription(JointState, COMMAND_TOPICS['joint_state'],
                                  self._on_command, qos)
-        self.create_subscription(DiagnosticArray, common.DIAGNOSTICS, self._on_diagnostics,
-                                 common.DIAGNOSTICS_QOS)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
 
     def _on_state(self, msg) -> None:
         self.states += 1
@@ -143,8 +144,8 @@ def call_start(node: Node) -> Trigger.Response:
 
 def start_when_connected(watcher: Watcher, graph: GraphProcesses) -> None:
     """Start the plant once the watcher is matched with the plant and the controller."""
-    wait_until(lambda: watcher.count_publishers(common.JOINT_STATES) >= 1
-               and watcher.count_publishers(common.COMMAND_TOPICS['joint_state']) >= 1,
+    wait_until(lambda: watcher.count_publishers(JOINT_STATES) >= 1
+               and watcher.count_publishers(COMMAND_TOPICS['joint_state']) >= 1,
                30.0, lambda: 'watcher not connected', alive=graph.check_alive)
     time.sleep(0.5)  # discovery is one-sided for a moment
     deadline = time.monotonic() + 20.0
@@ -159,10 +160,10 @@ class FakeGraph(Node):
 
     def __init__(self, name: str, publish=(), subscribe=()) -> None:
         super().__init__(name)
-        qos = common.stream_qos('lock_step')
-        types = {common.JOINT_STATES: JointState, common.COMMAND_TOPICS['joint_state']:
-                 JointState, common.SETPOINT_POSE: PoseStamped,
-                 common.SETPOINT_TWIST: TwistStamped}
+        qos = stream_qos('lock_step')
+        types = {JOINT_STATES: JointState, COMMAND_TOPICS['joint_state']:
+                 JointState, SETPOINT_POSE: PoseStamped,
+                 SETPOINT_TWIST: TwistStamped}
         self.pubs = [self.create_publisher(types[t], t, qos) for t in publish]
         self.subs = [self.create_subscription(types[t], t, lambda m: None, qos)
                      for t in subscribe]
@@ -172,9 +173,9 @@ def test_a_recorder_on_the_setpoints_does_not_stand_in_for_the_controller(tmp_pa
     params = parameter_file(tmp_path / 'p.yaml', {'required_subscriber': ''},
                             plant={'autostart': False})
     graph = GraphProcesses(['plant'], params, tmp_path)
-    setpoints = (common.SETPOINT_POSE, common.SETPOINT_TWIST)
-    controller = FakeGraph('controller', publish=[common.COMMAND_TOPICS['joint_state']],
-                           subscribe=[common.JOINT_STATES])
+    setpoints = (SETPOINT_POSE, SETPOINT_TWIST)
+    controller = FakeGraph('controller', publish=[COMMAND_TOPICS['joint_state']],
+                           subscribe=[JOINT_STATES])
     others = [FakeGraph('trajectory', publish=setpoints),
               FakeGraph('scara_smc_recorder', subscribe=setpoints)]
     runner = ObserverRunner([controller, *others])
@@ -195,7 +196,7 @@ def test_a_recorder_on_the_setpoints_does_not_stand_in_for_the_controller(tmp_pa
         assert '/controller subscribed to /setpoint/twist' in response.message
         assert '/joint_states' not in response.message
         controller.subs += [controller.create_subscription(
-            t, topic, lambda m: None, common.stream_qos('lock_step'))
+            t, topic, lambda m: None, stream_qos('lock_step'))
             for t, topic in ((PoseStamped, setpoints[0]), (TwistStamped, setpoints[1]))]
         deadline = time.monotonic() + 20.0
         while not (response := answer()).success and time.monotonic() < deadline:

@@ -14,13 +14,19 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from scara_smc import build, parameters
-from scara_smc.nodes import common
-from scara_smc.tools.observer import (
+from scara_smc.names import JOINT_STATES
+from scara_smc.nodes.observer import (
     ExperimentObserver,
     ObserverRunner,
     experiment_streams,
     start_experiment,
     wait_until,
+)
+from scara_smc.nodes.qos import (
+    LOCK_STEP_HISTORY_DEPTH,
+    RECORDER_MAX_LAG,
+    RECORDER_PROGRESS_EVERY,
+    stream_qos,
 )
 
 # A reliable reader of /joint_states in a process of its own: 'hoard' keeps every message
@@ -60,8 +66,8 @@ class Counter(Node):
     def __init__(self) -> None:
         super().__init__('joint_state_counter')
         self.count = 0
-        self.create_subscription(JointState, common.JOINT_STATES, self._on_state,
-                                 common.stream_qos('lock_step'))
+        self.create_subscription(JointState, JOINT_STATES, self._on_state,
+                                 stream_qos('lock_step'))
 
     def _on_state(self, msg) -> None:
         self.count += 1
@@ -71,16 +77,16 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
     path = {'cruise_duration': CRUISE_DURATION}
     samples = build.sample_count(0.001, build.path(parameters.node_values(
         'trajectory', overrides={f'path.{k}': v for k, v in path.items()})).duration) + 1
-    assert samples > common.LOCK_STEP_HISTORY_DEPTH
+    assert samples > LOCK_STEP_HISTORY_DEPTH
     foreign = {}
     for kind in ('hoard', 'echo'):
         foreign[kind] = subprocess.Popen([sys.executable, '-c', FOREIGN_READER, kind],
                                          stdout=subprocess.PIPE, text=True)
     stalled, release = threading.Event(), threading.Event()
-    stall_at = 2 * common.RECORDER_PROGRESS_EVERY
+    stall_at = 2 * RECORDER_PROGRESS_EVERY
 
     def on_message(topic, msg):
-        if topic == common.JOINT_STATES and not stalled.is_set() and msg.header.stamp.nanosec \
+        if topic == JOINT_STATES and not stalled.is_set() and msg.header.stamp.nanosec \
                 == (stall_at - 1) * 1_000_000:
             stalled.set()
             release.wait(timeout=30.0)  # the recorder stalls here
@@ -96,7 +102,7 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
         params = parameter_file(tmp_path / 'p.yaml', {'path': path}, plant={
             'lock_step_timeout': 30.0, 'autostart': False})  # longer than the stall
         graph = GraphProcesses(SEPARATE, params, tmp_path)
-        wait_until(lambda: counter.count_subscribers(common.JOINT_STATES) >= 5, 30.0,
+        wait_until(lambda: counter.count_subscribers(JOINT_STATES) >= 5, 30.0,
                    lambda: 'readers not discovered', alive=graph.check_alive)
         time.sleep(1.0)  # the foreign readers matched by the plant's writer as well
         os.kill(foreign['echo'].pid, signal.SIGSTOP)
@@ -108,7 +114,7 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
         while counter.count != seen:
             seen = counter.count
             time.sleep(0.5)
-        limit = common.RECORDER_MAX_LAG + stall_at + 1
+        limit = RECORDER_MAX_LAG + stall_at + 1
         assert stall_at < counter.count <= limit, counter.count  # on past the stall, bounded
         release.set()
         wait_until(lambda: observer.samples_complete(samples), 300.0,  # slow: DDS repairs

@@ -19,7 +19,7 @@ ROGUE = '''
 import sys, time, rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from scara_smc.nodes.common import stream_qos
+from scara_smc.nodes.qos import stream_qos
 rclpy.init()
 node = Node('rogue_commander')
 pub = node.create_publisher(JointState, '/joint_commands', stream_qos(sys.argv[1]))
@@ -65,7 +65,7 @@ def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_
     import rclpy
     from graph_support import SEPARATE, GraphProcesses, parameter_file, real_time_observer_runner
 
-    from scara_smc.tools.observer import (
+    from scara_smc.nodes.observer import (
         ExperimentObserver,
         experiment_streams,
         start_experiment,

@@ -28,40 +28,43 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from scara_smc import build
-from scara_smc.nodes.common import (
+from scara_smc.core.setpoints import SetpointBuffer
+from scara_smc.names import (
     COMMAND_TOPICS,
+    CONTROLLER_LOOP,
     DIAGNOSTICS,
-    DIAGNOSTICS_QOS,
-    ERROR,
     FORCE,
     JOINT_STATES,
-    OK,
     SETPOINT_POSE,
     SETPOINT_TWIST,
     SLIDING_SURFACE,
     TRACKING_ERROR,
+    private,
+)
+from scara_smc.nodes.diagnostics import (
+    ERROR,
+    OK,
     WARN,
-    InputGuard,
-    MatchGate,
-    MessageError,
     RateLimitedLog,
-    apply_time_mode,
-    check_parameter_changes,
-    checked_setpoint,
-    declare_node_parameters,
     diagnostic_array,
-    graph_node_name,
+    scheduling_status,
+)
+from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
+from scara_smc.nodes.messages import (
+    MessageError,
+    checked_setpoint,
     ordered_joint_values,
     period_ns,
-    plain,
-    private,
-    scheduling_status,
-    steady_clock,
-    stream_qos,
     to_ns,
 )
+from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
+from scara_smc.nodes.ros_parameters import (
+    apply_time_mode,
+    check_parameter_changes,
+    declare_node_parameters,
+    plain,
+)
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.setpoints import SetpointBuffer
 
 
 class ControllerNode(Node):
@@ -322,7 +325,7 @@ class ControllerNode(Node):
                    else f"{self._values['control_law']}: complete" if self._complete
                    else self._values['control_law'])
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
-            ('controller: loop', level, message, stats), scheduling_status(self, 'controller')]))
+            (CONTROLLER_LOOP, level, message, stats), scheduling_status(self, 'controller')]))
 
 
 def main(args=None) -> int:

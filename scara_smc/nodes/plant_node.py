@@ -10,6 +10,9 @@ Publishes (every period)
                                                       (every evaluation_period_samples-th)
   /diagnostics (diagnostic_msgs/DiagnosticArray)      loop statistics, every
                                                       diagnostics_period seconds
+Publishes (latched)
+  robot_description (std_msgs/String)                 the URDF, at start
+  ~/run_complete (std_msgs/UInt64)                    samples published, after the last
 Subscribes
   joint_commands (sensor_msgs/JointState, effort)     command_interface: joint_state
   effort_controller/commands (std_msgs/Float64MultiArray)   command_interface: float64_multi_array
@@ -44,44 +47,47 @@ from visualization_msgs.msg import MarkerArray
 from scara_smc import build
 from scara_smc.core import dynamics
 from scara_smc.core.description import link_points
-from scara_smc.nodes.common import (
+from scara_smc.names import (
     CLOCK,
     COMMAND_TOPICS,
     DIAGNOSTICS,
-    DIAGNOSTICS_QOS,
-    ERROR,
     JOINT_STATES,
-    LATCHED_QOS,
-    MARKER_QOS,
-    OK,
+    PLANT_LOOP,
     PLANT_MARKERS,
-    PROGRESS_QOS,
-    RECORDER_MAX_LAG,
     RECORDER_PROGRESS,
     ROBOT_DESCRIPTION,
+    RUN_COMPLETE,
     SETPOINT_POSE,
     SETPOINT_TWIST,
     TRUE_JOINT_STATES,
+    private,
+)
+from scara_smc.nodes.diagnostics import (
+    ERROR,
+    OK,
     WARN,
+    RateLimitedLog,
+    diagnostic_array,
+    scheduling_status,
+)
+from scara_smc.nodes.graph import (
     InputGuard,
     MatchGate,
-    MessageError,
-    RateLimitedLog,
-    apply_time_mode,
-    declare_node_parameters,
-    diagnostic_array,
     endpoint_node_names,
     graph_node_name,
-    ordered_joint_values,
-    period_ns,
-    private,
-    scheduling_status,
     steady_clock,
-    stream_qos,
-    to_ns,
-    to_time,
 )
 from scara_smc.nodes.markers import arm_markers
+from scara_smc.nodes.messages import MessageError, ordered_joint_values, period_ns, to_ns, to_time
+from scara_smc.nodes.qos import (
+    DIAGNOSTICS_QOS,
+    LATCHED_QOS,
+    MARKER_QOS,
+    PROGRESS_QOS,
+    RECORDER_MAX_LAG,
+    stream_qos,
+)
+from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock, Histogram
 
@@ -127,6 +133,7 @@ class PlantNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         # as robot_state_publisher offers it, so that one on a full install needs no setup
         self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION, LATCHED_QOS)
+        self._complete_pub = self.create_publisher(UInt64, private(RUN_COMPLETE), LATCHED_QOS)
         self._description_pub.publish(String(data=build.robot_description(values)))
         self._marker_pub = self.create_publisher(MarkerArray, private(PLANT_MARKERS), MARKER_QOS)
         self._marker_every = values['marker_period_samples']
@@ -326,6 +333,7 @@ class PlantNode(Node):
         self.get_logger().info(f'experiment complete: {self._sample + 1} samples; after_run '
                                f'{self._after_run}')
         self._publish_diagnostics()
+        self._complete_pub.publish(UInt64(data=self._sample + 1))
         if self._after_run == 'hold':
             self._hold_timer = self.create_timer(self._hold_period, self._hold_final_state,
                                                  clock=self._steady)
@@ -577,7 +585,7 @@ class PlantNode(Node):
         stats['torque_off'] = self._torque_off
         stats['intruders'] = self._guard.describe()
         stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(diagnostic_array(stamp, [('plant: loop', level, message, stats),
+        self._diag_pub.publish(diagnostic_array(stamp, [(PLANT_LOOP, level, message, stats),
                                                         scheduling_status(self, 'plant')]))
 
 

@@ -31,32 +31,22 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build
-from scara_smc.nodes.common import (
+from scara_smc.names import (
     CLOCK,
     DIAGNOSTICS,
-    DIAGNOSTICS_QOS,
-    ERROR,
     JOINT_STATES,
-    MARKER_QOS,
-    OK,
     SETPOINT_POSE,
     SETPOINT_TWIST,
     TRAJECTORY_MARKERS,
-    InputGuard,
-    MatchGate,
-    apply_time_mode,
-    declare_node_parameters,
-    diagnostic_array,
-    graph_node_name,
-    period_ns,
+    TRAJECTORY_SETPOINTS,
     private,
-    scheduling_status,
-    steady_clock,
-    stream_qos,
-    to_ns,
-    to_time,
 )
+from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_status
+from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
 from scara_smc.nodes.markers import desired_point_markers, path_markers
+from scara_smc.nodes.messages import period_ns, to_ns, to_time
+from scara_smc.nodes.qos import DIAGNOSTICS_QOS, MARKER_QOS, stream_qos
+from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import DeadlineClock
 
@@ -196,7 +186,7 @@ class TrajectoryNode(Node):
         level, message = ((ERROR, 'intruder: ' + stats['intruders'] + '; no more setpoints')
                           if self._intruded else (OK, 'complete' if done else 'running'))
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
-            ('trajectory: setpoints', level, message, stats),
+            (TRAJECTORY_SETPOINTS, level, message, stats),
             scheduling_status(self, 'trajectory')]))
 
 

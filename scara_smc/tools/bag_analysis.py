@@ -15,6 +15,17 @@ from rosbags.typesys import Stores, get_typestore
 from scara_smc import build, parameters
 from scara_smc.core import metrics
 from scara_smc.core.arm import forward_kinematics, jacobian, solve2, transpose2
+from scara_smc.names import (
+    CONTROLLER_LOOP,
+    DIAGNOSTICS,
+    FORCE,
+    JOINT_COMMANDS,
+    JOINT_STATES,
+    PLANT_LOOP,
+    SETPOINT_POSE,
+    SETPOINT_TWIST,
+    TRUE_JOINT_STATES,
+)
 
 PARAMETERS_KEY = 'scara_smc.parameters'  # custom_data entry of metadata.yaml
 
@@ -126,7 +137,7 @@ def read_record(bag: Path) -> ExperimentRecord:
     and counted in ``problems``, as are samples missing against the run's parameters and
     what the plant reported (safe torque off, missed periods, intruders)."""
     topics, run_parameters = read_messages(bag)
-    states = _find(topics, 'joint_states')
+    states = _find(topics, JOINT_STATES)
     if not states:
         raise ValueError(f'{bag}: no joint_states topic')
     plant_values = (run_parameters or {}).get('plant', {})
@@ -160,9 +171,9 @@ def read_record(bag: Path) -> ExperimentRecord:
                 out[i] = extract(m)
         return out
 
-    true = [m for m in _find(topics, 'plant/true_joint_states') or []
+    true = [m for m in _find(topics, TRUE_JOINT_STATES) or []
             if _usable(m, joint_names, 'position')]
-    commands = [m for m in _find(topics, 'joint_commands') or []
+    commands = [m for m in _find(topics, JOINT_COMMANDS) or []
                 if _usable(m, joint_names, 'effort')]
     if commands:
         torque = by_stamp(commands, lambda m: _ordered(m, 'effort', joint_names))
@@ -171,8 +182,8 @@ def read_record(bag: Path) -> ExperimentRecord:
         torque = np.array([list(m.data)[:2] for m in array_commands][:n]).reshape(-1, 2)
         if len(torque) < n:  # answers arrive in order; pad what never came
             torque = np.vstack([torque, np.full((n - len(torque), 2), np.nan)])
-    pose = at_stamps(_find(topics, 'setpoint/pose'), lambda m: _xy(m.pose.position), stamps)
-    twist = at_stamps(_find(topics, 'setpoint/twist'), lambda m: _xy(m.twist.linear), stamps)
+    pose = at_stamps(_find(topics, SETPOINT_POSE), lambda m: _xy(m.pose.position), stamps)
+    twist = at_stamps(_find(topics, SETPOINT_TWIST), lambda m: _xy(m.twist.linear), stamps)
     return ExperimentRecord(
         t=(np.array(stamps) - stamps[0]) * 1e-9,
         q_measured=np.array([_ordered(m, 'position', joint_names) for m in states]),
@@ -180,15 +191,15 @@ def read_record(bag: Path) -> ExperimentRecord:
         effort=np.array([_ordered(m, 'effort', joint_names) for m in states]),
         q_true=by_stamp(true, lambda m: _ordered(m, 'position', joint_names)),
         x_desired=pose, v_desired=twist, torque=torque,
-        force=by_stamp(_find(topics, 'controller/force'), lambda m: _xy(m.wrench.force)),
+        force=by_stamp(_find(topics, FORCE), lambda m: _xy(m.wrench.force)),
         sliding=by_stamp(_find(topics, 'controller/sliding_surface'), lambda m: _xy(m.vector)),
         measured_error=by_stamp(_find(topics, 'controller/tracking_error'),
                                 lambda m: _xy(m.vector)),
         counts={topic: len(msgs) for topic, msgs in topics.items()},
         parameters=run_parameters,
         problems=problems + _run_problems(
-            run_parameters, len(states), _last_status(topics.get('/diagnostics'), 'plant: loop'),
-            _last_status(topics.get('/diagnostics'), 'controller: loop')))
+            run_parameters, len(states), _last_status(topics.get(DIAGNOSTICS), PLANT_LOOP),
+            _last_status(topics.get(DIAGNOSTICS), CONTROLLER_LOOP)))
 
 
 def _run_problems(run_parameters, samples: int, plant: dict[str, str],

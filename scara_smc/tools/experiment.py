@@ -25,12 +25,14 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from scara_smc import build, parameters
+from scara_smc.names import PLANT_LOOP, scheduling_status_name
 from scara_smc.tools.cli import add_parameter_arguments
 from scara_smc.tools.ros_env import (
     DomainInUse,
@@ -235,199 +237,315 @@ def stop_children(children: list[Child], drain=None, timeout: float = STOP_TIMEO
 # --- the run ------------------------------------------------------------------------------
 
 class Progress:
-    """Simulated time and real-time factor, on one updating line (or a line a second)."""
+    """The run's simulated time on a tqdm bar, with the real-time factor once it means
+    something (not in the first instant, where a few samples would read as hundreds x)."""
 
     def __init__(self, total_samples: int, period: float, quiet: bool) -> None:
-        self.total = total_samples
+        from tqdm import tqdm
         self.period = period
-        self.quiet = quiet
-        self.tty = sys.stderr.isatty()
+        self.bar = tqdm(total=round((total_samples - 1) * period, 9), unit='s', disable=quiet,
+                        file=sys.stderr, mininterval=PROGRESS_INTERVAL, leave=True,
+                        bar_format='  t = {n:7.3f} / {total:.3f} s |{bar:20}| '
+                                   '{percentage:3.0f}%  {desc}')
         self.started = time.monotonic()
-        self._last = 0.0
+        self.show(0)
 
-    def show(self, samples: int, force: bool = False) -> None:
-        now = time.monotonic()
-        if self.quiet or (not force and now - self._last < (PROGRESS_INTERVAL if self.tty
-                                                             else 1.0)):
-            return
-        self._last = now
+    def show(self, samples: int) -> None:
+        """``samples`` of the run are out."""
         sim = max(samples - 1, 0) * self.period
-        elapsed = now - self.started
-        # the rate only once it means something (not the first samples of the first instant)
-        rate = (f'{sim / elapsed:5.2f}x real time' if elapsed >= PROGRESS_RATE_AFTER
-                else '  -   real time')
-        line = (f'  t = {sim:7.3f} / {(self.total - 1) * self.period:.3f} s  '
-                f'({samples / self.total:4.0%})  {rate}')
-        print(('\r' + line) if self.tty else line, end='' if self.tty else '\n',
-              file=sys.stderr, flush=True)
+        elapsed = time.monotonic() - self.started
+        self.bar.set_description_str(f'{sim / elapsed:5.2f}x real time'
+                                     if elapsed >= PROGRESS_RATE_AFTER else '  -   real time',
+                                     refresh=False)
+        self.bar.update(sim - self.bar.n)
 
-    def done(self) -> None:
-        if self.tty and not self.quiet:
-            print(file=sys.stderr)
+    def close(self) -> None:
+        self.bar.close()
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """What a run is, decided before anything starts."""
+
+    values: dict[str, dict[str, Any]]
+    run_dir: Path
+    samples: int
+    streams: list
+    lock_step: bool
+    use_ros2: bool
+    use_ros2_bag: bool
+    recorder_text: str
+    executables: tuple[str, ...]
+
+    @classmethod
+    def of(cls, args, values: dict[str, dict[str, Any]], run_dir: Path) -> RunPlan:
+        _, samples, streams = run_shape(values)
+        use_ros2 = args.launcher == 'ros2' or (args.launcher == 'auto' and ros2_available())
+        use_ros2_bag, recorder_text = choose_recorder(args.recorder, use_ros2)
+        return cls(values, run_dir, samples, streams,
+                   values['plant']['time_mode'] == 'lock_step', use_ros2, use_ros2_bag,
+                   recorder_text,
+                   (COMPOSED_EXECUTABLE,) if args.composed else NODE_EXECUTABLES)
+
+    @property
+    def time_mode(self) -> str:
+        return self.values['plant']['time_mode']
+
+    @property
+    def bag_path(self) -> Path:
+        return self.run_dir / 'bag'
+
+    @property
+    def logs(self) -> Path:
+        return self.run_dir / 'logs'
+
+
+class Recording:
+    """This process's side of a run: the observer (the graph's required subscriber), the
+    built-in recorder or none (``ros2 bag record``), the threads that spin them, and rclpy.
+    On exit, what is still arriving is taken, then the bag is closed."""
+
+    def __init__(self, plan: RunPlan) -> None:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from scara_smc.nodes.observer import ExperimentObserver, ObserverRunner
+        from scara_smc.nodes.runtime import refusal_message, schedule_worker_threads
+        from scara_smc.tools.recorder import BagRecorder
+        self.plan = plan
+        self.recorder = None
+        self.runner = None
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            self.observer = ExperimentObserver(
+                plan.streams, raw=not plan.use_ros2_bag,
+                on_message=None if plan.use_ros2_bag else self._record,
+                use_sim_time=plan.lock_step, name=OBSERVER_NAME)
+            self.custom = {'scara_smc.parameters': yaml.safe_dump(plan.values, sort_keys=True),
+                           'scara_smc.time_mode': plan.time_mode,
+                           'scara_smc.samples': str(plan.samples)}
+            if not plan.use_ros2_bag:
+                self.recorder = BagRecorder(plan.bag_path, self.observer, plan.streams,
+                                            self.custom)
+            self.runner = ObserverRunner([self.observer])
+            self.scheduling = schedule_worker_threads(RECORDER, plan.values[RECORDER])
+            if self.scheduling.refused:
+                message = f'{RECORDER}: {refusal_message(self.scheduling)}'
+                if plan.values[RECORDER]['scheduling.required']:
+                    raise ExperimentError(message)
+                print(f'experiment: warning: {message}', file=sys.stderr, flush=True)
+        except BaseException:
+            self.close()
+            raise
+
+    def _record(self, topic: str, data) -> None:
+        self.recorder.write(topic, data, self.observer.receive_time_ns())
+
+    def drain(self) -> None:
+        if self.recorder is not None:
+            drain(self.recorder)
+
+    def check(self) -> None:
+        """ExperimentError once writing the bag failed (a full disk)."""
+        if self.recorder is not None and self.recorder.failure is not None:
+            raise ExperimentError(recording_failed(self.recorder))
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        self.custom[key] = value
+        if self.recorder is not None:
+            self.recorder.set_custom_data(key, value)
+
+    def close(self) -> None:
+        import rclpy
+        self.drain()
+        if self.runner is not None:
+            self.runner.stop()
+        if self.recorder is not None:
+            self.recorder.close()
+        rclpy.try_shutdown()
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class GraphChildren:
+    """The node processes (and ``ros2 bag record``) of a run. On exit they are stopped, the
+    plant first (see stop_children); after a failure at once, since a dead reader never
+    acknowledges what the nodes would flush."""
+
+    def __init__(self, plan: RunPlan, recording: Recording) -> None:
+        from scara_smc.nodes.runtime import SUPERVISOR_ENV
+        self.recording = recording
+        self.codes: dict[str, int] = {}
+        env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid())})
+        plan.logs.mkdir()
+        self.children = []
+        try:
+            for name in plan.executables:
+                command = node_command(name, plan.use_ros2) + [
+                    '--ros-args', '--params-file', str(plan.run_dir / 'parameters.yaml')]
+                self.children.append(Child(name, command, plan.logs / f'{name}.log', env))
+            if plan.use_ros2_bag:
+                topics = [recording.observer.resolved_topic(s.topic) for s in plan.streams]
+                command = ['ros2', 'bag', 'record', '-s', 'mcap', '-o', str(plan.bag_path)]
+                if plan.lock_step:
+                    command.append('--use-sim-time')
+                self.children.append(Child('ros2_bag', command + topics,
+                                           plan.logs / 'ros2_bag.log', env))
+        except BaseException:
+            self.stop(failing=True)
+            raise
+
+    def check(self) -> None:
+        for child in self.children:
+            child.check()
+
+    def stop(self, failing: bool) -> None:
+        self.codes = stop_children(self.children, self.recording.drain,
+                                   ABORT_STOP_TIMEOUT if failing else STOP_TIMEOUT)
+
+    def __enter__(self) -> GraphChildren:
+        return self
+
+    def __exit__(self, exc_type, *exc) -> None:
+        self.stop(failing=exc_type not in (None, Interrupted))
+
+
+class Supervisor:
+    """What is checked on every poll while the run waits: the bag, intruders, the children."""
+
+    def __init__(self, recording: Recording, children: GraphChildren) -> None:
+        self.recording = recording
+        self.children = children
+        self._graph_checked = 0.0
+
+    def __call__(self) -> None:
+        self.recording.check()
+        if time.monotonic() - self._graph_checked > GRAPH_CHECK_PERIOD:
+            self._graph_checked = time.monotonic()
+            if intruders := self.recording.observer.intruders():
+                raise ExperimentError(f'intruder on the domain: {intruders}; the run is '
+                                      f"stopped (ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']})")
+        self.children.check()
+
+
+def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) -> None:
+    """Wait for the graph and the recorder to be connected, then start the plant."""
+    from scara_smc.nodes.observer import GraphTimeout, start_experiment, wait_until
+    observer = recording.observer
+    try:
+        wait_until(lambda: not observer.missing_connections(include_start=False),
+                   CONNECT_TIMEOUT, lambda: 'graph not connected after {:g} s; no publisher '
+                   'for: {}'.format(CONNECT_TIMEOUT,
+                                    ', '.join(observer.missing_connections(False))),
+                   alive=alive)
+        if recording.recorder is not None:
+            recording.recorder.open_topics(
+                {s.topic: observer.resolved_topic(s.topic) for s in plan.streams})
+        else:
+            wait_until(lambda: _ros2_bag_subscribed(observer, plan.streams), CONNECT_TIMEOUT,
+                       lambda: 'ros2 bag record did not subscribe to every topic', alive=alive)
+        start_experiment(observer, CONNECT_TIMEOUT, SETTLE_TIME, alive=alive)
+    except GraphTimeout as error:
+        raise ExperimentError(str(error)) from None
+
+
+def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
+                        timeout: float, quiet: bool) -> float:
+    """Show progress until the plant says the run is over (its latched ~/run_complete) and,
+    in lock-step, every sample of every stream is in; the wall time it took, s."""
+    from scara_smc.nodes.observer import GraphTimeout, wait_until
+    observer = recording.observer
+    state_topic = plan.streams[0].topic
+    started = time.monotonic()
+    progress = Progress(plan.samples, plan.values['plant']['period'], quiet)
+
+    def finished() -> bool:
+        progress.show(observer.count(state_topic))
+        return observer.run_complete is not None and (
+            not plan.lock_step or observer.samples_complete(plan.samples))
+
+    try:
+        wait_until(finished, timeout, lambda: f'not complete after {timeout:g} s: '
+                   + ', '.join(f'{t} {n}' for t, n in observer.counts.items()),
+                   poll=0.05, alive=alive)
+    except GraphTimeout as error:
+        raise ExperimentError(str(error)) from None
+    finally:
+        progress.close()
+    wall = time.monotonic() - started
+    if not plan.lock_step:
+        time.sleep(SETTLE_TIME)  # let the last messages and diagnostics arrive
+    return wall
+
+
+def record_scheduling(recording: Recording) -> dict[str, dict]:
+    """What each process got from the kernel (from /diagnostics, and this process's
+    recorder threads), into the bag's custom data."""
+    scheduling = {node: _status_values(
+        recording.observer.latest_status(scheduling_status_name(node)))
+        for node in NODE_EXECUTABLES}
+    scheduling[RECORDER] = recording.scheduling.as_dict()
+    recording.set_custom_data(SCHEDULING_KEY, yaml.safe_dump(scheduling, sort_keys=True))
+    return scheduling
+
+
+def finish_bag(plan: RunPlan, recording: Recording) -> None:
+    """After the graph stopped and the bag was closed: fail on a recording error, give a
+    ``ros2 bag`` bag what the built-in recorder writes itself, check the counts per stream."""
+    recording.check()
+    if plan.use_ros2_bag:
+        if not (plan.bag_path / 'metadata.yaml').is_file():
+            raise ExperimentError(f'ros2 bag record left no metadata.yaml in {plan.bag_path} '
+                                  f"(log: {plan.logs / 'ros2_bag.log'})")
+        add_custom_data(plan.bag_path, recording.custom)
+    if recording.recorder is not None:
+        check_counts(plan.streams, plan.samples, plan.lock_step, recording.recorder.counts)
+
+
+def missing_messages(recording: Recording) -> dict[str, int]:
+    """What the nodes say they published and the bag does not hold (real time: a writer's
+    KEEP_LAST history overwritten before the recorder took it, after a stall)."""
+    if recording.recorder is None:
+        return {}
+    counts = recording.recorder.counts
+    return {topic: published - counts.get(topic, 0)
+            for topic, published in recording.observer.published_counts().items()
+            if published > counts.get(topic, 0)}
 
 
 def run(args, values, run_dir: Path) -> dict[str, Any]:
     """Run the graph, record the bag; return run facts (samples, wall time, exit codes)."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    from scara_smc.nodes.common import CLOCK
-    from scara_smc.nodes.runtime import SUPERVISOR_ENV, refusal_message, schedule_worker_threads
-    from scara_smc.tools.observer import (
-        ExperimentObserver,
-        GraphTimeout,
-        ObserverRunner,
-        start_experiment,
-        wait_until,
-    )
-    from scara_smc.tools.recorder import BagRecorder
-
-    plant_values = values['plant']
-    time_mode = plant_values['time_mode']
-    lock_step = time_mode == 'lock_step'
-    _, samples, streams = run_shape(values)
-    params_file = run_dir / 'parameters.yaml'
-    logs = run_dir / 'logs'
-    logs.mkdir()
-    bag_path = run_dir / 'bag'
-    use_ros2 = args.launcher == 'ros2' or (args.launcher == 'auto' and ros2_available())
-    use_ros2_bag, recorder_text = choose_recorder(args.recorder, use_ros2)
-    env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid())})
-
-    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    recorder: BagRecorder | None = None
-    children: list[Child] = []
-    runner = None
-    codes: dict[str, int] = {}
-    try:
-        def on_message(topic, data):
-            recorder.write(topic, data, observer.receive_time_ns())
-
-        observer = ExperimentObserver(
-            streams, raw=not use_ros2_bag,
-            on_message=None if use_ros2_bag else on_message, use_sim_time=lock_step,
-            name=OBSERVER_NAME)
-        custom = {'scara_smc.parameters': yaml.safe_dump(values, sort_keys=True),
-                  'scara_smc.time_mode': time_mode, 'scara_smc.samples': str(samples)}
-        if not use_ros2_bag:
-            recorder = BagRecorder(bag_path, observer, streams, custom)
-        runner = ObserverRunner([observer])
-        recorder_scheduling = schedule_worker_threads(RECORDER, values[RECORDER])
-        if recorder_scheduling.refused:
-            message = f'{RECORDER}: {refusal_message(recorder_scheduling)}'
-            if values[RECORDER]['scheduling.required']:
-                raise ExperimentError(message)
-            print(f'experiment: warning: {message}', file=sys.stderr, flush=True)
-        executables = [COMPOSED_EXECUTABLE] if args.composed else list(NODE_EXECUTABLES)
-        for name in executables:
-            command = node_command(name, use_ros2) + ['--ros-args', '--params-file',
-                                                      str(params_file)]
-            children.append(Child(name, command, logs / f'{name}.log', env))
-        if use_ros2_bag:
-            topics = [observer.resolved_topic(s.topic) for s in streams]
-            command = ['ros2', 'bag', 'record', '-s', 'mcap', '-o', str(bag_path)]
-            if lock_step:
-                command.append('--use-sim-time')
-            children.append(Child('ros2_bag', command + topics, logs / 'ros2_bag.log', env))
-
-        graph_checked = [0.0]
-
-        def alive() -> None:
-            if recorder is not None and recorder.failure is not None:
-                raise ExperimentError(recording_failed(recorder))
-            if time.monotonic() - graph_checked[0] > GRAPH_CHECK_PERIOD:
-                graph_checked[0] = time.monotonic()
-                if intruders := observer.intruders():
-                    raise ExperimentError(f'intruder on the domain: {intruders}; the run is '
-                                          'stopped (ROS_DOMAIN_ID='
-                                          f"{os.environ['ROS_DOMAIN_ID']})")
-            for child in children:
-                child.check()
-
-        if not args.quiet:
-            print(f'experiment: {len(executables)} process(es) '
-                  f"({'ros2 run' if use_ros2 else 'installed executables'}), "
-                  f"{time_mode}, {samples} samples; ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}; "
-                  f'recording with the {recorder_text}',
-                  file=sys.stderr, flush=True)
-        try:
-            wait_until(lambda: not observer.missing_connections(include_start=False),
-                       CONNECT_TIMEOUT, lambda: 'graph not connected after {:g} s; no publisher '
-                       'for: {}'.format(CONNECT_TIMEOUT,
-                                        ', '.join(observer.missing_connections(False))),
-                       alive=alive)
-            if recorder is not None:
-                recorder.open_topics({s.topic: observer.resolved_topic(s.topic) for s in streams})
-            else:
-                wait_until(lambda: _ros2_bag_subscribed(observer, streams), CONNECT_TIMEOUT,
-                           lambda: 'ros2 bag record did not subscribe to every topic',
-                           alive=alive)
-            start_experiment(observer, CONNECT_TIMEOUT, SETTLE_TIME, alive=alive)
-        except GraphTimeout as error:
-            raise ExperimentError(str(error)) from None
-        started = time.monotonic()
-        progress = Progress(samples, plant_values['period'], args.quiet)
-        timeout = args.timeout
-        state_topic = streams[0].topic
-
-        def finished() -> bool:
-            progress.show(observer.count(state_topic))
-            if lock_step:
-                return observer.samples_complete(samples)
-            status = observer.latest_status('plant: loop') or {}
-            return status.get('_message') == 'complete'
-
-        try:
-            wait_until(finished, timeout, lambda: f'not complete after {timeout:g} s: '
-                       + ', '.join(f'{t} {n}' for t, n in observer.counts.items()),
-                       poll=0.05, alive=alive)
-        except GraphTimeout as error:
-            raise ExperimentError(str(error)) from None
-        progress.show(observer.count(state_topic), force=True)
-        progress.done()
-        wall = time.monotonic() - started
-        if not lock_step:
-            time.sleep(SETTLE_TIME)  # let the last messages and diagnostics arrive
-        plant_status = observer.latest_status('plant: loop') or {}
-        scheduling = {node: _status_values(observer.latest_status(f'{node}: scheduling'))
-                      for node in NODE_EXECUTABLES}
-        scheduling[RECORDER] = recorder_scheduling.as_dict()
-        custom[SCHEDULING_KEY] = yaml.safe_dump(scheduling, sort_keys=True)
-        if recorder is not None:
-            recorder.set_custom_data(SCHEDULING_KEY, custom[SCHEDULING_KEY])
-    finally:
-        # a failed run (not an interruption, whose bag is kept complete) stops at once: the
-        # nodes' flush would wait for acknowledgements of a reader that is dead
-        failing = sys.exc_info()[0] not in (None, Interrupted)
-        codes = stop_children(children, (lambda: drain(recorder)) if recorder else None,
-                              ABORT_STOP_TIMEOUT if failing else STOP_TIMEOUT)
-        if recorder is not None:
-            drain(recorder)
-        if runner is not None:
-            runner.stop()
-        if recorder is not None:
-            recorder.close()
-        rclpy.try_shutdown()
-    if recorder is not None and recorder.failure is not None:
-        raise ExperimentError(recording_failed(recorder))
-    if use_ros2_bag:  # closed by now: give it what the built-in recorder writes itself
-        if not (bag_path / 'metadata.yaml').is_file():
-            raise ExperimentError(f'ros2 bag record left no metadata.yaml in {bag_path} '
-                                  f"(log: {logs / 'ros2_bag.log'})")
-        add_custom_data(bag_path, custom)
-    # what the nodes say they published and the bag does not hold (real time: a writer's
-    # KEEP_LAST history overwritten before the recorder took it, after a stall)
-    missing, published_counts = {}, observer.published_counts()
-    if recorder is not None:
-        for topic, published in published_counts.items():
-            if published > recorder.counts.get(topic, 0):
-                missing[topic] = published - recorder.counts.get(topic, 0)
-        check_counts(streams, samples, lock_step, recorder.counts)
-    return {'samples': samples, 'wall_time_s': wall,
-            'published_counts': published_counts, 'missing_messages': missing,
-            'real_time_factor': (samples - 1) * plant_values['period'] / wall,
-            'exit_codes': codes, 'time_mode': time_mode, 'recorder': recorder_text,
-            'recorded_counts': dict(recorder.counts) if recorder else None,
+    from scara_smc.names import CLOCK
+    plan = RunPlan.of(args, values, run_dir)
+    with Recording(plan) as recording:
+        with GraphChildren(plan, recording) as children:
+            alive = Supervisor(recording, children)
+            if not args.quiet:
+                print(f'experiment: {len(plan.executables)} process(es) '
+                      f"({'ros2 run' if plan.use_ros2 else 'installed executables'}), "
+                      f'{plan.time_mode}, {plan.samples} samples; '
+                      f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}; recording with the "
+                      f'{plan.recorder_text}', file=sys.stderr, flush=True)
+            connect_and_start(plan, recording, alive)
+            if not args.quiet:
+                print('experiment: started', file=sys.stderr, flush=True)
+            wall = wait_for_completion(plan, recording, alive, args.timeout, args.quiet)
+            plant_status = recording.observer.latest_status(PLANT_LOOP) or {}
+            scheduling = record_scheduling(recording)
+    # the bag is closed now, with everything that was still on its way
+    finish_bag(plan, recording)
+    missing = missing_messages(recording)
+    published = recording.observer.published_counts()
+    recorded = dict(recording.recorder.counts) if recording.recorder else None
+    return {'samples': plan.samples, 'wall_time_s': wall, 'published_counts': published,
+            'missing_messages': missing,
+            'real_time_factor': (plan.samples - 1) * values['plant']['period'] / wall,
+            'exit_codes': children.codes, 'time_mode': plan.time_mode,
+            'recorder': plan.recorder_text, 'recorded_counts': recorded,
             'plant_loop': _status_values(plant_status), 'scheduling': scheduling,
             'clock_topic': CLOCK}
 
@@ -440,7 +558,7 @@ LARGE_BAG_BYTES = 1 << 30
 
 def run_shape(values: dict[str, dict[str, Any]]) -> tuple[float, int, list]:
     """The run's duration (s), its number of samples and the streams its bag holds."""
-    from scara_smc.tools.observer import recorded_streams
+    from scara_smc.nodes.observer import recorded_streams
     plant = values['plant']
     duration = build.path(values['trajectory']).duration
     streams = recorded_streams(plant['command_interface'], plant['time_mode'] == 'lock_step',
@@ -537,7 +655,7 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(sig, handler)
 
 
-def _main(argv: list[str] | None) -> int:
+def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog='experiment', description=__doc__.split('\n\n')[0])
     add_parameter_arguments(parser)
     parser.add_argument('--name', help='run name (default: the date and time)')
@@ -555,54 +673,45 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument('--no-animation', action='store_true',
                         help='report without animation.gif (for long runs)')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
 
+
+class Refused(Exception):
+    """The run cannot start; the text says why (exit code 2)."""
+
+
+def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
+    """The run's values and its new folder with parameters.yaml, or Refused."""
     try:
         values = as_run(resolve(args.params_file, dict(args.overrides)))
     except (parameters.ParameterError, FileNotFoundError) as error:
-        print(f'experiment: {error}', file=sys.stderr)
-        return 2
-    name = args.name or datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-    run_dir = args.runs_dir / name
+        raise Refused(str(error)) from None
+    run_dir = args.runs_dir / (args.name or datetime.datetime.now().strftime('%Y%m%d-%H%M%S'))
     if run_dir.exists():
-        print(f'experiment: {run_dir} exists; choose another --name', file=sys.stderr)
-        return 2
+        raise Refused(f'{run_dir} exists; choose another --name')
     problem, note = size_check(values, run_dir, args.timeout)
     if problem:
-        print(f'experiment: {problem}', file=sys.stderr)
-        return 2
+        raise Refused(problem)
     if note and not args.quiet:
         print(f'experiment: {note}', file=sys.stderr)
     try:
         lock_given_domain_id()
     except DomainInUse as error:
-        print(f'experiment: {error}', file=sys.stderr)
-        return 2
+        raise Refused(str(error)) from None
     try:
         run_dir.mkdir(parents=True)
         write_parameter_file(values, run_dir / 'parameters.yaml')
     except OSError as error:
-        print(f'experiment: cannot write the run folder {run_dir}: '
-              f'{error.strerror or error}', file=sys.stderr)
-        return 2
-    use_localhost_ros(os.environ)
-    remove_broken_shm_segments()
+        raise Refused(f'cannot write the run folder {run_dir}: '
+                      f'{error.strerror or error}') from None
+    return values, run_dir
 
-    try:
-        facts = run(args, values, run_dir)
-    except Interrupted as why:
-        bag = run_dir / 'bag'
-        what = ('bag closed' if (bag / 'metadata.yaml').is_file() else
-                'the bag was cut (bag_recover reads it)' if bag.exists() else 'no bag written')
-        print(f'\nexperiment: interrupted ({why}); children stopped, {what}: {run_dir}',
-              file=sys.stderr)
-        return 130
-    except ExperimentError as error:
-        print(f'\nexperiment: {error}', file=sys.stderr)
-        return 1
+
+def _report(args, run_dir: Path, facts: dict[str, Any]) -> int:
+    """run.json, the warnings of the run, then the report; the exit code."""
     (run_dir / 'run.json').write_text(json.dumps(facts, indent=2) + '\n')
     if facts['missing_messages']:
-        from scara_smc.nodes.common import REAL_TIME_HISTORY_DEPTH
+        from scara_smc.nodes.qos import REAL_TIME_HISTORY_DEPTH
         print('experiment: warning: the bag misses messages the nodes published (real time '
               f'keeps the last {REAL_TIME_HISTORY_DEPTH} per topic for a subscriber that falls '
               'behind): '
@@ -625,6 +734,30 @@ def _main(argv: list[str] | None) -> int:
         print('  ' + line)
     print(f'  outputs: {run_dir}/ (report.md, metrics.json, fig4..fig8 PNG, bag/, logs/)')
     return 0
+
+
+def _main(argv: list[str] | None) -> int:
+    args = _arguments(argv)
+    try:
+        values, run_dir = _prepare(args)
+    except Refused as why:
+        print(f'experiment: {why}', file=sys.stderr)
+        return 2
+    use_localhost_ros(os.environ)
+    remove_broken_shm_segments()
+    try:
+        facts = run(args, values, run_dir)
+    except Interrupted as why:
+        bag = run_dir / 'bag'
+        what = ('bag closed' if (bag / 'metadata.yaml').is_file() else
+                'the bag was cut (bag_recover reads it)' if bag.exists() else 'no bag written')
+        print(f'\nexperiment: interrupted ({why}); children stopped, {what}: {run_dir}',
+              file=sys.stderr)
+        return 130
+    except ExperimentError as error:
+        print(f'\nexperiment: {error}', file=sys.stderr)
+        return 1
+    return _report(args, run_dir, facts)
 
 
 if __name__ == '__main__':

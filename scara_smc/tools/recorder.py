@@ -39,8 +39,8 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from scara_smc.nodes.common import JOINT_STATES
-from scara_smc.tools.observer import Stream
+from scara_smc.names import JOINT_STATES
+from scara_smc.nodes.observer import Stream
 
 BAG_VERSION = 9  # rosbag2 0.26 (Jazzy)
 ROS_DISTRO = 'jazzy'  # the distribution the package is built for
@@ -218,12 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     required_subscriber:=/scara_smc_recorder: they wait for this recorder. Without it, nodes
     that start by themselves (autostart) may run before the recorder is connected, and the
     bag then starts later (the recorder says so when it stops)."""
+    from scara_smc.nodes.observer import ExperimentObserver, ObserverRunner, recorded_streams
     from scara_smc.nodes.runtime import (
         command_line_values,
         refusal_message,
         schedule_worker_threads,
     )
-    from scara_smc.tools.observer import ExperimentObserver, ObserverRunner, recorded_streams
     from scara_smc.tools.ros_env import use_localhost_ros
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []

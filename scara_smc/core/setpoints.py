@@ -15,7 +15,7 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 
-Vec2 = tuple[float, float]
+from scara_smc.core.arm import Vec2
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,38 @@ from std_msgs.msg import Float64MultiArray, String, UInt64
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from scara_smc.nodes import common
+from scara_smc.names import (
+    CLOCK,
+    COMMAND_TOPICS,
+    CONTROLLER_LOOP,
+    DIAGNOSTICS,
+    FORCE,
+    JOINT_STATES,
+    LOOP_STATUSES,
+    PLANT_LOOP,
+    PLANT_MARKERS,
+    RECORDER_PROGRESS,
+    ROBOT_DESCRIPTION,
+    RUN_COMPLETE,
+    SETPOINT_POSE,
+    SETPOINT_TWIST,
+    SLIDING_SURFACE,
+    TRACKING_ERROR,
+    TRAJECTORY_MARKERS,
+    TRAJECTORY_SETPOINTS,
+    TRUE_JOINT_STATES,
+    of_node,
+)
+from scara_smc.nodes.graph import InputGuard
+from scara_smc.nodes.qos import (
+    DIAGNOSTICS_QOS,
+    LATCHED_QOS,
+    MARKER_QOS,
+    PROGRESS_QOS,
+    RECORDER_PROGRESS_EVERY,
+    recorder_qos,
+)
+from scara_smc.nodes.ros_parameters import apply_time_mode
 
 
 @dataclass(frozen=True)
@@ -52,16 +83,16 @@ def experiment_streams(command_interface: str, lock_step: bool,
     ``clock_every``-th (clock_period_samples)."""
     command_type = JointState if command_interface == 'joint_state' else Float64MultiArray
     n = evaluation_every
-    streams = [Stream(common.JOINT_STATES, JointState, 'plant'),
-               Stream(common.TRUE_JOINT_STATES, JointState, 'plant', every=n),
-               Stream(common.SETPOINT_POSE, PoseStamped, 'trajectory'),
-               Stream(common.SETPOINT_TWIST, TwistStamped, 'trajectory'),
-               Stream(common.COMMAND_TOPICS[command_interface], command_type, 'controller'),
-               Stream(common.FORCE, WrenchStamped, 'controller', every=n),
-               Stream(common.SLIDING_SURFACE, Vector3Stamped, 'controller', every=n),
-               Stream(common.TRACKING_ERROR, Vector3Stamped, 'controller', every=n)]
+    streams = [Stream(JOINT_STATES, JointState, 'plant'),
+               Stream(TRUE_JOINT_STATES, JointState, 'plant', every=n),
+               Stream(SETPOINT_POSE, PoseStamped, 'trajectory'),
+               Stream(SETPOINT_TWIST, TwistStamped, 'trajectory'),
+               Stream(COMMAND_TOPICS[command_interface], command_type, 'controller'),
+               Stream(FORCE, WrenchStamped, 'controller', every=n),
+               Stream(SLIDING_SURFACE, Vector3Stamped, 'controller', every=n),
+               Stream(TRACKING_ERROR, Vector3Stamped, 'controller', every=n)]
     if lock_step:
-        streams.append(Stream(common.CLOCK, Clock, 'plant', every=clock_every))
+        streams.append(Stream(CLOCK, Clock, 'plant', every=clock_every))
     return streams
 
 
@@ -70,10 +101,10 @@ def recorded_streams(command_interface: str, lock_step: bool,
     """Everything an experiment bag holds: the per-period streams, /diagnostics, the robot
     description and the markers (so that a viewer draws the arm from the bag alone)."""
     return experiment_streams(command_interface, lock_step, evaluation_every, clock_every) + [
-        Stream(common.DIAGNOSTICS, DiagnosticArray, per_period=False),
-        Stream(common.ROBOT_DESCRIPTION, String, 'plant', per_period=False, latched=True),
-        Stream(common.PLANT_MARKERS, MarkerArray, 'plant', per_period=False),
-        Stream(common.TRAJECTORY_MARKERS, MarkerArray, 'trajectory', per_period=False)]
+        Stream(DIAGNOSTICS, DiagnosticArray, per_period=False),
+        Stream(ROBOT_DESCRIPTION, String, 'plant', per_period=False, latched=True),
+        Stream(PLANT_MARKERS, MarkerArray, 'plant', per_period=False),
+        Stream(TRAJECTORY_MARKERS, MarkerArray, 'trajectory', per_period=False)]
 
 
 class GraphTimeout(RuntimeError):
@@ -93,7 +124,7 @@ class ExperimentObserver(Node):
                  use_sim_time: bool = False) -> None:
         super().__init__(name)
         if use_sim_time:
-            common.apply_time_mode(self, 'lock_step')
+            apply_time_mode(self, 'lock_step')
         self._sim_time = use_sim_time
         self._clock_now = self.get_clock().now
         self.streams = streams
@@ -101,25 +132,32 @@ class ExperimentObserver(Node):
         self.counts: dict[str, int] = {s.topic: 0 for s in streams}
         self._on_message = on_message
         self._lock = threading.Lock()
-        qos = common.recorder_qos()
+        qos = recorder_qos()
         self._stream_subs = {
             s.topic: self.create_subscription(
                 s.type, s.topic, self._handler(s.topic),
-                qos if s.per_period else common.LATCHED_QOS if s.latched
-                else common.DIAGNOSTICS_QOS if s.topic == common.DIAGNOSTICS
-                else common.MARKER_QOS, raw=raw)
+                qos if s.per_period else LATCHED_QOS if s.latched
+                else DIAGNOSTICS_QOS if s.topic == DIAGNOSTICS
+                else MARKER_QOS, raw=raw)
             for s in streams}
         self._start_client = self.create_client(Trigger, f'{plant_name}/start')
-        self._progress_pub = self.create_publisher(UInt64, f'~/{common.RECORDER_PROGRESS}',
-                                                   common.PROGRESS_QOS)
+        self._progress_pub = self.create_publisher(UInt64, f'~/{RECORDER_PROGRESS}',
+                                                   PROGRESS_QOS)
         self._progress = UInt64()
         # every per-period stream has one publisher, the node of the graph that owns it
-        self.guard = common.InputGuard(self, {
+        self.guard = InputGuard(self, {
             self._stream_subs[s.topic].topic_name: {'/' + s.publisher}
             for s in streams if s.per_period and s.publisher})
         self.diagnostics: list[DiagnosticArray] = []
-        self.create_subscription(DiagnosticArray, common.DIAGNOSTICS, self._on_diagnostics,
-                                 common.DIAGNOSTICS_QOS)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
+        # the samples the plant published, once it says the run is over (None until then)
+        self.run_complete: int | None = None
+        self.create_subscription(UInt64, of_node(plant_name, RUN_COMPLETE),
+                                 self._on_run_complete, LATCHED_QOS)
+
+    def _on_run_complete(self, msg: UInt64) -> None:
+        self.run_complete = msg.data
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         with self._lock:
@@ -140,7 +178,7 @@ class ExperimentObserver(Node):
         or reported on /diagnostics by a node of the graph."""
         self.guard.check()
         reports = [self.guard.describe()] if self.guard.intruders else []
-        for name in ('plant: loop', 'trajectory: setpoints', 'controller: loop'):
+        for name in LOOP_STATUSES:
             seen = (self.latest_status(name) or {}).get('intruders')
             if seen:
                 reports.append(f"{name.split(':')[0]} reports {seen}")
@@ -153,9 +191,9 @@ class ExperimentObserver(Node):
         setpoints, the controller's answered samples; a stream published on every n-th sample
         gets its share. Streams whose node has not reported are left out.
         """
-        plant = self.latest_status('plant: loop') or {}
-        trajectory = self.latest_status('trajectory: setpoints') or {}
-        controller = self.latest_status('controller: loop') or {}
+        plant = self.latest_status(PLANT_LOOP) or {}
+        trajectory = self.latest_status(TRAJECTORY_SETPOINTS) or {}
+        controller = self.latest_status(CONTROLLER_LOOP) or {}
         node_counts = {
             'plant': int(plant['published']) if 'published' in plant else None,
             'trajectory': int(trajectory['published']) if 'published' in trajectory else None,
@@ -172,7 +210,7 @@ class ExperimentObserver(Node):
                     self.messages[topic].append(msg)
             if self._on_message is not None:
                 self._on_message(topic, msg)
-            if topic == common.JOINT_STATES and count % common.RECORDER_PROGRESS_EVERY == 0:
+            if topic == JOINT_STATES and count % RECORDER_PROGRESS_EVERY == 0:
                 self._progress.data = count
                 self._progress_pub.publish(self._progress)
         return handle

@@ -1,0 +1,56 @@
+"""Names the graph and its tools share, without ROS: topics, the nodes' statuses on
+/diagnostics and the recorder's progress topic.
+
+Topic names are relative, so that a namespace or a remap moves the whole graph; a name
+'<node>/...' is that node's private topic (published as '~/...', see private()).
+"""
+from __future__ import annotations
+
+JOINT_STATES = 'joint_states'
+TRUE_JOINT_STATES = 'plant/true_joint_states'
+SETPOINT_POSE = 'setpoint/pose'
+SETPOINT_TWIST = 'setpoint/twist'
+JOINT_COMMANDS = 'joint_commands'
+EFFORT_CONTROLLER_COMMANDS = 'effort_controller/commands'
+FORCE = 'controller/force'
+SLIDING_SURFACE = 'controller/sliding_surface'
+TRACKING_ERROR = 'controller/tracking_error'
+CLOCK = '/clock'
+DIAGNOSTICS = '/diagnostics'
+ROBOT_DESCRIPTION = 'robot_description'
+PLANT_MARKERS = 'plant/markers'
+TRAJECTORY_MARKERS = 'trajectory/markers'
+COMMAND_TOPICS = {'joint_state': JOINT_COMMANDS,
+                  'float64_multi_array': EFFORT_CONTROLLER_COMMANDS}
+
+
+def private(topic: str) -> str:
+    """The node's own name for one of its topics above: 'plant/true_joint_states' ->
+    '~/true_joint_states', so that the topic follows the node when it is renamed
+    (``-r __node:=arm``: /arm/true_joint_states). The names above are what the others
+    subscribe to with the default node names."""
+    return '~/' + topic.split('/', 1)[1]
+
+
+def of_node(node: str, topic: str) -> str:
+    """One of the private topics above as the node named ``node`` publishes it:
+    ('/arm', 'plant/run_complete') -> '/arm/run_complete'."""
+    return f"{node.rstrip('/')}/{topic.split('/', 1)[1]}"
+
+
+RECORDER_PROGRESS = 'progress'  # the recorder's ~/progress, std_msgs/UInt64
+# std_msgs/UInt64, latched (transient local): the samples the plant published, once the last
+# is out; what tells a supervisor the run is over
+RUN_COMPLETE = 'plant/run_complete'
+
+# --- statuses on /diagnostics ------------------------------------------------------------------
+PLANT_LOOP = 'plant: loop'
+TRAJECTORY_SETPOINTS = 'trajectory: setpoints'
+CONTROLLER_LOOP = 'controller: loop'
+LOOP_STATUSES = (PLANT_LOOP, TRAJECTORY_SETPOINTS, CONTROLLER_LOOP)
+
+
+def scheduling_status_name(kind: str) -> str:
+    """'plant: scheduling': what the process of node ``kind`` got from the kernel."""
+    return f'{kind}: scheduling'
+

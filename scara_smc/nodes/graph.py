@@ -1,0 +1,120 @@
+"""The ROS graph around a node: who publishes on its inputs, and whether its writers have
+matched every reader before its first sample."""
+from __future__ import annotations
+
+from typing import Callable
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+
+def steady_clock() -> Clock:
+    """Monotonic wall clock, for watchdogs that must run whatever /clock does."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def graph_node_name(node: Node, name: str) -> str:
+    """A graph_nodes.* value as a fully qualified node name: a relative name is in the
+    namespace of ``node`` ('controller' -> '/ns/controller')."""
+    if name.startswith('/'):
+        return name
+    return f"{node.get_namespace().rstrip('/')}/{name}"
+
+
+def endpoint_node_names(endpoints) -> set[str]:
+    """Fully qualified node names of graph endpoints (TopicEndpointInfo), leaving out those
+    whose node is not known (yet): a writer's or reader's node name reaches the graph shortly
+    after the endpoint itself, and a killed process's endpoints lose theirs until their
+    lease ends. (A bare DDS endpoint, with no ROS node, is therefore never named.)"""
+    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints
+            if e.node_name != '_NODE_NAME_UNKNOWN_'}
+
+
+class InputGuard:
+    """Watches who publishes on a node's inputs: ``expected`` maps a topic (as the node
+    resolves it) to the fully qualified names of the nodes allowed to publish there.
+
+    rclpy 7.1 tells a callback nothing about the writer of a message (MessageInfo has no
+    publisher gid), so the graph is looked at instead, on a slow timer: a writer appears in
+    the graph when DDS discovers it, before its first message can be taken."""
+
+    def __init__(self, node: Node, expected: dict[str, set[str]]) -> None:
+        self._node = node
+        self.expected = expected
+        self.intruders: dict[str, set[str]] = {}  # topic: node names, once seen (latched)
+
+    def _publishers(self, topic: str) -> set[str]:
+        return endpoint_node_names(self._node.get_publishers_info_by_topic(topic))
+
+    def check(self) -> dict[str, set[str]]:
+        """Topics with publishers that are not expected (new ones only), and latch them."""
+        new = {}
+        for topic, allowed in self.expected.items():
+            found = self._publishers(topic)
+            foreign = found - allowed - self.intruders.get(topic, set())
+            if foreign:
+                new[topic] = foreign
+                self.intruders.setdefault(topic, set()).update(foreign)
+        return new
+
+    def describe(self, intruders: dict[str, set[str]] | None = None) -> str:
+        """'/rogue publishes on /joint_commands (expected: /controller)'."""
+        return '; '.join(f"{', '.join(sorted(names))} publishes on {topic} (expected: "
+                         f"{', '.join(sorted(self.expected[topic]))})"
+                         for topic, names in sorted((intruders or self.intruders).items()))
+
+
+class MatchGate:
+    """Holds a node's first per-period message until its writers have matched every reader.
+
+    DDS matching is per side: a subscriber may see a publisher (and report itself connected)
+    before that publisher has matched the subscriber, and a volatile sample written in that
+    gap never reaches it. So before its first sample a node waits until each of its writers
+    has matched at least as many subscriptions as the ROS graph shows on that topic and, if
+    ``required_subscriber`` names a node (a recorder), until that node is among them. Once
+    open, the gate stays open (later subscribers get what comes after they join).
+    ``optional`` writers (markers: a recorder may leave them out) only wait for the readers
+    the graph already shows.
+    """
+
+    def __init__(self, node: Node, publishers: list, required_subscriber: str = '',
+                 poll_interval: float = 0.01, optional: list = ()) -> None:
+        self._node = node
+        self._publishers = publishers
+        self._optional = list(optional)
+        self._required = required_subscriber
+        self._poll_interval = poll_interval
+        self._open = False
+        self._timer = None
+        self._waiting: list[Callable[[], None]] = []
+
+    def is_open(self) -> bool:
+        if not self._open:
+            self._open = (all(self._matched(p) for p in self._publishers)
+                          and all(self._matched(p, required=False) for p in self._optional))
+        return self._open
+
+    def _matched(self, publisher, required: bool = True) -> bool:
+        readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
+        if required and self._required and self._required not in endpoint_node_names(readers):
+            return False
+        return publisher.get_subscription_count() >= len(readers)
+
+    def when_open(self, callback: Callable[[], None]) -> None:
+        """Call ``callback`` now if the gate is open, else as soon as it opens."""
+        if self.is_open():
+            callback()
+            return
+        self._waiting.append(callback)
+        if self._timer is None:
+            self._timer = self._node.create_timer(self._poll_interval, self._poll,
+                                                  clock=steady_clock())
+
+    def _poll(self) -> None:
+        if self.is_open():
+            self._timer.cancel()
+            self._node.destroy_timer(self._timer)
+            self._timer = None
+            waiting, self._waiting = self._waiting, []
+            for callback in waiting:
+                callback()

@@ -1,0 +1,110 @@
+"""ROS parameters from the definitions: declaration with typed, ranged descriptors, the checks
+on ``param set``, and the time mode's use_sim_time."""
+from __future__ import annotations
+
+import array
+from typing import Any, Iterable
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from scara_smc import parameters
+from scara_smc.parameters import ParameterDefinition, ParameterError
+
+_ROS_TYPES = {
+    'double': ParameterType.PARAMETER_DOUBLE, 'int': ParameterType.PARAMETER_INTEGER,
+    'bool': ParameterType.PARAMETER_BOOL, 'string': ParameterType.PARAMETER_STRING,
+    'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
+    'int_array': ParameterType.PARAMETER_INTEGER_ARRAY,
+    'string_array': ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def _descriptor(definition: ParameterDefinition, dynamic: bool) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(
+        name=definition.name, description=' '.join(definition.description.split()),
+        additional_constraints='allowed: ' + definition.allowed(),
+        read_only=definition.read_only and not dynamic)
+    if dynamic:
+        descriptor.dynamic_typing = True
+        return descriptor
+    descriptor.type = _ROS_TYPES[definition.type]
+    bounds = definition.range()
+    if bounds is not None and definition.type == 'double':
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]))]
+    elif bounds is not None and definition.type == 'int':
+        descriptor.integer_range = [
+            IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
+    return descriptor
+
+
+def plain(value: Any) -> Any:
+    """Parameter value with arrays as lists (rclpy may hand out array.array)."""
+    return list(value) if isinstance(value, (array.array, tuple)) else value
+
+
+def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
+    """Declare the parameters of node ``kind`` from the definitions and return their values.
+
+    Defaults come from the package's config/scara_smc.yaml (``/**`` and the ``kind`` section);
+    --params-file and -p overrides apply on top, as usual in ROS. Every value is checked
+    against its definition before it is used (ParameterError names the first bad one); then
+    each parameter gets its typed, ranged, descriptor (read_only as defined).
+    """
+    sections = parameters.read_parameter_file(
+        parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
+    defaults = {**sections.get('/**', {}), **sections.get(kind, {})}
+    declared = parameters.definitions_for(kind)
+    for name, definition in declared.items():
+        if name not in defaults:
+            raise ParameterError(f"parameter '{name}': no default in the package's parameter file")
+        node.declare_parameter(name, defaults[name], _descriptor(definition, dynamic=True))
+    values = {name: plain(node.get_parameter(name).value) for name in declared}
+    parameters.check_values(kind, values)
+    for name, definition in declared.items():
+        node.set_descriptor(name, _descriptor(definition, dynamic=False))
+    node.parameter_values = values  # what the process runtime checks its scheduling against
+    return values
+
+
+def check_parameter_changes(kind: str, current: dict[str, Any],
+                            changes: Iterable[Parameter]) -> SetParametersResult:
+    """on-set-parameters check: the ``current`` values with the changes, as at start
+    (parameters.check_values: definitions, then rules)."""
+    declared = parameters.definitions_for(kind)
+    changed = {c.name: plain(c.value) for c in changes if c.name in declared}
+    try:
+        parameters.check_values(kind, {**current, **changed})
+    except ParameterError as error:
+        return SetParametersResult(successful=False, reason=str(error))
+    return SetParametersResult(successful=True)
+
+
+def apply_time_mode(node: Node, time_mode: str) -> None:
+    """lock_step runs every node on simulated time from /clock; real_time on the wall clock.
+
+    A ``use_sim_time`` given on the command line or in a file that says otherwise is not
+    applied, and the node says so."""
+    sim_time = time_mode == 'lock_step'
+    given = node._parameter_overrides.get('use_sim_time')  # rclpy keeps no other record
+    if given is not None and given.value != sim_time:
+        source = "the plant's /clock" if sim_time else 'the wall clock'
+        node.get_logger().warning(
+            f'use_sim_time:={str(given.value).lower()} is not applied: time_mode {time_mode} '
+            f'runs on {source} (use_sim_time {str(sim_time).lower()})')
+    node.set_parameters([Parameter('use_sim_time', value=sim_time)])
+
+    def refuse(changes):
+        if any(change.name == 'use_sim_time' for change in changes):
+            return SetParametersResult(successful=False, reason=(
+                f'use_sim_time follows time_mode ({time_mode}) and cannot be changed'))
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(refuse)
