@@ -17,7 +17,9 @@ setup(
     ],
     install_requires=['setuptools'],
     # colcon test runs pytest only for a package that declares it (else unittest: 0 tests)
-    extras_require={'test': ['pytest']},
+    extras_require={'test': ['pytest'],
+                    # sweep --workers / --scheduler (scara_smc.distributed)
+                    'distributed': ['dask[distributed]']},
     zip_safe=True,
     maintainer='scara_smc maintainers',
     maintainer_email='maintainers@scara-smc.invalid',

@@ -8,7 +8,7 @@ numpy's trigonometry). Every law of core.laws can be swept.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -20,17 +20,118 @@ from scara_smc.core.arm import forward_kinematics_from_trig
 from scara_smc.core.encoder import backward_difference_velocity
 from scara_smc.core.laws import LawInputs
 
+# plant-side parameters a sweep may vary per run (robustness studies); pairs take one value
+# for both joints or axes, or a (runs, 2) array
+VARIABLE_PLANT_PARAMETERS = ('payload_mass', 'friction_scale', 'tip_disturbance_force',
+                             'encoder_counts_per_revolution', 'measurement_delay_samples',
+                             'coulomb_friction', 'torque_limits')
+# these are stepped together only when they are equal (a delay line is one length)
+ONE_VALUE_PER_CHUNK = ('measurement_delay_samples',)
+
 
 @dataclass
 class SweepResult:
     """Per run (arrays of shape (runs,)): RMS and max Cartesian error of the true tip (m),
     torque total variation per second summed over both joints (N m/s). ``gains``: each gain
-    of the law per run, shape (runs, 2) for a pair, (runs,) for a scalar."""
+    of the law per run, shape (runs, 2) for a pair, (runs,) for a scalar; ``plant``: the
+    plant-side parameters varied per run."""
 
     gains: dict[str, np.ndarray]
     rms_error: np.ndarray
     max_error: np.ndarray
     torque_variation: np.ndarray
+    plant: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def take(self, index) -> SweepResult:
+        """The runs ``index`` (a slice or an index array)."""
+        return SweepResult({k: v[index] for k, v in self.gains.items()}, self.rms_error[index],
+                           self.max_error[index], self.torque_variation[index],
+                           {k: v[index] for k, v in self.plant.items()})
+
+
+def concatenate(parts: list[SweepResult], order: np.ndarray | None = None) -> SweepResult:
+    """The runs of ``parts`` one after the other; ``order``: where each run goes."""
+    def join(arrays):
+        joined = np.concatenate(arrays)
+        if order is None:
+            return joined
+        result = np.empty_like(joined)
+        result[order] = joined
+        return result
+    first = parts[0]
+    return SweepResult({k: join([p.gains[k] for p in parts]) for k in first.gains},
+                       join([p.rms_error for p in parts]), join([p.max_error for p in parts]),
+                       join([p.torque_variation for p in parts]),
+                       {k: join([p.plant[k] for p in parts]) for k in first.plant})
+
+
+def plant_arrays(base: Mapping[str, Any], plant: Mapping[str, Any],
+                 runs: int) -> dict[str, Any]:
+    """Plant-side values with ``plant`` per run: scalars as (runs,) arrays, pairs as two
+    (runs,) arrays (from one value per run or a (runs, 2) array). ValueError naming a
+    parameter that cannot vary."""
+    result = {}
+    for name, value in plant.items():
+        if name not in VARIABLE_PLANT_PARAMETERS:
+            raise ValueError(f'sweep: {name} cannot vary per run; these can: '
+                             + ', '.join(VARIABLE_PLANT_PARAMETERS))
+        value = np.asarray(value)
+        if isinstance(base[name], (list, tuple)):
+            pair = value if value.ndim == 2 else np.stack([value, value], axis=1)
+            result[name] = [np.broadcast_to(pair[:, 0], (runs,)),
+                            np.broadcast_to(pair[:, 1], (runs,))]
+        elif name in ONE_VALUE_PER_CHUNK:
+            if len(np.unique(value)) > 1:
+                raise ValueError(f'sweep: {name} must be one value per call (split_runs '
+                                 'groups the runs by it)')
+            result[name] = value.flat[0].item()
+        else:
+            result[name] = np.broadcast_to(value, (runs,))
+    return result
+
+
+def split_runs(runs: int, plant: Mapping[str, Any] | None = None,
+               chunk_runs: int | None = None) -> list[np.ndarray]:
+    """Index arrays of the runs, in chunks of at most ``chunk_runs`` that share every
+    ONE_VALUE_PER_CHUNK parameter of ``plant``."""
+    keys = np.zeros(runs, int)
+    for name in ONE_VALUE_PER_CHUNK:
+        if plant and name in plant:
+            _, inverse = np.unique(np.asarray(plant[name]), return_inverse=True)
+            keys = keys * (inverse.max() + 1) + inverse
+    chunks = []
+    for key in np.unique(keys):
+        index = np.flatnonzero(keys == key)
+        size = chunk_runs or len(index)
+        chunks.extend(index[i:i + size] for i in range(0, len(index), size))
+    return chunks
+
+
+def _rows(table: Mapping[str, Any], index: np.ndarray) -> dict[str, np.ndarray]:
+    return {name: np.asarray(value)[index] for name, value in table.items()}
+
+
+def sweep_runs(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str, Any],
+               plant: Mapping[str, Any] | None = None, chunk_runs: int | None = None,
+               run_chunks: Callable | None = None,
+               progress: Callable[[int, int], None] | None = None) -> SweepResult:
+    """sweep() over runs that may differ in a ONE_VALUE_PER_CHUNK parameter, in chunks.
+
+    ``run_chunks(calls)`` runs a list of sweep() keyword arguments and yields (index, result)
+    as each finishes (scara_smc.distributed runs them on a Dask cluster); by default they run
+    here, one after the other. ``progress(done, total)`` counts runs.
+    """
+    runs = len(np.asarray(next(iter({**gains, **(plant or {})}.values()))))
+    chunks = split_runs(runs, plant, chunk_runs)
+    calls = [dict(values=values, law=law, gains=_rows(gains, index),
+                  plant=_rows(plant or {}, index)) for index in chunks]
+    run_chunks = run_chunks or (lambda calls: ((i, sweep(**c)) for i, c in enumerate(calls)))
+    parts: dict[int, SweepResult] = {}
+    for i, part in run_chunks(calls):
+        parts[i] = part
+        if progress is not None:
+            progress(sum(len(chunks[j]) for j in parts), runs)
+    return concatenate([parts[i] for i in range(len(chunks))], np.concatenate(chunks))
 
 
 def _trig(q1, q2):
@@ -61,21 +162,25 @@ def _as_gains(gains_type, arrays: Mapping[str, np.ndarray]):
 
 
 def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str, Any],
-          progress: Callable[[int, int], None] | None = None) -> SweepResult:
-    """Run the experiment once per row of ``gains``.
+          progress: Callable[[int, int], None] | None = None,
+          plant: Mapping[str, Any] | None = None) -> SweepResult:
+    """Run the experiment once per row of ``gains`` (and of ``plant``).
 
     ``gains`` maps gain names of ``law`` (e.g. 'update_gain') to arrays of shape (runs, 2)
     (or (runs,) for a scalar gain); gains not given keep their values from
-    ``values['controller']``.
+    ``values['controller']``. ``plant`` maps VARIABLE_PLANT_PARAMETERS to one value per run
+    (the controller is not told: it keeps its nominal model). ``progress(k, samples)``.
     """
     if law not in build.LAWS:
         raise ValueError(f'sweep: unknown law {law!r}; choose from {", ".join(build.LAWS)}')
     controller_values = values['controller']
-    runs = len(np.asarray(next(iter(gains.values()))))
+    varied = dict(plant or {})
+    runs = len(np.asarray(next(iter({**gains, **varied}.values()))))
     base = build.law_gains(controller_values, law)
     g = gain_arrays(base, gains, runs)
     control = build.control_law(controller_values, law, _as_gains(type(base), g))
-    setup = build.experiment_setup(values['plant'])
+    setup = build.experiment_setup(
+        {**values['plant'], **plant_arrays(values['plant'], varied, runs)})
     plant, period, samples = setup.plant, setup.period, setup.samples
     quantum, delay = setup.encoder.quantum, setup.delay_line()
 
@@ -113,7 +218,8 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
         if progress is not None:
             progress(k + 1, samples)
     duration = (samples - 1) * period
-    return SweepResult(g, np.sqrt(squared / samples), worst, variation / duration)
+    return SweepResult(g, np.sqrt(squared / samples), worst, variation / duration,
+                       {name: np.asarray(value) for name, value in varied.items()})
 
 
 def pareto_front(costs: np.ndarray) -> np.ndarray:

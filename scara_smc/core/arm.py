@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 Vec2 = tuple[float, float]
 Mat2 = tuple[float, float, float, float]
 
@@ -46,8 +48,9 @@ class ArmParameters:
     def __post_init__(self) -> None:
         # M(q) is positive definite for every q2 iff p1 > p2 > 0 and p2 (p1 - p2) > p3^2
         # (its determinant is p2 (p1 - p2) - p3^2 cos^2 q2 and its trace is positive).
+        # (np.all: the parameters may be arrays, one element per arm of a sweep)
         p1, p2, p3 = self.p1, self.p2, self.p3
-        if not (p2 > 0.0 and p1 > p2 and p2 * (p1 - p2) > p3 ** 2):
+        if not np.all((p2 > 0.0) & (p1 > p2) & (p2 * (p1 - p2) > p3 ** 2)):
             raise ValueError(
                 f'p1 = {p1}, p2 = {p2}, p3 = {p3}: the mass matrix must be positive definite '
                 'for every q2, which needs p1 > p2 > 0 and p2 (p1 - p2) > p3^2')

@@ -48,7 +48,9 @@ class TipDisturbance:
     def acting_on(self, plant: PlantParameters, t: float) -> PlantParameters:
         """The plant with the tip force of time t (s) held."""
         force = self.force(t)
-        return plant if force == plant.tip_force else dataclasses.replace(plant, tip_force=force)
+        if force is plant.tip_force or (isinstance(force[0], float) and force == plant.tip_force):
+            return plant
+        return dataclasses.replace(plant, tip_force=force)
 
 
 class DelayLine(Generic[T]):

@@ -60,9 +60,10 @@ class PlantParameters:
     tip_force: Vec2 = (0.0, 0.0)
 
     def __post_init__(self) -> None:
-        if min(self.coulomb_friction) < 0.0:
+        # (np.any: the parameters may be arrays, one element per arm of a sweep)
+        if np.any(np.asarray(self.coulomb_friction) < 0.0):
             raise ValueError(f'coulomb_friction {list(self.coulomb_friction)}: must be >= 0 N m')
-        if min(self.torque_limits) <= 0.0:
+        if np.any(np.asarray(self.torque_limits) <= 0.0):
             raise ValueError(f'torque_limits {list(self.torque_limits)}: must be > 0 N m')
         if self.substeps < 1:
             raise ValueError(f'substeps {self.substeps}: must be >= 1')
@@ -88,7 +89,7 @@ def _free_torque(ops, plant: PlantParameters, tau1, tau2, q1, q2, qd1, qd2):
     """Torque b = tau + J^T F_ext - c(q, q') available to accelerate the joints, N m."""
     cc1, cc2 = coriolis_centrifugal_from_trig(plant.arm, ops.sin(q2), qd1, qd2)
     b1, b2 = tau1 - cc1, tau2 - cc2
-    if plant.tip_force[0] or plant.tip_force[1]:
+    if ops.any(plant.tip_force[0]) or ops.any(plant.tip_force[1]):
         q12 = q1 + q2
         jac = jacobian_from_trig(plant.arm, ops.cos(q1), ops.sin(q1), ops.cos(q12),
                                  ops.sin(q12))

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from scara_smc.core.arm import Vec2
 
 
@@ -20,7 +22,7 @@ class Encoder:
     counts_per_revolution: int
 
     def __post_init__(self) -> None:
-        if self.counts_per_revolution < 1:
+        if np.any(np.asarray(self.counts_per_revolution) < 1):  # (arrays: a sweep)
             raise ValueError(f'{self.counts_per_revolution} counts per revolution: must be >= 1')
 
     @property

@@ -7,12 +7,18 @@ others. Factor 1 everywhere is the configured (for chattering_free_smc: the pape
 
 Writes sweep.csv (one row per run) and pareto.png (RMS error against torque variation, the
 non-dominated runs joined, the configured gains marked) into --output.
+
+With --vary, a robustness study instead: every law of --laws with its configured gains
+against plants drawn per run (robustness.csv, robustness.json with quantiles per law,
+robustness.png). --workers N or --scheduler ADDRESS run the chunks on Dask (the results are
+the same as here).
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import itertools
+import json
 import sys
 import time
 from pathlib import Path
@@ -20,7 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from scara_smc import build, parameters
-from scara_smc.sweep import pareto_front, sweep
+from scara_smc.distributed import DEFAULT_CHUNK_RUNS
+from scara_smc.robustness import QUANTILES, draw, parse_variation, quantiles, study
+from scara_smc.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
 from scara_smc.tools.cli import add_parameter_arguments
 
 # not swept unless asked for: the bound of the force, not a gain of the law's dynamics
@@ -53,7 +61,7 @@ def factors(text: str) -> np.ndarray:
     return np.array([float(x) for x in text.split(',')])
 
 
-def main(argv: list[str] | None = None) -> int:
+def _arguments(argv):
     parser = argparse.ArgumentParser(prog='sweep', description=__doc__.split('\n\n')[0])
     add_parameter_arguments(parser)
     parser.add_argument('--law', choices=list(build.LAWS), default='chattering_free_smc')
@@ -62,37 +70,124 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--factors', default='0.3:3:10', type=factors,
                         help="factors of each swept gain: 'low:high:count' (log-spaced) or "
                              "a comma list (default 0.3:3:10; with three gains, 1000 runs)")
+    study = parser.add_argument_group(
+        'robustness', 'every law with its configured gains against many plants: '
+                      'robustness.csv, robustness.png')
+    study.add_argument('--vary', action='append', default=[], metavar='NAME=LOW:HIGH',
+                       help='a plant-side parameter drawn per run (repeatable): '
+                            + ', '.join(VARIABLE_PLANT_PARAMETERS))
+    study.add_argument('--samples', type=int, default=200,
+                       help='plants drawn at random (default 200)')
+    study.add_argument('--grid', type=int, help='instead: this many points per parameter, '
+                                                 'every combination')
+    study.add_argument('--seed', type=int, default=0, help='of the random draws (default 0)')
+    study.add_argument('--laws', default=','.join(build.LAWS),
+                       help='comma list of laws (default: all)')
+    cluster = parser.add_argument_group('on a Dask cluster (the distributed extra)')
+    where = cluster.add_mutually_exclusive_group()
+    where.add_argument('--workers', type=int, help='start a local cluster of N processes')
+    where.add_argument('--scheduler', metavar='ADDRESS',
+                       help='use a running scheduler, e.g. tcp://127.0.0.1:8786')
+    cluster.add_argument('--chunk-runs', type=int, default=None,
+                         help='runs per chunk on a cluster (default '
+                              f'{DEFAULT_CHUNK_RUNS})')
     parser.add_argument('-o', '--output', type=Path, default=Path('runs/sweep'))
     parser.add_argument('--no-progress', action='store_true')
-    args = parser.parse_args(argv)
-    overrides = {**dict(args.overrides), 'control_law': args.law}
-    try:
-        values = parameters.graph_values(args.params_file, overrides)
-        base = build.law_gains(values['controller'], args.law)
-        names = swept_gains(base, args.gains)
-    except ValueError as error:
-        print(f'sweep: {error}', file=sys.stderr)
-        return 2
-    try:  # before the runs, not after them
-        args.output.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        print(f'sweep: cannot write {args.output}: {error.strerror or error}', file=sys.stderr)
-        return 2
-    grid = np.array(list(itertools.product(args.factors, repeat=len(names))))
-    grid = np.vstack([np.ones(len(names)), grid])  # row 0: the configured gains
-    gains = {name: np.multiply.outer(grid[:, i], np.array(getattr(base, name)))
-             for i, name in enumerate(names)}
+    return parser.parse_args(argv)
 
+
+def _client(args):
+    """A Dask client for --workers or --scheduler, or None (in this process)."""
+    if args.workers is None and args.scheduler is None:
+        return None
+    try:
+        from scara_smc import distributed
+    except ImportError:
+        raise ValueError('--workers/--scheduler need dask[distributed] (pip install '
+                         '"scara_smc[distributed]")') from None
+    if args.workers is not None:
+        if args.workers < 1:
+            raise ValueError(f'--workers {args.workers}: must be >= 1')
+        return distributed.local_client(args.workers)
+    try:
+        return distributed.remote_client(args.scheduler)
+    except (OSError, TimeoutError) as error:
+        raise ValueError(f'--scheduler {args.scheduler}: {error}') from None
+
+
+def _progress_bar(no_progress: bool, unit: str, desc: str):
     from tqdm import tqdm
-    bar = tqdm(total=None, unit='sample', disable=args.no_progress, file=sys.stderr,
-               desc=f'{len(grid)} runs')
+    bar = tqdm(total=None, unit=unit, disable=no_progress, file=sys.stderr, desc=desc)
 
     def progress(done: int, total: int) -> None:
         bar.total = total
         bar.update(done - bar.n)
+    return bar, progress
 
+
+def main(argv: list[str] | None = None) -> int:
+    args = _arguments(argv)
+    overrides = {**dict(args.overrides), 'control_law': args.law}
+    try:
+        values = parameters.graph_values(args.params_file, overrides)
+        if args.vary:
+            variations = [parse_variation(text) for text in args.vary]
+            laws = [law.strip() for law in args.laws.split(',')]
+            unknown = [law for law in laws if law not in build.LAWS]
+            if unknown:
+                raise ValueError(f"--laws: {', '.join(unknown)} unknown; laws: "
+                                 + ', '.join(build.LAWS))
+        else:
+            base = build.law_gains(values['controller'], args.law)
+            names = swept_gains(base, args.gains)
+        args.output.mkdir(parents=True, exist_ok=True)  # before the runs, not after them
+        client = _client(args)
+    except OSError as error:
+        print(f'sweep: cannot write {args.output}: {error.strerror or error}', file=sys.stderr)
+        return 2
+    except ValueError as error:
+        print(f'sweep: {error}', file=sys.stderr)
+        return 2
+    try:
+        if args.vary:
+            return _robustness(args, values, variations, laws, client)
+        return _gain_grid(args, values, base, names, client)
+    finally:
+        if client is not None:
+            client.close()
+            if args.workers is not None:
+                client.cluster.close()
+
+
+def _where(args, client) -> str:
+    if client is None:
+        return 'in this process'
+    return (f'on {args.workers} local Dask worker(s)' if args.workers is not None
+            else f'on the Dask scheduler {args.scheduler}')
+
+
+def _runner(client, args):
+    """(chunk_runs, run_chunks) for sweep_runs: on the cluster, or here in one chunk."""
+    if client is None:
+        return None, None
+    from scara_smc.distributed import chunk_runner
+    return args.chunk_runs or DEFAULT_CHUNK_RUNS, chunk_runner(client)
+
+
+def _gain_grid(args, values, base, names, client) -> int:
+    grid = np.array(list(itertools.product(args.factors, repeat=len(names))))
+    grid = np.vstack([np.ones(len(names)), grid])  # row 0: the configured gains
+    gains = {name: np.multiply.outer(grid[:, i], np.array(getattr(base, name)))
+             for i, name in enumerate(names)}
+    chunk_runs, run_chunks = _runner(client, args)
+    bar, progress = _progress_bar(args.no_progress, 'sample' if client is None else 'run',
+                                  f'{len(grid)} runs')
     started = time.perf_counter()
-    result = sweep(values, args.law, gains, progress)
+    if client is None:
+        result = sweep(values, args.law, gains, progress)
+    else:
+        result = sweep_runs(values, args.law, gains, chunk_runs=chunk_runs,
+                            run_chunks=run_chunks, progress=progress)
     elapsed = time.perf_counter() - started
     bar.close()
 
@@ -100,7 +195,6 @@ def main(argv: list[str] | None = None) -> int:
     finite = np.all(np.isfinite(costs), axis=1)
     front = np.zeros(len(grid), bool)
     front[finite] = pareto_front(costs[finite])
-    args.output.mkdir(parents=True, exist_ok=True)
     with open(args.output / 'sweep.csv', 'w', newline='') as stream:
         writer = csv.writer(stream)
         writer.writerow([c for n in names for c in _columns(n, getattr(base, n))]
@@ -112,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     write_figure(args.output / 'pareto.png', costs, front, finite, args.law)
     duration = build.path(values['trajectory']).duration
     print(f'sweep: {len(grid)} runs of the {duration:g} s experiment in {elapsed:.1f} s '
-          f'({len(grid) / elapsed:.0f} runs/s)')
+          f'({len(grid) / elapsed:.0f} runs/s) {_where(args, client)}')
     print(f'  configured gains: RMS error {result.rms_error[0] * 1e3:.3f} mm, torque variation '
           f'{result.torque_variation[0]:.0f} N m/s, '
           + ('on the Pareto front' if front[0] else 'dominated by '
@@ -120,6 +214,67 @@ def main(argv: list[str] | None = None) -> int:
     print(f'  Pareto front: {int(front.sum())} runs; {int((~finite).sum())} runs diverged')
     print(f'  outputs: {args.output}/ (sweep.csv, pareto.png)')
     return 0
+
+
+def _robustness(args, values, variations, laws, client) -> int:
+    plants = draw(variations, args.samples, args.seed, args.grid)
+    runs = len(next(iter(plants.values())))
+    chunk_runs, run_chunks = _runner(client, args)
+    bar, progress = _progress_bar(args.no_progress, 'run',
+                                  f'{len(laws)} laws x {runs} plants')
+    started = time.perf_counter()
+    results = study(values, laws, plants, chunk_runs, run_chunks, progress)
+    elapsed = time.perf_counter() - started
+    bar.close()
+    with open(args.output / 'robustness.csv', 'w', newline='') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(['law', 'plant'] + [v.name for v in variations]
+                        + ['rms_error_m', 'max_error_m', 'torque_variation_Nm_per_s'])
+        for law, result in results.items():
+            for i in range(runs):
+                writer.writerow([law, i] + [plants[v.name][i] for v in variations]
+                                + [result.rms_error[i], result.max_error[i],
+                                   result.torque_variation[i]])
+    summary = quantiles(results)
+    (args.output / 'robustness.json').write_text(json.dumps(
+        {'varied': {v.name: [v.low, v.high] for v in variations}, 'plants': runs,
+         'seed': None if args.grid else args.seed, 'quantiles': list(QUANTILES),
+         'laws': summary}, indent=2) + '\n')
+    write_robustness_figure(args.output / 'robustness.png', results, variations)
+    print(f'sweep: {len(laws)} laws x {runs} plants in {elapsed:.1f} s '
+          f'({len(laws) * runs / elapsed:.0f} runs/s) {_where(args, client)}; varied: '
+          + ', '.join(f'{v.name} {v.low:g}..{v.high:g}' for v in variations))
+    print(f"  {'law':<22} RMS error mm: median   p90    max    torque variation N m/s: median")
+    for law, q in summary.items():
+        rms = [x * 1e3 for x in q['rms_error']]
+        print(f'  {law:<22} {rms[0]:17.3f} {rms[1]:6.3f} {rms[2]:6.3f} '
+              f"{q['torque_variation'][0]:12.0f}")
+    print(f'  outputs: {args.output}/ (robustness.csv, robustness.json, robustness.png)')
+    return 0
+
+
+def write_robustness_figure(path: Path, results, variations) -> None:
+    """RMS error and torque variation per law over the plants, as box plots."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    laws = list(results)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.4), dpi=110)
+    left.boxplot([results[law].rms_error * 1e3 for law in laws], whis=(0, 100))
+    left.set_ylabel('RMS tracking error [mm]')
+    right.boxplot([results[law].torque_variation for law in laws], whis=(0, 100))
+    right.set_ylabel('torque total variation [N m/s]')
+    right.set_yscale('log')
+    for ax in (left, right):
+        ax.set_xticks(range(1, len(laws) + 1), laws, rotation=25, ha='right')
+        ax.grid(True, axis='y', alpha=0.3)
+    runs = len(results[laws[0]].rms_error)
+    fig.suptitle(f'{runs} plants: ' + ', '.join(f'{v.name} {v.low:g}..{v.high:g}'
+                                                 for v in variations)
+                 + ' (whiskers: min and max)')
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def write_figure(path: Path, costs, front, finite, law: str) -> None:
