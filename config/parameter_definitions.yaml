@@ -496,9 +496,10 @@ scheduling:
       Under fifo or rr, the CPU time one thread may use without blocking before the kernel ends
       the process (RLIMIT_RTTIME: SIGXCPU, SIGKILL a second later); 0 for no limit. A guard
       against a thread spinning out of control (as Fast DDS's shared-memory transport can when a
-      reader's port stays full) starving the machine. 5 s for the trajectory and the
-      controller, which block between their messages; off for the plant, whose loop does not
-      block when it is saturated (a loaded host, every period's work near 1 ms).
+      reader's port stays full) starving the machine. Off by default: a saturated loop (a loaded
+      host, every period's work near 1 ms) does not block either, and in real-time runs
+      some thread of the trajectory and of the controller (not their loops, which wait
+      between messages) reached 1 s and 5 s without blocking.
   required:
     type: bool
     nodes: [plant, trajectory, controller, recorder]

@@ -106,13 +106,11 @@ trajectory:
   ros__parameters:
     scheduling:
       priority: 70                      # below the plant and the controller
-      cpu_time_limit: 5.0               # s; it blocks every batch: a spinning thread dies
 
 controller:
   ros__parameters:
     scheduling:
       priority: 75                      # below the plant, above the trajectory
-      cpu_time_limit: 5.0               # s; it blocks between joint states
 
 recorder:                               # the bag recorder of experiment and of recorder
   ros__parameters:
