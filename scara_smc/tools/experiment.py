@@ -11,8 +11,12 @@ run.json (samples, wall time, real-time factor, exit codes, the plant's loop sta
 fig4..fig8 PNGs, metrics.json and report.md.
 
 Unless set already, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a free ROS_DOMAIN_ID are
-used, for this process and every child. Exit codes: 0 done, 1 a node failed or the graph
-stalled, 2 bad parameters or arguments, 130 interrupted.
+used, for this process and every child; discovery settings you give (range, static peers,
+domain) are kept and printed. --external NODE[,NODE]: those nodes run elsewhere, started
+there with the run's parameters.yaml; experiment waits for them and compares their
+parameters with the run's through their parameter services. Exit codes: 0 done, 1 a node
+failed or the graph stalled, 2 bad parameters or arguments (an external node with other
+values), 130 interrupted.
 """
 from __future__ import annotations
 
@@ -276,16 +280,19 @@ class RunPlan:
     use_ros2_bag: bool
     recorder_text: str
     executables: tuple[str, ...]
+    external: tuple[str, ...] = ()
 
     @classmethod
     def of(cls, args, values: dict[str, dict[str, Any]], run_dir: Path) -> RunPlan:
         _, samples, streams = run_shape(values)
         use_ros2 = args.launcher == 'ros2' or (args.launcher == 'auto' and ros2_available())
         use_ros2_bag, recorder_text = choose_recorder(args.recorder, use_ros2)
+        external = tuple(args.external)
         return cls(values, run_dir, samples, streams,
                    values['plant']['time_mode'] == 'lock_step', use_ros2, use_ros2_bag,
                    recorder_text,
-                   (COMPOSED_EXECUTABLE,) if args.composed else NODE_EXECUTABLES)
+                   (COMPOSED_EXECUTABLE,) if args.composed else
+                   tuple(n for n in NODE_EXECUTABLES if n not in external), external)
 
     @property
     def time_mode(self) -> str:
@@ -432,6 +439,71 @@ class Supervisor:
         self.children.check()
 
 
+class ParameterMismatch(ExperimentError):
+    """An external node runs with other values than the run's (exit code 2)."""
+
+
+def discovery_settings() -> str:
+    """The discovery environment this run uses, as it is printed."""
+    return ', '.join(f'{name}={os.environ[name]}' for name in (
+        'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS', 'ROS_DOMAIN_ID')
+        if os.environ.get(name))
+
+
+def await_external(plan: RunPlan, recording: Recording, alive: Supervisor,
+                   timeout: float) -> None:
+    """Wait for the external nodes on the network, then compare every parameter they
+    declare with the run's values through their parameter services (ParameterMismatch
+    naming the differences)."""
+    from scara_smc.nodes.observer import GraphTimeout, wait_until
+    observer = recording.observer
+    names = {f'/{node}' for node in plan.external}
+
+    def present() -> set[str]:
+        return {f"{ns.rstrip('/')}/{name}" for name, ns in
+                observer.get_node_names_and_namespaces()} & names
+
+    try:
+        wait_until(lambda: present() == names, timeout,
+                   lambda: f'external node(s) not on the network after {timeout:g} s: '
+                   + ', '.join(sorted(names - present())) + f' ({discovery_settings()})',
+                   alive=alive)
+        for node in plan.external:
+            differences = parameter_differences(observer, node, plan.values[node], timeout,
+                                                alive)
+            if differences:
+                raise ParameterMismatch(
+                    f'external {node} does not run with the run\'s parameters: '
+                    + '; '.join(differences) + f' (start it with --params-file '
+                    f"{plan.run_dir / 'parameters.yaml'})")
+    except GraphTimeout as error:
+        raise ExperimentError(str(error)) from None
+
+
+def parameter_differences(observer, node: str, expected: dict[str, Any], timeout: float,
+                          alive) -> list[str]:
+    """'name = value where the run has value' for each parameter of ``node`` (through its
+    ~/get_parameters service) that differs from ``expected``."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    from scara_smc.nodes.observer import wait_until
+    from scara_smc.nodes.ros_parameters import plain
+    client = observer.create_client(GetParameters, f'/{node}/get_parameters')
+    try:
+        wait_until(lambda: client.service_is_ready(), timeout,
+                   lambda: f'{node}: no parameter service', alive=alive)
+        names = sorted(expected)
+        future = client.call_async(GetParameters.Request(names=names))
+        wait_until(future.done, timeout, lambda: f'{node}: no answer from get_parameters',
+                   alive=alive)
+        got = [plain(parameter_value_to_python(v)) for v in future.result().values]
+    finally:
+        observer.destroy_client(client)
+    return [f'{name} = {value!r} where the run has {expected[name]!r}'
+            for name, value in zip(names, got) if value != plain(expected[name])]
+
+
 def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) -> None:
     """Wait for the graph and the recorder to be connected, then start the plant."""
     from scara_smc.nodes.observer import GraphTimeout, start_experiment, wait_until
@@ -530,6 +602,12 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
                       f'{plan.time_mode}, {plan.samples} samples; '
                       f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}; recording with the "
                       f'{plan.recorder_text}', file=sys.stderr, flush=True)
+            if plan.external:
+                print(f"experiment: waiting for the external {', '.join(plan.external)} "
+                      f'({discovery_settings()}); start each with: ros2 run scara_smc NODE '
+                      f"--ros-args --params-file {plan.run_dir / 'parameters.yaml'}",
+                      file=sys.stderr, flush=True)
+                await_external(plan, recording, alive, args.external_timeout)
             connect_and_start(plan, recording, alive)
             if not args.quiet:
                 print('experiment: started', file=sys.stderr, flush=True)
@@ -669,11 +747,27 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                         help='auto: ros2 bag record when ros2 is used, else the built-in one')
     parser.add_argument('--timeout', type=float, default=600.0,
                         help='wall-clock limit of the run once started, s (default 600)')
+    parser.add_argument('--external', type=_external_nodes, default=(), metavar='NODE[,NODE]',
+                        help='nodes that run elsewhere (another host), started there with '
+                             "the run's parameters.yaml; experiment starts the rest, waits "
+                             'for them and checks their parameters')
+    parser.add_argument('--external-timeout', type=float, default=120.0,
+                        help='s to wait for the external nodes (default 120)')
     parser.add_argument('--no-report', action='store_true', help='record only')
     parser.add_argument('--no-animation', action='store_true',
                         help='report without animation.gif (for long runs)')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
     return parser.parse_args(argv)
+
+
+def _external_nodes(text: str) -> tuple[str, ...]:
+    nodes = tuple(n.strip() for n in text.split(',') if n.strip())
+    unknown = [n for n in nodes if n not in NODE_EXECUTABLES]
+    if unknown or not nodes:
+        raise argparse.ArgumentTypeError(
+            f"{', '.join(unknown) or text!r}: not a node of the graph; nodes: "
+            + ', '.join(NODE_EXECUTABLES))
+    return nodes
 
 
 class Refused(Exception):
@@ -738,6 +832,9 @@ def _report(args, run_dir: Path, facts: dict[str, Any]) -> int:
 
 def _main(argv: list[str] | None) -> int:
     args = _arguments(argv)
+    if args.external and args.composed:
+        print('experiment: --external and --composed exclude each other', file=sys.stderr)
+        return 2
     try:
         values, run_dir = _prepare(args)
     except Refused as why:
@@ -747,6 +844,9 @@ def _main(argv: list[str] | None) -> int:
     remove_broken_shm_segments()
     try:
         facts = run(args, values, run_dir)
+    except ParameterMismatch as error:
+        print(f'\nexperiment: {error}', file=sys.stderr)
+        return 2
     except Interrupted as why:
         bag = run_dir / 'bag'
         what = ('bag closed' if (bag / 'metadata.yaml').is_file() else

@@ -1,0 +1,65 @@
+"""experiment --external: a node started elsewhere (here: a separate process the test starts)
+joins the run; one started with other values is refused, naming them."""
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from scara_smc.tools.ros_env import without_domain_id
+
+BIN = Path(sys.executable).parent
+
+
+def _run_with_external_plant(tmp_path: Path, *plant_args: str):
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                             'ext', '--external', 'plant', '--no-report',
+                             '--external-timeout', '60'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=without_domain_id())  # it claims a free domain and says which
+    first = proc.stderr.readline()
+    domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first)
+    assert domain, first + proc.communicate()[1]
+    params = tmp_path / 'ext' / 'parameters.yaml'
+    assert params.is_file()  # written before the run starts
+    plant = subprocess.Popen([str(BIN / 'plant'), '--ros-args', '--params-file', str(params),
+                              *plant_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True, env=dict(os.environ, ROS_DOMAIN_ID=domain.group(1)))
+    try:
+        proc.wait(timeout=180)  # (communicate() would skip what readline() buffered)
+        out, err = proc.stdout.read(), first + proc.stderr.read()
+    finally:
+        plant.terminate()
+        try:
+            plant.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            plant.kill()
+    return proc.returncode, out, err
+
+
+def test_an_external_plant_joins_the_run_and_the_bag_has_every_sample(tmp_path):
+    code, out, err = _run_with_external_plant(tmp_path)
+    assert code == 0, err
+    assert 'waiting for the external plant' in err and 'ROS_DOMAIN_ID=' in err
+    facts = json.loads((tmp_path / 'ext' / 'run.json').read_text())
+    assert set(facts['exit_codes']) == {'trajectory', 'controller'}  # the plant is not ours
+    assert facts['recorded_counts']['joint_states'] == facts['samples'] == 2501
+    assert facts['recorded_counts']['joint_commands'] == 2501
+
+
+@pytest.mark.parametrize('plant_args, named', [
+    (('-p', 'arm.p1:=3.0'), 'arm.p1 = 3.0 where the run has 3.1877'),
+    (('-p', 'payload_mass:=0.5'), 'payload_mass = 0.5 where the run has 0.0')])
+def test_an_external_node_with_other_values_is_refused_naming_them(tmp_path, plant_args, named):
+    code, _, err = _run_with_external_plant(tmp_path, *plant_args)
+    assert code == 2, err
+    assert named in err and "does not run with the run's parameters" in err
+
+
+def test_external_names_a_node_of_the_graph(tmp_path):
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--external',
+                           'planet'], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "'planet'" in proc.stderr and 'plant' in proc.stderr
