@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2
 from scara_smc.core.laws.sliding_mode import SlidingModeLaw
 
@@ -27,9 +26,6 @@ class BoundaryLayerSmc(SlidingModeLaw):
     def switch(self, ops, sigma: Vec2) -> Vec2:
         phi = self.gains.boundary_layer
         return (ops.clip(sigma[0] / phi[0], -1.0, 1.0), ops.clip(sigma[1] / phi[1], -1.0, 1.0))
-
-    def step(self, state, inputs, ops=SCALAR):
-        return super().step(state, inputs, ops)
 
 
 LAW = BoundaryLayerSmc

@@ -7,8 +7,8 @@ from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2
 from scara_smc.core.laws.terms import (
     ControlOutput,
+    Law,
     LawInputs,
-    LawModel,
     clamp_force,
     output,
     tracking_state,
@@ -24,14 +24,10 @@ class Gains:
     force_limit: Vec2
 
 
-class CartesianPd:
+class CartesianPd(Law):
     """The law of the module docstring; it has no state."""
 
     Gains = Gains
-
-    def __init__(self, model: LawModel, gains: Gains) -> None:
-        self.model = model
-        self.gains = gains
 
     def initial_state(self) -> None:
         return None

@@ -17,8 +17,8 @@ from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2
 from scara_smc.core.laws.terms import (
     ControlOutput,
+    Law,
     LawInputs,
-    LawModel,
     clamp_force,
     output,
     sliding_surface,
@@ -62,14 +62,10 @@ def force_update(previous_force, sigma, previous_sigma, nominal_inertia, update_
             f[1] + mn[1] * k[1] * (d[1] * s[1] + (s[1] - s0[1]) / interval))
 
 
-class ChatteringFreeSmc:
+class ChatteringFreeSmc(Law):
     """The law of the module docstring."""
 
     Gains = Gains
-
-    def __init__(self, model: LawModel, gains: Gains) -> None:
-        self.model = model
-        self.gains = gains
 
     def initial_state(self) -> State:
         return State((0.0, 0.0), None)

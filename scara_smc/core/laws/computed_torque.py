@@ -25,8 +25,9 @@ from scara_smc.core.arm import (
 )
 from scara_smc.core.laws.terms import (
     ControlOutput,
+    Law,
     LawInputs,
-    LawModel,
+    PreviousReference,
     clamp_force,
     output,
     reference_acceleration,
@@ -46,26 +47,16 @@ class Gains:
     force_limit: Vec2
 
 
-@dataclass(frozen=True)
-class State:
-    """x_d'(k-1), m/s, for the backward-differenced x_d'' (None before the first sample)."""
-
-    desired_velocity: Vec2 | None
-
-
-class ComputedTorque:
+class ComputedTorque(Law):
     """The law of the module docstring."""
 
     Gains = Gains
 
-    def __init__(self, model: LawModel, gains: Gains) -> None:
-        self.model = model
-        self.gains = gains
+    def initial_state(self) -> PreviousReference:
+        return PreviousReference(None)
 
-    def initial_state(self) -> State:
-        return State(None)
-
-    def step(self, state: State, inputs: LawInputs, ops=SCALAR) -> tuple[ControlOutput, State]:
+    def step(self, state: PreviousReference, inputs: LawInputs,
+             ops=SCALAR) -> tuple[ControlOutput, PreviousReference]:
         g, arm, trig = self.gains, self.model.arm, inputs.trig
         qd1, qd2 = inputs.joint_velocity
         track = tracking_state(arm, inputs)
@@ -83,7 +74,7 @@ class ComputedTorque:
         lam = task_space_inertia_from_trig(arm, *trig)
         force = clamp_force(ops, (s * (lam[0] * target[0] + lam[1] * target[1]),
                                   s * (lam[2] * target[0] + lam[3] * target[1])), g.force_limit)
-        return output(track, (0.0, 0.0), force), State(inputs.desired_velocity)
+        return output(track, (0.0, 0.0), force), PreviousReference(inputs.desired_velocity)
 
 
 LAW = ComputedTorque

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2
 from scara_smc.core.laws.sliding_mode import SlidingModeLaw
 
@@ -24,9 +23,6 @@ class SignSmc(SlidingModeLaw):
 
     def switch(self, ops, sigma: Vec2) -> Vec2:
         return (ops.sign(sigma[0]), ops.sign(sigma[1]))
-
-    def step(self, state, inputs, ops=SCALAR):
-        return super().step(state, inputs, ops)
 
 
 LAW = SignSmc

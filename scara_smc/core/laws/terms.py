@@ -66,6 +66,22 @@ class ControlOutput:
     torque: Vec2
 
 
+class Law:
+    """What every law keeps: the model it knows and its gains (the ControlLaw constructor)."""
+
+    def __init__(self, model: LawModel, gains) -> None:
+        self.model = model
+        self.gains = gains
+
+
+@dataclass(frozen=True)
+class PreviousReference:
+    """x_d'(k-1), m/s, for the backward-differenced x_d'' (None before the first sample):
+    the state of the laws that use the reference acceleration."""
+
+    desired_velocity: Vec2 | None
+
+
 @dataclass(frozen=True)
 class TrackingState:
     """Tip error, its rate and the Jacobian at the measured joint angles."""
