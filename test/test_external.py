@@ -43,7 +43,8 @@ def _run_with_external_plant(tmp_path: Path, *plant_args: str):
 def test_an_external_plant_joins_the_run_and_the_bag_has_every_sample(tmp_path):
     code, out, err = _run_with_external_plant(tmp_path)
     assert code == 0, err
-    assert 'waiting for the external plant' in err and 'ROS_DOMAIN_ID=' in err
+    assert 'waiting for the external plant' in err
+    assert 'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, ROS_DOMAIN_ID=' in err.splitlines()[0]
     facts = json.loads((tmp_path / 'ext' / 'run.json').read_text())
     assert set(facts['exit_codes']) == {'trajectory', 'controller'}  # the plant is not ours
     assert facts['recorded_counts']['joint_states'] == facts['samples'] == 2501

@@ -599,14 +599,12 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             if not args.quiet:
                 print(f'experiment: {len(plan.executables)} process(es) '
                       f"({'ros2 run' if plan.use_ros2 else 'installed executables'}), "
-                      f'{plan.time_mode}, {plan.samples} samples; '
-                      f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}; recording with the "
-                      f'{plan.recorder_text}', file=sys.stderr, flush=True)
+                      f'{plan.time_mode}, {plan.samples} samples; {discovery_settings()}; '
+                      f'recording with the {plan.recorder_text}', file=sys.stderr, flush=True)
             if plan.external:
-                print(f"experiment: waiting for the external {', '.join(plan.external)} "
-                      f'({discovery_settings()}); start each with: ros2 run scara_smc NODE '
-                      f"--ros-args --params-file {plan.run_dir / 'parameters.yaml'}",
-                      file=sys.stderr, flush=True)
+                print(f"experiment: waiting for the external {', '.join(plan.external)}; "
+                      'start each with: ros2 run scara_smc NODE --ros-args --params-file '
+                      f"{plan.run_dir / 'parameters.yaml'}", file=sys.stderr, flush=True)
                 await_external(plan, recording, alive, args.external_timeout)
             connect_and_start(plan, recording, alive)
             if not args.quiet:
