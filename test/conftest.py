@@ -6,10 +6,10 @@ discovery traffic leaves loopback and parallel sessions never cross-talk.
 """
 import os
 
-from scara_smc.tools.ros_env import claim_domain_id, remove_broken_shm_segments
+from scara_smc.tools.ros_env import claim_domain_id, remove_stale_shm_segments
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
-remove_broken_shm_segments()  # left by processes killed while creating them (Fast DDS)
+remove_stale_shm_segments()  # of participants killed by earlier sessions (Fast DDS)

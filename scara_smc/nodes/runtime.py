@@ -33,7 +33,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from scara_smc import build, parameters, realtime
 from scara_smc.parameters import ParameterError
-from scara_smc.tools.ros_env import remove_broken_shm_segments
+from scara_smc.tools.ros_env import remove_stale_shm_segments
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
@@ -224,7 +224,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         print(f'{kind}: {refusal_message(outcome)}', file=sys.stderr, flush=True)
         return 2
     # a segment a killed process left half-made would hang rclpy.init below for ever
-    remove_broken_shm_segments()
+    remove_stale_shm_segments()
     # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
     # can still deliver what subscribers have not acknowledged before the nodes go away.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

@@ -41,7 +41,7 @@ from scara_smc.tools.cli import add_parameter_arguments
 from scara_smc.tools.ros_env import (
     DomainInUse,
     lock_given_domain_id,
-    remove_broken_shm_segments,
+    remove_stale_shm_segments,
     use_localhost_ros,
 )
 
@@ -839,7 +839,7 @@ def _main(argv: list[str] | None) -> int:
         print(f'experiment: {why}', file=sys.stderr)
         return 2
     use_localhost_ros(os.environ)
-    remove_broken_shm_segments()
+    remove_stale_shm_segments()
     try:
         facts = run(args, values, run_dir)
     except ParameterMismatch as error:

@@ -94,15 +94,20 @@ _SEGMENT_INITIALISED = 2
 # a segment is initialised within microseconds of its creation; one still not, after this
 # long, belongs to a process killed while it was creating it
 BROKEN_SEGMENT_AGE = 10.0  # s
+_SEGMENT_SUFFIXES = ('_el', '_mutex', '_sl')
 
 
-def remove_broken_shm_segments(folder: Path = SHM_FOLDER) -> list[str]:
-    """Delete Fast DDS shared-memory segments that a killed process left half-initialised.
+def remove_stale_shm_segments(folder: Path = SHM_FOLDER) -> list[str]:
+    """Delete the Fast DDS shared-memory segments of participants that are gone.
 
-    A participant that opens such a segment (the port of a later participant on the same
-    domain) waits for its initialisation forever, inside rclpy.init or node creation, where
-    no signal reaches Python. Segments of live or cleanly ended participants are initialised
-    and left alone. Returns the names removed."""
+    Two kinds: a segment a killed process left half-initialised (a participant that opens
+    it, the port of a later participant on the same domain, waits for its initialisation
+    forever, inside rclpy.init or node creation, where no signal reaches Python); and a
+    segment whose owner died (SIGKILL leaves them all; they pile up in /dev/shm, hundreds of
+    MB after a day of tests). A live participant holds an exclusive flock on each of its
+    segments' ``_el`` files for its whole life, so a lock file nobody holds, older than
+    BROKEN_SEGMENT_AGE, belongs to a dead one. Returns the names removed."""
+    import fcntl
     import struct
     import time
     removed = []
@@ -112,7 +117,7 @@ def remove_broken_shm_segments(folder: Path = SHM_FOLDER) -> list[str]:
         return removed
     now = time.time()
     for path in entries:
-        if path.name.endswith(('_el', '_mutex', '_sl')):
+        if path.name.endswith(_SEGMENT_SUFFIXES):
             continue
         try:
             info = path.stat()
@@ -120,11 +125,24 @@ def remove_broken_shm_segments(folder: Path = SHM_FOLDER) -> list[str]:
                 head = segment.read(4)
         except OSError:
             continue
+        if now - info.st_mtime <= BROKEN_SEGMENT_AGE:
+            continue
         state = struct.unpack('<I', head)[0] if len(head) == 4 else None
-        if state != _SEGMENT_INITIALISED and now - info.st_mtime > BROKEN_SEGMENT_AGE:
+        lock = path.with_name(path.name + '_el')
+        if state == _SEGMENT_INITIALISED and lock.exists():
             try:
-                path.unlink()
-                removed.append(path.name)
+                with open(lock, 'rb') as handle:
+                    fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)  # released on close
+            except BlockingIOError:
+                continue  # its participant is alive
             except OSError:
+                continue
+        elif state == _SEGMENT_INITIALISED:
+            continue  # no lock file to tell: leave it
+        for name in (path.name, *(path.name + suffix for suffix in _SEGMENT_SUFFIXES)):
+            try:
+                (folder / name).unlink()
+                removed.append(name)
+            except OSError:  # gone already, or not ours to remove
                 pass
     return removed
