@@ -22,7 +22,7 @@ from scara_smc.core.disturbance import DelayLine, TipDisturbance
 from scara_smc.core.dynamics import ArmState, PlantParameters
 from scara_smc.core.encoder import Encoder, JointEncoders
 from scara_smc.core.laws import ControlLaw, Controller, LawModel, laws
-from scara_smc.core.trajectory import StraightLinePath
+from scara_smc.core.trajectory import StraightLinePath, whole_periods
 from scara_smc.parameters import ParameterError
 from scara_smc.realtime import (
     REAL_TIME_POLICIES,
@@ -32,9 +32,9 @@ from scara_smc.realtime import (
     check_request,
     parse_cpu_list,
 )
-from scara_smc.rules import whole_periods
 
 Values = Mapping[str, Any]
+
 
 def _pair(values: Values, name: str) -> tuple[float, float]:
     return (values[name][0], values[name][1])
@@ -63,7 +63,7 @@ def path(values: Values) -> StraightLinePath:
 
 def sample_count(period: float, duration: float) -> int:
     """Number of periods in the experiment; the run has sample_count + 1 samples (0..N).
-    ValueError unless ``duration`` is a whole number of periods (rules.whole_periods)."""
+    ValueError unless ``duration`` is a whole number of periods (core whole_periods)."""
     count = whole_periods(period, duration)
     if count is None:
         raise ValueError(f'{duration} s is not a whole number of {period} s periods')

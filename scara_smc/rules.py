@@ -17,9 +17,9 @@ from scara_smc.core.arm import ArmParameters
 from scara_smc.core.description import link_inertias
 from scara_smc.core.trajectory import (
     ZERO_LENGTH,
-    StraightLinePath,
     line_reach_problem,
     point_reach_problem,
+    whole_periods,
 )
 
 Values = Mapping[str, Any]
@@ -30,8 +30,6 @@ DURATIONS = ('path.ramp_up_duration', 'path.cruise_duration', 'path.ramp_down_du
              'path.hold_duration')
 # |sin q2| below which a configuration counts as singular (det J = L1 L2 sin q2).
 SINGULARITY_TOLERANCE = 1e-6
-# relative tolerance of a duration that is a whole number of periods
-WHOLE_PERIODS_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -84,19 +82,9 @@ def _point_reachable(name: str) -> Callable[[Values], str | None]:
 def line_clear_of_the_base(values: Values) -> str | None:
     if values['path.start'] == values['path.end']:
         return None  # path_has_length says so
-    line = StraightLinePath(values['path.start'], values['path.end'], 1.0, 0.0, 1.0, 0.0)
-    problem = line_reach_problem(line, *(values[n] for n in LINKS),
-                                 values['path.workspace_margin'])
+    problem = line_reach_problem(values['path.start'], values['path.end'],
+                                 *(values[n] for n in LINKS), values['path.workspace_margin'])
     return problem and f"(from path.start = {list(values['path.start'])}): {problem}"
-
-
-def whole_periods(period: float, duration: float) -> int | None:
-    """duration / period when it is a whole number (>= 1), else None."""
-    periods = duration / period
-    count = round(periods)
-    if count < 1 or abs(periods - count) > WHOLE_PERIODS_TOLERANCE * max(1.0, periods):
-        return None
-    return count
 
 
 def duration_is_whole_periods(values: Values) -> str | None:

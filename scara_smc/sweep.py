@@ -90,6 +90,11 @@ def plant_arrays(base: Mapping[str, Any], plant: Mapping[str, Any],
     return result
 
 
+def run_count(gains: Mapping[str, Any], plant: Mapping[str, Any] | None) -> int:
+    """Runs of a sweep: the length of any per-run table of ``gains`` or ``plant``."""
+    return len(np.asarray(next(iter({**gains, **(plant or {})}.values()))))
+
+
 def split_runs(runs: int, plant: Mapping[str, Any] | None = None,
                chunk_runs: int | None = None) -> list[np.ndarray]:
     """Index arrays of the runs, in chunks of at most ``chunk_runs`` that share every
@@ -121,7 +126,7 @@ def sweep_runs(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping
     as each finishes (scara_smc.distributed runs them on a Dask cluster); by default they run
     here, one after the other. ``progress(done, total)`` counts runs.
     """
-    runs = len(np.asarray(next(iter({**gains, **(plant or {})}.values()))))
+    runs = run_count(gains, plant)
     chunks = split_runs(runs, plant, chunk_runs)
     calls = [dict(values=values, law=law, gains=_rows(gains, index),
                   plant=_rows(plant or {}, index)) for index in chunks]
@@ -175,7 +180,7 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
         raise ValueError(f'sweep: unknown law {law!r}; choose from {", ".join(build.LAWS)}')
     controller_values = values['controller']
     varied = dict(plant or {})
-    runs = len(np.asarray(next(iter({**gains, **varied}.values()))))
+    runs = run_count(gains, varied)
     base = build.law_gains(controller_values, law)
     g = gain_arrays(base, gains, runs)
     control = build.control_law(controller_values, law, _as_gains(type(base), g))

@@ -73,9 +73,10 @@ def test_points_outside_the_annulus_or_its_margin_are_named(point, message):
 
 def test_a_line_through_the_folded_singularity_is_named():
     line = StraightLinePath((-0.3, 0.1), (0.3, 0.1), 0.5, 1.0, 0.5, 0.5)
-    assert re.search('passes .* from the base', line_reach_problem(line, 0.359, 0.24, 0.02))
+    assert re.search('passes .* from the base',
+                     line_reach_problem(line.start, line.end, 0.359, 0.24, 0.02))
     clear = StraightLinePath((-0.3, 0.3), (0.3, 0.3), 0.5, 1.0, 0.5, 0.5)
-    assert line_reach_problem(clear, 0.359, 0.24, 0.02) is None
+    assert line_reach_problem(clear.start, clear.end, 0.359, 0.24, 0.02) is None
 
 
 def test_zero_ramp_is_rejected():

@@ -19,6 +19,18 @@ from dataclasses import dataclass
 from scara_smc.core.arm import Vec2
 
 ZERO_LENGTH = 'the path has zero length'
+# relative tolerance of a duration that is a whole number of periods
+WHOLE_PERIODS_TOLERANCE = 1e-6
+
+
+def whole_periods(period: float, duration: float) -> int | None:
+    """duration / period when it is a whole number (>= 1), else None: the run of a path of
+    ``duration`` s has that many periods, samples k = 0..N."""
+    periods = duration / period
+    count = round(periods)
+    if count < 1 or abs(periods - count) > WHOLE_PERIODS_TOLERANCE * max(1.0, periods):
+        return None
+    return count
 
 
 @dataclass(frozen=True)
@@ -105,9 +117,9 @@ class StraightLinePath:
                           (sd * ux, sd * uy), (sdd * ux, sdd * uy))
 
 
-def closest_approach_to_base(path: StraightLinePath) -> float:
-    """Smallest distance from the base axis to any point of the segment, m."""
-    (ax, ay), (bx, by) = path.start, path.end
+def closest_approach_to_base(start: Vec2, end: Vec2) -> float:
+    """Smallest distance from the base axis to any point of the segment start-end, m."""
+    (ax, ay), (bx, by) = start, end
     dx, dy = bx - ax, by - ay
     lam = min(max(-(ax * dx + ay * dy) / (dx * dx + dy * dy), 0.0), 1.0)
     return math.hypot(ax + lam * dx, ay + lam * dy)
@@ -129,12 +141,12 @@ def point_reach_problem(point: Vec2, link1_length: float, link2_length: float,
     return None
 
 
-def line_reach_problem(path: StraightLinePath, link1_length: float, link2_length: float,
+def line_reach_problem(start: Vec2, end: Vec2, link1_length: float, link2_length: float,
                        margin: float) -> str | None:
-    """What keeps the segment between two reachable end points from staying ``margin``
-    metres outside the inner circle of the annulus, or None."""
+    """What keeps the segment between two reachable end points (start != end) from staying
+    ``margin`` metres outside the inner circle of the annulus, or None."""
     inner = abs(link1_length - link2_length) + margin
-    closest = closest_approach_to_base(path)
+    closest = closest_approach_to_base(start, end)
     if closest < inner:
         return (f'the line passes {closest:.4f} m from the base, inside |L1 - L2| + margin = '
                 f'{inner:.4f} m (near the folded singularity q2 = pi)')

@@ -578,15 +578,14 @@ def finish_bag(plan: RunPlan, recording: Recording) -> None:
         check_counts(plan.streams, plan.samples, plan.lock_step, recording.recorder.counts)
 
 
-def missing_messages(recording: Recording) -> dict[str, int]:
-    """What the nodes say they published and the bag does not hold (real time: a writer's
+def missing_messages(recording: Recording, published: dict[str, int]) -> dict[str, int]:
+    """What the nodes say they ``published`` and the bag does not hold (real time: a writer's
     KEEP_LAST history overwritten before the recorder took it, after a stall)."""
     if recording.recorder is None:
         return {}
     counts = recording.recorder.counts
-    return {topic: published - counts.get(topic, 0)
-            for topic, published in recording.observer.published_counts().items()
-            if published > counts.get(topic, 0)}
+    return {topic: count - counts.get(topic, 0) for topic, count in published.items()
+            if count > counts.get(topic, 0)}
 
 
 def run(args, values, run_dir: Path) -> dict[str, Any]:
@@ -614,8 +613,8 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             scheduling = record_scheduling(recording)
     # the bag is closed now, with everything that was still on its way
     finish_bag(plan, recording)
-    missing = missing_messages(recording)
     published = recording.observer.published_counts()
+    missing = missing_messages(recording, published)
     recorded = dict(recording.recorder.counts) if recording.recorder else None
     return {'samples': plan.samples, 'wall_time_s': wall, 'published_counts': published,
             'missing_messages': missing,
