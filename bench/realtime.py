@@ -30,6 +30,7 @@ from pathlib import Path
 
 import benchlib
 import rt_floor
+from slow_host import SlowHost
 
 CONFIGURATIONS = {
     '3 processes, fifo': [],
@@ -57,7 +58,13 @@ def graph_run(name: str, extra: list[str], seconds: float, runs: Path) -> dict:
                                     watch=watch)
     loop = facts['plant_loop']
     wall = facts['wall_time_s']
+    nodes = ('plant', 'controller', 'trajectory')
     return {'in_time_share': float(loop['in_time_share']),
+            'cpu_per_period': {n: float(facts[f'{n}_loop'].get('cpu_per_period_p50_us', 'nan'))
+                               for n in nodes},
+            'cpu_per_period_p99': {
+                n: float(facts[f'{n}_loop'].get('cpu_per_period_p99_us', 'nan')) for n in nodes},
+            'loop_failures': facts.get('loop_failures', []),
             'p50': float(loop['latency_p50_us']), 'p99': float(loop['latency_p99_us']),
             'p999': float(loop['latency_p999_us']), 'max': float(loop['latency_max_us']),
             'period_std': float(loop['period_std_us']), 'period_max': float(loop['period_max_us']),
@@ -71,7 +78,9 @@ def floor_run(seconds: float) -> dict:
     return {'in_time_share': f['in_time_share'], 'p50': f['rtt_p50_us'], 'p99': f['rtt_p99_us'],
             'p999': f['rtt_p999_us'], 'max': f['rtt_max_us'], 'period_std': float('nan'),
             'period_max': float('nan'), 'missed': f['missed_periods'], 'torque_off': 0,
-            'missing': 0, 'cpu': {'pacer': f['pacer_cpu_share']}}
+            'missing': 0, 'cpu': {'pacer': f['pacer_cpu_share']},
+            'cpu_per_period': {'pacer': f['pacer_cpu_share'] * 1e3}, 'cpu_per_period_p99': {},
+            'loop_failures': []}
 
 
 def show(name: str, r: dict, floor: dict | None) -> None:
@@ -81,6 +90,13 @@ def show(name: str, r: dict, floor: dict | None) -> None:
           f"{r['p50']:4.0f} p99 {r['p99']:5.0f} p99.9 {r['p999']:5.0f} max {r['max']:6.0f} us  "
           f"period std {r['period_std']:5.0f} max {r['period_max']:6.0f} us  missed "
           f"{r['missed']}  torque off {r['torque_off']}  bag misses {r['missing']}  CPU: {cpu}",
+          flush=True)
+    per_period = ', '.join(
+        f'{n} {v:.0f}' + (f"/{r['cpu_per_period_p99'][n]:.0f}" if n in r['cpu_per_period_p99']
+                          else '') for n, v in r['cpu_per_period'].items())
+    total = sum(v for v in r['cpu_per_period'].values() if v == v)
+    print(f"  {'':20s} CPU per period (p50/p99 us): {per_period}; whole graph {total:.0f} us"
+          + ('  LOOP FAILED: ' + '; '.join(r['loop_failures']) if r['loop_failures'] else ''),
           flush=True)
 
 
@@ -92,9 +108,18 @@ def main() -> None:
                              + ', '.join(repr(c) for c in CONFIGURATIONS))
     parser.add_argument('--loads', nargs='*', default=['idle', 'busy'],
                         choices=['idle', 'busy'])
+    parser.add_argument('--slow-host', type=float, default=1.0, metavar='FACTOR',
+                        help='emulate a host FACTOR times slower (bench/slow_host.py)')
     args = parser.parse_args()
+    with SlowHost(args.slow_host):
+        run_all(args)
+
+
+def run_all(args) -> None:
     runs = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
-    print(f'machine: {benchlib.machine()}; {args.seconds:g} s per run, every topic recorded')
+    print(f'machine: {benchlib.machine()}; {args.seconds:g} s per run, every topic recorded'
+          + (f'; slow-host emulation x{args.slow_host:g}' if args.slow_host > 1 else ''))
+    print(benchlib.core_speed(), flush=True)
     chosen = {n: c for n, c in CONFIGURATIONS.items() if args.only is None or n in args.only}
     for load in args.loads:
         print(f'{load}:' if load == 'idle' else f'{load} (one busy process per core, normal '
@@ -105,6 +130,7 @@ def main() -> None:
             show('floor (2 processes)', floor, None)
             for name, extra in chosen.items():
                 show(name, graph_run(f'{load} {name}', extra, args.seconds, runs), floor)
+            print('  ' + benchlib.core_speed(), flush=True)
         finally:
             for proc in busy:
                 proc.kill()

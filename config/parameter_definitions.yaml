@@ -420,6 +420,45 @@ state_timeout_periods:
     real_time: with no joint state for this many periods the controller reports its input stale
     on /diagnostics (it commands only in answer to a state, so it stops commanding); checked
     every half timeout, so reported within 1.5 timeouts.
+loop_criteria:
+  min_in_time_share:
+    type: double
+    nodes: [plant]
+    read_only: true
+    validation:
+      bounds<>: [0.0, 1.0]
+    description: >-
+      real_time: a run whose share of periods answered by a command before the next deadline
+      (in_time_share) is below this failed its loop: experiment exits 1 and report says so.
+      The floor of two rclpy processes on these 2-core hosts keeps 93-99 % (bench/rt_floor.py).
+  max_missed_periods:
+    type: int
+    nodes: [plant]
+    read_only: true
+    validation:
+      gt_eq<>: [0]
+    description: >-
+      real_time: more deadlines missed than this (the plant woke after a later deadline had
+      passed) fail the run's loop.
+  max_torque_off_periods:
+    type: int
+    nodes: [plant]
+    read_only: true
+    validation:
+      gt_eq<>: [0]
+    description: >-
+      real_time: more periods in safe torque off than this (no valid command for
+      command_timeout_periods, an intruder, a runaway) fail the run's loop.
+  max_tracking_error:
+    type: double
+    nodes: [plant]
+    unit: m
+    read_only: true
+    validation:
+      gt<>: [0.0]
+    description: >-
+      Any time mode: a largest tracking error |x_d - x| (from the controller's measured error)
+      above this fails the run. The paper's law keeps about 5 mm on the default path.
 late_period_tolerance:
   type: double
   nodes: [plant]
@@ -500,6 +539,53 @@ scheduling:
       host, every period's work near 1 ms) does not block either, and in real-time runs
       some thread of the trajectory and of the controller (not their loops, which wait
       between messages) reached 1 s and 5 s without blocking.
+  threads:
+    type: string
+    nodes: [plant, trajectory, controller, recorder]
+    read_only: true
+    validation:
+      one_of<>: [[loop, process]]
+    description: >-
+      Which threads get the policy and priority under fifo or rr. loop: only the thread that
+      runs the node's loop, set after rclpy.init and the node's creation, so that the threads
+      Fast DDS starts (reception, events, the asynchronous writer) keep normal scheduling and a
+      library thread that spins cannot hold a CPU against every normal process. process: every
+      thread, set before rclpy.init so that the DDS threads inherit it.
+  runaway_budget:
+    type: double
+    nodes: [plant, trajectory, controller, recorder]
+    unit: CPUs
+    read_only: true
+    validation:
+      bounds<>: [0.05, 64.0]
+    description: >-
+      Under fifo or rr, the CPU time the process's real-time threads may use together over
+      runaway_window (in CPUs: 1.0 is one whole core). Above it the process's watchdog (a
+      separate process at the top priority) demotes every thread to SCHED_OTHER; the plant goes
+      to safe torque off, the node reports it on /diagnostics and the experiment fails naming
+      the process. A healthy 1 ms loop uses a fraction of a core; a thread spinning in a
+      library uses all of one.
+  runaway_window:
+    type: double
+    nodes: [plant, trajectory, controller, recorder]
+    unit: s
+    read_only: true
+    validation:
+      bounds<>: [0.02, 10.0]
+    description: >-
+      The window over which runaway_budget is measured; the watchdog looks every tenth of it,
+      so a runaway holds a CPU for at most about 1.1 windows.
+  runaway_startup_window:
+    type: double
+    nodes: [plant, trajectory, controller, recorder]
+    unit: s
+    read_only: true
+    validation:
+      bounds<>: [0.02, 600.0]
+    description: >-
+      The window of runaway_budget from the process's start until its loop runs: start-up
+      (imports, rclpy.init, building the nodes) keeps a CPU busy for a while, legitimately; a
+      process that stays at the budget for this long before its loop runs is demoted too.
   required:
     type: bool
     nodes: [plant, trajectory, controller, recorder]

@@ -59,6 +59,11 @@
     lock_step_timeout: 5.0              # s of wall time for a command before aborting
     late_period_tolerance: 0.5          # real_time: late if woken > 0.5 T after a deadline
     command_timeout_periods: 5          # real_time: safe torque off after 5 periods silent
+    loop_criteria:                      # a run that misses one of these failed (exit 1)
+      min_in_time_share: 0.95           # real_time: commands before the next deadline
+      max_missed_periods: 0             # real_time
+      max_torque_off_periods: 0         # real_time
+      max_tracking_error: 0.02          # m, largest |x_d - x| (the paper's law: about 5 mm)
     deadline_spin_margin: 0.00015       # real_time: s polled before each deadline
     scheduling:                         # real_time: SCHED_FIFO; the plant's values (the loop's
       policy: auto                      # top priority); controller and trajectory go below it
@@ -67,6 +72,10 @@
       lock_memory: auto
       cpu_idle: auto
       cpu_time_limit: 0.0               # s without blocking before SIGXCPU; 0: no limit
+      threads: process                  # process (DDS threads too) | loop (the loop's thread)
+      runaway_budget: 0.9               # CPUs the real-time threads may use together ...
+      runaway_window: 0.2               # ... over this many s, or the watchdog demotes them
+      runaway_startup_window: 10.0      # s: the window until the loop runs (start-up is busy)
       required: false
     # trajectory
     lookahead_samples: 50               # setpoints published ahead of the clock
@@ -119,3 +128,4 @@ recorder:                               # the bag recorder of experiment and of 
       cpus: ''
       lock_memory: unlocked
       cpu_idle: default
+      runaway_budget: 1.5               # it takes every message of every topic

@@ -32,6 +32,7 @@ from scara_smc.realtime import (
     check_request,
     parse_cpu_list,
 )
+from scara_smc.runaway import RunawayBudget
 
 Values = Mapping[str, Any]
 
@@ -198,13 +199,23 @@ def scheduling_request(values: Values, node: str) -> SchedulingRequest:
         policy=policy, priority=values['scheduling.priority'], cpus=cpus,
         lock_memory=lock == 'locked' or (lock == 'auto' and real_time),
         idle_poll=idle == 'poll' or (idle == 'auto' and real_time),
-        cpu_time_limit_s=values['scheduling.cpu_time_limit'])
+        cpu_time_limit_s=values['scheduling.cpu_time_limit'],
+        loop_thread_only=values['scheduling.threads'] == 'loop')
     try:
         check_request(request)
     except RequestError as error:
         name = f'scheduling.{error.field}'
         raise ParameterError(f"parameter '{name}' = {values[name]!r}: {error}") from None
     return request
+
+
+def runaway_budget(values: Values) -> RunawayBudget:
+    """What the process's watchdog allows its real-time threads (``scheduling.runaway_*``)."""
+    window = values['scheduling.runaway_window']
+    return RunawayBudget(share=values['scheduling.runaway_budget'], window_s=window,
+                         check_period_s=window / 10,
+                         startup_window_s=max(values['scheduling.runaway_startup_window'],
+                                              window))
 
 
 def auto_cpus(node: str) -> tuple[int, ...]:

@@ -60,7 +60,9 @@ class SchedulingRequest:
     (MCL_CURRENT | MCL_FUTURE), so that no page fault stalls a period; idle_poll: hold a 0 us
     CPU latency request while the process lives; cpu_time_limit_s: under fifo or rr, the CPU
     time a thread may use without blocking before the kernel stops the process
-    (RLIMIT_RTTIME: SIGXCPU, then SIGKILL a second later; 0: no limit).
+    (RLIMIT_RTTIME: SIGXCPU, then SIGKILL a second later; 0: no limit); loop_thread_only:
+    the policy and priority go to the loop's thread alone, applied after the libraries have
+    started their threads (which keep normal scheduling), not to the whole process.
     """
 
     policy: str = 'other'
@@ -69,6 +71,7 @@ class SchedulingRequest:
     lock_memory: bool = False
     idle_poll: bool = False
     cpu_time_limit_s: float = 0.0
+    loop_thread_only: bool = False
 
     @property
     def real_time(self) -> bool:
@@ -345,3 +348,30 @@ class Histogram:
             if seen >= max(rank, 1):
                 return min((index + 1) * self._width, self.maximum)
         return self.maximum
+
+
+class CpuPerPeriod:
+    """CPU time the whole process (every thread: the loop's, DDS's) used per period, us.
+
+    ``mark(periods)`` at the same point of each period records the process's CPU time since
+    the last mark divided by the periods it covered (CLOCK_PROCESS_CPUTIME_ID: about 1 us a
+    call); ``figures()`` gives median and 99th percentile for /diagnostics and run.json.
+    """
+
+    def __init__(self) -> None:
+        self._histogram = Histogram(bin_width=5.0)
+        self._last_ns: int | None = None
+
+    def mark(self, periods: int = 1) -> None:
+        now = time.process_time_ns()
+        if self._last_ns is not None and periods > 0:
+            self._histogram.record((now - self._last_ns) * 1e-3 / periods)
+        self._last_ns = now
+
+    def figures(self) -> dict[str, float]:
+        h = self._histogram
+        if not h.count:
+            return {}
+        return {'cpu_per_period_p50_us': h.percentile(50),
+                'cpu_per_period_p99_us': h.percentile(99),
+                'cpu_per_period_mean_us': h.mean}

@@ -13,3 +13,85 @@ os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
 remove_stale_shm_segments()  # of participants killed by earlier sessions (Fast DDS)
+
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+# Every process this session starts carries this mark in its environment, whatever domain id
+# it chooses itself: a real-time thread of a marked process still running after a test is a
+# runaway left behind, and fails that test.
+SESSION_MARK = 'SCARA_SMC_TEST_SESSION'
+os.environ[SESSION_MARK] = str(os.getpid())
+_MARK = f'{SESSION_MARK}={os.getpid()}'.encode()
+# a test's processes may take this long to end after it (nodes flush for up to 10 s)
+_LEFT_BEHIND_GRACE_S = 20.0
+
+
+def real_time_threads_left() -> dict[int, list[str]]:
+    """pid -> 'name[tid] fifo' of the real-time threads of this session's other processes."""
+    found: dict[int, list[str]] = {}
+    runtime = sys.modules.get('scara_smc.nodes.runtime')
+    # this process's own watchdog (of the observers' real-time threads) lives as long as it
+    own = {os.getpid(), *_slow_host_pids,
+           *(w.child for w in getattr(runtime, '_worker_watchdogs', []))}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) in own:
+            continue
+        try:
+            if _MARK not in (entry / 'environ').read_bytes().split(b'\0'):
+                continue
+            for task in (entry / 'task').iterdir():
+                policy = os.sched_getscheduler(int(task.name))
+                if policy in (os.SCHED_FIFO, os.SCHED_RR):
+                    name = (task / 'comm').read_text().strip()
+                    found.setdefault(int(entry.name), []).append(f'{name}[{task.name}]')
+        except (OSError, ValueError):
+            continue
+    return found
+
+
+@pytest.fixture(autouse=True)
+def no_real_time_thread_left_behind():
+    """After each test: no process of the session may keep a real-time thread. One that
+    does is killed (a spinning one would freeze the machine) and the test fails."""
+    yield
+    deadline = time.monotonic() + _LEFT_BEHIND_GRACE_S
+    left = real_time_threads_left()
+    while left and time.monotonic() < deadline:
+        time.sleep(0.2)
+        left = real_time_threads_left()
+    if left:
+        for pid in left:
+            try:
+                os.kill(pid, 9)
+            except OSError:
+                pass
+        pytest.fail(f'real-time threads left running after the test (killed): {left}')
+
+
+def pytest_addoption(parser):
+    parser.addoption('--slow-host', type=float, default=float(os.environ.get(
+                     'SCARA_SMC_SLOW_HOST', '1')), metavar='FACTOR',
+                     help='run the session on an emulated host FACTOR times slower '
+                          '(bench/slow_host.py: a top-priority spinner per CPU)')
+
+
+_slow_host_pids: set[int] = set()
+
+
+@pytest.fixture(autouse=True, scope='session')
+def slow_host(request):
+    """The whole session on an emulated slower host when --slow-host FACTOR > 1."""
+    factor = request.config.getoption('--slow-host')
+    if factor <= 1.0:
+        yield None
+        return
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'bench'))
+    from slow_host import SlowHost
+    with SlowHost(factor) as host:
+        _slow_host_pids.update(host.pids)
+        yield host
+    _slow_host_pids.clear()

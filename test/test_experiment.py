@@ -138,9 +138,17 @@ def test_thinned_evaluation_and_clock_topics_keep_the_loop_and_the_metrics(defau
             full['tracking_error_m'][name], abs=2e-5)
 
 
+# real time on a shared host: the loop may miss periods; these tests are about the recording
+LENIENT_LOOP = ['--set', 'loop_criteria.min_in_time_share=0.0',
+                '--set', 'loop_criteria.max_missed_periods=1000000',
+                '--set', 'loop_criteria.max_torque_off_periods=1000000',
+                '--set', 'loop_criteria.max_tracking_error=1.0']
+
+
 def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
     proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
-                           'rt', '--quiet', '--composed', '--set', 'time_mode=real_time'],
+                           'rt', '--quiet', '--composed', '--set', 'time_mode=real_time',
+                           *LENIENT_LOOP],
                           capture_output=True, text=True, timeout=300, env=ENV)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     samples = len(simulate(parameters.graph_values()).t)
@@ -396,3 +404,27 @@ def test_the_report_animates_the_run_and_says_what_it_cost(default_run, tmp_path
     assert not (tmp_path / 'animation.gif').exists()
     assert 'animation_s' not in json.loads((tmp_path / 'metrics.json').read_text())[
         'report_timing']
+
+
+def test_a_run_that_misses_a_loop_criterion_fails_in_one_line_and_says_why(tmp_path):
+    """Lock-step, bit for bit the default run, with a tracking bound it cannot meet: exit 1,
+    one line naming the figure and the parameter; run.json, metrics.json and report.md say
+    the same; the bag is complete."""
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                           'strict', '--quiet', '--no-animation',
+                           '--set', 'loop_criteria.max_tracking_error=0.001'],
+                          capture_output=True, text=True, timeout=300, env=ENV)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if 'the loop failed' in line]
+    assert len(lines) == 1
+    assert 'largest tracking error' in lines[0] and '> 1 mm' in lines[0]
+    assert 'loop_criteria.max_tracking_error' in lines[0]
+    run = json.loads((tmp_path / 'strict' / 'run.json').read_text())
+    metrics = json.loads((tmp_path / 'strict' / 'metrics.json').read_text())
+    assert run['loop_failures'] == metrics['loop_failures'] and len(run['loop_failures']) == 1
+    # the bound is on the controller's measured error: the report's from the bag agrees
+    error_mm = float(run['controller_loop']['error_max_m']) * 1e3
+    assert error_mm == pytest.approx(metrics['tracking_error_m']['max'] * 1e3, abs=0.05)
+    assert (tmp_path / 'strict' / 'report.md').read_text().splitlines()[2].startswith(
+        '**The loop failed**: largest tracking error')
+    assert run['exit_codes'] == {'plant': 0, 'trajectory': 0, 'controller': 0}

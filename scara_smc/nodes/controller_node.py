@@ -19,6 +19,7 @@ the reason.
 """
 from __future__ import annotations
 
+import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -65,6 +66,7 @@ from scara_smc.nodes.ros_parameters import (
     plain,
 )
 from scara_smc.nodes.runtime import run_nodes
+from scara_smc.realtime import CpuPerPeriod
 
 
 class ControllerNode(Node):
@@ -127,7 +129,10 @@ class ControllerNode(Node):
                            held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
                            rejected_setpoints=0, states_after_run=0, intruder_events=0,
                            ignored_states=0)
+        self._runaway: str | None = None  # the watchdog's report, once it fired
         self._compute_s = []
+        self._error_max = 0.0  # largest |e| so far, m
+        self._cpu = CpuPerPeriod()  # the process's CPU per state answered
         self._events = RateLimitedLog(self.get_logger())
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=steady_clock())
@@ -137,6 +142,7 @@ class ControllerNode(Node):
                                                  ) * period_ns(values['period'])
         self._final_stamp: int | None = None
         self._period_ns = period_ns(values['period'])
+        self._period = values['period']
         self._complete = False
         self._last_state_at: float | None = None
         self._stale = False
@@ -217,8 +223,14 @@ class ControllerNode(Node):
             self.get_logger().error(f'intruder: {self._guard.describe(new)}; not commanding')
             self._publish_diagnostics()
 
+    def on_runaway(self, text: str) -> None:
+        """The process's watchdog demoted its real-time threads (called by the runtime):
+        command nothing more (the plant goes to safe torque off), report it."""
+        self._runaway = text
+        self._publish_diagnostics()
+
     def _on_joint_state(self, msg: JointState) -> None:
-        if self._intruded:  # states or setpoints from another node: command nothing
+        if self._intruded or self._runaway:  # untrusted inputs, or lost real time
             self._stats['ignored_states'] += 1
             return
         if self._complete:  # the plant holding its final state after the run
@@ -279,8 +291,10 @@ class ControllerNode(Node):
         if self._stats['samples'] % self._evaluation_every == 0:
             self._publish_evaluation(stamp, out)
         self._setpoints.discard_before(stamp_ns)
+        self._error_max = max(self._error_max, math.hypot(*out.error))
         self._stats['samples'] += 1
         self._compute_s.append(time.perf_counter() - started)
+        self._cpu.mark(1 if elapsed is None else max(round(elapsed / self._period), 1))
         if self._final_stamp is not None and stamp_ns >= self._final_stamp:
             self._complete = True
             self._stale = False
@@ -315,12 +329,17 @@ class ControllerNode(Node):
             self._compute_s = self._compute_s[-1:]
         stats.update({name: str(self._values[name]) for name in self._values
                       if name.startswith(self._gain_prefix)})
+        stats['error_max_m'] = self._error_max
+        stats.update(self._cpu.figures())
         stats['input_stale'] = self._stale
         stats['finished'] = self._complete
         stats['intruders'] = self._guard.describe()
+        stats['runaway'] = self._runaway or ''
         rejected = stats['rejected_states'] or stats['rejected_setpoints']
-        level = ERROR if self._stale or self._intruded else WARN if rejected else OK
+        level = (ERROR if self._stale or self._intruded or self._runaway
+                 else WARN if rejected else OK)
         message = ('intruder: ' + stats['intruders'] + '; not commanding' if self._intruded
+                   else self._runaway + '; not commanding' if self._runaway
                    else 'input stale: no joint states' if self._stale
                    else f"{self._values['control_law']}: complete" if self._complete
                    else self._values['control_law'])

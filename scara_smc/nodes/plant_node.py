@@ -89,7 +89,7 @@ from scara_smc.nodes.qos import (
 )
 from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.realtime import DeadlineClock, Histogram
+from scara_smc.realtime import CpuPerPeriod, DeadlineClock, Histogram
 
 # How often the plant looks at the graph while waiting to start, and at the lock-step
 # watchdog, in seconds of wall time.
@@ -185,7 +185,8 @@ class PlantNode(Node):
                            saturated_samples=0, late_periods=0, missed_periods=0,
                            answered_in_time=0, late_commands=0, torque_off_periods=0,
                            torque_off_events=0, intruder_events=0, ignored_commands=0,
-                           future_commands=0)
+                           future_commands=0, runaway_events=0)
+        self._runaway: str | None = None  # the watchdog's report, once it fired
         self._held_stamp = -1
         # lock_step: commands for other samples since the last one published, and the newest
         self._out_of_step: tuple[int, int | None] = (0, None)
@@ -200,6 +201,7 @@ class PlantNode(Node):
         self._latencies = Histogram()
         self._intervals = Histogram()
         self._wake_late = Histogram()
+        self._cpu = CpuPerPeriod()  # real_time: the process's CPU per period
         self._events = RateLimitedLog(self.get_logger())
         self._state_msg = JointState(name=self._joint_names)
         self._true_msg = JointState(name=self._joint_names)
@@ -382,8 +384,8 @@ class PlantNode(Node):
         """A command answering the sample stamped ``stamp`` (None: the latest sample)."""
         if self._finished or self._sample < 0:
             return
-        if self._intruded:  # another node publishes commands: none is trusted any more
-            self._stats['ignored_commands'] += 1
+        if self._intruded or self._runaway:  # another node publishes commands, or this
+            self._stats['ignored_commands'] += 1  # process lost its real time: torque off
             return
         if self._lock_step:
             if self._awaiting_stamp is None or (stamp is not None
@@ -445,13 +447,28 @@ class PlantNode(Node):
             self._abort(message + '; the run is stopped')
             return
         if not self._lock_step:  # safe torque off for the rest of the run
-            self._held_command = (0.0, 0.0)
-            if not self._torque_off:
-                self._torque_off = True
-                self._stats['torque_off_events'] += 1
+            self._safe_torque_off()
         self.get_logger().error(message + ('; safe torque off, commands ignored'
                                            if self._sample >= 0 else '; not starting'))
         self._publish_diagnostics()
+
+    def on_runaway(self, text: str) -> None:
+        """The process's watchdog demoted its real-time threads (called by the runtime):
+        safe torque off for the rest of the run (lock-step: the run is stopped)."""
+        self._runaway = text
+        self._stats['runaway_events'] += 1
+        if self._lock_step and self._sample >= 0 and not self._finished:
+            self._abort(text + '; the run is stopped')
+            return
+        self._safe_torque_off()
+        self._publish_diagnostics()
+
+    def _safe_torque_off(self) -> None:
+        """Zero torque from now on (real time), counted as one safe-torque-off event."""
+        self._held_command = (0.0, 0.0)
+        if not self._torque_off:
+            self._torque_off = True
+            self._stats['torque_off_events'] += 1
 
     def _recorder_behind(self) -> bool:
         """lock_step: the recorder reports more than RECORDER_MAX_LAG joint states fewer
@@ -482,17 +499,18 @@ class PlantNode(Node):
         if self._sample == self._last_sample:
             self._finish()
             return
-        index = min(index, self._last_sample)
+        if index > self._last_sample:  # the gap runs past the end: only the run's periods
+            missed -= index - self._last_sample
+            index = self._last_sample
         self._stats['missed_periods'] += missed
+        self._cpu.mark(missed + 1)
         self._wake_late.record(late_ns * 1e-3)
         if late_ns > self._late_tolerance_ns:
             self._stats['late_periods'] += 1
         self._periods_without_command += 1
         if (self._periods_without_command > self._command_timeout_periods
                 and not self._torque_off):
-            self._torque_off = True
-            self._held_command = (0.0, 0.0)
-            self._stats['torque_off_events'] += 1
+            self._safe_torque_off()
             self._events('warning', 'torque_off',
                          f'no valid command for {self._command_timeout_periods} periods '
                          '(command_timeout_periods): safe torque off')
@@ -561,6 +579,7 @@ class PlantNode(Node):
                           period_max_us=iv.maximum, wake_late_p99_us=wake.percentile(99),
                           wake_late_max_us=wake.maximum)
             values['in_time_share'] = self._stats['answered_in_time'] / max(self._sample, 1)
+        values.update(self._cpu.figures())
         return values
 
     def _on_diagnostics_timer(self) -> None:
@@ -576,6 +595,8 @@ class PlantNode(Node):
         stats = self.loop_statistics()
         if level is None and self._intruded:
             level, message = ERROR, 'intruder: ' + self._guard.describe()
+        elif level is None and self._runaway:
+            level, message = ERROR, self._runaway + '; safe torque off'
         if level is None:
             level = WARN if (stats['rejected_commands'] or stats['late_periods']
                              or self._torque_off) else OK
@@ -584,6 +605,7 @@ class PlantNode(Node):
                        if self._torque_off else 'running')
         stats['torque_off'] = self._torque_off
         stats['intruders'] = self._guard.describe()
+        stats['runaway'] = self._runaway or ''
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostic_array(stamp, [(PLANT_LOOP, level, message, stats),
                                                         scheduling_status(self, 'plant')]))

@@ -33,6 +33,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from scara_smc import build, parameters, realtime
 from scara_smc.parameters import ParameterError
+from scara_smc.runaway import RunawayWatchdog
+from scara_smc.runaway import describe as describe_runaway
 from scara_smc.tools.ros_env import remove_stale_shm_segments
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
@@ -174,15 +176,31 @@ def apply_process_scheduling(kind: str, values: dict[str, Any], threads=None
     return request, realtime.apply_scheduling(request, threads)
 
 
-def schedule_worker_threads(kind: str, values: dict[str, Any]) -> realtime.SchedulingOutcome:
+def schedule_worker_threads(kind: str, values: dict[str, Any], report_dir: str | None = None
+                            ) -> realtime.SchedulingOutcome:
     """Apply ``scheduling.*`` of ``values`` to every thread of this process but the main one.
 
     For a recorder inside a tool that also starts processes: its DDS and spinning threads get
     the request, while the main thread, and so every child it starts, keeps normal
-    scheduling. A refusal is reported in the outcome (ParameterError if malformed).
+    scheduling. A refusal is reported in the outcome (ParameterError if malformed). Under a
+    real-time request the process gets its runaway watchdog (its report goes to
+    ``report_dir`` too, when given).
     """
     workers = [tid for tid in realtime.thread_ids() if tid != os.getpid()]
-    return apply_process_scheduling(kind, values, workers or [0])[1]
+    request, outcome = apply_process_scheduling(kind, values, workers or [0])
+    if request.real_time and not outcome.refused and not _worker_watchdogs:
+        try:
+            watchdog = RunawayWatchdog.start(kind, build.runaway_budget(values),
+                                             report_dir=report_dir)
+            watchdog.arm()  # the threads it watches run already
+            _worker_watchdogs.append(watchdog)
+        except OSError as error:
+            outcome.refused.append(f'runaway watchdog: {error}')
+    return outcome
+
+
+# the watchdog of schedule_worker_threads' threads, for the life of the process
+_worker_watchdogs: list[RunawayWatchdog] = []
 
 
 # --- the process -----------------------------------------------------------------------------
@@ -214,15 +232,20 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     argv = list(sys.argv if args is None else args)
     try:
         values = command_line_values(kind, argv)
-        # every thread so far (imports start some: numpy's BLAS pool) and, through
-        # inheritance, every thread rclpy and Fast DDS start later
-        request, outcome = apply_process_scheduling(kind, values, realtime.thread_ids())
+        request = build.scheduling_request(values, kind)
+        outcome = None
+        if not request.loop_thread_only:
+            # every thread so far (imports start some: numpy's BLAS pool) and, through
+            # inheritance, every thread rclpy and Fast DDS start later
+            outcome = realtime.apply_scheduling(request, realtime.thread_ids())
     except (ParameterError, FileNotFoundError) as error:
         print(f'{kind}: {error}', file=sys.stderr, flush=True)
         return 2
-    if outcome.refused and values.get('scheduling.required'):
+    if outcome is not None and outcome.refused and values.get('scheduling.required'):
         print(f'{kind}: {refusal_message(outcome)}', file=sys.stderr, flush=True)
         return 2
+    # forked while this process has no library threads (before rclpy.init)
+    watchdog = start_watchdog(kind, values, request)
     # a segment a killed process left half-made would hang rclpy.init below for ever
     remove_stale_shm_segments()
     # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
@@ -236,9 +259,13 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for factory in factories:
             nodes.append(factory())
         declared = nodes[0].parameter_values
-        if build.scheduling_request(declared, kind) != request:  # rcl resolved otherwise
-            request, outcome = apply_process_scheduling(kind, declared,
-                                                        realtime.thread_ids())
+        declared_request = build.scheduling_request(declared, kind)
+        if outcome is None or declared_request != request:  # loop only, or rcl resolved otherwise
+            request = declared_request
+            outcome = realtime.apply_scheduling(
+                request, [0] if request.loop_thread_only else realtime.thread_ids())
+            if watchdog is None:
+                watchdog = start_watchdog(kind, declared, request)
         if outcome.refused and declared['scheduling.required']:
             raise ParameterError(refusal_message(outcome))
     except ParameterError as error:
@@ -247,6 +274,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        if watchdog is not None:
+            watchdog.stop()
         return 2
     for node, factory in zip(nodes, factories):
         node.scheduling = outcome
@@ -255,11 +284,42 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     if outcome.refused:
         nodes[0].get_logger().warning(refusal_message(outcome))
     else:
-        nodes[0].get_logger().info(f'scheduling: {outcome.describe()}')
-    return _spin(nodes, stop)
+        nodes[0].get_logger().info(
+            f"scheduling: {outcome.describe()}"
+            + (f' ({"loop thread" if request.loop_thread_only else "every thread"}; '
+               f'runaway watchdog: {watchdog.budget_text})' if watchdog else ''))
+    try:
+        return _spin(nodes, stop, watchdog)
+    finally:
+        if watchdog is not None:
+            watchdog.stop()
 
 
-def _spin(nodes: list[Node], stop: threading.Event) -> int:
+def start_watchdog(kind: str, values: dict[str, Any], request: realtime.SchedulingRequest
+                   ) -> RunawayWatchdog | None:
+    """The process's runaway watchdog (scara_smc.runaway) when ``request`` is real-time."""
+    if not request.real_time:
+        return None
+    try:
+        return RunawayWatchdog.start(kind, build.runaway_budget(values))
+    except OSError as error:
+        print(f'{kind}: the runaway watchdog did not start: {error}', file=sys.stderr,
+              flush=True)
+        return None
+
+
+def _report_runaway(nodes: list[Node], report: dict) -> None:
+    """The watchdog fired: every node hears it (the plant goes to safe torque off)."""
+    text = describe_runaway(report)
+    for node in nodes:
+        handler = getattr(node, 'on_runaway', None)
+        if handler is not None:
+            handler(text)
+    nodes[0].get_logger().error(text)
+
+
+def _spin(nodes: list[Node], stop: threading.Event,
+          watchdog: RunawayWatchdog | None = None) -> int:
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
@@ -270,6 +330,8 @@ def _spin(nodes: list[Node], stop: threading.Event) -> int:
     gc.freeze()
     supervisor = _supervisor_pid()
     flush_timeout = _FLUSH_TIMEOUT
+    if watchdog is not None:
+        watchdog.arm()  # the loop runs from here: the budget holds over its short window
 
     def sleep(seconds: float) -> None:
         executor.spin_once(timeout_sec=seconds)
@@ -279,6 +341,7 @@ def _spin(nodes: list[Node], stop: threading.Event) -> int:
         # spin_once() does both, so the loop is driven from here.
         checked = time.monotonic()
         running = True
+        runaway = False
         while running and not stop.is_set():
             owner = min((n for n in periodic if n.deadline_clock is not None), default=None,
                         key=lambda n: n.deadline_clock.deadline_ns())
@@ -291,6 +354,9 @@ def _spin(nodes: list[Node], stop: threading.Event) -> int:
             if time.monotonic() - checked > _SPIN_TIMEOUT:  # not on every period
                 checked = time.monotonic()
                 running = rclpy.ok(context=executor.context)
+                if watchdog is not None and not runaway and (report := watchdog.tripped()):
+                    runaway = True
+                    _report_runaway(nodes, report)
                 if supervisor and not _process_exists(supervisor):
                     print(f'{nodes[0].get_name()}: supervising process {supervisor} is gone; '
                           'stopping', file=sys.stderr, flush=True)

@@ -48,7 +48,7 @@ from scara_smc.nodes.messages import period_ns, to_ns, to_time
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, MARKER_QOS, stream_qos
 from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.realtime import DeadlineClock
+from scara_smc.realtime import CpuPerPeriod, DeadlineClock
 
 
 class TrajectoryNode(Node):
@@ -101,6 +101,8 @@ class TrajectoryNode(Node):
         self._guard = InputGuard(self, {watched: {
             graph_node_name(self, values['graph_nodes.plant'])}})
         self._intruded = False
+        self._runaway: str | None = None  # the watchdog's report, once it fired
+        self._cpu = CpuPerPeriod()  # real_time: the process's CPU per period, per batch
         self.create_timer(values['graph_check_period'], self._check_inputs,
                           clock=steady_clock())
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
@@ -118,6 +120,12 @@ class TrajectoryNode(Node):
             self.deadline_clock = None
             self.get_logger().error(f'intruder: {self._guard.describe(new)}; no more setpoints')
             self._publish_diagnostics()
+
+    def on_runaway(self, text: str) -> None:
+        """The process's watchdog demoted its real-time threads (called by the runtime):
+        report it (the setpoints go on, at normal priority)."""
+        self._runaway = text
+        self._publish_diagnostics()
 
     def publish_through(self, sample: int) -> None:
         """Publish every sample up to ``sample`` (bounded by the end of the experiment).
@@ -172,7 +180,8 @@ class TrajectoryNode(Node):
 
     def on_deadline(self, now_ns: int) -> None:
         """A batch (called by the runtime): publish up to lookahead_samples ahead of now."""
-        self.deadline_clock.advance(now_ns)
+        _, skipped = self.deadline_clock.advance(now_ns)
+        self._cpu.mark((skipped + 1) * self._batch)
         self.publish_through((now_ns - self._monotonic_origin_ns) // self._period_ns
                              + self._lookahead)
         if self._next > self._last_sample:
@@ -183,8 +192,11 @@ class TrajectoryNode(Node):
                      lookahead_samples=self._lookahead)
         done = self._next > self._last_sample
         stats['intruders'] = self._guard.describe()
+        stats['runaway'] = self._runaway or ''
+        stats.update(self._cpu.figures())
         level, message = ((ERROR, 'intruder: ' + stats['intruders'] + '; no more setpoints')
-                          if self._intruded else (OK, 'complete' if done else 'running'))
+                          if self._intruded else (ERROR, self._runaway) if self._runaway
+                          else (OK, 'complete' if done else 'running'))
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
             (TRAJECTORY_SETPOINTS, level, message, stats),
             scheduling_status(self, 'trajectory')]))

@@ -56,6 +56,9 @@ class ExperimentRecord:
     # what makes the run less than a complete, clean run (foreign or duplicate messages,
     # missing samples, safe-torque-off or missed periods, intruders); empty when clean
     problems: list[str] = field(default_factory=list)
+    # the last loop statuses of the plant and the controller on /diagnostics ({} if none)
+    plant_loop: dict[str, str] = field(default_factory=dict)
+    controller_loop: dict[str, str] = field(default_factory=dict)
 
 
 def _stamp(msg) -> int:
@@ -184,6 +187,8 @@ def read_record(bag: Path) -> ExperimentRecord:
             torque = np.vstack([torque, np.full((n - len(torque), 2), np.nan)])
     pose = at_stamps(_find(topics, SETPOINT_POSE), lambda m: _xy(m.pose.position), stamps)
     twist = at_stamps(_find(topics, SETPOINT_TWIST), lambda m: _xy(m.twist.linear), stamps)
+    plant_loop = _last_status(topics.get(DIAGNOSTICS), PLANT_LOOP)
+    controller_loop = _last_status(topics.get(DIAGNOSTICS), CONTROLLER_LOOP)
     return ExperimentRecord(
         t=(np.array(stamps) - stamps[0]) * 1e-9,
         q_measured=np.array([_ordered(m, 'position', joint_names) for m in states]),
@@ -197,9 +202,9 @@ def read_record(bag: Path) -> ExperimentRecord:
                                 lambda m: _xy(m.vector)),
         counts={topic: len(msgs) for topic, msgs in topics.items()},
         parameters=run_parameters,
-        problems=problems + _run_problems(
-            run_parameters, len(states), _last_status(topics.get(DIAGNOSTICS), PLANT_LOOP),
-            _last_status(topics.get(DIAGNOSTICS), CONTROLLER_LOOP)))
+        problems=problems + _run_problems(run_parameters, len(states), plant_loop,
+                                          controller_loop),
+        plant_loop=plant_loop, controller_loop=controller_loop)
 
 
 def _run_problems(run_parameters, samples: int, plant: dict[str, str],

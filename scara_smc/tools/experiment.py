@@ -36,7 +36,13 @@ from typing import Any
 import yaml
 
 from scara_smc import build, parameters
-from scara_smc.names import PLANT_LOOP, scheduling_status_name
+from scara_smc.names import (
+    CONTROLLER_LOOP,
+    LOOP_STATUSES,
+    PLANT_LOOP,
+    TRAJECTORY_SETPOINTS,
+    scheduling_status_name,
+)
 from scara_smc.tools.cli import add_parameter_arguments
 from scara_smc.tools.ros_env import (
     DomainInUse,
@@ -335,7 +341,8 @@ class Recording:
                 self.recorder = BagRecorder(plan.bag_path, self.observer, plan.streams,
                                             self.custom)
             self.runner = ObserverRunner([self.observer])
-            self.scheduling = schedule_worker_threads(RECORDER, plan.values[RECORDER])
+            self.scheduling = schedule_worker_threads(RECORDER, plan.values[RECORDER],
+                                                      report_dir=str(plan.run_dir))
             if self.scheduling.refused:
                 message = f'{RECORDER}: {refusal_message(self.scheduling)}'
                 if plan.values[RECORDER]['scheduling.required']:
@@ -385,9 +392,11 @@ class GraphChildren:
 
     def __init__(self, plan: RunPlan, recording: Recording) -> None:
         from scara_smc.nodes.runtime import SUPERVISOR_ENV
+        from scara_smc.runaway import REPORT_DIR_ENV
         self.recording = recording
         self.codes: dict[str, int] = {}
-        env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid())})
+        env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid()),
+                                  REPORT_DIR_ENV: str(plan.run_dir)})
         plan.logs.mkdir()
         self.children = []
         try:
@@ -436,7 +445,29 @@ class Supervisor:
             if intruders := self.recording.observer.intruders():
                 raise ExperimentError(f'intruder on the domain: {intruders}; the run is '
                                       f"stopped (ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']})")
+            if runaway := runaway_reports(self.recording.plan.run_dir, self.recording.observer):
+                raise ExperimentError(f'{runaway[0]}; the run is stopped')
         self.children.check()
+
+
+def runaway_reports(run_dir: Path, observer) -> list[str]:
+    """What the runaway watchdogs of the run's processes reported: their files in the run
+    folder (written even when the process itself is wedged) and the nodes' /diagnostics
+    (nodes started elsewhere), one line each naming the process."""
+    from scara_smc.runaway import describe
+    found = []
+    for path in sorted(run_dir.glob('runaway-*.json')):
+        try:
+            report = json.loads(path.read_text())
+            found.append(f"{report['process']}: {describe(report)}")
+        except (OSError, ValueError, KeyError):
+            continue
+    if not found:
+        for status in LOOP_STATUSES:
+            text = (observer.latest_status(status) or {}).get('runaway', '')
+            if text:
+                found.append(f"{status.split(':')[0]}: {text}")
+    return found
 
 
 class ParameterMismatch(ExperimentError):
@@ -610,6 +641,9 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
                 print('experiment: started', file=sys.stderr, flush=True)
             wall = wait_for_completion(plan, recording, alive, args.timeout, args.quiet)
             plant_status = recording.observer.latest_status(PLANT_LOOP) or {}
+            controller_status = recording.observer.latest_status(CONTROLLER_LOOP) or {}
+            trajectory_status = recording.observer.latest_status(TRAJECTORY_SETPOINTS) or {}
+            runaway = runaway_reports(plan.run_dir, recording.observer)
             scheduling = record_scheduling(recording)
     # the bag is closed now, with everything that was still on its way
     finish_bag(plan, recording)
@@ -621,8 +655,10 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             'real_time_factor': (plan.samples - 1) * values['plant']['period'] / wall,
             'exit_codes': children.codes, 'time_mode': plan.time_mode,
             'recorder': plan.recorder_text, 'recorded_counts': recorded,
-            'plant_loop': _status_values(plant_status), 'scheduling': scheduling,
-            'clock_topic': CLOCK}
+            'plant_loop': _status_values(plant_status),
+            'controller_loop': _status_values(controller_status),
+            'trajectory_loop': _status_values(trajectory_status), 'runaway': runaway,
+            'scheduling': scheduling, 'clock_topic': CLOCK}
 
 
 # s between the orchestrator's looks at the graph for publishers that are not the graph's
@@ -798,8 +834,16 @@ def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
     return values, run_dir
 
 
-def _report(args, run_dir: Path, facts: dict[str, Any]) -> int:
+def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any]) -> list[str]:
+    """What failed in the run's loop (scara_smc.loop_verdict); empty when it held."""
+    from scara_smc.loop_verdict import LoopCriteria, loop_failures
+    return loop_failures(LoopCriteria.of(values['plant']), facts['time_mode'] == 'real_time',
+                         facts['plant_loop'], facts['controller_loop'], facts['runaway'])
+
+
+def _report(args, run_dir: Path, facts: dict[str, Any], values) -> int:
     """run.json, the warnings of the run, then the report; the exit code."""
+    failures = facts['loop_failures'] = loop_verdict(values, facts)
     (run_dir / 'run.json').write_text(json.dumps(facts, indent=2) + '\n')
     if facts['missing_messages']:
         from scara_smc.nodes.qos import REAL_TIME_HISTORY_DEPTH
@@ -813,9 +857,13 @@ def _report(args, run_dir: Path, facts: dict[str, Any]) -> int:
         print(f'experiment: node(s) exited with errors: {failed} (logs in {run_dir}/logs)',
               file=sys.stderr)
         return 1
+    verdict = ('experiment: the loop failed: ' + '; '.join(failures)
+               + f' (run.json in {run_dir})') if failures else ''
     if args.no_report:
         print(f'experiment: bag in {run_dir / "bag"}')
-        return 0
+        if verdict:
+            print(verdict, file=sys.stderr)
+        return 1 if failures else 0
     from scara_smc.tools.report import summary_lines, write_report
     result = write_report(run_dir / 'bag', run_dir, extra={'run': facts},
                           animation=not args.no_animation)
@@ -824,7 +872,9 @@ def _report(args, run_dir: Path, facts: dict[str, Any]) -> int:
     for line in summary_lines(result):
         print('  ' + line)
     print(f'  outputs: {run_dir}/ (report.md, metrics.json, fig4..fig8 PNG, bag/, logs/)')
-    return 0
+    if verdict:
+        print(verdict, file=sys.stderr)
+    return 1 if failures else 0
 
 
 def _main(argv: list[str] | None) -> int:
@@ -853,8 +903,27 @@ def _main(argv: list[str] | None) -> int:
         return 130
     except ExperimentError as error:
         print(f'\nexperiment: {error}', file=sys.stderr)
+        write_failure(run_dir, str(error))
         return 1
-    return _report(args, run_dir, facts)
+    return _report(args, run_dir, facts, values)
+
+
+def write_failure(run_dir: Path, failure: str) -> None:
+    """run.json of a run that stopped early: why, and what the watchdogs reported."""
+    from scara_smc.runaway import describe
+    runaway = []
+    for path in sorted(run_dir.glob('runaway-*.json')):
+        try:
+            runaway.append(json.loads(path.read_text()))
+        except (OSError, ValueError):
+            continue
+    try:
+        (run_dir / 'run.json').write_text(json.dumps(
+            {'failure': failure, 'loop_failures': [failure],
+             'runaway': [f"{r.get('process')}: {describe(r)}" for r in runaway
+                         if isinstance(r, dict)]}, indent=2) + '\n')
+    except (OSError, KeyError, TypeError):
+        pass
 
 
 if __name__ == '__main__':

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from scara_smc import build
+from scara_smc import build, parameters
 from scara_smc.tools.bag_analysis import (
     ExperimentRecord,
     read_record,
@@ -163,6 +163,19 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
     ]
 
 
+def bag_loop_failures(record, values) -> list[str]:
+    """loop_criteria.* against the plant's and the controller's last statuses in the bag."""
+    from scara_smc.loop_verdict import LoopCriteria, loop_failures
+    runaway = [f'{name}: {status["runaway"]}' for name, status in
+               (('plant', record.plant_loop), ('controller', record.controller_loop))
+               if status.get('runaway')]
+    # a bag of an older run may predate loop_criteria: the package's values then
+    plant = {**parameters.graph_values()['plant'], **values['plant']}
+    return loop_failures(LoopCriteria.of(plant),
+                         values['plant']['time_mode'] == 'real_time', record.plant_loop,
+                         record.controller_loop, runaway)
+
+
 def write_report(bag: Path, out: Path, files=(), overrides=None,
                  extra: dict[str, Any] | None = None, animation: bool = True,
                  animation_speed: float = 1.0) -> dict[str, Any]:
@@ -179,6 +192,8 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     result['problems'] = record.problems
     result['complete'] = not record.problems
     result.update(extra or {})
+    result['loop_failures'] = (result['run'].get('loop_failures', [])
+                               if 'run' in result else bag_loop_failures(record, values))
     timing = {'read_and_metrics_s': time.perf_counter() - started}
     started = time.perf_counter()
     figures = write_figures(record, values, out)
@@ -190,7 +205,10 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
         timing['animation_s'] = time.perf_counter() - started
     result['report_timing'] = timing
     (out / 'metrics.json').write_text(json.dumps(result, indent=2) + '\n')
-    lines = [f'# Experiment report: {bag.name}', '',
+    lines = [f'# Experiment report: {bag.name}', '']
+    if result['loop_failures']:
+        lines += ['**The loop failed**: ' + '; '.join(result['loop_failures']), '']
+    lines += [
              f'Bag: `{bag}` ({result["samples"]} samples, '
              f'{record.t[-1]:.3f} s). Metrics: `metrics.json`.', '']
     if record.problems:
@@ -240,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as error:  # a bag that holds no experiment, a full disk
         print(f'report: {error}', file=sys.stderr)
         return 1
+    if result['loop_failures']:
+        print('report: the loop failed: ' + '; '.join(result['loop_failures']), file=sys.stderr)
     for problem in result['problems']:
         print(f'report: warning: {problem}', file=sys.stderr)
     for line in summary_lines(result):

@@ -1,0 +1,144 @@
+"""The runaway watchdog, for real: real-time threads that spin are demoted, a normal-priority
+probe gets the CPU back, an overloaded plant fails the run naming its process, and nothing
+real-time is left running."""
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from scara_smc.runaway import RealTimeMeter, RunawayBudget, ThreadSample
+from scara_smc.tools.ros_env import without_domain_id
+
+BIN = Path(sys.executable).parent
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    CAN_SET_FIFO = True
+except PermissionError:
+    CAN_SET_FIFO = False
+needs_fifo = pytest.mark.skipif(not CAN_SET_FIFO, reason='no CAP_SYS_NICE or rtprio limit')
+
+# A probe at normal priority on one CPU: sleeps 5 ms at a time for SECONDS and prints,
+# every 0.2 s and at the end, the longest it was kept waiting beyond its sleep so far, s.
+PROBE = textwrap.dedent('''
+    import os, sys, time
+    os.sched_setaffinity(0, {int(sys.argv[1])})
+    end = time.monotonic() + float(sys.argv[2])
+    worst, shown = 0.0, time.monotonic()
+    print('ready', flush=True)
+    while time.monotonic() < end:
+        before = time.monotonic()
+        time.sleep(0.005)
+        worst = max(worst, time.monotonic() - before - 0.005)
+        if time.monotonic() - shown > 0.2:
+            print(worst, flush=True)
+            shown = time.monotonic()
+    print(worst, flush=True)
+''')
+
+
+def probe_worst(probe) -> float:
+    """The longest wait a probe reported (it is ended first)."""
+    probe.terminate()
+    lines = probe.communicate(timeout=30)[0].split()
+    return max((float(x) for x in lines if x != 'ready'), default=float('inf'))
+
+# A real-time process with its watchdog that spins on one CPU for at most SECONDS (bounded,
+# whatever happens), then prints its policy and what the watchdog reported.
+SPINNER = textwrap.dedent('''
+    import json, os, sys, time
+    from scara_smc.runaway import RunawayBudget, RunawayWatchdog
+    cpu, seconds, window = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
+    os.sched_setaffinity(0, {cpu})
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
+    watchdog = RunawayWatchdog.start('spinner', RunawayBudget(0.9, window, window / 10))
+    watchdog.arm()
+    time.sleep(0.3)  # the probe starts meanwhile
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        pass
+    print(json.dumps({'policy': os.sched_getscheduler(0), 'report': watchdog.tripped()}))
+''')
+
+
+def test_the_meter_sums_real_time_threads_over_a_whole_window_only():
+    meter = RealTimeMeter(window_ns=200_000_000)
+    first = [ThreadSample(1, True, 0), ThreadSample(2, True, 0), ThreadSample(3, False, 0)]
+    assert meter.add(0, first) == (0.0, {})  # no window covered yet
+    share, per_thread = meter.add(100_000_000, [ThreadSample(1, True, 90_000_000),
+                                                ThreadSample(2, True, 0),
+                                                ThreadSample(3, False, 100_000_000)])
+    assert share == 0.0  # still half a window
+    share, per_thread = meter.add(200_000_000, [ThreadSample(1, True, 180_000_000),
+                                                ThreadSample(2, True, 20_000_000),
+                                                ThreadSample(3, False, 200_000_000)])
+    assert share == pytest.approx(1.0)  # 0.9 + 0.1; the normal thread does not count
+    assert per_thread == {1: pytest.approx(0.9), 2: pytest.approx(0.1)}
+
+
+def test_a_budget_that_cannot_hold_is_refused():
+    with pytest.raises(ValueError, match='check_period_s'):
+        RunawayBudget(0.9, window_s=0.1, check_period_s=0.2)
+    with pytest.raises(ValueError, match='share'):
+        RunawayBudget(0.0)
+    with pytest.raises(ValueError, match='startup_window_s'):
+        RunawayBudget(0.9, window_s=1.0, check_period_s=0.1, startup_window_s=0.5)
+
+
+@needs_fifo
+def test_a_spinning_real_time_thread_is_demoted_and_a_normal_process_runs_again():
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    window = 0.1
+    spinner = subprocess.Popen([sys.executable, '-c', SPINNER, str(cpu), '3.0', str(window)],
+                               stdout=subprocess.PIPE, text=True)
+    probe = subprocess.Popen([sys.executable, '-c', PROBE, str(cpu), '2.5'],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        out, _ = spinner.communicate(timeout=30)
+        worst = probe_worst(probe)
+    finally:
+        for proc in (spinner, probe):
+            if proc.poll() is None:
+                proc.kill()
+    result = json.loads(out)
+    assert result['policy'] == os.SCHED_OTHER
+    report = result['report']
+    assert report['process'] == 'spinner' and report['rt_cpus'] > 0.9
+    assert any(name.startswith('python') for name in report['demoted'])
+    # without the watchdog the probe would wait for the whole 3 s spin (less RT throttling)
+    assert worst < window + 0.4, f'the probe waited {worst:.3f} s'
+
+
+@needs_fifo
+def test_an_overloaded_real_time_plant_is_demoted_and_fails_the_run_naming_it(tmp_path):
+    """400 RK4 sub-steps a period: the plant's loop thread can never block, the watchdog
+    demotes its process, the plant goes to safe torque off and experiment exits 1 naming
+    the plant; a normal-priority probe on the plant's CPU runs meanwhile."""
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    probe = subprocess.Popen([sys.executable, '-c', PROBE, str(cpu), '40'],
+                             stdout=subprocess.PIPE, text=True)
+    assert probe.stdout.readline().strip() == 'ready'
+    try:
+        proc = subprocess.run(
+            [str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name', 'overload',
+             '--no-report', '--quiet', '--set', 'time_mode=real_time',
+             '--set', 'plant:integration_substeps=400',
+             '--set', 'scheduling.runaway_window=0.1',
+             '--set', 'path.hold_duration=5.0', '--timeout', '60'],
+            capture_output=True, text=True, timeout=180, env=without_domain_id())
+    finally:
+        worst = probe_worst(probe)
+    assert proc.returncode == 1, proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert 'plant: runaway' in last and 'demoted to SCHED_OTHER' in last, proc.stderr
+    run = json.loads((tmp_path / 'overload' / 'run.json').read_text())
+    assert run['runaway'] and run['runaway'][0].startswith('plant:')
+    report = json.loads(next((tmp_path / 'overload').glob('runaway-plant-*.json')).read_text())
+    assert report['rt_cpus'] > 0.9 and report['window_s'] == 0.1
+    assert any(name.startswith('plant[') for name in report['demoted'])
+    # the spin lasts a window and a look: then the machine is everyone's again
+    assert worst < 0.5, f'a normal process waited {worst:.3f} s during the run'
