@@ -94,7 +94,9 @@ def show(name: str, r: dict, floor: dict | None) -> None:
     per_period = ', '.join(
         f'{n} {v:.0f}' + (f"/{r['cpu_per_period_p99'][n]:.0f}" if n in r['cpu_per_period_p99']
                           else '') for n, v in r['cpu_per_period'].items())
-    total = sum(v for v in r['cpu_per_period'].values() if v == v)
+    known = [v for v in r['cpu_per_period'].values() if v == v]
+    # composed: every node reports the one process's CPU
+    total = max(known, default=0) if name.startswith('composed') else sum(known)
     print(f"  {'':20s} CPU per period (p50/p99 us): {per_period}; whole graph {total:.0f} us"
           + ('  LOOP FAILED: ' + '; '.join(r['loop_failures']) if r['loop_failures'] else ''),
           flush=True)
@@ -129,7 +131,11 @@ def run_all(args) -> None:
             floor = floor_run(args.seconds)
             show('floor (2 processes)', floor, None)
             for name, extra in chosen.items():
-                show(name, graph_run(f'{load} {name}', extra, args.seconds, runs), floor)
+                try:
+                    show(name, graph_run(f'{load} {name}', extra, args.seconds, runs), floor)
+                except RuntimeError as error:  # the run stopped (a runaway, a dead node)
+                    print(f'  {name:20s} RUN STOPPED: {str(error).strip().splitlines()[-1]}',
+                          flush=True)
             print('  ' + benchlib.core_speed(), flush=True)
         finally:
             for proc in busy:

@@ -18,6 +18,7 @@ from graph_support import GraphProcesses, parameter_file, real_time_observer_run
 
 from scara_smc import build, parameters, realtime
 from scara_smc.nodes.runtime import command_line_values
+from scara_smc.runaway import ProcessThreads
 
 BIN = Path(sys.executable).parent
 CAN_SET_FIFO = True
@@ -246,21 +247,22 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
     try:
         start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
         wait_until(lambda: observer.count('joint_commands') > 100, 30.0, lambda: 'no commands')
-        stat = Path(f'/proc/{plant.pid}/stat')
+        threads = ProcessThreads(plant.pid)
 
-        def cpu_seconds():
-            fields = stat.read_text().rsplit(')', 1)[1].split()
-            return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+        def real_time_cpu_seconds():  # of the threads that are real-time now
+            return sum(t.cpu_ns for t in threads.sample() if t.real_time) * 1e-9
 
         def published():
             return int(observer.latest_status('plant: loop')['published'])
 
-        states, before, started = published(), cpu_seconds(), time.monotonic()
+        states, before, started = published(), real_time_cpu_seconds(), time.monotonic()
         time.sleep(3.0)
-        share = (cpu_seconds() - before) / (time.monotonic() - started)
+        share = (real_time_cpu_seconds() - before) / (time.monotonic() - started)
         time.sleep(0.5)  # the next diagnostics
         assert published() - states > 1000  # it ran its periods meanwhile
-        assert share < 0.9, f'the real-time plant took {share:.0%} of a core'
+        # a library thread that spins (Fast DDS) is demoted by the watchdog within a window:
+        # what stays real-time never holds a core
+        assert share < 0.9, f'the real-time threads of the plant took {share:.0%} of a core'
     finally:
         graph.stop()
         runner.stop()

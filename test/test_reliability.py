@@ -204,9 +204,17 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
         (tmp_path / 'again').mkdir()
         restarted = GraphProcesses(['controller'], params, tmp_path / 'again')
         graph.procs['controller'] = restarted.procs['controller']
-        wait_until(lambda: status('plant') == 'running'
-                   and observer.count('joint_commands') > commands_before + 200, 30.0,
+        # Fast DDS may spin a writer's thread of the plant after its reader was killed
+        # (ros2/rmw_fastrtps#666): then the plant's watchdog demotes it and it stays in safe
+        # torque off for the rest of the run, saying so; else commands bring torque back
+        wait_until(lambda: (status('plant') or '').startswith('runaway')
+                   or (status('plant') == 'running'
+                       and observer.count('joint_commands') > commands_before + 200), 30.0,
                    lambda: f'plant says {status("plant")!r}', alive=graph.check_alive)
+        if status('plant').startswith('runaway'):
+            stats = observer.latest_status('plant: loop')
+            assert stats['torque_off'] == 'True' and int(stats['runaway_events']) == 1
+            assert 'demoted to SCHED_OTHER' in graph.log('plant')
         os.kill(graph.procs['plant'].pid, signal.SIGKILL)
         graph.procs['plant'].wait()
         wait_until(lambda: status('controller') == 'input stale: no joint states', 20.0,

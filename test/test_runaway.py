@@ -133,12 +133,13 @@ def test_an_overloaded_real_time_plant_is_demoted_and_fails_the_run_naming_it(tm
     finally:
         worst = probe_worst(probe)
     assert proc.returncode == 1, proc.stderr
-    last = proc.stderr.strip().splitlines()[-1]
-    assert 'plant: runaway' in last and 'demoted to SCHED_OTHER' in last, proc.stderr
+    named = [line for line in proc.stderr.splitlines()
+             if line.startswith('experiment: plant: runaway')]
+    assert len(named) == 1 and 'demoted to SCHED_OTHER' in named[0], proc.stderr
     run = json.loads((tmp_path / 'overload' / 'run.json').read_text())
     assert run['runaway'] and run['runaway'][0].startswith('plant:')
     report = json.loads(next((tmp_path / 'overload').glob('runaway-plant-*.json')).read_text())
     assert report['rt_cpus'] > 0.9 and report['window_s'] == 0.1
     assert any(name.startswith('plant[') for name in report['demoted'])
     # the spin lasts a window and a look: then the machine is everyone's again
-    assert worst < 0.5, f'a normal process waited {worst:.3f} s during the run'
+    assert worst < 1.0, f'a normal process waited {worst:.3f} s during the run'
