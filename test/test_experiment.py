@@ -148,7 +148,9 @@ LENIENT_LOOP = ['--set', 'loop_criteria.min_in_time_share=0.0',
 def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
     proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                            'rt', '--quiet', '--composed', '--set', 'time_mode=real_time',
-                           *LENIENT_LOOP],
+                           # the composed process (pinned to one CPU) sits near the default
+                           # runaway budget on its own: this test is about the recording
+                           '--set', 'scheduling.runaway_budget=1.5', *LENIENT_LOOP],
                           capture_output=True, text=True, timeout=300, env=ENV)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     samples = len(simulate(parameters.graph_values()).t)
