@@ -575,6 +575,19 @@ scheduling:
     description: >-
       The window over which runaway_budget is measured; the watchdog looks every tenth of it,
       so a runaway holds a CPU for at most about 1.1 windows.
+  runaway_starvation:
+    type: double
+    nodes: [plant, trajectory, controller, recorder]
+    unit: s
+    read_only: true
+    validation:
+      bounds<>: [0.0, 60.0]
+    description: >-
+      Under fifo or rr, the watchdog also demotes the process when a normal-priority canary of
+      its own (a process that sleeps 10 ms at a time, on any CPU) has not run for this long
+      while the process's real-time threads used at least a sixth of runaway_budget: on a host
+      too slow for the loop the real-time threads of several processes take every CPU while
+      none alone exceeds the budget. 0: off.
   runaway_startup_window:
     type: double
     nodes: [plant, trajectory, controller, recorder]

@@ -76,6 +76,7 @@
       runaway_budget: 0.9               # CPUs the real-time threads may use together ...
       runaway_window: 0.2               # ... over this many s, or the watchdog demotes them
       runaway_startup_window: 10.0      # s: the window until the loop runs (start-up is busy)
+      runaway_starvation: 0.25          # s a normal process may wait for a CPU, at most
       required: false
     # trajectory
     lookahead_samples: 50               # setpoints published ahead of the clock

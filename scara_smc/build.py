@@ -215,7 +215,8 @@ def runaway_budget(values: Values) -> RunawayBudget:
     return RunawayBudget(share=values['scheduling.runaway_budget'], window_s=window,
                          check_period_s=window / 10,
                          startup_window_s=max(values['scheduling.runaway_startup_window'],
-                                              window))
+                                              window),
+                         starvation_s=values['scheduling.runaway_starvation'])
 
 
 def auto_cpus(node: str) -> tuple[int, ...]:

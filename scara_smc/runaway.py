@@ -30,9 +30,11 @@ from __future__ import annotations
 
 import ctypes
 import json
+import mmap
 import os
 import select
 import signal
+import struct
 import sys
 import time
 from collections import deque
@@ -57,12 +59,22 @@ class RunawayBudget:
     loop runs): start-up (imports, rclpy.init, building the nodes) is CPU-bound work that a
     real-time process does at 100 % for a while, legitimately; a hang there is caught too,
     later.
+    starvation_s: also trip when a normal-priority canary (a process of the watchdog's that
+    sleeps 10 ms at a time) has not run for this long while the process's real-time
+    threads used at least a sixth of ``share``: what matters is that normal processes get
+    the CPU, and on a host too slow for the loop the real-time threads of several processes
+    can take every CPU while none of them alone exceeds ``share``; 0: off.
+    unblocked: also trip when a real-time thread busy for at least a fifth of a CPU runs a
+    whole window without blocking once (see UnblockedThreads); off for threads that drain
+    a backlog by design (the recorder's).
     """
 
     share: float = 0.9
     window_s: float = 0.2
     check_period_s: float = 0.02
     startup_window_s: float = 10.0
+    starvation_s: float = 0.0
+    unblocked: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 < self.share:
@@ -119,6 +131,16 @@ class ProcessThreads:
         except OSError:
             return f'[{tid}]'
 
+    def voluntary_switches(self, tid: int) -> int | None:
+        """How often the thread has blocked so far (voluntary_ctxt_switches), None if gone."""
+        try:
+            with open(f'{self._task}/{tid}/status', 'rb') as status:
+                text = status.read()
+        except OSError:
+            return None
+        start = text.find(b'voluntary_ctxt_switches:')
+        return int(text[start:].split(None, 2)[1]) if start >= 0 else None
+
     def close(self) -> None:
         for descriptor in self._open.values():
             os.close(descriptor)
@@ -162,10 +184,77 @@ class RealTimeMeter:
         return sum(per_thread.values()), per_thread
 
 
+class UnblockedThreads:
+    """Real-time threads that keep running without ever blocking.
+
+    A thread whose share of a CPU between two looks is at least ``min_share`` is read for its
+    voluntary context switches (it blocked: slept, waited); ``add`` returns a thread that
+    stayed that busy for a whole window without one. A loop that fits its period blocks
+    every period; one spinning in a library, or whose work no longer fits, never does. This
+    holds whatever share of the CPU the thread gets (on a host where other real-time work
+    takes most of each CPU the thread's share of wall time can stay far below a budget
+    while it still never lets a normal process run).
+    """
+
+    def __init__(self, window_ns: int, min_share: float = 0.2) -> None:
+        self._window_ns = window_ns
+        self._min_share = min_share
+        self._last: dict[int, tuple[int, int]] = {}  # tid -> (time, cpu ns) at the last look
+        self._since: dict[int, tuple[int, int]] = {}  # tid -> (time, switches) busy since
+
+    def add(self, now_ns: int, samples: list[ThreadSample], threads: ProcessThreads
+            ) -> tuple[int, float] | None:
+        """(tid, s it ran unblocked) of a thread busy and unblocked for a window, or None."""
+        found = None
+        for sample in samples:
+            if not sample.real_time:
+                continue
+            previous = self._last.get(sample.tid)
+            self._last[sample.tid] = (now_ns, sample.cpu_ns)
+            if previous is None:
+                continue
+            share = (sample.cpu_ns - previous[1]) / max(now_ns - previous[0], 1)
+            if share < self._min_share:
+                self._since.pop(sample.tid, None)
+                continue
+            switches = threads.voluntary_switches(sample.tid)
+            since = self._since.get(sample.tid)
+            if switches is None:
+                continue
+            if since is None or since[1] != switches:
+                self._since[sample.tid] = (now_ns, switches)
+            elif now_ns - since[0] >= self._window_ns and found is None:
+                found = (sample.tid, (now_ns - since[0]) * 1e-9)
+        return found
+
+
+# the canary's sleep, s: how often a normal process that wants the CPU asks for it here
+_CANARY_SLEEP_S = 0.01
+
+
+def _start_canary() -> mmap.mmap:
+    """Fork the canary (SCHED_OTHER, every CPU, ends within 10 ms of the watchdog); the
+    shared page it writes its last wake-up (CLOCK_MONOTONIC, s) into."""
+    page = mmap.mmap(-1, mmap.PAGESIZE)
+    struct.pack_into('d', page, 0, time.monotonic())  # a canary not run yet waits from now
+    watchdog = os.getpid()
+    if os.fork() == 0:  # pragma: no cover (the canary)
+        try:  # system calls only: this is a fork of a fork of a threaded process
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            os.sched_setaffinity(0, range(os.cpu_count() or 1))
+            while os.getppid() == watchdog:
+                struct.pack_into('d', page, 0, time.monotonic())
+                time.sleep(_CANARY_SLEEP_S)
+        finally:
+            os._exit(0)
+    return page
+
+
 def _watch(pid: int, name: str, budget: RunawayBudget, control_fd: int, write_fd: int,
-           report_dir: str) -> None:
+           report_dir: str, canary: mmap.mmap | None) -> None:
     """The watchdog child's loop: until ``control_fd`` (the process's end of a pipe) closes."""
     meter = RealTimeMeter(round(budget.startup_window_s * 1e9))
+    unblocked = UnblockedThreads(round(budget.startup_window_s * 1e9))
     window_s = budget.startup_window_s
     threads = ProcessThreads(pid)
     tripped = False
@@ -177,6 +266,7 @@ def _watch(pid: int, name: str, budget: RunawayBudget, control_fd: int, write_fd
                 break
             if b'a' in data and window_s != budget.window_s:  # armed: the loop runs
                 meter = RealTimeMeter(round(budget.window_s * 1e9))
+                unblocked = UnblockedThreads(round(budget.window_s * 1e9))
                 window_s = budget.window_s
         try:
             samples = threads.sample()
@@ -186,16 +276,26 @@ def _watch(pid: int, name: str, budget: RunawayBudget, control_fd: int, write_fd
             if any(t.real_time for t in samples):
                 demote_real_time_threads(threads)
             continue
-        share, per_thread = meter.add(time.monotonic_ns(), samples)
-        if share <= budget.share:
+        now_ns = time.monotonic_ns()
+        share, per_thread = meter.add(now_ns, samples)
+        spinning = unblocked.add(now_ns, samples, threads) if budget.unblocked else None
+        starved = 0.0
+        if canary is not None and window_s == budget.window_s:
+            last_canary = struct.unpack_from('d', canary, 0)[0]
+            if last_canary > 0:  # (0: a page never written, no canary to go by)
+                starved = time.monotonic() - last_canary - _CANARY_SLEEP_S
+        if not (share > budget.share or spinning is not None
+                or (starved > budget.starvation_s and share > budget.share / 6)):
             continue
         demoted = demote_real_time_threads(threads)
         busiest = sorted(per_thread.items(), key=lambda kv: -kv[1])[:4]
         report = {'process': name, 'pid': pid, 'rt_cpus': round(share, 3),
                   'budget_cpus': budget.share, 'window_s': window_s,
                   'threads': {threads.name(tid): round(v, 3) for tid, v in busiest},
-                  'demoted': demoted,
-                  'time': time.time()}
+                  'demoted': demoted, 'normal_starved_s': round(starved, 3),
+                  'unblocked': ({threads.name(spinning[0]): round(spinning[1], 3)}
+                                if spinning else {}),
+                  'starvation_s': budget.starvation_s, 'time': time.time()}
         line = json.dumps(report)
         try:
             os.write(write_fd, (line + '\n').encode())
@@ -214,9 +314,15 @@ def _watch(pid: int, name: str, budget: RunawayBudget, control_fd: int, write_fd
 def describe(report: dict) -> str:
     """One line for a runaway report."""
     threads = ', '.join(f'{k} {v:.0%}' for k, v in report['threads'].items())
+    starved = report.get('normal_starved_s', 0.0)
+    unblocked = report.get('unblocked') or {}
+    why = ''.join(f'; {name} ran {s:.3f} s without blocking' for name, s in unblocked.items())
+    if report['rt_cpus'] <= report['budget_cpus'] and not unblocked:
+        why += (f"; normal processes had not run for {starved:.3f} s (limit "
+                f"{report.get('starvation_s', 0):g} s)")
     return (f"runaway: real-time threads of process {report['pid']} used "
             f"{report['rt_cpus']:.2f} CPUs over {report['window_s']:g} s (budget "
-            f"{report['budget_cpus']:g}; {threads}); every thread demoted to SCHED_OTHER")
+            f"{report['budget_cpus']:g}; {threads}){why}; every thread demoted to SCHED_OTHER")
 
 
 class RunawayWatchdog:
@@ -255,22 +361,29 @@ class RunawayWatchdog:
                 os.close(control_write)
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the parent
                 signal.signal(signal.SIGTERM, signal.SIG_DFL)
-                ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-                os.sched_setaffinity(0, range(os.cpu_count() or 1))
-                try:
+                try:  # first of all: the process's own threads may spin already
                     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(top))
                 except OSError:
                     pass  # no real-time rights: nothing real-time to watch either
-                _watch(parent, name, budget, control_read, write_fd, report_dir)
+                ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+                os.sched_setaffinity(0, range(os.cpu_count() or 1))
+                canary = _start_canary() if budget.starvation_s > 0 else None
+                _watch(parent, name, budget, control_read, write_fd, report_dir, canary)
             finally:
                 os._exit(0)
+        try:  # the child starts with this thread's priority: it may never get to run if
+            os.sched_setscheduler(child, os.SCHED_FIFO, os.sched_param(top))  # others spin
+        except OSError:
+            pass
         os.close(write_fd)
         os.close(control_read)
         return cls(parent, read_fd, control_write, child, budget)
 
     @property
     def budget_text(self) -> str:
-        return f'{self.budget.share:g} CPUs over {self.budget.window_s:g} s'
+        return (f'{self.budget.share:g} CPUs over {self.budget.window_s:g} s'
+                + (f', normal processes starved < {self.budget.starvation_s:g} s'
+                   if self.budget.starvation_s else ''))
 
     def tripped(self) -> dict | None:
         """The watchdog's report once it fired (the threads are SCHED_OTHER then)."""

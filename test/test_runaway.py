@@ -143,3 +143,64 @@ def test_an_overloaded_real_time_plant_is_demoted_and_fails_the_run_naming_it(tm
     assert any(name.startswith('plant[') for name in report['demoted'])
     # the spin lasts a window and a look: then the machine is everyone's again
     assert worst < 1.0, f'a normal process waited {worst:.3f} s during the run'
+
+
+# A real-time process that never blocks on one CPU (FIRST) and another on the other CPUs, for
+# SECONDS at most; on a host slowed down 6x each gets a sixth of its CPU, so the watched one
+# stays below its budget and below what UnblockedThreads looks at, yet with the slow host's
+# spinners they leave nothing to normal processes: only the canary sees it. (Processes, not
+# threads: Python threads of one process cannot all run at once.)
+STARVING = textwrap.dedent('''
+    import json, os, sys, time
+    from scara_smc.runaway import RunawayBudget, RunawayWatchdog
+    seconds = float(sys.argv[1])
+    cpus = sorted(os.sched_getaffinity(0))
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
+    end = time.monotonic() + seconds
+    others = []
+    for cpu in cpus[1:]:
+        pid = os.fork()
+        if pid == 0:
+            os.sched_setaffinity(0, {cpu})
+            while time.monotonic() < end:
+                pass
+            os._exit(0)
+        others.append(pid)
+    watchdog = RunawayWatchdog.start('starving', RunawayBudget(0.6, 0.2, 0.02, 0.2, 0.25))
+    watchdog.arm()
+    os.sched_setaffinity(0, {cpus[0]})
+    while time.monotonic() < end and watchdog.tripped() is None:
+        pass
+    for pid in others:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
+    print(json.dumps(watchdog.tripped()))
+''')
+
+
+def already_slowed() -> bool:
+    """True when this session runs under a slow-host emulation already (its spinners)."""
+    for entry in Path('/proc').iterdir():
+        try:
+            if entry.name.isdigit() and b'slow' in (entry / 'cmdline').read_bytes() and \
+                    b'host' in (entry / 'cmdline').read_bytes():
+                return True
+        except OSError:
+            continue
+    return False
+
+
+@needs_fifo
+def test_real_time_threads_that_starve_normal_processes_are_demoted_below_their_budget():
+    if already_slowed():
+        pytest.skip('needs its own slow-host emulation')
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'bench'))
+    from slow_host import SlowHost
+    with SlowHost(6.0, max_s=20.0):
+        out = subprocess.run([sys.executable, '-c', STARVING, '4.0'], capture_output=True,
+                             text=True, timeout=60).stdout
+    report = json.loads(out)
+    assert report is not None, 'the watchdog did not fire'
+    assert report['rt_cpus'] <= report['budget_cpus'] and not report['unblocked']
+    assert report['normal_starved_s'] > 0.25
+    assert report['demoted']

@@ -16,6 +16,7 @@ Order of a node process (``run_nodes``):
 """
 from __future__ import annotations
 
+import dataclasses
 import gc
 import os
 import signal
@@ -190,8 +191,10 @@ def schedule_worker_threads(kind: str, values: dict[str, Any], report_dir: str |
     request, outcome = apply_process_scheduling(kind, values, workers or [0])
     if request.real_time and not outcome.refused and not _worker_watchdogs:
         try:
-            watchdog = RunawayWatchdog.start(kind, build.runaway_budget(values),
-                                             report_dir=report_dir)
+            # a recorder with a backlog drains it without blocking, by design: judged by
+            # its budget and by normal processes' starvation only
+            budget = dataclasses.replace(build.runaway_budget(values), unblocked=False)
+            watchdog = RunawayWatchdog.start(kind, budget, report_dir=report_dir)
             watchdog.arm()  # the threads it watches run already
             _worker_watchdogs.append(watchdog)
         except OSError as error:
