@@ -18,7 +18,9 @@ and sums the time the real-time threads (fifo, rr) used over the last ``window_s
     rt_share = sum over real-time threads of delta cpu_ns / window_ns        (CPUs)
 
 When ``rt_share > share`` (e.g. 0.9 of one CPU over 0.2 s; over ``startup_window_s`` until the
-process says its loop runs) it demotes every thread of the
+process says its loop runs), when a busy real-time thread ran a whole window without blocking
+(UnblockedThreads), or when the watchdog's normal-priority canary has not run for
+``starvation_s`` while the process used real-time CPU, it demotes every thread of the
 process to SCHED_OTHER (so the machine is usable again at once, whatever the process does
 next), writes one JSON line to the pipe the process reads (``RunawayWatchdog.tripped``), a
 file in ``report_dir`` when one is given (the experiment tool watches it: a process wedged
