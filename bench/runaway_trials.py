@@ -70,9 +70,13 @@ SPINNERS: set[int] = set()
 
 
 def child_named(parent: int, name: str) -> int | None:
+    """The child of ``parent`` running the executable ``name`` (python .../bin/NAME ...)."""
     for pid in benchlib.children_of(parent):
-        if name in benchlib.process_name(pid) or name in Path(
-                f'/proc/{pid}/cmdline').read_bytes().decode(errors='replace'):
+        try:
+            words = Path(f'/proc/{pid}/cmdline').read_bytes().decode(errors='replace').split('\0')
+        except OSError:
+            continue
+        if any(Path(word).name == name for word in words[:2]):
             return pid
     return None
 
@@ -109,6 +113,7 @@ def trial(action: str, runs: Path, index: int, stop_s: float) -> dict:
     reports = [json.loads(p.read_text()) for p in (runs / name).glob('runaway-*.json')]
     last = (err.strip().splitlines() or [''])[-1]
     return {'name': name, 'exit': proc.returncode, 'left': left, 'last_line': last[:160],
+            'hit': target is not None,
             'runaway': [f"{r['process']} {r['rt_cpus']:.2f} CPUs" for r in reports]}
 
 
@@ -138,7 +143,7 @@ def main() -> None:
             action = ACTIONS[index % len(ACTIONS)]
             r, p99, worst = probed(lambda a=action, i=index: trial(a, runs, i, args.stop), 28.0)
             left_total += len(r['left'])
-            print(f"{r['name']:22s} exit {r['exit']}  probe p99 {p99 * 1e3:6.1f} ms max "
+            print(f"{r['name']:22s} {'' if r['hit'] else '(no target) '}exit {r['exit']}  probe p99 {p99 * 1e3:6.1f} ms max "
                   f"{worst * 1e3:6.1f} ms  real-time left {len(r['left'])}  runaway "
                   f"{r['runaway'] or '-'}  | {r['last_line']}", flush=True)
         print(f'{args.trials} trials: {left_total} processes left with a real-time thread')

@@ -4,11 +4,13 @@ plant's deadline clock, the supervisor check and the flush at exit.
 Order of a node process (``run_nodes``):
 1. Resolve the first node's parameters from the command line as rcl will (package defaults,
    ``--params-file`` wildcards, ``-p``, then the node's own sections) and apply its
-   ``scheduling.*`` request to the process: policy, priority, CPUs, memory lock. Done before
-   ``rclpy.init``, so the threads Fast DDS starts later inherit it.
-2. ``rclpy.init``, create the nodes (they declare and check their parameters). If the
-   declared values ask for other scheduling than step 1 resolved, it is applied again to
-   every thread of the process.
+   ``scheduling.*`` request: memory lock, idle polling and CPUs for the process, the policy
+   tried on this thread (a refusal is known before anything starts) and set back to normal,
+   and fork the runaway watchdog (scara_smc.runaway).
+2. ``rclpy.init``, create the nodes (they declare and check their parameters) at normal
+   priority, then apply the policy and priority (of the values as declared) to every thread
+   of the process, Fast DDS's included (``scheduling.threads: loop``: this one only); the
+   threads started later inherit it from their creator.
 3. Spin one EventsExecutor. Nodes with a running ``deadline_clock`` (the real-time plant,
    the trajectory's batches) pace the loop, the nearest deadline first: the executor
    handles messages while the clock sleeps towards the next deadline, the clock alone is
@@ -236,15 +238,16 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     try:
         values = command_line_values(kind, argv)
         request = build.scheduling_request(values, kind)
-        outcome = None
-        if not request.loop_thread_only:
-            # every thread so far (imports start some: numpy's BLAS pool) and, through
-            # inheritance, every thread rclpy and Fast DDS start later
-            outcome = realtime.apply_scheduling(request, realtime.thread_ids())
+        # Applied now to this thread (what is refused is known before anything starts; the
+        # memory lock and the CPUs hold for every later thread), then the policy steps down
+        # until the nodes are built (below): start-up is CPU-bound work that would otherwise
+        # hold a CPU against every normal process for a second or more.
+        outcome = realtime.apply_scheduling(request, [0])
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (ParameterError, FileNotFoundError) as error:
         print(f'{kind}: {error}', file=sys.stderr, flush=True)
         return 2
-    if outcome is not None and outcome.refused and values.get('scheduling.required'):
+    if outcome.refused and values.get('scheduling.required'):
         print(f'{kind}: {refusal_message(outcome)}', file=sys.stderr, flush=True)
         return 2
     # forked while this process has no library threads (before rclpy.init)
@@ -262,13 +265,13 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for factory in factories:
             nodes.append(factory())
         declared = nodes[0].parameter_values
-        declared_request = build.scheduling_request(declared, kind)
-        if outcome is None or declared_request != request:  # loop only, or rcl resolved otherwise
-            request = declared_request
-            outcome = realtime.apply_scheduling(
-                request, [0] if request.loop_thread_only else realtime.thread_ids())
-            if watchdog is None:
-                watchdog = start_watchdog(kind, declared, request)
+        # every thread that exists now (the BLAS pool, rclpy's and Fast DDS's threads; those
+        # started later inherit it from their creator) or, loop only, this one
+        request = build.scheduling_request(declared, kind)
+        outcome = realtime.apply_scheduling(
+            request, [0] if request.loop_thread_only else realtime.thread_ids())
+        if watchdog is None:
+            watchdog = start_watchdog(kind, declared, request)
         if outcome.refused and declared['scheduling.required']:
             raise ParameterError(refusal_message(outcome))
     except ParameterError as error:
