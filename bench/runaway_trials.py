@@ -111,7 +111,8 @@ def trial(action: str, runs: Path, index: int, stop_s: float) -> dict:
         except OSError:
             pass
     reports = [json.loads(p.read_text()) for p in (runs / name).glob('runaway-*.json')]
-    last = (err.strip().splitlines() or [''])[-1]
+    own = [line for line in err.splitlines() if line.startswith('experiment:')]
+    last = (own or [''])[-1]
     return {'name': name, 'exit': proc.returncode, 'left': left, 'last_line': last[:160],
             'hit': target is not None,
             'runaway': [f"{r['process']} {r['rt_cpus']:.2f} CPUs" for r in reports]}
@@ -143,7 +144,8 @@ def main() -> None:
             action = ACTIONS[index % len(ACTIONS)]
             r, p99, worst = probed(lambda a=action, i=index: trial(a, runs, i, args.stop), 28.0)
             left_total += len(r['left'])
-            print(f"{r['name']:22s} {'' if r['hit'] else '(no target) '}exit {r['exit']}  probe p99 {p99 * 1e3:6.1f} ms max "
+            missed = '' if r['hit'] else '(no target) '
+            print(f"{r['name']:22s} {missed}exit {r['exit']}  probe p99 {p99 * 1e3:6.1f} ms max "
                   f"{worst * 1e3:6.1f} ms  real-time left {len(r['left'])}  runaway "
                   f"{r['runaway'] or '-'}  | {r['last_line']}", flush=True)
         print(f'{args.trials} trials: {left_total} processes left with a real-time thread')
