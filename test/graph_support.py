@@ -165,3 +165,22 @@ def xy(messages, attribute: str) -> np.ndarray:
             v = getattr(v, part)
         out.append((v.x, v.y))
     return np.array(out)
+
+
+def runaway_text(observer) -> str:
+    """What a runaway watchdog of the graph reported on /diagnostics ('' if none): on a host
+    too slow for the 1 ms loop the real-time processes are demoted and say so, which is the
+    bounded outcome a real-time test accepts there instead of a loop that runs."""
+    for status in ('plant: loop', 'controller: loop', 'trajectory: setpoints'):
+        text = (observer.latest_status(status) or {}).get('runaway', '')
+        if text:
+            return f"{status.split(':')[0]}: {text}"
+    return ''
+
+
+def commands_or_runaway(observer, count: int, timeout: float, alive=None) -> str:
+    """Wait until more than ``count`` commands arrived or a watchdog reported a runaway;
+    the runaway's text ('' when the commands came)."""
+    wait_until(lambda: observer.count('joint_commands') > count or bool(runaway_text(observer)),
+               timeout, lambda: 'no commands', alive=alive)
+    return runaway_text(observer)

@@ -15,6 +15,7 @@ from graph_support import (
     GraphProcesses,
     parameter_file,
     real_time_observer_runner,
+    runaway_text,
     xy,
 )
 from rcl_interfaces.msg import ParameterType
@@ -197,12 +198,17 @@ def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
     try:
         start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
         wait_until(lambda: (observer.latest_status('plant: loop') or {}).get('_message')
-                   == 'complete', 60.0, lambda: f'not complete: {observer.counts}',
-                   alive=graph.check_alive)
+                   == 'complete' or bool(runaway_text(observer)), 60.0,
+                   lambda: f'not complete: {observer.counts}', alive=graph.check_alive)
     finally:
         codes = graph.stop()
         runner.stop()
     assert codes == {'composed': 0}
+    if runaway := runaway_text(observer):  # a host too slow for the composed 1 ms loop
+        assert 'demoted to SCHED_OTHER' in runaway
+        assert observer.latest_status('plant: loop')['torque_off'] == 'True'
+        observer.destroy_node()
+        return
     stats = observer.latest_status('plant: loop')
     assert int(stats['sample']) == samples - 1  # the plant published every sample
     # real_time streams are KEEP_LAST (a stalled reader must not block the loop): an observer

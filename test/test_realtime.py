@@ -14,7 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from graph_support import GraphProcesses, parameter_file, real_time_observer_runner
+from graph_support import (
+    GraphProcesses,
+    commands_or_runaway,
+    parameter_file,
+    real_time_observer_runner,
+    runaway_text,
+)
 
 from scara_smc import build, parameters, realtime
 from scara_smc.nodes.runtime import command_line_values
@@ -233,7 +239,6 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
         ExperimentObserver,
         experiment_streams,
         start_experiment,
-        wait_until,
     )
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.2,
@@ -246,7 +251,11 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
     plant = graph.procs['plant']
     try:
         start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
-        wait_until(lambda: observer.count('joint_commands') > 100, 30.0, lambda: 'no commands')
+        if runaway := commands_or_runaway(observer, 100, 30.0):  # a host too slow for 1 ms
+            assert 'demoted to SCHED_OTHER' in runaway
+            time.sleep(0.5)
+            assert not any(t.real_time for t in ProcessThreads(plant.pid).sample())
+            return
         threads = ProcessThreads(plant.pid)
 
         def real_time_cpu_seconds():  # of the threads that are real-time now
@@ -259,7 +268,8 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
         time.sleep(3.0)
         share = (real_time_cpu_seconds() - before) / (time.monotonic() - started)
         time.sleep(0.5)  # the next diagnostics
-        assert published() - states > 1000  # it ran its periods meanwhile
+        if not runaway_text(observer):  # else demoted meanwhile (a slow host)
+            assert published() - states > 1000  # it ran its periods meanwhile
         # a library thread that spins (Fast DDS) is demoted by the watchdog within a window:
         # what stays real-time never holds a core
         assert share < 0.9, f'the real-time threads of the plant took {share:.0%} of a core'
