@@ -477,8 +477,9 @@ scheduling:
     validation:
       one_of<>: [[auto, other, fifo, rr]]
     description: >-
-      Linux scheduling policy of the node's process, set before rclpy.init so that the DDS
-      threads inherit it: other (SCHED_OTHER, time sharing), fifo (SCHED_FIFO), rr (SCHED_RR).
+      Linux scheduling policy of the node's process, given to every thread (the DDS threads
+      included) once the node is built: other (SCHED_OTHER, time sharing), fifo (SCHED_FIFO), rr
+      (SCHED_RR).
       auto: fifo in real_time, other (left alone) in lock_step. The composed executable uses the
       plant's values. recorder: the bag recorder of the experiment tool (and of the recorder
       executable), applied to its recording threads only, below the loop's priorities and above
@@ -546,11 +547,11 @@ scheduling:
     validation:
       one_of<>: [[loop, process]]
     description: >-
-      Which threads get the policy and priority under fifo or rr. loop: only the thread that
-      runs the node's loop, set after rclpy.init and the node's creation, so that the threads
-      Fast DDS starts (reception, events, the asynchronous writer) keep normal scheduling and a
-      library thread that spins cannot hold a CPU against every normal process. process: every
-      thread, set before rclpy.init so that the DDS threads inherit it.
+      Which threads get the policy and priority under fifo or rr, once the node is built. loop:
+      only the thread that runs the node's loop, so that the threads Fast DDS starts
+      (reception, events, the asynchronous writer) keep normal scheduling and a library thread
+      that spins cannot hold a CPU against every normal process. process: every thread, the
+      DDS threads included (and those they start later).
   runaway_budget:
     type: double
     nodes: [plant, trajectory, controller, recorder]
