@@ -89,25 +89,7 @@ def run_experiment(runs: Path, name: str, *args: str, watch=None) -> dict:
 def core_speed() -> str:
     """This machine's speed now, as bench/core_speed.py measures it (best of 3): the control
     law and the plant per step, us; printed beside every real-time figure."""
-    from scara_smc import build, parameters
-    from scara_smc.core import dynamics
-    from scara_smc.core.dynamics import ArmState
-    values = parameters.graph_values()
-    law = build.controller(values['controller'])
-    plant = build.plant_parameters(values['plant'])
-    start = build.initial_state(values['plant'])
-    moving = ArmState(start.q, (0.8, -0.6))
-    period = values['plant']['period']
-
-    def best(function, count: int) -> float:
-        times = []
-        for _ in range(3):
-            started = time.perf_counter()
-            for _ in range(count):
-                function()
-            times.append((time.perf_counter() - started) / count)
-        return min(times) * 1e6
-    law_us = best(lambda: law.update(start.q, (0.8, -0.6), (-0.29, 0.31), (0.3, 0.05)), 5000)
-    plant_us = best(lambda: dynamics.step(plant, moving, (10.0, 2.0), period), 1000)
-    return f'machine speed: law {law_us:.1f} us, plant {plant_us:.1f} us per step'
+    from core_speed import step_speeds
+    law_s, plant_s = step_speeds(3, law_steps=5000, plant_steps=1000)
+    return f'machine speed: law {law_s * 1e6:.1f} us, plant {plant_s * 1e6:.1f} us per step'
 

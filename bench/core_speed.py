@@ -27,6 +27,23 @@ def best_of(repeat: int, function, count: int) -> float:
     return best
 
 
+def step_speeds(repeat: int, law_steps: int = 20000, plant_steps: int = 5000
+                ) -> tuple[float, float]:
+    """Best time per step of the control law and of the plant (sliding), s."""
+    values = parameters.graph_values()
+    law = build.controller(values['controller'])
+    plant = build.plant_parameters(values['plant'])
+    start = build.initial_state(values['plant'])
+    moving = ArmState(start.q, (0.8, -0.6))
+    setpoint, velocity = (-0.29, 0.31), (0.3, 0.05)
+    period = values['plant']['period']
+    law_s = best_of(repeat, lambda: law.update(start.q, (0.8, -0.6), setpoint, velocity),
+                    law_steps)
+    plant_s = best_of(repeat, lambda: dynamics.step(plant, moving, (10.0, 2.0), period),
+                      plant_steps)
+    return law_s, plant_s
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeat', type=int, default=5)
@@ -35,14 +52,9 @@ def main() -> None:
     law = build.controller(values["controller"])
     plant = build.plant_parameters(values['plant'])
     start = build.initial_state(values['plant'])
-    moving = ArmState(start.q, (0.8, -0.6))
-    setpoint, velocity = (-0.29, 0.31), (0.3, 0.05)
     period = values['plant']['period']
 
-    law_s = best_of(args.repeat, lambda: law.update(start.q, (0.8, -0.6), setpoint, velocity),
-                    20000)
-    plant_s = best_of(args.repeat, lambda: dynamics.step(plant, moving, (10.0, 2.0), period),
-                      5000)
+    law_s, plant_s = step_speeds(args.repeat)
     rest_s = best_of(args.repeat, lambda: dynamics.step(plant, start, (1.0, 0.5), period), 5000)
     duration = build.path(values['trajectory']).duration
     sim_s = best_of(args.repeat, lambda: simulate(values), 1)

@@ -30,6 +30,7 @@ from pathlib import Path
 import benchlib
 from slow_host import SlowHost
 
+from scara_smc.runaway import real_time_threads
 from scara_smc.tools.ros_env import without_domain_id
 
 ACTIONS = ('kill-controller', 'stop-recorder', 'kill-trajectory')
@@ -55,13 +56,10 @@ def real_time_processes() -> dict[int, str]:
             continue
         try:
             command = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode().strip()
-            if not command or int(entry.name) in SPINNERS:
-                continue
-            for task in (entry / 'task').iterdir():
-                if os.sched_getscheduler(int(task.name)) in (os.SCHED_FIFO, os.SCHED_RR):
-                    found[int(entry.name)] = command[:80]
-                    break
-        except (OSError, ValueError):
+            if command and int(entry.name) not in SPINNERS and real_time_threads(
+                    int(entry.name)):
+                found[int(entry.name)] = command[:80]
+        except OSError:
             continue
     return found
 

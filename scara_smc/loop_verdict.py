@@ -29,6 +29,13 @@ class LoopCriteria:
                    plant_values['loop_criteria.max_tracking_error'])
 
 
+def reported_runaways(statuses: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """'node: text' of each loop status (its name -> its values, as on /diagnostics) whose
+    node says a runaway watchdog fired ('runaway' set)."""
+    return [f"{name.split(':')[0]}: {values['runaway']}" for name, values in statuses.items()
+            if values.get('runaway')]
+
+
 def _number(values: Mapping[str, Any], key: str) -> float | None:
     try:
         return float(values[key])

@@ -149,6 +149,15 @@ class ProcessThreads:
         self._open.clear()
 
 
+def real_time_threads(pid: int) -> list[str]:
+    """'name[tid]' of each real-time thread of ``pid`` now; OSError once it is gone."""
+    threads = ProcessThreads(pid)
+    try:
+        return [threads.name(t.tid) for t in threads.sample() if t.real_time]
+    finally:
+        threads.close()
+
+
 def demote_real_time_threads(threads: ProcessThreads) -> list[str]:
     """Set every real-time thread of the process to SCHED_OTHER; 'name[tid]' of each."""
     demoted = []
@@ -252,13 +261,62 @@ def _start_canary() -> mmap.mmap:
     return page
 
 
+class RunawayJudge:
+    """The rules of the module docstring over successive looks at one process's threads.
+
+    Until ``arm()`` the windows are ``startup_window_s`` long and the canary is not consulted;
+    ``check`` returns the figures of a look that breaks a rule (a report without the
+    process's name), else None.
+    """
+
+    def __init__(self, budget: RunawayBudget, threads: ProcessThreads,
+                 canary: mmap.mmap | None = None, armed: bool = False) -> None:
+        self._budget = budget
+        self._threads = threads
+        self._canary = canary
+        self._window(budget.window_s if armed else budget.startup_window_s)
+
+    def _window(self, window_s: float) -> None:
+        self.window_s = window_s
+        self._meter = RealTimeMeter(round(window_s * 1e9))
+        self._unblocked = UnblockedThreads(round(window_s * 1e9))
+
+    @property
+    def armed(self) -> bool:
+        return self.window_s == self._budget.window_s
+
+    def arm(self) -> None:
+        if not self.armed:
+            self._window(self._budget.window_s)
+
+    def check(self, samples: list[ThreadSample], now_ns: int) -> dict | None:
+        budget = self._budget
+        share, per_thread = self._meter.add(now_ns, samples)
+        spinning = (self._unblocked.add(now_ns, samples, self._threads) if budget.unblocked
+                    else None)
+        starved = 0.0
+        if self._canary is not None and self.armed:
+            last_canary = struct.unpack_from('d', self._canary, 0)[0]
+            if last_canary > 0:  # (0: a page never written, no canary to go by)
+                starved = time.monotonic() - last_canary - _CANARY_SLEEP_S
+        if not (share > budget.share or spinning is not None
+                or (starved > budget.starvation_s and share > budget.share / 6)):
+            return None
+        busiest = sorted(per_thread.items(), key=lambda kv: -kv[1])[:4]
+        name = self._threads.name
+        return {'rt_cpus': round(share, 3), 'budget_cpus': budget.share,
+                'window_s': self.window_s,
+                'threads': {name(tid): round(v, 3) for tid, v in busiest},
+                'normal_starved_s': round(starved, 3),
+                'unblocked': {name(spinning[0]): round(spinning[1], 3)} if spinning else {},
+                'starvation_s': budget.starvation_s}
+
+
 def _watch(pid: int, name: str, budget: RunawayBudget, control_fd: int, write_fd: int,
            report_dir: str, canary: mmap.mmap | None) -> None:
     """The watchdog child's loop: until ``control_fd`` (the process's end of a pipe) closes."""
-    meter = RealTimeMeter(round(budget.startup_window_s * 1e9))
-    unblocked = UnblockedThreads(round(budget.startup_window_s * 1e9))
-    window_s = budget.startup_window_s
     threads = ProcessThreads(pid)
+    judge = RunawayJudge(budget, threads, canary)
     tripped = False
     while os.getppid() == pid:
         ready, _, _ = select.select([control_fd], [], [], budget.check_period_s)
@@ -266,10 +324,8 @@ def _watch(pid: int, name: str, budget: RunawayBudget, control_fd: int, write_fd
             data = os.read(control_fd, 64)
             if not data:  # the process closed its end: it is gone or done
                 break
-            if b'a' in data and window_s != budget.window_s:  # armed: the loop runs
-                meter = RealTimeMeter(round(budget.window_s * 1e9))
-                unblocked = UnblockedThreads(round(budget.window_s * 1e9))
-                window_s = budget.window_s
+            if b'a' in data:  # armed: the loop runs
+                judge.arm()
         try:
             samples = threads.sample()
         except OSError:
@@ -278,26 +334,11 @@ def _watch(pid: int, name: str, budget: RunawayBudget, control_fd: int, write_fd
             if any(t.real_time for t in samples):
                 demote_real_time_threads(threads)
             continue
-        now_ns = time.monotonic_ns()
-        share, per_thread = meter.add(now_ns, samples)
-        spinning = unblocked.add(now_ns, samples, threads) if budget.unblocked else None
-        starved = 0.0
-        if canary is not None and window_s == budget.window_s:
-            last_canary = struct.unpack_from('d', canary, 0)[0]
-            if last_canary > 0:  # (0: a page never written, no canary to go by)
-                starved = time.monotonic() - last_canary - _CANARY_SLEEP_S
-        if not (share > budget.share or spinning is not None
-                or (starved > budget.starvation_s and share > budget.share / 6)):
+        figures = judge.check(samples, time.monotonic_ns())
+        if figures is None:
             continue
-        demoted = demote_real_time_threads(threads)
-        busiest = sorted(per_thread.items(), key=lambda kv: -kv[1])[:4]
-        report = {'process': name, 'pid': pid, 'rt_cpus': round(share, 3),
-                  'budget_cpus': budget.share, 'window_s': window_s,
-                  'threads': {threads.name(tid): round(v, 3) for tid, v in busiest},
-                  'demoted': demoted, 'normal_starved_s': round(starved, 3),
-                  'unblocked': ({threads.name(spinning[0]): round(spinning[1], 3)}
-                                if spinning else {}),
-                  'starvation_s': budget.starvation_s, 'time': time.time()}
+        report = {'process': name, 'pid': pid, **figures,
+                  'demoted': demote_real_time_threads(threads), 'time': time.time()}
         line = json.dumps(report)
         try:
             os.write(write_fd, (line + '\n').encode())
@@ -363,20 +404,16 @@ class RunawayWatchdog:
                 os.close(control_write)
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the parent
                 signal.signal(signal.SIGTERM, signal.SIG_DFL)
-                try:  # first of all: the process's own threads may spin already
-                    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(top))
-                except OSError:
-                    pass  # no real-time rights: nothing real-time to watch either
                 ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
                 os.sched_setaffinity(0, range(os.cpu_count() or 1))
                 canary = _start_canary() if budget.starvation_s > 0 else None
                 _watch(parent, name, budget, control_read, write_fd, report_dir, canary)
             finally:
                 os._exit(0)
-        try:  # the child starts with this thread's priority: it may never get to run if
-            os.sched_setscheduler(child, os.SCHED_FIFO, os.sched_param(top))  # others spin
-        except OSError:
-            pass
+        try:  # set from here: the child starts with this thread's priority and may never get
+            os.sched_setscheduler(child, os.SCHED_FIFO, os.sched_param(top))  # to run itself
+        except OSError:  # behind threads of that priority that spin already
+            pass  # no real-time rights: nothing real-time to watch either
         os.close(write_fd)
         os.close(control_read)
         return cls(parent, read_fd, control_write, child, budget)
@@ -410,11 +447,10 @@ class RunawayWatchdog:
 
     def stop(self) -> None:
         """End the child (it also ends by itself with this process)."""
-        for fd in (self._control_fd,):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+        try:
+            os.close(self._control_fd)
+        except OSError:
+            pass
         try:
             os.kill(self.child, signal.SIGKILL)
             os.waitpid(self.child, 0)
@@ -434,22 +470,25 @@ def main(argv: list[str] | None = None) -> int:
         print('usage: python -m scara_smc.runaway PID [SHARE_CPUS] [WINDOW_S]', file=sys.stderr)
         return 2
     pid = int(args[0])
-    budget = RunawayBudget(float(args[1]) if len(args) > 1 else 0.9,
-                           float(args[2]) if len(args) > 2 else 0.2)
-    meter = RealTimeMeter(round(budget.window_s * 1e9))
+    window = float(args[2]) if len(args) > 2 else 0.2
+    # the budget rule only: a process watched from outside has no canary, and its loop
+    # threads are not known to block every period
+    budget = RunawayBudget(float(args[1]) if len(args) > 1 else 0.9, window,
+                           unblocked=False)
     threads = ProcessThreads(pid)
+    judge = RunawayJudge(budget, threads, armed=True)
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(99))
     except OSError:
         pass
     while True:
         try:
-            share, _ = meter.add(time.monotonic_ns(), threads.sample())
+            figures = judge.check(threads.sample(), time.monotonic_ns())
         except OSError:  # the process is gone
             return 0
-        if share > budget.share:
-            print(f'runaway {share:.2f} CPUs: demoted {demote_real_time_threads(threads)}',
-                  file=sys.stderr, flush=True)
+        if figures is not None:
+            print(f"runaway {figures['rt_cpus']:.2f} CPUs: demoted "
+                  f'{demote_real_time_threads(threads)}', file=sys.stderr, flush=True)
         time.sleep(budget.check_period_s)
 
 

@@ -20,6 +20,8 @@ from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
+from scara_smc.runaway import real_time_threads  # noqa: E402
+
 # Every process this session starts carries this mark in its environment, whatever domain id
 # it chooses itself: a real-time thread of a marked process still running after a test is a
 # runaway left behind, and fails that test.
@@ -31,7 +33,7 @@ _LEFT_BEHIND_GRACE_S = 20.0
 
 
 def real_time_threads_left() -> dict[int, list[str]]:
-    """pid -> 'name[tid] fifo' of the real-time threads of this session's other processes."""
+    """pid -> 'name[tid]' of the real-time threads of this session's other processes."""
     found: dict[int, list[str]] = {}
     runtime = sys.modules.get('scara_smc.nodes.runtime')
     # this process's own watchdog (of the observers' real-time threads) lives as long as it
@@ -43,12 +45,9 @@ def real_time_threads_left() -> dict[int, list[str]]:
         try:
             if _MARK not in (entry / 'environ').read_bytes().split(b'\0'):
                 continue
-            for task in (entry / 'task').iterdir():
-                policy = os.sched_getscheduler(int(task.name))
-                if policy in (os.SCHED_FIFO, os.SCHED_RR):
-                    name = (task / 'comm').read_text().strip()
-                    found.setdefault(int(entry.name), []).append(f'{name}[{task.name}]')
-        except (OSError, ValueError):
+            if threads := real_time_threads(int(entry.name)):
+                found[int(entry.name)] = threads
+        except OSError:
             continue
     return found
 

@@ -171,11 +171,11 @@ def runaway_text(observer) -> str:
     """What a runaway watchdog of the graph reported on /diagnostics ('' if none): on a host
     too slow for the 1 ms loop the real-time processes are demoted and say so, which is the
     bounded outcome a real-time test accepts there instead of a loop that runs."""
-    for status in ('plant: loop', 'controller: loop', 'trajectory: setpoints'):
-        text = (observer.latest_status(status) or {}).get('runaway', '')
-        if text:
-            return f"{status.split(':')[0]}: {text}"
-    return ''
+    from scara_smc.loop_verdict import reported_runaways
+    from scara_smc.names import LOOP_STATUSES
+    found = reported_runaways({status: observer.latest_status(status) or {}
+                               for status in LOOP_STATUSES})
+    return found[0] if found else ''
 
 
 def commands_or_runaway(observer, count: int, timeout: float, alive=None) -> str:

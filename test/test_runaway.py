@@ -188,11 +188,11 @@ def already_slowed() -> bool:
     """True when this session runs under a slow-host emulation already (its spinners)."""
     for entry in Path('/proc').iterdir():
         try:
-            if entry.name.isdigit() and b'slow' in (entry / 'cmdline').read_bytes() and \
-                    b'host' in (entry / 'cmdline').read_bytes():
-                return True
+            command = (entry / 'cmdline').read_bytes() if entry.name.isdigit() else b''
         except OSError:
             continue
+        if b'slow' in command and b'host' in command:
+            return True
     return False
 
 

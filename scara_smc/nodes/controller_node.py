@@ -142,7 +142,6 @@ class ControllerNode(Node):
                                                  ) * period_ns(values['period'])
         self._final_stamp: int | None = None
         self._period_ns = period_ns(values['period'])
-        self._period = values['period']
         self._complete = False
         self._last_state_at: float | None = None
         self._stale = False
@@ -294,7 +293,8 @@ class ControllerNode(Node):
         self._error_max = max(self._error_max, math.hypot(*out.error))
         self._stats['samples'] += 1
         self._compute_s.append(time.perf_counter() - started)
-        self._cpu.mark(1 if elapsed is None else max(round(elapsed / self._period), 1))
+        self._cpu.mark(1 if elapsed is None else
+                       max(round(elapsed * 1e9 / self._period_ns), 1))
         if self._final_stamp is not None and stamp_ns >= self._final_stamp:
             self._complete = True
             self._stale = False

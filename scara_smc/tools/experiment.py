@@ -450,23 +450,22 @@ class Supervisor:
         self.children.check()
 
 
-def runaway_reports(run_dir: Path, observer) -> list[str]:
+def runaway_reports(run_dir: Path, observer=None) -> list[str]:
     """What the runaway watchdogs of the run's processes reported: their files in the run
-    folder (written even when the process itself is wedged) and the nodes' /diagnostics
-    (nodes started elsewhere), one line each naming the process."""
+    folder (written even when the process itself is wedged), else the nodes' /diagnostics
+    (nodes started elsewhere; with an ``observer``), one line each naming the process."""
+    from scara_smc.loop_verdict import reported_runaways
     from scara_smc.runaway import describe
     found = []
     for path in sorted(run_dir.glob('runaway-*.json')):
         try:
             report = json.loads(path.read_text())
             found.append(f"{report['process']}: {describe(report)}")
-        except (OSError, ValueError, KeyError):
+        except (OSError, ValueError, KeyError, TypeError):
             continue
-    if not found:
-        for status in LOOP_STATUSES:
-            text = (observer.latest_status(status) or {}).get('runaway', '')
-            if text:
-                found.append(f"{status.split(':')[0]}: {text}")
+    if not found and observer is not None:
+        found = reported_runaways({status: observer.latest_status(status) or {}
+                                   for status in LOOP_STATUSES})
     return found
 
 
@@ -910,19 +909,11 @@ def _main(argv: list[str] | None) -> int:
 
 def write_failure(run_dir: Path, failure: str) -> None:
     """run.json of a run that stopped early: why, and what the watchdogs reported."""
-    from scara_smc.runaway import describe
-    runaway = []
-    for path in sorted(run_dir.glob('runaway-*.json')):
-        try:
-            runaway.append(json.loads(path.read_text()))
-        except (OSError, ValueError):
-            continue
     try:
         (run_dir / 'run.json').write_text(json.dumps(
             {'failure': failure, 'loop_failures': [failure],
-             'runaway': [f"{r.get('process')}: {describe(r)}" for r in runaway
-                         if isinstance(r, dict)]}, indent=2) + '\n')
-    except (OSError, KeyError, TypeError):
+             'runaway': runaway_reports(run_dir)}, indent=2) + '\n')
+    except OSError:
         pass
 
 

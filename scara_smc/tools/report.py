@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from scara_smc import build, parameters
+from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP
 from scara_smc.tools.bag_analysis import (
     ExperimentRecord,
     read_record,
@@ -165,10 +166,9 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
 
 def bag_loop_failures(record, values) -> list[str]:
     """loop_criteria.* against the plant's and the controller's last statuses in the bag."""
-    from scara_smc.loop_verdict import LoopCriteria, loop_failures
-    runaway = [f'{name}: {status["runaway"]}' for name, status in
-               (('plant', record.plant_loop), ('controller', record.controller_loop))
-               if status.get('runaway')]
+    from scara_smc.loop_verdict import LoopCriteria, loop_failures, reported_runaways
+    runaway = reported_runaways({PLANT_LOOP: record.plant_loop,
+                                 CONTROLLER_LOOP: record.controller_loop})
     # a bag of an older run may predate loop_criteria: the package's values then
     plant = {**parameters.graph_values()['plant'], **values['plant']}
     return loop_failures(LoopCriteria.of(plant),
