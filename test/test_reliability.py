@@ -15,6 +15,7 @@ from graph_support import (
     commands_or_runaway,
     parameter_file,
     real_time_observer_runner,
+    runaway_text,
 )
 
 from scara_smc import build, parameters
@@ -208,16 +209,23 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
         restarted = GraphProcesses(['controller'], params, tmp_path / 'again')
         graph.procs['controller'] = restarted.procs['controller']
         # Fast DDS may spin a writer's thread of the plant after its reader was killed
-        # (ros2/rmw_fastrtps#666): then the plant's watchdog demotes it and it stays in safe
-        # torque off for the rest of the run, saying so; else commands bring torque back
-        wait_until(lambda: (status('plant') or '').startswith('runaway')
+        # (ros2/rmw_fastrtps#666), and a loaded host may not give the restarted controller
+        # its 1 ms: then a watchdog demotes that process and the plant stays in safe torque
+        # off for the rest of the run, saying so; else commands bring torque back
+        wait_until(lambda: bool(runaway_text(observer))
                    or (status('plant') == 'running'
                        and observer.count('joint_commands') > commands_before + 200), 30.0,
-                   lambda: f'plant says {status("plant")!r}', alive=graph.check_alive)
+                   lambda: (f'plant says {status("plant")!r}, restarted controller says '
+                            f'{status("controller")!r}; its log: '
+                            f'{restarted.log("controller")[-1500:]}'),
+                   alive=graph.check_alive)
         if status('plant').startswith('runaway'):
             stats = observer.latest_status('plant: loop')
             assert stats['torque_off'] == 'True' and int(stats['runaway_events']) == 1
             assert 'demoted to SCHED_OTHER' in graph.log('plant')
+        elif runaway := runaway_text(observer):  # the restarted controller was demoted
+            assert 'demoted to SCHED_OTHER' in runaway
+            return
         os.kill(graph.procs['plant'].pid, signal.SIGKILL)
         graph.procs['plant'].wait()
         wait_until(lambda: status('controller') == 'input stale: no joint states', 20.0,

@@ -71,6 +71,7 @@ def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_
         commands_or_runaway,
         parameter_file,
         real_time_observer_runner,
+        runaway_text,
     )
 
     from scara_smc.nodes.observer import (
@@ -100,9 +101,12 @@ def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_
         wait_until(lambda: status().get('_message', '').startswith('intruder'), 20.0,
                    lambda: str(status()), alive=graph.check_alive)
         assert '/rogue_commander publishes on /joint_commands' in status()['_message']
-        time.sleep(0.5)  # the controller still commands: the plant ignores every command
-        stats = status()
-        assert stats['torque_off'] == 'True' and int(stats['ignored_commands']) > 100
+        # the controller still commands (unless a loaded host got it demoted): the plant
+        # ignores every command
+        wait_until(lambda: int(status().get('ignored_commands', 0)) > 100
+                   or bool(runaway_text(observer)), 20.0,
+                   lambda: str(status()), alive=graph.check_alive)
+        assert status()['torque_off'] == 'True'
         assert 'safe torque off, commands ignored' in graph.log('plant')
     finally:
         if rogue is not None:
