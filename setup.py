@@ -26,20 +26,21 @@ setup(
     description='Chattering-free sliding-mode control of a direct-drive SCARA arm as a '
                 'ROS 2 node graph',
     license='Apache-2.0',
+    # scara_smc.entry handles SIGINT/SIGTERM before the tool's imports, then calls its main()
     entry_points={
         'console_scripts': [
-            'plant = scara_smc.nodes.plant_node:main',
-            'trajectory = scara_smc.nodes.trajectory_node:main',
-            'controller = scara_smc.nodes.controller_node:main',
-            'composed = scara_smc.nodes.composed:main',
-            'simulate = scara_smc.tools.simulate_cli:main',
-            'experiment = scara_smc.tools.experiment:main',
-            'report = scara_smc.tools.report:main',
-            'recorder = scara_smc.tools.recorder:main',
-            'compare = scara_smc.tools.compare:main',
-            'sweep = scara_smc.tools.sweep_cli:main',
-            'bag_recover = scara_smc.tools.bag_recover:main',
-            'write_urdf = scara_smc.tools.write_urdf:main',
+            'plant = scara_smc.entry:plant',
+            'trajectory = scara_smc.entry:trajectory',
+            'controller = scara_smc.entry:controller',
+            'composed = scara_smc.entry:composed',
+            'simulate = scara_smc.entry:simulate',
+            'experiment = scara_smc.entry:experiment',
+            'report = scara_smc.entry:report',
+            'recorder = scara_smc.entry:recorder',
+            'compare = scara_smc.entry:compare',
+            'sweep = scara_smc.entry:sweep',
+            'bag_recover = scara_smc.entry:bag_recover',
+            'write_urdf = scara_smc.entry:write_urdf',
         ],
     },
 )

@@ -306,8 +306,25 @@ def test_a_run_that_cannot_fit_or_finish_is_refused_before_it_starts(tmp_path, s
         assert 'a bag of about' in lines[0] and time.monotonic() - started < 20
 
 
-@pytest.mark.parametrize('delay', [0.5, 1.0, 1.5])
-def test_ctrl_c_in_the_first_second_is_one_line_and_leaves_nothing(tmp_path, delay):
+def _interpreter_start() -> float:
+    """s until a bare interpreter of this venv has imported the package's entry module and
+    exited: before that Python's own SIGINT handling applies, not the package's."""
+    started = time.monotonic()
+    subprocess.run([sys.executable, '-c', 'import scara_smc.entry'], check=True, env=ENV)
+    return time.monotonic() - started
+
+
+def _skip_within_interpreter_start(delay: float) -> None:
+    if delay < (start := _interpreter_start()):
+        pytest.skip(f'the interpreter alone takes {start:.3f} s to start on this host')
+
+
+CTRL_C_DELAYS = [0.05, 0.2, 0.5, 1.0, 2.0]
+
+
+@pytest.mark.parametrize('delay', CTRL_C_DELAYS)
+def test_ctrl_c_at_any_time_of_the_start_is_one_line_and_leaves_nothing(tmp_path, delay):
+    _skip_within_interpreter_start(delay)
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'r', '--no-report', '--quiet'], stderr=subprocess.PIPE, text=True,
                             env=ENV)
@@ -319,5 +336,29 @@ def test_ctrl_c_in_the_first_second_is_one_line_and_leaves_nothing(tmp_path, del
     assert 'Traceback' not in err and 'interrupted' in err, err
     if 'bag closed' in err:
         assert (tmp_path / 'r' / 'bag' / 'metadata.yaml').is_file()
+    time.sleep(0.5)
+    assert not [pid for pid in children if alive(pid)]
+
+
+@pytest.mark.parametrize('executable', ['plant', 'recorder'])
+@pytest.mark.parametrize('delay', CTRL_C_DELAYS)
+def test_ctrl_c_of_a_starting_node_or_recorder_is_at_most_one_line(tmp_path, executable,
+                                                                   delay):
+    """While importing it is one line and 130; once the handling is installed, the node or
+    recorder stops in order (0): never a traceback, nothing left running."""
+    _skip_within_interpreter_start(delay)
+    arguments = ['-o', str(tmp_path / 'bag')] if executable == 'recorder' else []
+    proc = subprocess.Popen([str(BIN / executable), *arguments], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(delay)
+    children = children_of(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert 'Traceback' not in err, err
+    if proc.returncode == 130:
+        assert err.strip() == f'{executable}: interrupted (SIGINT) while starting; nothing ' \
+            'was started', err
+    else:
+        assert proc.returncode == 0, err
     time.sleep(0.5)
     assert not [pid for pid in children if alive(pid)]

@@ -233,6 +233,12 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     and call ``rclpy.try_shutdown(context=node.context)`` to stop the process with that code.
     The composed executable (several factories) takes the first node's scheduling.
     """
+    # SIGINT and SIGTERM end the spin loop below (not inside rclpy), so that the publishers
+    # can still deliver what subscribers have not acknowledged before the nodes go away;
+    # from the first step on: a signal during start-up stops the node once it is built.
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):  # only a flag: never raise in a callback
+        signal.signal(signum, lambda *_: stop.set())
     kind = getattr(factories[0], 'default_name', 'scara_smc')
     argv = list(sys.argv if args is None else args)
     try:
@@ -254,12 +260,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     watchdog = start_watchdog(kind, values, request)
     # a segment a killed process left half-made would hang rclpy.init below for ever
     remove_stale_shm_segments()
-    # SIGINT and SIGTERM end the spin loop here (not inside rclpy), so that the publishers
-    # can still deliver what subscribers have not acknowledged before the nodes go away.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):  # only a flag: never raise in a callback
-        signal.signal(signum, lambda *_: stop.set())
     nodes: list[Node] = []
     try:
         for factory in factories:

@@ -218,6 +218,11 @@ def main(argv: list[str] | None = None) -> int:
     required_subscriber:=/scara_smc_recorder: they wait for this recorder. Without it, nodes
     that start by themselves (autostart) may run before the recorder is connected, and the
     bag then starts later (the recorder says so when it stops)."""
+    # SIGINT and SIGTERM end the loop below (not inside rclpy), so the bag is closed in
+    # order; from the first step on (a signal during start-up stops it once it is built)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     from scara_smc.nodes.observer import ExperimentObserver, ObserverRunner, recorded_streams
     from scara_smc.nodes.runtime import (
         command_line_values,
@@ -235,11 +240,7 @@ def main(argv: list[str] | None = None) -> int:
                         default='joint_state')
     args = parser.parse_args(argv)
     use_localhost_ros()
-    # SIGINT and SIGTERM end the loop below (not inside rclpy), so the bag is closed in order
     rclpy.init(args=['recorder', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
     lock_step = args.time_mode == 'lock_step'
     first_stamp_ns: list[int] = []
     streams = recorded_streams(args.command_interface, args.time_mode == 'lock_step')

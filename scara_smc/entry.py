@@ -1,0 +1,92 @@
+"""The executables' entry points: SIGINT and SIGTERM handled from their first instruction.
+
+A tool imports rclpy, numpy and matplotlib before its own ``main()`` can install signal
+handlers; on a slow host that takes seconds, in which Ctrl-C used to print a
+KeyboardInterrupt traceback. Every console script (``ros2 run scara_smc NAME`` runs the same
+scripts) calls one of the functions below instead: it installs a handler first, then
+imports the tool and calls its ``main()``. The nodes, ``experiment`` and ``recorder`` install
+their own handling as their first step (they stop in order); until then, and in the tools
+that have none (``report``, ``sweep``...), a signal ends the process with one line on
+stderr and exit code 128 + the signal's number (130 for SIGINT, 143 for SIGTERM).
+
+Only the interpreter's own start (before the console script runs its first line, about
+10-30 ms) is outside this: Python's default handler applies there.
+
+This module imports nothing but the standard library's ``importlib``, ``signal`` and
+``sys``, so that it is in place within a few milliseconds.
+"""
+import importlib
+import signal
+import sys
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM while the tool has no handling of its own (a KeyboardInterrupt, so
+    that the tools' ``except KeyboardInterrupt`` clauses still apply)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupted(signum, frame):
+    raise Interrupted(signum)
+
+
+def run(program: str, target: str) -> int:
+    """Install the handler, import ``target`` ('module:function') and call it; its exit code,
+    or 128 + the signal's number when a signal ended it (one line on stderr saying so)."""
+    for signum in _SIGNALS:
+        signal.signal(signum, _interrupted)
+    started = False
+    try:
+        module_name, _, function = target.partition(':')
+        main = getattr(importlib.import_module(module_name), function)
+        started = True
+        return main()
+    except Interrupted as interrupted:
+        print(f'{program}: interrupted ({interrupted})'
+              + ('' if started else ' while starting; nothing was started'),
+              file=sys.stderr, flush=True)
+        return 128 + interrupted.signum
+
+
+# The tool each executable runs, 'module:function' (one console script of setup.py each).
+TARGETS = {
+    'plant': 'scara_smc.nodes.plant_node:main',
+    'trajectory': 'scara_smc.nodes.trajectory_node:main',
+    'controller': 'scara_smc.nodes.controller_node:main',
+    'composed': 'scara_smc.nodes.composed:main',
+    'simulate': 'scara_smc.tools.simulate_cli:main',
+    'experiment': 'scara_smc.tools.experiment:main',
+    'report': 'scara_smc.tools.report:main',
+    'recorder': 'scara_smc.tools.recorder:main',
+    'compare': 'scara_smc.tools.compare:main',
+    'sweep': 'scara_smc.tools.sweep_cli:main',
+    'bag_recover': 'scara_smc.tools.bag_recover:main',
+    'write_urdf': 'scara_smc.tools.write_urdf:main',
+}
+
+
+def _entry_point(program: str):
+    def main() -> int:
+        return run(program, TARGETS[program])
+    main.__name__ = main.__qualname__ = program
+    main.__doc__ = f'The {program} executable: {TARGETS[program]}, signals handled from the start.'
+    return main
+
+
+plant = _entry_point('plant')
+trajectory = _entry_point('trajectory')
+controller = _entry_point('controller')
+composed = _entry_point('composed')
+simulate = _entry_point('simulate')
+experiment = _entry_point('experiment')
+report = _entry_point('report')
+recorder = _entry_point('recorder')
+compare = _entry_point('compare')
+sweep = _entry_point('sweep')
+bag_recover = _entry_point('bag_recover')
+write_urdf = _entry_point('write_urdf')
