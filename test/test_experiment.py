@@ -90,7 +90,10 @@ def test_figures_and_report_are_written(default_run):
         png = run_dir / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 10_000
         assert f'({name}.png)' in (run_dir / 'report.md').read_text()
-    assert 'chattering_free_smc.update_gain' in (run_dir / 'report.md').read_text()
+    report = (run_dir / 'report.md').read_text()
+    assert 'chattering_free_smc.update_gain' in report
+    assert report.splitlines()[0] == '# Experiment report: paper'  # the run's name
+    assert 'Timing: the loop ' in report
     assert 'tracking error' in proc.stdout and 'outputs:' in proc.stdout
 
 
@@ -401,6 +404,11 @@ def test_the_report_animates_the_run_and_says_what_it_cost(default_run, tmp_path
     result = json.loads((run_dir / 'metrics.json').read_text())
     with Image.open(run_dir / 'animation.gif') as gif:
         frames = gif.n_frames
+        first = np.asarray(gif.convert('RGB'))
+        gif.seek(frames - 1)
+        last = np.asarray(gif.convert('RGB'))
+    # the arm moved: the moving artists are redrawn on every frame (over the still parts)
+    assert (first != last).any(axis=2).sum() > 500
     duration = result['samples'] * 0.001
     assert frames == pytest.approx(duration * 12, abs=2)  # real time at 12 frames/s
     assert '](animation.gif)' in (run_dir / 'report.md').read_text()

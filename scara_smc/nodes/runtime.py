@@ -38,7 +38,7 @@ from scara_smc import build, parameters, realtime
 from scara_smc.parameters import ParameterError
 from scara_smc.runaway import RunawayWatchdog
 from scara_smc.runaway import describe as describe_runaway
-from scara_smc.tools.ros_env import remove_stale_shm_segments
+from scara_smc.tools.ros_env import remove_stale_shm_segments, use_discovery_profile
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
@@ -260,6 +260,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     watchdog = start_watchdog(kind, values, request)
     # a segment a killed process left half-made would hang rclpy.init below for ever
     remove_stale_shm_segments()
+    use_discovery_profile()  # the package's Fast DDS profile unless the user chose one
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     try:

@@ -48,6 +48,7 @@ from scara_smc.tools.ros_env import (
     DomainInUse,
     lock_given_domain_id,
     remove_stale_shm_segments,
+    use_discovery_profile,
     use_localhost_ros,
 )
 
@@ -887,6 +888,7 @@ def _main(argv: list[str] | None) -> int:
         print(f'experiment: {why}', file=sys.stderr)
         return 2
     use_localhost_ros(os.environ)
+    use_discovery_profile(os.environ)
     remove_stale_shm_segments()
     try:
         facts = run(args, values, run_dir)

@@ -229,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
         refusal_message,
         schedule_worker_threads,
     )
-    from scara_smc.tools.ros_env import use_localhost_ros
+    from scara_smc.tools.ros_env import use_discovery_profile, use_localhost_ros
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     argv = argv[:len(argv) - len(ros_args)]
@@ -240,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
                         default='joint_state')
     args = parser.parse_args(argv)
     use_localhost_ros()
+    use_discovery_profile()
     rclpy.init(args=['recorder', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     lock_step = args.time_mode == 'lock_step'
     first_stamp_ns: list[int] = []

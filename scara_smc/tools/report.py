@@ -102,11 +102,15 @@ def write_animation(record: ExperimentRecord, values: dict, path: Path, speed: f
     """An animated GIF of the run: the arm at its true (else measured) angles over the
     desired path with the tip's trace, and the tip error against time. ``speed``: 1 is real
     time, 0.5 half as fast; at most ``max_frames`` frames (longer runs skip more samples).
-    Returns the number of frames."""
+    Returns the number of frames.
+
+    The still parts (axes, desired path, error curve) are drawn once; each frame restores
+    that background and draws only the moving artists (the arm, the trace, the time cursor
+    and label) before Pillow takes the pixels, so a frame costs a few milliseconds."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
 
     from scara_smc.core.description import link_points
     arm = build.arm_parameters(values['plant'])
@@ -125,27 +129,39 @@ def write_animation(record: ExperimentRecord, values: dict, path: Path, speed: f
                xlabel='x [m]', ylabel='y [m]', title='arm (base_link)')
     ax_arm.plot(record.x_desired[:, 0], record.x_desired[:, 1], color='0.6', linewidth=2.0,
                 label='desired path')
-    trace, = ax_arm.plot([], [], color='tab:orange', linewidth=1.0, label='tip')
-    links, = ax_arm.plot([], [], 'o-', color='tab:blue', linewidth=4.0, markersize=6)
+    trace, = ax_arm.plot([], [], color='tab:orange', linewidth=1.0, label='tip', animated=True)
+    links, = ax_arm.plot([], [], 'o-', color='tab:blue', linewidth=4.0, markersize=6,
+                         animated=True)
     ax_arm.legend(loc='lower right', fontsize=8)
     ax_err.plot(t, error_mm, color='tab:red', linewidth=0.9)
     ax_err.set(xlabel='time [s]', ylabel='|e| [mm]', title='tip error')
     ax_err.grid(True, alpha=0.3)
-    cursor = ax_err.axvline(t[0], color='k', linewidth=0.8)
-    label = ax_arm.text(0.02, 0.95, '', transform=ax_arm.transAxes, fontsize=9)
+    cursor = ax_err.axvline(t[0], color='k', linewidth=0.8, animated=True)
+    label = ax_arm.text(0.02, 0.95, '', transform=ax_arm.transAxes, fontsize=9, animated=True)
     fig.tight_layout()
-
-    def draw(i):
+    canvas = fig.canvas
+    canvas.draw()  # the still parts, once
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for i in frames:
         points = np.array(link_points(arm, q[i]))
         links.set_data(points[:, 0], points[:, 1])
         trace.set_data(tip[:i + 1, 0], tip[:i + 1, 1])
         cursor.set_xdata([t[i], t[i]])
         label.set_text(f't = {t[i]:.3f} s  ({speed:g}x)')
-        return links, trace, cursor, label
-
-    animation = FuncAnimation(fig, draw, frames=frames, blit=True)
-    animation.save(path, writer=PillowWriter(fps=fps))
+        canvas.restore_region(background)
+        for artist in (trace, links, cursor, label):
+            fig.draw_artist(artist)
+        images.append(Image.frombuffer('RGBA', canvas.get_width_height(),
+                                       bytes(canvas.buffer_rgba()), 'raw', 'RGBA', 0, 1)
+                      .convert('RGB'))
     plt.close(fig)
+    # one palette for every frame (the first one's colours plus the moving artists'),
+    # so that the frames quantise fast and the colours do not flicker
+    palette = images[-1].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+    frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
+    frames_p[0].save(path, save_all=True, append_images=frames_p[1:],
+                     duration=round(1000 / fps), loop=0, optimize=False)
     return len(frames)
 
 
@@ -174,6 +190,12 @@ def bag_loop_failures(record, values) -> list[str]:
     return loop_failures(LoopCriteria.of(plant),
                          values['plant']['time_mode'] == 'real_time', record.plant_loop,
                          record.controller_loop, runaway)
+
+
+def run_name(bag: Path) -> str:
+    """The run's name: its folder's for a bag in the experiment's layout (RUN/bag), else
+    the bag folder's own."""
+    return bag.resolve().parent.name if bag.name == 'bag' else bag.name
 
 
 def write_report(bag: Path, out: Path, files=(), overrides=None,
@@ -205,7 +227,7 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
         timing['animation_s'] = time.perf_counter() - started
     result['report_timing'] = timing
     (out / 'metrics.json').write_text(json.dumps(result, indent=2) + '\n')
-    lines = [f'# Experiment report: {bag.name}', '']
+    lines = [f'# Experiment report: {run_name(bag)}', '']
     if result['loop_failures']:
         lines += ['**The loop failed**: ' + '; '.join(result['loop_failures']), '']
     lines += [
@@ -222,8 +244,10 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
                   f'({ANIMATION})', '']
     for figure in figures:
         lines += [f'![{FIGURES[figure.name]}]({figure.name})', '']
-    lines += ['Report timing: ' + ', '.join(f"{k.removesuffix('_s').replace('_', ' ')} "
-                                            f'{v:.2f} s' for k, v in timing.items()), '']
+    loop = (f"the loop {result['run']['wall_time_s']:.2f} s; "
+            if 'wall_time_s' in result.get('run', {}) else '')
+    lines += [f'Timing: {loop}report: ' + ', '.join(
+        f"{k.removesuffix('_s').replace('_', ' ')} {v:.2f} s" for k, v in timing.items()), '']
     lines += ['## Messages per topic', '', '| topic | messages |', '|---|---|']
     lines += [f'| `{topic}` | {count} |' for topic, count in sorted(record.counts.items())]
     lines += ['', '## Parameters', '',

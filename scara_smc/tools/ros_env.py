@@ -87,6 +87,30 @@ def use_localhost_ros(environ: MutableMapping[str, str] = os.environ) -> Mutable
     return environ
 
 
+# Fast DDS's variables for an XML file of default profiles (2.x and 3.x)
+_PROFILES_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+_FAST_DDS_RMWS = ('rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
+DISCOVERY_PROFILE = 'fastdds_discovery.xml'
+
+
+def use_discovery_profile(environ: MutableMapping[str, str] = os.environ
+                          ) -> MutableMapping[str, str]:
+    """Point Fast DDS at the package's profile (config/fastdds_discovery.xml: 30 initial
+    discovery announcements instead of 5) unless the user chose profiles already (either
+    variable, or a DEFAULT_FASTRTPS_PROFILES.xml in the working directory) or another RMW.
+    Must happen before the process's first participant; children inherit it."""
+    from scara_smc.parameters import share_path
+    if (any(name in environ for name in _PROFILES_VARIABLES)
+            or environ.get('RMW_IMPLEMENTATION', _FAST_DDS_RMWS[0]) not in _FAST_DDS_RMWS
+            or Path('DEFAULT_FASTRTPS_PROFILES.xml').exists()):
+        return environ
+    try:
+        environ[_PROFILES_VARIABLES[0]] = str(share_path(DISCOVERY_PROFILE))
+    except FileNotFoundError:  # an install without it: Fast DDS's defaults
+        pass
+    return environ
+
+
 # --- Fast DDS shared memory left by killed processes -------------------------------------------
 SHM_FOLDER = Path('/dev/shm')
 # boost::interprocess writes the state of a managed segment in its first 32-bit word
