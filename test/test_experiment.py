@@ -94,6 +94,10 @@ def test_figures_and_report_are_written(default_run):
     assert 'chattering_free_smc.update_gain' in report
     assert report.splitlines()[0] == '# Experiment report: paper'  # the run's name
     assert 'Timing: the loop ' in report
+    # the claims table: one row per claim, each with its verdict (the default run holds them)
+    claims = json.loads((run_dir / 'metrics.json').read_text())['claims']
+    assert [c['holds'] for c in claims] == [True, True, True]
+    assert "## The paper's claims" in report and report.count('| holds |') == 3
     assert 'tracking error' in proc.stdout and 'outputs:' in proc.stdout
 
 

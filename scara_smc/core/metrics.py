@@ -9,6 +9,11 @@ Chattering shows as high-frequency ringing of the control signal. Two measures:
   (50 Hz by default, far above the 1 - cos reference whose content is below ~5 Hz). The
   signal's straight-line trend is removed and a Hann window applied before the FFT so the
   ends of the record do not leak power into high frequencies.
+
+The raw peak and variation are dominated by the encoder's quantisation ringing (one count
+is 41 urad; differenced over 1 ms it is a 0.04 rad/s velocity step). Beside them: the 99th
+percentile of |tau| and the total variation after a moving average over a few periods
+(DEFAULT_SMOOTHING_WINDOW), which a switching law still shows and ringing mostly does not.
 """
 from __future__ import annotations
 
@@ -18,6 +23,10 @@ import numpy as np
 
 # Hz: the 1 - cos references carry almost nothing above a few Hz; ringing lives above this.
 DEFAULT_HIGH_FREQUENCY_CUTOFF = 50.0
+# s: moving average of the torque before its smoothed total variation (5 periods of 1 ms)
+DEFAULT_SMOOTHING_WINDOW = 0.005
+# percentile of |tau| reported beside its peak
+TORQUE_PERCENTILE = 99.0
 
 
 @dataclass(frozen=True)
@@ -40,6 +49,17 @@ def tracking_metrics(error: np.ndarray) -> TrackingMetrics:
 def total_variation_rate(signal: np.ndarray, duration: float) -> np.ndarray:
     """sum |signal(k+1) - signal(k)| / duration, per column (units of signal per second)."""
     return np.abs(np.diff(signal, axis=0)).sum(axis=0) / duration
+
+
+def smoothed_variation_rate(signal: np.ndarray, period: float, duration: float,
+                            window: float = DEFAULT_SMOOTHING_WINDOW) -> np.ndarray:
+    """total_variation_rate of ``signal`` after a moving average over ``window`` s (at least
+    one sample), per column."""
+    width = max(1, round(window / period))
+    kernel = np.ones(width) / width
+    smoothed = np.stack([np.convolve(column, kernel, mode='valid')
+                         for column in np.atleast_2d(signal.T)], axis=1)
+    return total_variation_rate(smoothed, duration)
 
 
 def high_frequency_share(signal: np.ndarray, period: float, cutoff: float) -> np.ndarray:
@@ -67,6 +87,8 @@ class RunMetrics:
     torque_variation_rate: tuple[float, float]
     torque_high_frequency_share: tuple[float, float]
     high_frequency_cutoff: float
+    torque_percentile: tuple[float, float]
+    torque_smoothed_variation_rate: tuple[float, float]
     saturation_share: float | None = None
 
     def as_dict(self) -> dict:
@@ -80,6 +102,8 @@ class RunMetrics:
             'torque_power_share_above_cutoff': list(self.torque_high_frequency_share),
             'high_frequency_cutoff_Hz': self.high_frequency_cutoff,
             'torque_saturation_share': self.saturation_share,
+            f'p{TORQUE_PERCENTILE:g}_abs_torque_Nm': list(self.torque_percentile),
+            'torque_smoothed_variation_Nm_per_s': list(self.torque_smoothed_variation_rate),
         }
 
 
@@ -97,8 +121,15 @@ def run_metrics(t: np.ndarray, error: np.ndarray, force: np.ndarray, torque: np.
     duration = float(t[-1] - t[0])
     in_cruise = (t >= cruise[0]) & (t <= cruise[1])
     return RunMetrics(
-        tracking_metrics(error), tracking_metrics(error[in_cruise]),
-        tuple(np.abs(force).max(axis=0).tolist()), tuple(np.abs(torque).max(axis=0).tolist()),
-        tuple(total_variation_rate(torque, duration).tolist()),
-        tuple(high_frequency_share(torque, period, cutoff).tolist()), cutoff,
-        None if torque_limits is None else saturation_share(torque, torque_limits))
+        tracking=tracking_metrics(error), tracking_cruise=tracking_metrics(error[in_cruise]),
+        peak_force=tuple(np.abs(force).max(axis=0).tolist()),
+        peak_torque=tuple(np.abs(torque).max(axis=0).tolist()),
+        torque_variation_rate=tuple(total_variation_rate(torque, duration).tolist()),
+        torque_high_frequency_share=tuple(high_frequency_share(torque, period, cutoff).tolist()),
+        high_frequency_cutoff=cutoff,
+        torque_percentile=tuple(
+            np.percentile(np.abs(torque), TORQUE_PERCENTILE, axis=0).tolist()),
+        torque_smoothed_variation_rate=tuple(
+            smoothed_variation_rate(torque, period, duration).tolist()),
+        saturation_share=None if torque_limits is None else saturation_share(torque,
+                                                                             torque_limits))

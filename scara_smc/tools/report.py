@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from scara_smc import build, parameters
+from scara_smc import build, claims, parameters
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP
 from scara_smc.tools.bag_analysis import (
     ExperimentRecord,
@@ -177,6 +177,9 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
         '{:.1%}, {:.1%}'.format(*m['torque_total_variation_Nm_per_s'],
                                 m['high_frequency_cutoff_Hz'],
                                 *m['torque_power_share_above_cutoff']),
+        'beside the encoder\'s ringing: p99 |tau| {:.2f}, {:.2f} N m; smoothed torque '
+        'variation {:.0f}, {:.0f} N m/s'.format(*m['p99_abs_torque_Nm'],
+                                               *m['torque_smoothed_variation_Nm_per_s']),
     ]
 
 
@@ -225,6 +228,10 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
         started = time.perf_counter()
         frames = write_animation(record, values, out / ANIMATION, animation_speed)
         timing['animation_s'] = time.perf_counter() - started
+    started = time.perf_counter()
+    verdicts = claims.judge(result, values)
+    result['claims'] = [verdict.as_dict() for verdict in verdicts]
+    timing['claims_s'] = time.perf_counter() - started
     result['report_timing'] = timing
     (out / 'metrics.json').write_text(json.dumps(result, indent=2) + '\n')
     lines = [f'# Experiment report: {run_name(bag)}', '']
@@ -238,6 +245,10 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
                   'experiment as configured.', '']
         lines += [f'- {problem}' for problem in record.problems] + ['']
     lines += [f'- {line}' for line in summary_lines(result)]
+    lines += ['', "## The paper's claims", '', *claims.table_lines(verdicts), '',
+              'The references (sign_smc, the perturbed plants) are simulations with this '
+              "run's parameters; the bounds are the package's reading of the paper's words "
+              '(scara_smc/claims.py).']
     lines += ['', '## Figures', '']
     if frames:
         lines += [f'![The run, animated ({animation_speed:g}x real time, {frames} frames)]'

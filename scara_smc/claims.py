@@ -1,0 +1,115 @@
+"""The paper's claims, judged on one run against the bounds of config/claims.yaml.
+
+1. Smooth control (Sec. V: "the resulting control signals are smooth, unlike the
+   conventional sliding mode controllers"): the run's torque variation after a short moving
+   average (core.metrics.smoothed_variation_rate, summed over both joints) is at most
+   ``smooth_control.max_variation_ratio`` of that of the sign-function law (sign_smc, the
+   conventional law on the same sliding manifold), simulated with the run's parameters.
+2. Tracking (Sec. IV: "satisfactory for most trajectory control applications"): the true
+   tip's error |e| has RMS <= ``tracking.max_rms_error`` and max <= ``tracking.max_error``.
+3. Robustness (Sec. I: "the robustness properties of sliding mode systems", with the
+   nominal inertia Mn as the only model): the run's law and gains, simulated on a plant with
+   ``robustness.payload_mass`` at the tip and on one with ``robustness.friction_scale`` x the
+   Coulomb friction (the law is not told), keep max |e| <= ``robustness.max_error``.
+
+The references are simulations (scara_smc.simulate, ROS-free, about 0.1 s each), so a
+real-time run is compared with the lock-step model of the same parameters.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any, Mapping
+
+import yaml
+
+from scara_smc.parameters import share_path
+
+CLAIMS_FILE = 'claims.yaml'
+REFERENCE_LAW = 'sign_smc'
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One claim: what it says, what this run shows, the bound, and whether it holds."""
+
+    claim: str
+    evidence: str
+    bound: str
+    holds: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        return {'claim': self.claim, 'evidence': self.evidence, 'bound': self.bound,
+                'holds': self.holds}
+
+
+@lru_cache(maxsize=None)
+def bounds() -> dict[str, dict[str, float]]:
+    """config/claims.yaml."""
+    return yaml.safe_load(share_path(CLAIMS_FILE).read_text())
+
+
+def _with(values: Mapping[str, Mapping[str, Any]], node: str, **changes) -> dict:
+    copy = {name: dict(node_values) for name, node_values in values.items()}
+    copy[node].update(changes)
+    return copy
+
+
+def _simulated(values) -> dict[str, Any]:
+    from scara_smc.simulate import experiment_metrics, simulate
+    return experiment_metrics(simulate(values)).as_dict()
+
+
+def judge(run: Mapping[str, Any], values: Mapping[str, Mapping[str, Any]],
+          limits: Mapping[str, Mapping[str, float]] | None = None) -> list[Verdict]:
+    """The verdicts on the run whose metrics are ``run`` (RunMetrics.as_dict()) and whose
+    parameters are ``values`` (per node)."""
+    limits = limits or bounds()
+    law = values['controller']['control_law']
+    verdicts = []
+
+    smooth = limits['smooth_control']
+    reference = _simulated(_with(values, 'controller', control_law=REFERENCE_LAW))
+    ours = sum(run['torque_smoothed_variation_Nm_per_s'])
+    theirs = sum(reference['torque_smoothed_variation_Nm_per_s'])
+    ratio = ours / theirs if theirs > 0 else float('inf')
+    share = run['torque_power_share_above_cutoff']
+    reference_share = reference['torque_power_share_above_cutoff']
+    verdicts.append(Verdict(
+        f'smooth control: {law} against {REFERENCE_LAW} on the same manifold',
+        f'smoothed torque variation {ours:.0f} against {theirs:.0f} N m/s '
+        f'(ratio {ratio:.2f}); power above {run["high_frequency_cutoff_Hz"]:g} Hz '
+        f'{share[0]:.0%}/{share[1]:.0%} against {reference_share[0]:.0%}/'
+        f'{reference_share[1]:.0%}',
+        f'ratio <= {smooth["max_variation_ratio"]:g}', ratio <= smooth['max_variation_ratio']))
+
+    tracking = limits['tracking']
+    rms, worst = run['tracking_error_m']['rms'], run['tracking_error_m']['max']
+    verdicts.append(Verdict(
+        'tracking: satisfactory for most trajectory control applications',
+        f'tip error RMS {rms * 1e3:.2f} mm, max {worst * 1e3:.2f} mm',
+        f'RMS <= {tracking["max_rms_error"] * 1e3:g} mm, max <= '
+        f'{tracking["max_error"] * 1e3:g} mm',
+        rms <= tracking['max_rms_error'] and worst <= tracking['max_error']))
+
+    robust = limits['robustness']
+    plant = values['plant']
+    payload = _simulated(_with(values, 'plant', payload_mass=plant['payload_mass']
+                               + robust['payload_mass']))['tracking_error_m']['max']
+    friction = _simulated(_with(values, 'plant', friction_scale=plant['friction_scale']
+                                * robust['friction_scale']))['tracking_error_m']['max']
+    verdicts.append(Verdict(
+        'robustness: a plant the law is not told about (simulated)',
+        f'max tip error {payload * 1e3:.2f} mm with {robust["payload_mass"]:g} kg more payload, '
+        f'{friction * 1e3:.2f} mm with {robust["friction_scale"]:g}x the friction',
+        f'max <= {robust["max_error"] * 1e3:g} mm each',
+        payload <= robust['max_error'] and friction <= robust['max_error']))
+    return verdicts
+
+
+def table_lines(verdicts: list[Verdict]) -> list[str]:
+    """The verdicts as a Markdown table."""
+    lines = ['| claim | this run | bound (config/claims.yaml) | verdict |', '|---|---|---|---|']
+    lines += [f'| {v.claim} | {v.evidence} | {v.bound} | '
+              f'{"holds" if v.holds else "**does not hold**"} |' for v in verdicts]
+    return lines
