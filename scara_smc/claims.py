@@ -23,7 +23,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from scara_smc.parameters import share_path
+from scara_smc.install import share_path
 
 CLAIMS_FILE = 'claims.yaml'
 REFERENCE_LAW = 'sign_smc'

@@ -10,7 +10,6 @@ from __future__ import annotations
 import difflib
 import math
 import re
-import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -18,7 +17,8 @@ from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
-PACKAGE = 'scara_smc'
+from scara_smc.install import PACKAGE, share_path  # noqa: F401 (parameters.share_path)
+
 NODE_NAMES = ('plant', 'trajectory', 'controller')
 DEFAULT_PARAMETER_FILE = 'scara_smc.yaml'
 DEFINITIONS_FILE = 'parameter_definitions.yaml'
@@ -252,32 +252,6 @@ class ParameterDefinition:
             if problem:
                 return problem
         return None
-
-
-def share_path(filename: str) -> Path:
-    """Locate a file of the package's ``config/`` folder.
-
-    Looks in the ament index (a colcon or apt install), then in ``<prefix>/share`` of the
-    running Python (a pip install), then in the source checkout.
-    """
-    candidates = []
-    try:
-        from ament_index_python.packages import (  # noqa: PLC0415 (optional dependency)
-            PackageNotFoundError,
-            get_package_share_directory,
-        )
-        try:
-            candidates.append(Path(get_package_share_directory(PACKAGE)) / 'config')
-        except (PackageNotFoundError, OSError):  # not installed, or no AMENT_PREFIX_PATH
-            pass
-    except ImportError:
-        pass
-    candidates.append(Path(sys.prefix) / 'share' / PACKAGE / 'config')
-    candidates.append(Path(__file__).resolve().parent.parent / 'config')
-    for folder in candidates:
-        if (folder / filename).is_file():
-            return folder / filename
-    raise FileNotFoundError(f'{filename} not found in ' + ', '.join(map(str, candidates)))
 
 
 @lru_cache(maxsize=None)

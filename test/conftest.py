@@ -77,6 +77,16 @@ def no_real_time_thread_left_behind():
         pytest.fail(f'real-time threads left running after the test (killed): {left}')
 
 
+@pytest.fixture(autouse=True)
+def rclpy_shut_down_after_each_test():
+    """A test that failed between rclpy.init() and its own shutdown must not leave the
+    default context initialised: every later test's rclpy.init() would then fail."""
+    yield
+    rclpy = sys.modules.get('rclpy')
+    if rclpy is not None and rclpy.ok():
+        rclpy.try_shutdown()
+
+
 def pytest_addoption(parser):
     parser.addoption('--slow-host', type=float, default=float(os.environ.get(
                      'SCARA_SMC_SLOW_HOST', '1')), metavar='FACTOR',

@@ -4,13 +4,13 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from scara_smc.install import executable
 from scara_smc.nodes.observer import (
     ExperimentObserver,
     ObserverRunner,
@@ -19,7 +19,9 @@ from scara_smc.nodes.observer import (
     wait_until,
 )
 
-BIN = Path(sys.executable).parent
+# the package's executables, found as ROS finds them (a colcon install's lib/scara_smc, a
+# virtual environment's bin)
+BIN = executable('experiment').parent
 
 
 def children_of(pid: int) -> list[int]:

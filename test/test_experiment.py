@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_support import alive, children_of
+from graph_support import BIN, alive, children_of
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -24,7 +24,6 @@ from scara_smc.tools import experiment
 from scara_smc.tools.bag_analysis import read_record, record_parameters, task_forces
 from scara_smc.tools.ros_env import without_domain_id
 
-BIN = Path(sys.executable).parent
 # Each experiment claims a ROS domain of its own (as it does for users who set none).
 ENV = without_domain_id()
 PER_PERIOD = ['/clock', '/joint_states', '/plant/true_joint_states', '/setpoint/pose',

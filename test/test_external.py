@@ -4,14 +4,12 @@ import json
 import os
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from graph_support import BIN
 
 from scara_smc.tools.ros_env import without_domain_id
-
-BIN = Path(sys.executable).parent
 
 
 def _run_with_external_plant(tmp_path: Path, *plant_args: str):

@@ -1,18 +1,15 @@
 """Control laws side by side, plant-side scenarios, and the comparison command."""
 import csv
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_support import BIN
 
 from scara_smc import build, parameters
 from scara_smc.core import arm as model
 from scara_smc.simulate import experiment_metrics, simulate
 from scara_smc.tools import compare
-
-BIN = Path(sys.executable).parent
 
 # Each law's documented bound on the default line (RMS, max |e|, m), with a margin over what
 # it reaches (see the comparison table in the README).

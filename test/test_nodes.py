@@ -314,11 +314,14 @@ def test_colcon_build_installs_executables_that_start(tmp_path):
             / 'packages' / 'scara_smc').is_file()
     site = next((prefix / 'lib').glob('python3*/site-packages'))
     env = dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=f'{prefix}:{sys.prefix}')
-    code = ('from scara_smc import parameters; print(parameters.share_path("scara_smc.yaml"))')
+    code = ('from scara_smc import install; print(install.share_path("scara_smc.yaml")); '
+            'print(install.executable("experiment"))')
     where = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
                            text=True, timeout=60)
-    assert where.stdout.strip() == str(prefix / 'share' / 'scara_smc' / 'config'
-                                       / 'scara_smc.yaml')
+    # the installed workspace's files, not the checkout's or the virtual environment's
+    assert where.stdout.split() == [
+        str(prefix / 'share' / 'scara_smc' / 'config' / 'scara_smc.yaml'),
+        str(lib / 'experiment')], where.stdout + where.stderr
     proc = subprocess.Popen([str(lib / 'trajectory')], env=env, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     watcher = Node('install_watcher')

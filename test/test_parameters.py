@@ -1,6 +1,7 @@
 """Parameter definitions and the default parameter file agree; bad values are named."""
 import pytest
 import yaml
+from graph_support import BIN
 
 from scara_smc import parameters
 
@@ -106,12 +107,10 @@ TYPOS = {
 @pytest.mark.parametrize('case', sorted(TYPOS))
 def test_tools_refuse_bad_files_in_one_line(tmp_path, tool, case):
     import subprocess
-    import sys
-    from pathlib import Path
     text, named, hint = TYPOS[case]
     path = tmp_path / 'p.yaml'
     path.write_bytes(text if isinstance(text, bytes) else text.encode())
-    proc = subprocess.run([str(Path(sys.executable).parent / tool), '--params-file', str(path)],
+    proc = subprocess.run([str(BIN / tool), '--params-file', str(path)],
                           capture_output=True, text=True, timeout=60, cwd=tmp_path)
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
@@ -125,9 +124,7 @@ def test_tools_refuse_bad_files_in_one_line(tmp_path, tool, case):
 ])
 def test_a_bad_set_is_refused_in_one_line(tmp_path, argument, named, hint):
     import subprocess
-    import sys
-    from pathlib import Path
-    proc = subprocess.run([str(Path(sys.executable).parent / 'simulate'), '--set', argument],
+    proc = subprocess.run([str(BIN / 'simulate'), '--set', argument],
                           capture_output=True, text=True, timeout=60, cwd=tmp_path)
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert proc.returncode == 2, proc.stderr
@@ -136,11 +133,9 @@ def test_a_bad_set_is_refused_in_one_line(tmp_path, argument, named, hint):
 
 def test_an_unwritable_run_folder_is_one_line(tmp_path):
     import subprocess
-    import sys
-    from pathlib import Path
     (tmp_path / 'file').write_text('')
     from scara_smc.tools.ros_env import without_domain_id
-    proc = subprocess.run([str(Path(sys.executable).parent / 'experiment'), '--runs-dir',
+    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir',
                            str(tmp_path / 'file' / 'runs'), '--quiet'],
                           capture_output=True, text=True, timeout=60, env=without_domain_id())
     assert proc.returncode == 2 and 'cannot write the run folder' in proc.stderr

@@ -7,7 +7,6 @@ import os
 import random
 import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -15,6 +14,7 @@ import numpy as np
 import pytest
 import yaml
 from graph_support import (
+    BIN,
     GraphProcesses,
     commands_or_runaway,
     parameter_file,
@@ -26,7 +26,6 @@ from scara_smc import build, parameters, realtime
 from scara_smc.nodes.runtime import command_line_values
 from scara_smc.runaway import ProcessThreads
 
-BIN = Path(sys.executable).parent
 CAN_SET_FIFO = True
 try:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from graph_support import (
+    BIN,
     GraphProcesses,
     alive,
     children_of,
@@ -22,7 +23,6 @@ from scara_smc import build, parameters
 from scara_smc.tools import bag_analysis
 from scara_smc.tools.ros_env import without_domain_id
 
-BIN = Path(sys.executable).parent
 ENV = without_domain_id()
 
 # (override, parameter named in the error). Checked through the same definitions and

@@ -10,11 +10,11 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from graph_support import BIN
 
 from scara_smc.runaway import RealTimeMeter, RunawayBudget, ThreadSample
 from scara_smc.tools.ros_env import without_domain_id
 
-BIN = Path(sys.executable).parent
 try:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
     os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

@@ -2,11 +2,10 @@
 import csv
 import json
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_support import BIN
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -14,8 +13,6 @@ from hypothesis.extra.numpy import arrays
 from scara_smc import build, parameters
 from scara_smc.simulate import experiment_metrics, simulate
 from scara_smc.sweep import pareto_front, sweep, sweep_runs
-
-BIN = Path(sys.executable).parent
 
 
 @pytest.mark.parametrize('law', list(build.LAWS))

@@ -5,13 +5,12 @@ import re
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from graph_support import BIN
 
 from scara_smc.tools.ros_env import without_domain_id
 
-BIN = Path(sys.executable).parent
 ENV = without_domain_id()
 
 # well-formed commands from a node that is not the controller

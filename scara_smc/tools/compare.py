@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from scara_smc import build, parameters
+from scara_smc.install import executable
 from scara_smc.tools.cli import add_parameter_arguments
 from scara_smc.tools.ros_env import without_domain_id
 
@@ -55,7 +56,7 @@ def simulate_case(law: str, scenario: str, overrides: dict[str, Any], files) -> 
 def graph_case(law: str, scenario: str, overrides: dict[str, Any], files, runs: Path) -> Case:
     from scara_smc.tools.bag_analysis import read_record, record_metrics, tip_positions
     name = f'{law}-{scenario}'
-    command = [str(Path(sys.executable).parent / 'experiment'), '--composed', '--no-report',
+    command = [str(executable('experiment')), '--composed', '--no-report',
                '--quiet', '--runs-dir', str(runs), '--name', name]
     for path in files:
         command += ['--params-file', str(path)]

@@ -175,15 +175,11 @@ def node_command(executable: str, use_ros2: bool) -> list[str]:
     """How to start one of this package's executables."""
     if use_ros2:
         return ['ros2', 'run', 'scara_smc', executable]
-    beside = Path(sys.argv[0]).resolve().parent / executable
-    for candidate in (beside, Path(sys.executable).parent / executable):
-        if candidate.is_file() and os.access(candidate, os.X_OK):
-            return [str(candidate)]
-    found = shutil.which(executable)
-    if found is None:
-        raise ExperimentError(f'executable {executable!r} not found (install the package: '
-                              'scripts/bootstrap, or colcon build and source install/setup.bash)')
-    return [found]
+    from scara_smc.install import executable as installed
+    try:
+        return [str(installed(executable))]
+    except FileNotFoundError as error:
+        raise ExperimentError(str(error)) from None
 
 
 class Child:

@@ -99,7 +99,7 @@ def use_discovery_profile(environ: MutableMapping[str, str] = os.environ
     discovery announcements instead of 5) unless the user chose profiles already (either
     variable, or a DEFAULT_FASTRTPS_PROFILES.xml in the working directory) or another RMW.
     Must happen before the process's first participant; children inherit it."""
-    from scara_smc.parameters import share_path
+    from scara_smc.install import share_path
     if (any(name in environ for name in _PROFILES_VARIABLES)
             or environ.get('RMW_IMPLEMENTATION', _FAST_DDS_RMWS[0]) not in _FAST_DDS_RMWS
             or Path('DEFAULT_FASTRTPS_PROFILES.xml').exists()):
