@@ -99,19 +99,22 @@ graph_check_period:
   unit: s
   read_only: true
   validation:
-    gt<>: [0.0]
+    gt_eq<>: [0.01]
     lt_eq<>: [10.0]
   description: >-
     Wall-clock interval at which each node looks for unexpected publishers on its inputs.
+    At least 10 ms: a shorter one is a timer that keeps a (real-time) thread busy.
 diagnostics_period:
   type: double
   nodes: [plant, trajectory, controller]
   unit: s
   read_only: true
   validation:
-    gt<>: [0.0]
+    gt_eq<>: [0.01]
     lt_eq<>: [3600.0]
-  description: Wall-clock interval between loop statistics on /diagnostics.
+  description: >-
+    Wall-clock interval between loop statistics on /diagnostics. At least 10 ms: a shorter
+    one is a timer that keeps a (real-time) thread busy.
 evaluation_period_samples:
   type: int
   nodes: [plant, controller]
@@ -378,9 +381,11 @@ hold_publish_period:
   unit: s
   read_only: true
   validation:
-    gt<>: [0.0]
+    gt_eq<>: [0.01]
     lt_eq<>: [3600.0]
-  description: Wall-clock interval of the final joint state with after_run hold.
+  description: >-
+    Wall-clock interval of the final joint state with after_run hold. At least 10 ms: a
+    shorter one is a timer that keeps a (real-time) thread busy.
 start_settle_time:
   type: double
   nodes: [plant]

@@ -9,17 +9,23 @@ their own handling as their first step (they stop in order); until then, and in 
 that have none (``report``, ``sweep``...), a signal ends the process with one line on
 stderr and exit code 128 + the signal's number (130 for SIGINT, 143 for SIGTERM).
 
-Only the interpreter's own start (before the console script runs its first line, about
-10-30 ms) is outside this: Python's default handler applies there.
+Only what comes before the first line of this module is outside this: the interpreter's
+own start (10-30 ms) and, in a colcon install, the generated script's lookup of its entry
+point (about 0.1 s); Python's default handler applies there.
 
-This module imports nothing but the standard library's ``importlib``, ``signal`` and
-``sys``, so that it is in place within a few milliseconds.
+This module imports nothing but the standard library's ``importlib``, ``os``, ``signal``
+and ``sys``, so that it is in place within a few milliseconds.
 """
 import importlib
+import os
 import signal
 import sys
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# Set (to anything): the entry point returns 0 at once, before the tool's imports, so that
+# the time an executable takes to reach its handler can be measured (the console script
+# that colcon generates looks itself up through importlib.metadata first, about 0.1 s).
+PROBE_ENV = 'SCARA_SMC_ENTRY_PROBE'
 
 
 class Interrupted(KeyboardInterrupt):
@@ -40,6 +46,8 @@ def run(program: str, target: str) -> int:
     or 128 + the signal's number when a signal ended it (one line on stderr saying so)."""
     for signum in _SIGNALS:
         signal.signal(signum, _interrupted)
+    if PROBE_ENV in os.environ:
+        return 0
     started = False
     try:
         module_name, _, function = target.partition(':')

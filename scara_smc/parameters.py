@@ -341,6 +341,11 @@ def check_known(files: Iterable[str | Path] = (),
                                  f'{closest(node, SECTION_NODES)}')
         if not is_known(name):
             raise ParameterError(unknown_name(name, f' (--set {key})'))
+        if node and name not in definitions_for(node):
+            owners = ', '.join(definitions()[name].nodes)
+            raise ParameterError(f"--set {key}: {node} does not declare '{name}' (it belongs "
+                                 f'to {owners}: --set {name}=... reaches every node that '
+                                 'declares it)')
 
 
 def check_values(node: str, values: Mapping[str, Any]) -> None:

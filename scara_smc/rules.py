@@ -30,6 +30,9 @@ DURATIONS = ('path.ramp_up_duration', 'path.cruise_duration', 'path.ramp_down_du
              'path.hold_duration')
 # |sin q2| below which a configuration counts as singular (det J = L1 L2 sin q2).
 SINGULARITY_TOLERANCE = 1e-6
+# share of the period the plant may poll before a deadline: the rest is left for the
+# commands to arrive and for the other processes of the loop
+MAX_SPIN_SHARE_OF_PERIOD = 0.5
 
 
 @dataclass(frozen=True)
@@ -110,6 +113,14 @@ def nominal_configuration_regular(values: Values) -> str | None:
     return None
 
 
+def spin_within_the_period(values: Values) -> str | None:
+    limit = MAX_SPIN_SHARE_OF_PERIOD * values['period']
+    if values['deadline_spin_margin'] > limit:
+        return (f'longer than {MAX_SPIN_SHARE_OF_PERIOD:g} x period = {limit:g} s: the plant '
+                'would poll most of every period and leave no time for the commands')
+    return None
+
+
 RULES = (
     Rule('arm.p1', ARM, positive_definite_mass_matrix),
     Rule('arm.p1', ARM, link_masses_exist, nodes=('plant',)),
@@ -126,4 +137,5 @@ RULES = (
     Rule('lookahead_samples', ('lookahead_samples', 'setpoint_batch_samples'),
          _lookahead_reaches('setpoint_batch_samples', 'setpoints must reach the next batch')),
     Rule('nominal_configuration', ('nominal_configuration',), nominal_configuration_regular),
+    Rule('deadline_spin_margin', ('deadline_spin_margin', 'period'), spin_within_the_period),
 )

@@ -79,11 +79,14 @@ def no_real_time_thread_left_behind():
 
 @pytest.fixture(autouse=True)
 def rclpy_shut_down_after_each_test():
-    """A test that failed between rclpy.init() and its own shutdown must not leave the
-    default context initialised: every later test's rclpy.init() would then fail."""
+    """A test that failed between its own rclpy.init() and shutdown must not leave the
+    default context initialised: every later test's rclpy.init() would then fail. (A
+    context a module's fixture initialised before the test is left to that fixture.)"""
+    rclpy = sys.modules.get('rclpy')
+    initialised_before = rclpy is not None and rclpy.ok()
     yield
     rclpy = sys.modules.get('rclpy')
-    if rclpy is not None and rclpy.ok():
+    if not initialised_before and rclpy is not None and rclpy.ok():
         rclpy.try_shutdown()
 
 

@@ -36,4 +36,4 @@ def test_the_entry_module_imports_only_the_standard_library():
                 for node in ast.walk(ast.parse(Path(entry.__file__).read_text()))
                 if isinstance(node, (ast.Import, ast.ImportFrom))
                 for alias in node.names}
-    assert imported == {'importlib', 'signal', 'sys'}
+    assert imported == {'importlib', 'os', 'signal', 'sys'}

@@ -121,6 +121,10 @@ def test_tools_refuse_bad_files_in_one_line(tmp_path, tool, case):
     ('contoller:control_law=sign_smc', "'contoller'", 'controller'),
     ('chattering_free_smc.update_gian=[0.1,0.1]', 'update_gian', 'update_gain'),
     ('period=[0.001', 'not valid YAML', ''),
+    # a node-qualified name that node does not declare would be dropped: refused
+    ('trajectory:control_law=sign_smc', "trajectory does not declare 'control_law'",
+     'belongs to controller'),
+    ('plant:chattering_free_smc.update_gain=[9,9]', 'plant does not declare', 'controller'),
 ])
 def test_a_bad_set_is_refused_in_one_line(tmp_path, argument, named, hint):
     import subprocess
@@ -160,3 +164,15 @@ def test_definitions_speak_generate_parameter_librarys_validators_only():
     assert definition.validation == (('gt<>', (0.0,)), ('lt_eq<>', (0.1,)))
     assert definition.range() == (0.0, 0.1) and definition.read_only
     assert not parameters.definitions()['chattering_free_smc.update_gain'].read_only
+
+
+@pytest.mark.parametrize('name, value, named', [
+    ('deadline_spin_margin', 0.0009, 'longer than 0.5 x period'),
+    ('graph_check_period', 1e-6, 'below 0.01'),
+    ('diagnostics_period', 1e-9, 'below 0.01'),
+    ('hold_publish_period', 0.0, 'below 0.01'),
+])
+def test_timers_and_spins_that_would_keep_a_thread_busy_are_refused(name, value, named):
+    with pytest.raises(parameters.ParameterError, match=named) as error:
+        parameters.graph_values(overrides={name: value})
+    assert name in str(error.value)

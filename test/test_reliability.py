@@ -2,7 +2,6 @@
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -306,17 +305,18 @@ def test_a_run_that_cannot_fit_or_finish_is_refused_before_it_starts(tmp_path, s
         assert 'a bag of about' in lines[0] and time.monotonic() - started < 20
 
 
-def _interpreter_start() -> float:
-    """s until a bare interpreter of this venv has imported the package's entry module and
-    exited: before that Python's own SIGINT handling applies, not the package's."""
+def _time_to_entry(executable: str) -> float:
+    """s until ``executable`` has reached the package's entry point (scara_smc.entry): before
+    that the interpreter and the console script run (Python's own SIGINT handling)."""
+    from scara_smc.entry import PROBE_ENV
     started = time.monotonic()
-    subprocess.run([sys.executable, '-c', 'import scara_smc.entry'], check=True, env=ENV)
+    subprocess.run([str(BIN / executable)], check=True, env=dict(os.environ, **{PROBE_ENV: '1'}))
     return time.monotonic() - started
 
 
-def _skip_within_interpreter_start(delay: float) -> None:
-    if delay < (start := _interpreter_start()):
-        pytest.skip(f'the interpreter alone takes {start:.3f} s to start on this host')
+def _skip_before_the_entry(delay: float, executable: str) -> None:
+    if delay < (start := _time_to_entry(executable)):
+        pytest.skip(f'{executable} takes {start:.3f} s to reach its entry point on this host')
 
 
 CTRL_C_DELAYS = [0.05, 0.2, 0.5, 1.0, 2.0]
@@ -324,7 +324,7 @@ CTRL_C_DELAYS = [0.05, 0.2, 0.5, 1.0, 2.0]
 
 @pytest.mark.parametrize('delay', CTRL_C_DELAYS)
 def test_ctrl_c_at_any_time_of_the_start_is_one_line_and_leaves_nothing(tmp_path, delay):
-    _skip_within_interpreter_start(delay)
+    _skip_before_the_entry(delay, 'experiment')
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'r', '--no-report', '--quiet'], stderr=subprocess.PIPE, text=True,
                             env=ENV)
@@ -346,7 +346,7 @@ def test_ctrl_c_of_a_starting_node_or_recorder_is_at_most_one_line(tmp_path, exe
                                                                    delay):
     """While importing it is one line and 130; once the handling is installed, the node or
     recorder stops in order (0): never a traceback, nothing left running."""
-    _skip_within_interpreter_start(delay)
+    _skip_before_the_entry(delay, executable)
     arguments = ['-o', str(tmp_path / 'bag')] if executable == 'recorder' else []
     proc = subprocess.Popen([str(BIN / executable), *arguments], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)

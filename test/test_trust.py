@@ -20,7 +20,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from scara_smc.nodes.qos import stream_qos
 rclpy.init()
-node = Node('rogue_commander')
+node = Node(sys.argv[2] if len(sys.argv) > 2 else 'rogue_commander')
 pub = node.create_publisher(JointState, '/joint_commands', stream_qos(sys.argv[1]))
 print('ready', flush=True)
 while rclpy.ok():
@@ -29,8 +29,10 @@ while rclpy.ok():
 '''
 
 
+@pytest.mark.parametrize('rogue_name', ['rogue_commander', 'controller'])
 @pytest.mark.parametrize('time_mode', ['lock_step', 'real_time'])
-def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
+def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode, rogue_name):
+    """A foreign name, or the controller's own name taken by a second process."""
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'r', '--no-report', '--set', f'time_mode={time_mode}', '--set',
                              'path.hold_duration=20.0'], stderr=subprocess.PIPE, text=True,
@@ -41,7 +43,7 @@ def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
         domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
         while 't =' not in proc.stderr.read(80):  # the run is under way
             assert proc.poll() is None
-        rogue = subprocess.Popen([sys.executable, '-c', ROGUE, time_mode],
+        rogue = subprocess.Popen([sys.executable, '-c', ROGUE, time_mode, rogue_name],
                                  stdout=subprocess.PIPE, text=True,
                                  env=dict(os.environ, ROS_DOMAIN_ID=domain))
         started = time.monotonic()
@@ -57,7 +59,8 @@ def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
     assert proc.returncode == 1, rest
     if time_mode == 'real_time' and re.match(r'experiment: \w+: runaway', lines[-1]):
         return  # a host too slow for 1 ms: the loop was demoted before the rogue came
-    assert 'intruder' in lines[-1] and '/rogue_commander' in lines[-1], rest
+    named = '/rogue_commander' if rogue_name == 'rogue_commander' else '/controller (2 writers)'
+    assert 'intruder' in lines[-1] and named in lines[-1], rest
     assert '/joint_commands' in lines[-1] and 'Traceback' not in rest
     assert elapsed < 30  # long before the 20 s hold is over
 
@@ -118,12 +121,30 @@ def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_
     assert codes == dict.fromkeys(SEPARATE, 0), codes  # each stopped in order, none killed
 
 
-def test_a_domain_another_run_holds_is_refused(tmp_path):
+# the spellings rcl reads as the same domain (strtoul with base 0)
+SPELLINGS = [str, hex, lambda n: '0' + format(n, 'o'), lambda n: f' {n}', lambda n: f'+{n}']
+
+
+@pytest.mark.parametrize('spelling', SPELLINGS, ids=['decimal', 'hex', 'octal', 'space', 'plus'])
+def test_a_domain_another_run_holds_is_refused(tmp_path, spelling):
     from scara_smc.tools.ros_env import claim_domain_id
     held = claim_domain_id()  # held by this test session from here on
     proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--quiet'],
                           capture_output=True, text=True, timeout=60,
-                          env=dict(ENV, ROS_DOMAIN_ID=str(held)))
+                          env=dict(ENV, ROS_DOMAIN_ID=spelling(held)))
     assert proc.returncode == 2, proc.stderr
-    assert f'ROS_DOMAIN_ID={held} is in use' in proc.stderr
+    assert f'ROS_DOMAIN_ID={spelling(held)}' in proc.stderr and 'is in use' in proc.stderr
     assert not any(tmp_path.iterdir())  # nothing started, nothing written
+
+
+@pytest.mark.parametrize('text, domain', [
+    ('221', 221), (' 221', 221), ('+221', 221), ('0xDD', 221), ('0335', 221), ('00221', 145),
+    ('42abc', 42), ('', None), ('abc', ValueError), (' ', ValueError), ('0x', ValueError),
+    ('-3', ValueError)])
+def test_the_domain_id_is_read_as_rcl_reads_it(text, domain):
+    from scara_smc.tools.ros_env import rcl_domain_id
+    if domain is ValueError:
+        with pytest.raises(ValueError, match='ROS_DOMAIN_ID'):
+            rcl_domain_id(text)
+    else:
+        assert rcl_domain_id(text) == domain

@@ -250,6 +250,7 @@ class Progress:
     def __init__(self, total_samples: int, period: float, quiet: bool) -> None:
         from tqdm import tqdm
         self.period = period
+        self.total_samples = total_samples
         self.bar = tqdm(total=round((total_samples - 1) * period, 9), unit='s', disable=quiet,
                         file=sys.stderr, mininterval=PROGRESS_INTERVAL, leave=True,
                         bar_format='  t = {n:7.3f} / {total:.3f} s |{bar:20}| '
@@ -258,8 +259,9 @@ class Progress:
         self.show(0)
 
     def show(self, samples: int) -> None:
-        """``samples`` of the run are out."""
-        sim = max(samples - 1, 0) * self.period
+        """``samples`` of the run are out (more than the run has, from a second plant on
+        the domain, show as the end: the run's own checks name that publisher)."""
+        sim = max(min(samples, self.total_samples) - 1, 0) * self.period
         elapsed = time.monotonic() - self.started
         self.bar.set_description_str(f'{sim / elapsed:5.2f}x real time'
                                      if elapsed >= PROGRESS_RATE_AFTER else '  -   real time',
@@ -819,7 +821,7 @@ def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
         print(f'experiment: {note}', file=sys.stderr)
     try:
         lock_given_domain_id()
-    except DomainInUse as error:
+    except (DomainInUse, ValueError) as error:  # held by another run, or not a domain id
         raise Refused(str(error)) from None
     try:
         run_dir.mkdir(parents=True)
@@ -902,7 +904,13 @@ def _main(argv: list[str] | None) -> int:
         print(f'\nexperiment: {error}', file=sys.stderr)
         write_failure(run_dir, str(error))
         return 1
-    return _report(args, run_dir, facts, values)
+    try:
+        return _report(args, run_dir, facts, values)
+    except Interrupted as why:
+        print(f'\nexperiment: interrupted ({why}) while writing the report; the run and its '
+              f'bag are complete: report {run_dir / "bag"} -o {run_dir} writes it again',
+              file=sys.stderr)
+        return 130
 
 
 def write_failure(run_dir: Path, failure: str) -> None:

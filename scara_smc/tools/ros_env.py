@@ -33,19 +33,52 @@ def _lock(domain_id: int) -> IO | None:
     return lock
 
 
+def rcl_domain_id(text: str) -> int | None:
+    """The domain id rcl takes from ROS_DOMAIN_ID = ``text``: ``strtoul(text, &end, 0)``, as
+    rcl_get_default_domain_id reads it (leading white space and a '+' skipped, '0x' hex, a
+    leading '0' octal, anything after the number ignored unless the number is 0), so that
+    '221', ' 221', '+221', '0xDD' and '0335' are one domain and '00221' is 145. None for an
+    empty or unset value (rcl's default); ValueError where rcl fails ('abc', ' ') and for a
+    negative number (which strtoul wraps around to a domain no RMW accepts)."""
+    if not text:
+        return None
+    rest = text.lstrip(' \t\n\v\f\r')
+    sign = ''
+    if rest[:1] in '+-' and rest:
+        sign, rest = rest[0], rest[1:]
+    if rest[:2].lower() == '0x' and rest[2:3] and rest[2:3] in '0123456789abcdefABCDEF':
+        base, rest, digits = 16, rest[2:], '0123456789abcdefABCDEF'
+    elif rest.startswith('0'):
+        base, digits = 8, '01234567'
+    else:
+        base, digits = 10, '0123456789'
+    length = next((i for i, c in enumerate(rest) if c not in digits), len(rest))
+    if not length:  # nothing converted: strtoul's end is the whole text
+        raise ValueError(f'ROS_DOMAIN_ID={text!r} is not an integral number (rcl refuses it)')
+    number = int(rest[:length], base)
+    if number == 0 and rest[length:]:
+        raise ValueError(f'ROS_DOMAIN_ID={text!r} is not an integral number (rcl refuses it)')
+    if sign == '-' and number:
+        raise ValueError(f'ROS_DOMAIN_ID={text!r} is negative')
+    return number
+
+
 def lock_given_domain_id(environ: MutableMapping[str, str] = os.environ) -> None:
     """Hold the lock of a ROS_DOMAIN_ID set by the user, as claim_domain_id does for its own:
-    two experiments on one domain would drive each other's nodes. DomainInUse if another
-    run holds it."""
+    two experiments on one domain would drive each other's nodes. The domain is the one rcl
+    will use (rcl_domain_id: '0xDD' is 221). DomainInUse if another run holds it; ValueError
+    for a value rcl refuses."""
     value = environ.get('ROS_DOMAIN_ID', '')
-    if not value.isdigit() or int(value) in _held:
+    domain_id = rcl_domain_id(value)
+    if domain_id is None or domain_id in _held:
         return
-    lock = _lock(int(value))
+    lock = _lock(domain_id)
     if lock is None:
-        raise DomainInUse(f'ROS_DOMAIN_ID={value} is in use by another scara_smc run on this '
-                          'machine (an experiment or a test session): two graphs on one '
-                          'domain drive each other\'s nodes; unset it to get a free one')
-    _held[int(value)] = lock
+        spelled = '' if value == str(domain_id) else f' (domain {domain_id})'
+        raise DomainInUse(f'ROS_DOMAIN_ID={value}{spelled} is in use by another scara_smc run '
+                          'on this machine (an experiment or a test session): two graphs on '
+                          'one domain drive each other\'s nodes; unset it to get a free one')
+    _held[domain_id] = lock
 
 
 def claim_domain_id(start: int | None = None) -> int:
