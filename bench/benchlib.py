@@ -10,9 +10,10 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from scara_smc.install import executable  # noqa: E402
 from scara_smc.tools.ros_env import use_localhost_ros, without_domain_id  # noqa: E402
 
-BIN = Path(sys.executable).parent
+BIN = executable('experiment').parent
 use_localhost_ros(os.environ)
 
 

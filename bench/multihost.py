@@ -21,7 +21,10 @@ import tempfile
 import time
 from pathlib import Path
 
-BIN = Path(sys.executable).parent
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from scara_smc.install import executable  # noqa: E402
+
+BIN = executable('experiment').parent
 NAMESPACES = ('scara_plant_host', 'scara_graph_host')
 LINKS = ('veth_plant', 'veth_graph')
 ADDRESSES = ('10.231.0.1/24', '10.231.0.2/24')

@@ -54,11 +54,29 @@ def run(program: str, target: str) -> int:
         main = getattr(importlib.import_module(module_name), function)
         started = True
         return main()
-    except Interrupted as interrupted:
-        print(f'{program}: interrupted ({interrupted})'
-              + ('' if started else ' while starting; nothing was started'),
-              file=sys.stderr, flush=True)
-        return 128 + interrupted.signum
+    except Exception as error:
+        # rclpy's loader of its C extension (rpyutils) turns any exception raised while the
+        # extension initialises, a signal's too, into an ImportError: its cause says which
+        interrupted = _interruption(error)
+        if interrupted is None:
+            raise
+    except Interrupted as signalled:
+        interrupted = signalled
+    print(f'{program}: interrupted ({interrupted})'
+          + ('' if started else ' while starting; nothing was started'),
+          file=sys.stderr, flush=True)
+    return 128 + interrupted.signum
+
+
+def _interruption(error: BaseException) -> Interrupted | None:
+    """The Interrupted an exception was raised from (its __cause__ or __context__ chain)."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, Interrupted):
+            return error
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
+    return None
 
 
 # The tool each executable runs, 'module:function' (one console script of setup.py each).

@@ -2,7 +2,10 @@
 tool's main that exists."""
 import ast
 import importlib
+import signal
 from pathlib import Path
+
+import pytest
 
 import scara_smc.entry as entry
 
@@ -37,3 +40,27 @@ def test_the_entry_module_imports_only_the_standard_library():
                 if isinstance(node, (ast.Import, ast.ImportFrom))
                 for alias in node.names}
     assert imported == {'importlib', 'os', 'signal', 'sys'}
+
+
+def test_a_signal_turned_into_an_import_error_by_a_c_extension_loader_is_still_one_line(
+        tmp_path, monkeypatch, capsys):
+    """rclpy's loader (rpyutils.import_c_library) re-raises whatever its extension's import
+    raised as ImportError('initialization failed'), a signal's exception included."""
+    (tmp_path / 'loads_an_extension.py').write_text(
+        'from scara_smc.entry import Interrupted\n'
+        'try:\n'
+        '    raise Interrupted(2)\n'
+        'except Interrupted as error:\n'
+        "    raise ImportError('initialization failed') from error\n")
+    (tmp_path / 'fails_to_import.py').write_text("raise ImportError('no such thing')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        assert entry.run('tool', 'loads_an_extension:main') == 130
+        assert capsys.readouterr().err == ('tool: interrupted (SIGINT) while starting; '
+                                           'nothing was started\n')
+        with pytest.raises(ImportError, match='no such thing'):  # a real failure stays one
+            entry.run('tool', 'fails_to_import:main')
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
