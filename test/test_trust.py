@@ -29,6 +29,60 @@ while rclpy.ok():
 '''
 
 
+# a foreign node that says the run is over (latched, as the plant does), or that reports a
+# clean loop on /diagnostics
+FORGER = '''
+import sys, time, rclpy
+from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from std_msgs.msg import UInt64
+from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS
+rclpy.init()
+node = Node('forger')
+if sys.argv[1] == 'run_complete':
+    node.create_publisher(UInt64, '/plant/run_complete', LATCHED_QOS).publish(UInt64(data=2501))
+else:
+    pub = node.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
+print('ready', flush=True)
+while rclpy.ok():
+    if sys.argv[1] == 'diagnostics':
+        pub.publish(DiagnosticArray(status=[DiagnosticStatus(
+            name='plant: loop', message='running', values=[KeyValue(key='missed_periods',
+                                                                    value='0')])]))
+    rclpy.spin_once(node, timeout_sec=0.05)
+'''
+
+
+@pytest.mark.parametrize('forged', ['run_complete', 'diagnostics'])
+def test_a_forged_end_of_run_or_status_fails_the_run_naming_the_forger(tmp_path, forged):
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                             'f', '--no-report', '--set', 'time_mode=real_time', '--set',
+                             'path.hold_duration=20.0'], stderr=subprocess.PIPE, text=True,
+                            env=ENV)
+    forger = None
+    try:
+        first = proc.stderr.readline()
+        domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
+        while 't =' not in proc.stderr.read(80):  # the run is under way
+            assert proc.poll() is None
+        forger = subprocess.Popen([sys.executable, '-c', FORGER, forged],
+                                  stdout=subprocess.PIPE, text=True,
+                                  env=dict(os.environ, ROS_DOMAIN_ID=domain))
+        _, rest = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        if forger is not None:
+            forger.kill()
+            forger.wait()
+    lines = [line for line in rest.splitlines() if line.strip() and 't =' not in line]
+    assert proc.returncode == 1, rest  # never the forged "complete" (exit 0 after 0.3 s)
+    if re.match(r'experiment: \w+: runaway', lines[-1]):
+        return  # a host too slow for 1 ms: the loop was demoted before the forger came
+    assert 'intruder' in lines[-1] and '/forger' in lines[-1], rest
+    assert 'Traceback' not in rest
+
+
 @pytest.mark.parametrize('rogue_name', ['rogue_commander', 'controller'])
 @pytest.mark.parametrize('time_mode', ['lock_step', 'real_time'])
 def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode, rogue_name):

@@ -67,10 +67,17 @@ class InputGuard:
         return new
 
     def describe(self, intruders: dict[str, set[str]] | None = None) -> str:
-        """'/rogue publishes on /joint_commands (expected: /controller)'."""
-        return '; '.join(f"{', '.join(sorted(names))} publishes on {topic} (expected: "
+        """'/rogue publishes on /joint_commands (expected: /controller)', and for a node of
+        another name, which parameter names the graph's nodes (a node renamed with
+        ``-r __node:=NAME`` needs it on every node)."""
+        found = intruders or self.intruders
+        text = '; '.join(f"{', '.join(sorted(names))} publishes on {topic} (expected: "
                          f"{', '.join(sorted(self.expected[topic]))})"
-                         for topic, names in sorted((intruders or self.intruders).items()))
+                         for topic, names in sorted(found.items()))
+        if any(not name.endswith(' writers)') for names in found.values() for name in names):
+            text += ('; if that is the graph\'s own node under another name, set '
+                     'graph_nodes.<plant|trajectory|controller>:=NAME on every node')
+        return text
 
 
 class MatchGate:

@@ -144,19 +144,34 @@ class ExperimentObserver(Node):
         self._progress_pub = self.create_publisher(UInt64, f'~/{RECORDER_PROGRESS}',
                                                    PROGRESS_QOS)
         self._progress = UInt64()
-        # every per-period stream has one publisher, the node of the graph that owns it
-        self.guard = InputGuard(self, {
-            self._stream_subs[s.topic].topic_name: {'/' + s.publisher}
-            for s in streams if s.per_period and s.publisher})
         self.diagnostics: list[DiagnosticArray] = []
-        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
-                                 DIAGNOSTICS_QOS)
+        diagnostics = self.create_subscription(DiagnosticArray, DIAGNOSTICS,
+                                               self._on_diagnostics, DIAGNOSTICS_QOS)
         # the samples the plant published, once it says the run is over (None until then)
         self.run_complete: int | None = None
-        self.create_subscription(UInt64, of_node(plant_name, RUN_COMPLETE),
-                                 self._on_run_complete, LATCHED_QOS)
+        complete = self.create_subscription(UInt64, of_node(plant_name, RUN_COMPLETE),
+                                            self._on_run_complete, LATCHED_QOS)
+        self._run_complete_topic = complete.topic_name
+        # every per-period stream has one publisher, the node of the graph that owns it; the
+        # end of the run comes from the plant only, statuses from the graph's nodes only
+        graph_nodes = {'/' + s.publisher for s in streams if s.publisher} | {plant_name}
+        self.guard = InputGuard(self, {
+            **{self._stream_subs[s.topic].topic_name: {'/' + s.publisher}
+               for s in streams if s.per_period and s.publisher},
+            complete.topic_name: {plant_name}, diagnostics.topic_name: graph_nodes})
+        self._guard_lock = threading.Lock()
+
+    def check_guard(self) -> dict[str, set[str]]:
+        """InputGuard.check() (from any thread)."""
+        with self._guard_lock:
+            return self.guard.check()
 
     def _on_run_complete(self, msg: UInt64) -> None:
+        # taken only while the plant is its only writer: a latched message of another node
+        # would end the run early (the intruder is reported by intruders())
+        self.check_guard()
+        if self._run_complete_topic in self.guard.intruders:
+            return
         self.run_complete = msg.data
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -176,7 +191,7 @@ class ExperimentObserver(Node):
     def intruders(self) -> str:
         """'' or who publishes where they should not: seen in the graph by this observer,
         or reported on /diagnostics by a node of the graph."""
-        self.guard.check()
+        self.check_guard()
         reports = [self.guard.describe()] if self.guard.intruders else []
         for name in LOOP_STATUSES:
             seen = (self.latest_status(name) or {}).get('intruders')
