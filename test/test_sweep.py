@@ -133,3 +133,29 @@ def test_a_bad_variation_is_refused_in_one_line_naming_it(tmp_path, vary, named)
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and named in proc.stderr, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize('tool, arguments, named', [
+    ('sweep', ['--vary', 'payload_mass=0:1', '--samples', '0'], '--samples'),
+    ('sweep', ['--vary', 'payload_mass=0:1', '--samples', '-1'], '--samples'),
+    ('sweep', ['--vary', 'payload_mass=0:1', '--grid', '-3'], '--grid'),
+    ('sweep', ['--chunk-runs', '0'], '--chunk-runs'),
+    ('sweep', ['--workers', '0'], '--workers'),
+    ('sweep', ['--factors', 'nan,1'], 'finite and > 0'),
+    ('sweep', ['--factors', '0,1'], 'finite and > 0'),
+    ('sweep', ['--factors', '0.5:2:3000'], 'more than 1000000'),  # 2.7e10 runs: no allocation
+    ('sweep', ['--factors', '1000'], 'chattering_free_smc.sliding_slope'),
+    ('sweep', ['--vary', 'payload_mass=0:1', '--laws', ','], '--laws'),
+    ('compare', ['--laws', ','], '--laws'),
+    ('compare', ['--scenarios', ''], '--scenarios'),
+    ('experiment', ['--timeout', '-1'], '--timeout'),
+    ('experiment', ['--external-timeout', '-5'], '--external-timeout'),
+])
+def test_a_value_out_of_range_on_the_command_line_is_refused_naming_it(tmp_path, tool,
+                                                                       arguments, named):
+    proc = subprocess.run([str(BIN / tool), *arguments, *(['-o', str(tmp_path / 'o')]
+                                                          if tool != 'experiment' else [])],
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr, proc.stderr
+    assert named in proc.stderr.strip().splitlines()[-1], proc.stderr
+    assert not (tmp_path / 'o').exists() and not (tmp_path / 'runs').exists()

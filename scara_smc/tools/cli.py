@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+import math
+from typing import Any, Callable
 
 from scara_smc import parameters
 
@@ -29,3 +30,27 @@ def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
                         help='override one parameter for every node that declares it, or for '
                              'one node with NODE:NAME (value in YAML syntax, e.g. '
                              '--set chattering_free_smc.update_gain=[0.05,0.065])')
+
+
+def at_least(minimum: float, kind: Callable[[str], Any] = int) -> Callable[[str], Any]:
+    """An argparse type: a finite ``kind`` (int or float) >= ``minimum``, else an error
+    naming the value (argparse adds the option's name)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            what = 'an integer' if kind is int else 'a number'
+            raise argparse.ArgumentTypeError(f"'{text}' is not {what}") from None
+        if not math.isfinite(value) or value < minimum:
+            raise argparse.ArgumentTypeError(f"'{text}': must be >= {minimum:g}")
+        return value
+    parse.__name__ = f'{kind.__name__} >= {minimum:g}'
+    return parse
+
+
+def name_list(text: str) -> list[str]:
+    """An argparse type: a comma-separated list of at least one name."""
+    names = [name.strip() for name in text.split(',') if name.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError('an empty list: give at least one name')
+    return names

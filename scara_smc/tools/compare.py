@@ -23,7 +23,7 @@ import yaml
 
 from scara_smc import build, parameters
 from scara_smc.install import executable
-from scara_smc.tools.cli import add_parameter_arguments
+from scara_smc.tools.cli import add_parameter_arguments, name_list
 from scara_smc.tools.ros_env import without_domain_id
 
 SCENARIO_FILE = 'scenarios.yaml'
@@ -133,16 +133,15 @@ def main(argv: list[str] | None = None) -> int:
     all_scenarios = scenarios()
     parser = argparse.ArgumentParser(prog='compare', description=__doc__.split('\n\n')[0])
     add_parameter_arguments(parser)
-    parser.add_argument('--laws', default=','.join(build.LAWS),
+    parser.add_argument('--laws', type=name_list, default=list(build.LAWS),
                         help='comma-separated control laws (default: all)')
-    parser.add_argument('--scenarios', default=','.join(all_scenarios),
+    parser.add_argument('--scenarios', type=name_list, default=list(all_scenarios),
                         help='comma-separated scenarios of config/scenarios.yaml (default: all)')
     parser.add_argument('--simulate', action='store_true',
                         help='use the ROS-free simulator instead of the node graph')
     parser.add_argument('-o', '--output', type=Path, default=Path('runs/compare'))
     args = parser.parse_args(argv)
-    laws = [law for law in args.laws.split(',') if law]
-    chosen = [s for s in args.scenarios.split(',') if s]
+    laws, chosen = args.laws, args.scenarios
     unknown = [law for law in laws if law not in build.LAWS] + [
         s for s in chosen if s not in all_scenarios]
     if unknown:

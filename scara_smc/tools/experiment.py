@@ -43,7 +43,7 @@ from scara_smc.names import (
     TRAJECTORY_SETPOINTS,
     scheduling_status_name,
 )
-from scara_smc.tools.cli import add_parameter_arguments
+from scara_smc.tools.cli import add_parameter_arguments, at_least
 from scara_smc.tools.ros_env import (
     DomainInUse,
     lock_given_domain_id,
@@ -776,13 +776,13 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                         help='how to start nodes (auto: ros2 run when available)')
     parser.add_argument('--recorder', choices=['auto', 'builtin', 'ros2bag'], default='auto',
                         help='auto: ros2 bag record when ros2 is used, else the built-in one')
-    parser.add_argument('--timeout', type=float, default=600.0,
+    parser.add_argument('--timeout', type=at_least(0.001, float), default=600.0,
                         help='wall-clock limit of the run once started, s (default 600)')
     parser.add_argument('--external', type=_external_nodes, default=(), metavar='NODE[,NODE]',
                         help='nodes that run elsewhere (another host), started there with '
                              "the run's parameters.yaml; experiment starts the rest, waits "
                              'for them and checks their parameters')
-    parser.add_argument('--external-timeout', type=float, default=120.0,
+    parser.add_argument('--external-timeout', type=at_least(0.001, float), default=120.0,
                         help='s to wait for the external nodes (default 120)')
     parser.add_argument('--no-report', action='store_true', help='record only')
     parser.add_argument('--no-animation', action='store_true',

@@ -29,7 +29,7 @@ from scara_smc import build, parameters
 from scara_smc.distributed import DEFAULT_CHUNK_RUNS
 from scara_smc.robustness import QUANTILES, draw, parse_variation, quantiles, study
 from scara_smc.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
-from scara_smc.tools.cli import add_parameter_arguments
+from scara_smc.tools.cli import add_parameter_arguments, at_least, name_list
 
 # not swept unless asked for: the bound of the force, not a gain of the law's dynamics
 UNSWEPT_BY_DEFAULT = ('force_limit',)
@@ -53,12 +53,27 @@ def _columns(name: str, value) -> list[str]:
     return [f'{name}_{axis}' for axis in 'xy'] if np.ndim(value) else [name]
 
 
+# the largest grid a sweep takes (runs): beyond it the result tables alone outgrow memory
+# and a run takes hours here (about 300 runs/s)
+MAX_RUNS = 1_000_000
+
+
 def factors(text: str) -> np.ndarray:
-    """'0.3:3:10' (10 log-spaced from 0.3 to 3) or '0.5,1,2'."""
-    if ':' in text:
-        low, high, count = text.split(':')
-        return np.geomspace(float(low), float(high), int(count))
-    return np.array([float(x) for x in text.split(',')])
+    """'0.3:3:10' (10 log-spaced from 0.3 to 3) or '0.5,1,2': finite factors > 0."""
+    try:
+        if ':' in text:
+            low, high, count = text.split(':')
+            if not 1 <= int(count) <= MAX_RUNS:
+                raise argparse.ArgumentTypeError(f"'{text}': 1 to {MAX_RUNS} factors")
+            values = np.geomspace(float(low), float(high), int(count))
+        else:
+            values = np.array([float(x) for x in text.split(',')])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}': LOW:HIGH:COUNT or a comma list of "
+                                         'numbers') from None
+    if not (np.isfinite(values).all() and (values > 0).all()):
+        raise argparse.ArgumentTypeError(f"'{text}': every factor must be finite and > 0")
+    return values
 
 
 def _arguments(argv):
@@ -76,19 +91,19 @@ def _arguments(argv):
     study.add_argument('--vary', action='append', default=[], metavar='NAME=LOW:HIGH',
                        help='a plant-side parameter drawn per run (repeatable): '
                             + ', '.join(VARIABLE_PLANT_PARAMETERS))
-    study.add_argument('--samples', type=int, default=200,
+    study.add_argument('--samples', type=at_least(1), default=200,
                        help='plants drawn at random (default 200)')
-    study.add_argument('--grid', type=int, help='instead: this many points per parameter, '
+    study.add_argument('--grid', type=at_least(2), help='instead: this many points per parameter, '
                                                  'every combination')
     study.add_argument('--seed', type=int, default=0, help='of the random draws (default 0)')
-    study.add_argument('--laws', default=','.join(build.LAWS),
+    study.add_argument('--laws', type=name_list, default=list(build.LAWS),
                        help='comma list of laws (default: all)')
     cluster = parser.add_argument_group('on a Dask cluster (the distributed extra)')
     where = cluster.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=int, help='start a local cluster of N processes')
+    where.add_argument('--workers', type=at_least(1), help='start a local cluster of N processes')
     where.add_argument('--scheduler', metavar='ADDRESS',
                        help='use a running scheduler, e.g. tcp://127.0.0.1:8786')
-    cluster.add_argument('--chunk-runs', type=int, default=None,
+    cluster.add_argument('--chunk-runs', type=at_least(1), default=None,
                          help='runs per chunk on a cluster (default '
                               f'{DEFAULT_CHUNK_RUNS})')
     parser.add_argument('-o', '--output', type=Path, default=Path('runs/sweep'))
@@ -132,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         values = parameters.graph_values(args.params_file, overrides)
         if args.vary:
             variations = [parse_variation(text) for text in args.vary]
-            laws = [law.strip() for law in args.laws.split(',')]
+            laws = args.laws
             unknown = [law for law in laws if law not in build.LAWS]
             if unknown:
                 raise ValueError(f"--laws: {', '.join(unknown)} unknown; laws: "
@@ -140,6 +155,9 @@ def main(argv: list[str] | None = None) -> int:
         else:
             base = build.law_gains(values['controller'], args.law)
             names = swept_gains(base, args.gains)
+            problem = check_grid(args.law, base, names, args.factors)
+            if problem:
+                raise ValueError(problem)
         args.output.mkdir(parents=True, exist_ok=True)  # before the runs, not after them
         client = _client(args)
     except OSError as error:
@@ -172,6 +190,24 @@ def _runner(client, args):
         return None, None
     from scara_smc.distributed import chunk_runner
     return args.chunk_runs or DEFAULT_CHUNK_RUNS, chunk_runner(client)
+
+
+def check_grid(law: str, base, names, factors) -> str | None:
+    """What is wrong with the grid of ``factors`` over ``names``: too many runs, or a gain
+    its definition refuses (at the smallest or largest factor)."""
+    runs = len(factors) ** len(names) + 1
+    if runs > MAX_RUNS:
+        return (f'--factors: {len(factors)} factors over {len(names)} gains make {runs:.3g} '
+                f'runs, more than {MAX_RUNS} (about {MAX_RUNS / 300 / 3600:.0f} h here)')
+    for name in names:
+        definition = parameters.definitions()[f'{law}.{name}']
+        for factor in (factors.min(), factors.max()):
+            value = np.multiply(factor, getattr(base, name)).tolist()
+            try:
+                definition.check(value)
+            except parameters.ParameterError as error:
+                return f'--factors {factor:g} x {law}.{name}: {error}'
+    return None
 
 
 def _gain_grid(args, values, base, names, client) -> int:
