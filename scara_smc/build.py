@@ -20,7 +20,7 @@ from scara_smc.core.arm import (
 )
 from scara_smc.core.disturbance import DelayLine, TipDisturbance
 from scara_smc.core.dynamics import ArmState, PlantParameters
-from scara_smc.core.encoder import Encoder, JointEncoders
+from scara_smc.core.encoder import Encoder
 from scara_smc.core.laws import ControlLaw, Controller, LawModel, laws
 from scara_smc.core.trajectory import StraightLinePath, whole_periods
 from scara_smc.parameters import ParameterError
@@ -79,7 +79,7 @@ def sample_time(k: int, period: float) -> float:
 @dataclass(frozen=True)
 class ExperimentSetup:
     """The plant side of one run, built once from parameter values (experiment_setup):
-    what the plant node, the simulator and the sweep all run.
+    what the plant node, the simulator and the sweep all run (closed_loop.PlantSide).
 
     plant: the physical arm. initial_state: at rest at the initial pose. encoder: of both
     joints. disturbance: the tip force over time. measurement_delay_samples: how late the
@@ -94,10 +94,6 @@ class ExperimentSetup:
     path: StraightLinePath
     period: float
     samples: int
-
-    def joint_encoders(self) -> JointEncoders:
-        """Fresh encoders whose previous counts are those of the initial pose."""
-        return JointEncoders(self.encoder, self.period, self.initial_state.q)
 
     def delay_line(self) -> DelayLine:
         """A fresh delay line of the measurements."""

@@ -1,12 +1,9 @@
 """ROS-free closed-loop run of the experiment, built from the same core objects as the nodes.
 
-Timing at sample k (t_k = k T), exactly as the node graph runs in lock-step:
-
-1. the encoders are read at the true joint angles q(t_k) (quantised angles, backward-difference
-   velocities), and handed on ``measurement_delay_samples`` samples later (normally at once);
-2. the law computes F(k) and tau(k) from that reading and the setpoint x_d(t_k), x_d'(t_k);
-3. the plant holds saturate(tau(k)) and the tip force F_ext(t_k) over [t_k, t_k+1) and
-   integrates to q(t_k+1).
+Timing at sample k (t_k = k T), exactly as the node graph runs in lock-step: the plant's half
+of the loop is scara_smc.closed_loop.PlantSide (encoders read at q(t_k), the torque held and
+integrated over [t_k, t_k+1)), the plant node's too; in between, the law computes F(k) and
+tau(k) from the reading and the setpoint x_d(t_k), x_d'(t_k).
 
 There is no transport delay: the command computed from sample k acts from t_k on, as the DSP
 did (its computation took a small fraction of the 1 ms period).
@@ -19,7 +16,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from scara_smc import build
-from scara_smc.core import dynamics, metrics
+from scara_smc.closed_loop import PlantSide
+from scara_smc.core import metrics
 from scara_smc.core.arm import forward_kinematics
 
 
@@ -59,8 +57,7 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     scara_smc.parameters.graph_values() returns them.
     """
     setup = build.experiment_setup(values['plant'])
-    plant, state, count = setup.plant, setup.initial_state, setup.samples
-    encoders, delay = setup.joint_encoders(), setup.delay_line()
+    plant_side, count = PlantSide(setup), setup.samples
     law = build.controller(values['controller'])
 
     names = ('q', 'qd', 'q_measured', 'qd_measured', 'x', 'x_desired', 'v_desired',
@@ -68,22 +65,19 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     rows: dict[str, list] = {name: [] for name in names}
     t = [setup.sample_time(k) for k in range(count)]
     for k in range(count):
-        q_measured, qd_measured = delay.push(encoders.read(state.q))
+        state = plant_side.state
+        q_measured, qd_measured = plant_side.read()
         setpoint = setup.path.sample(t[k])
         out = law.update(q_measured, qd_measured, setpoint.position, setpoint.velocity)
         for name, value in (('q', state.q), ('qd', state.qd), ('q_measured', q_measured),
                             ('qd_measured', qd_measured),
-                            ('x', forward_kinematics(plant.arm, state.q)),
+                            ('x', forward_kinematics(setup.plant.arm, state.q)),
                             ('x_desired', setpoint.position), ('v_desired', setpoint.velocity),
                             ('measured_error', out.error), ('sliding', out.sliding),
                             ('force', out.force), ('torque', out.torque)):
             rows[name].append(value)
-        if k + 1 < count:
-            state, applied = dynamics.step(setup.disturbance.acting_on(plant, t[k]), state,
-                                           out.torque, setup.period)
-        else:
-            applied = (0.0, 0.0)
-        rows['applied_torque'].append(applied)
+        rows['applied_torque'].append(plant_side.advance(out.torque) if k + 1 < count
+                                      else (0.0, 0.0))
     arrays = {name: np.array(rows[name], dtype=float).reshape(count, 2) for name in names}
     return SimulationResult(t=np.array(t), error=arrays['x_desired'] - arrays['x'],
                             parameters={n: dict(v) for n, v in values.items()}, **arrays)

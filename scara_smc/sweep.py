@@ -1,8 +1,8 @@
 """Gain sweeps: many closed-loop runs of the experiment stepped together in numpy arrays.
 
 Every run shares the plant, path and encoder of the parameter values and has its own gains.
-The plant (dynamics.step_arrays), the encoder arithmetic and the law (its ``step``, with
-ARRAY arithmetic) are the code the one-run simulator runs on floats, applied element-wise, so
+The plant's half of the loop (closed_loop.PlantSide: encoders, amplifiers, dynamics) and the
+law (its ``step``) run with ARRAY arithmetic the code the one-run simulator runs on floats, so
 a run of the sweep is the run simulate() makes with those gains (up to the last bit of
 numpy's trigonometry). Every law of core.laws can be swept.
 """
@@ -14,10 +14,9 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from scara_smc import build
-from scara_smc.core import dynamics
+from scara_smc.closed_loop import PlantSide
 from scara_smc.core.arithmetic import ARRAY
 from scara_smc.core.arm import forward_kinematics_from_trig
-from scara_smc.core.encoder import backward_difference_velocity
 from scara_smc.core.laws import LawInputs
 
 # plant-side parameters a sweep may vary per run (robustness studies); pairs take one value
@@ -187,23 +186,14 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
     setup = build.experiment_setup(
         {**values['plant'], **plant_arrays(values['plant'], varied, runs)})
     plant, period, samples = setup.plant, setup.period, setup.samples
-    quantum, delay = setup.encoder.quantum, setup.delay_line()
-
-    start = setup.initial_state
-    q1, q2 = np.full(runs, start.q[0]), np.full(runs, start.q[1])
-    v1, v2 = np.zeros(runs), np.zeros(runs)
-    counts = (np.rint(q1 / quantum), np.rint(q2 / quantum))
+    plant_side = PlantSide(setup, runs)
     state = control.initial_state()
     previous_torque = None
     squared, worst, variation = np.zeros(runs), np.zeros(runs), np.zeros(runs)
     for k in range(samples):
         t = setup.sample_time(k)
-        new_counts = (np.rint(q1 / quantum), np.rint(q2 / quantum))  # Encoder.counts, arrays
-        reading = ((setup.encoder.angle(new_counts[0]), setup.encoder.angle(new_counts[1])),
-                   (backward_difference_velocity(new_counts[0], counts[0], quantum, period),
-                    backward_difference_velocity(new_counts[1], counts[1], quantum, period)))
-        counts = new_counts
-        (m1, m2), qd = delay.push(reading)
+        q1, q2 = plant_side.state.q
+        (m1, m2), qd = plant_side.read()
         setpoint = setup.path.sample(t)
         out, state = control.step(state, LawInputs(_trig(m1, m2), qd, setpoint.position,
                                                    setpoint.velocity, period), ARRAY)
@@ -217,9 +207,7 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
                           + np.abs(torque[1] - previous_torque[1]))
         previous_torque = torque
         if k + 1 < samples:
-            q1, q2, v1, v2, _, _ = dynamics.step_arrays(
-                setup.disturbance.acting_on(plant, t), q1, q2, v1, v2, torque[0], torque[1],
-                period)
+            plant_side.advance(torque)
         if progress is not None:
             progress(k + 1, samples)
     duration = (samples - 1) * period

@@ -51,9 +51,10 @@ def nodes():
 @given(joint_names=names, effort=numbers)
 def test_plant_rejects_unusable_joint_state_commands(nodes, joint_names, effort):
     plant, _ = nodes
-    state, rejected = plant._state, plant._stats['rejected_commands']
+    state, rejected = plant._plant_side.state, plant._stats['rejected_commands']
     plant._on_joint_state_command(JointState(name=joint_names, effort=effort))
-    assert plant._state == state  # nothing reaches the physics before the experiment starts
+    # nothing reaches the physics before the experiment starts
+    assert plant._plant_side.state == state
     assert plant._stats['rejected_commands'] == rejected + (not usable(joint_names, effort))
 
 

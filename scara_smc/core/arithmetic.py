@@ -39,6 +39,8 @@ class ScalarArithmetic:
         """x limited to [low, high]."""
         return min(max(x, low), high)
 
+    rint = staticmethod(round)  # nearest integer, halves to even (as numpy's rint)
+
 
 class ArrayArithmetic:
     """Element-wise numpy operations (many arms stepped together, one per array element)."""
@@ -51,6 +53,7 @@ class ArrayArithmetic:
     sign = staticmethod(np.sign)
     maximum = staticmethod(np.maximum)
     clip = staticmethod(np.clip)
+    rint = staticmethod(np.rint)
 
 
 SCALAR, ARRAY = ScalarArithmetic(), ArrayArithmetic()

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scara_smc.core.arithmetic import ARRAY, SCALAR
+from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import (
     ArmParameters,
     Vec2,
@@ -75,14 +75,6 @@ class ArmState:
 
     q: Vec2
     qd: Vec2
-
-
-def saturate(torque: Vec2, limits: Vec2) -> Vec2:
-    """Clamp each joint torque to [-limit, +limit] (amplifier saturation), N m."""
-    return (min(max(torque[0], -limits[0]), limits[0]),
-            min(max(torque[1], -limits[1]), limits[1]))
-
-
 
 
 def _free_torque(ops, plant: PlantParameters, tau1, tau2, q1, q2, qd1, qd2):
@@ -190,31 +182,19 @@ def _rk4(ops, plant, tau1, tau2, q1, q2, v1, v2, h):
     return new_q1, new_q2, new_v1, new_v2
 
 
-def rk4_substep(plant: PlantParameters, state: ArmState, tau: Vec2, h: float) -> ArmState:
-    """One RK4 sub-step of length h (s) with frozen friction modes and reversal clamping."""
-    q1, q2, v1, v2 = _rk4(SCALAR, plant, tau[0], tau[1], *state.q, *state.qd, h)
-    return ArmState((q1, q2), (v1, v2))
-
-
-def step(plant: PlantParameters, state: ArmState, torque_command: Vec2,
-         duration: float) -> tuple[ArmState, Vec2]:
+def step(plant: PlantParameters, state: ArmState, torque_command: Vec2, duration: float,
+         ops=SCALAR) -> tuple[ArmState, Vec2]:
     """Advance the arm by ``duration`` seconds under a held, saturated torque command.
 
     Returns the new state and the torque actually applied (the saturated command), N m.
+    ``ops``: SCALAR for one arm (floats), ARRAY for many stepped together (every angle,
+    velocity and torque an array with one element per arm).
     """
-    tau = saturate(torque_command, plant.torque_limits)
-    h = duration / plant.substeps
-    for _ in range(plant.substeps):
-        state = rk4_substep(plant, state, tau, h)
-    return state, tau
-
-
-def step_arrays(plant: PlantParameters, q1, q2, v1, v2, tau1, tau2, duration: float):
-    """step() for many arms at once: every argument but ``plant`` and ``duration`` is an array
-    with one element per arm. Returns (q1, q2, v1, v2, applied1, applied2)."""
     lim1, lim2 = plant.torque_limits
-    tau1, tau2 = np.clip(tau1, -lim1, lim1), np.clip(tau2, -lim2, lim2)
+    tau1 = ops.clip(torque_command[0], -lim1, lim1)
+    tau2 = ops.clip(torque_command[1], -lim2, lim2)
+    (q1, q2), (v1, v2) = state.q, state.qd
     h = duration / plant.substeps
     for _ in range(plant.substeps):
-        q1, q2, v1, v2 = _rk4(ARRAY, plant, tau1, tau2, q1, q2, v1, v2, h)
-    return q1, q2, v1, v2, tau1, tau2
+        q1, q2, v1, v2 = _rk4(ops, plant, tau1, tau2, q1, q2, v1, v2, h)
+    return ArmState((q1, q2), (v1, v2)), (tau1, tau2)

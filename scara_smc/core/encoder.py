@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2
 
 
@@ -30,9 +31,10 @@ class Encoder:
         """Angle of one count, 2 pi / N rad."""
         return 2.0 * math.pi / self.counts_per_revolution
 
-    def counts(self, angle: float) -> int:
-        """Count of the nearest encoder line to ``angle`` (rad); error within half a quantum."""
-        return round(angle / self.quantum)
+    def counts(self, angle: float, ops=SCALAR) -> int:
+        """Count of the nearest encoder line to ``angle`` (rad); error within half a quantum.
+        ``ops``: SCALAR for one angle, ARRAY for an array of them (core.arithmetic)."""
+        return ops.rint(angle / self.quantum)
 
     def angle(self, counts: int) -> float:
         """Angle of ``counts``, rad."""
@@ -54,13 +56,17 @@ class JointEncoders:
 
     ``read(q)`` returns the quantised angles and the backward-difference velocities. The
     previous counts start at the counts of the initial pose, so a resting arm reads zero
-    velocity at the first sample.
+    velocity at the first sample. ``ops``: SCALAR for one arm, ARRAY for many (angles and
+    counts_per_revolution as arrays, one element per arm).
     """
 
-    def __init__(self, encoder: Encoder, period: float, initial_angles: Vec2) -> None:
+    def __init__(self, encoder: Encoder, period: float, initial_angles: Vec2,
+                 ops=SCALAR) -> None:
         self.encoder = encoder
         self.period = period
-        self._previous = (encoder.counts(initial_angles[0]), encoder.counts(initial_angles[1]))
+        self._ops = ops
+        self._previous = (encoder.counts(initial_angles[0], ops),
+                          encoder.counts(initial_angles[1], ops))
 
     def read(self, angles: Vec2, elapsed: float | None = None) -> tuple[Vec2, Vec2]:
         """Sample the encoders at true joint angles ``angles`` (rad).
@@ -70,7 +76,7 @@ class JointEncoders:
         """
         enc, quantum = self.encoder, self.encoder.quantum
         interval = self.period if elapsed is None else elapsed
-        counts = (enc.counts(angles[0]), enc.counts(angles[1]))
+        counts = (enc.counts(angles[0], self._ops), enc.counts(angles[1], self._ops))
         velocity = tuple(backward_difference_velocity(n, p, quantum, interval)
                          for n, p in zip(counts, self._previous))
         self._previous = counts

@@ -45,7 +45,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build
-from scara_smc.core import dynamics
+from scara_smc.closed_loop import PlantSide
 from scara_smc.core.description import link_points
 from scara_smc.names import (
     CLOCK,
@@ -105,13 +105,11 @@ class PlantNode(Node):
         super().__init__(self.default_name, **kwargs)
         values = declare_node_parameters(self, 'plant')
         setup = build.experiment_setup(values)
-        self._plant, self._state = setup.plant, setup.initial_state
+        # the arm, its amplifiers and encoders, as simulate and the sweep run them
+        self._plant_side = PlantSide(setup)
         self._period = setup.period
         self._period_ns = period_ns(self._period)
         self._last_sample = setup.samples - 1
-        self._encoders = setup.joint_encoders()
-        self._disturbance = setup.disturbance
-        self._delay = setup.delay_line()
         self._joint_names = list(values['joint_names'])
         self._lock_step = values['time_mode'] == 'lock_step'
         self._timeout = values['lock_step_timeout']
@@ -167,7 +165,6 @@ class PlantNode(Node):
         self._intruded = False
         self.create_timer(values['graph_check_period'], self._check_inputs, clock=self._steady)
         self._sample = -1  # index of the last published sample; -1 before start
-        self._state_sample = 0  # index of the sample time self._state belongs to
         self._published = 0  # joint states published
         self._origin_ns = 0  # real_time: wall-clock stamp of sample 0, ns
         # real_time: the clock the runtime paces the process on, while the loop runs
@@ -175,7 +172,6 @@ class PlantNode(Node):
         self._diagnostics_due = False  # real_time: published in the next slack
         self._diagnostics_waited = False
         self._started = False
-        self._applied = (0.0, 0.0)
         self._held_command = (0.0, 0.0)
         self._awaiting_stamp: int | None = None
         self._published_at = 0.0
@@ -302,10 +298,11 @@ class PlantNode(Node):
                 self._clock_pub.publish(Clock(clock=stamp))
         else:
             stamp = to_time(self._origin_ns + index * self._period_ns)
-        q_measured, qd_measured = self._delay.push(self._encoders.read(self._state.q, elapsed))
+        side = self._plant_side
+        q_measured, qd_measured = side.read(elapsed)
         msg = self._state_msg
         msg.header.stamp = stamp
-        msg.position, msg.velocity, msg.effort = q_measured, qd_measured, self._applied
+        msg.position, msg.velocity, msg.effort = q_measured, qd_measured, side.applied
         self._awaiting_stamp = to_ns(stamp)
         self._out_of_step = (0, None)
         self._published_at = time.monotonic()
@@ -316,16 +313,13 @@ class PlantNode(Node):
         if self._published % self._evaluation_every == 0:
             true = self._true_msg
             true.header.stamp = stamp
-            true.position, true.velocity, true.effort = self._state.q, self._state.qd, self._applied
+            true.position, true.velocity, true.effort = side.state.q, side.state.qd, side.applied
             self._true_pub.publish(true)
         self._published += 1
 
     def _advance(self, torque) -> None:
         """Integrate one period from the sample time of the state, under ``torque`` held."""
-        plant = self._disturbance.acting_on(self._plant, self._state_sample * self._period)
-        self._state, self._applied = dynamics.step(plant, self._state, torque, self._period)
-        self._state_sample += 1
-        if self._applied != tuple(torque):
+        if self._plant_side.advance(torque) != tuple(torque):
             self._stats['saturated_samples'] += 1
 
     def _finish(self) -> None:
@@ -425,7 +419,7 @@ class PlantNode(Node):
         self._awaiting_stamp = None  # one answer per sample
         self._latencies.record((time.monotonic() - self._published_at) * 1e6)
         self._stats['answered_in_time'] += 1
-        if self._state_sample == self._sample:  # the next state, ready for the deadline
+        if self._plant_side.sample == self._sample:  # the next state, ready for the deadline
             self._advance(torque)
         if self._diagnostics_due:  # the slack of this period
             self._publish_diagnostics()
@@ -516,7 +510,7 @@ class PlantNode(Node):
                          '(command_timeout_periods): safe torque off')
         if self._torque_off:
             self._stats['torque_off_periods'] += 1
-        while self._state_sample < index:  # not integrated on the command's arrival
+        while self._plant_side.sample < index:  # not integrated on the command's arrival
             self._advance(self._held_command)
         self._publish_sample(index)
         self._intervals.record((now_ns - self._last_publish_ns) * 1e-3)
