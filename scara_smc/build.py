@@ -149,8 +149,8 @@ def law_gains(values: Values, law: str | None = None):
     """Gains of ``law`` (default: the selected ``control_law``) from ``<law>.*``."""
     law = law or values['control_law']
     if law not in LAWS:
-        raise ParameterError(f"parameter 'control_law' = {law!r}: unknown; allowed: "
-                             + ', '.join(LAWS))
+        raise ParameterError(f"parameter 'control_law' = {parameters.shown(law)}: unknown; "
+                             'allowed: ' + ', '.join(LAWS))
     gains_type = LAWS[law].Gains
     return gains_type(**{f.name: _gain(values[f'{law}.{f.name}']) for f in fields(gains_type)})
 
@@ -189,7 +189,8 @@ def scheduling_request(values: Values, node: str) -> SchedulingRequest:
         cpus = auto_cpus(node) if text == 'auto' and real_time else (
             () if text == 'auto' else parse_cpu_list(text))
     except ValueError as error:
-        raise ParameterError(f"parameter 'scheduling.cpus' = {text!r}: {error}") from None
+        raise ParameterError(f"parameter 'scheduling.cpus' = {parameters.shown(text)}: "
+                             f'{error}') from None
     idle = values['scheduling.cpu_idle']
     request = SchedulingRequest(
         policy=policy, priority=values['scheduling.priority'], cpus=cpus,
@@ -201,7 +202,8 @@ def scheduling_request(values: Values, node: str) -> SchedulingRequest:
         check_request(request)
     except RequestError as error:
         name = f'scheduling.{error.field}'
-        raise ParameterError(f"parameter '{name}' = {values[name]!r}: {error}") from None
+        raise ParameterError(f"parameter '{name}' = {parameters.shown(values[name])}: "
+                             f'{error}') from None
     return request
 
 

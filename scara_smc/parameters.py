@@ -7,9 +7,11 @@ the ROS-free simulator reads the same files, so both see the same values and the
 """
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 import re
+import stat
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -27,8 +29,25 @@ _SCALAR_TYPES = {'double': float, 'int': int, 'bool': bool, 'string': str}
 _ARRAY_TYPES = {'double_array': float, 'string_array': str, 'int_array': int}
 
 
+# the longest message a ParameterError keeps (a 5 MB value would otherwise be its message)
+MAX_MESSAGE_CHARS = 600
+
+
+def shown(value: Any, limit: int = 80) -> str:
+    """repr(value) for a message, cut to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else f'{text[:limit]}... ({len(text)} characters)'
+
+
 class ParameterError(ValueError):
-    """A parameter value is not allowed; the message names the parameter and the rule."""
+    """A parameter value is not allowed; the message names the parameter and the rule (cut
+    to MAX_MESSAGE_CHARS: one line, whatever the value)."""
+
+    def __init__(self, message: str) -> None:
+        message = ' '.join(str(message).split('\n'))
+        if len(message) > MAX_MESSAGE_CHARS:
+            message = message[:MAX_MESSAGE_CHARS] + f'... ({len(message)} characters)'
+        super().__init__(message)
 
 
 # Parameters every rclpy node has; a file may set them for any node.
@@ -50,8 +69,33 @@ _DOUBLE = re.compile(r'[-+]?(([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?|inf|in
 _PLAIN = 'tag:scara_smc,2026:rcl-plain'
 
 
+# Bounds of what a parameter file may be, checked before and while it is parsed: a 1 MiB
+# file is about 30000 parameters; deeper nesting than this is no parameter file; aliases are
+# refused (an alias bomb of a few hundred bytes expands to gigabytes).
+MAX_PARAMETER_FILE_BYTES = 1 << 20
+MAX_YAML_DEPTH = 32
+# rcl stores integers as int64
+INT64 = (-(1 << 63), (1 << 63) - 1)
+
+
 class RclLoader(yaml.SafeLoader):
-    """A YAML loader that types plain scalars as rcl does (see above)."""
+    """A YAML loader that types plain scalars as rcl does (see above), with no aliases and
+    at most MAX_YAML_DEPTH levels of nesting."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(None, None, 'YAML aliases (*name) are not '
+                                              'taken in parameter files', event.start_mark)
+        self._depth = getattr(self, '_depth', 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None, None, f'nested deeper than {MAX_YAML_DEPTH} levels',
+                    self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 RclLoader.yaml_implicit_resolvers = {}
@@ -65,6 +109,10 @@ def _rcl_scalar(loader: RclLoader, node: yaml.ScalarNode) -> Any:
     if text in _RCL_FALSE:
         return False
     if _INTEGER.fullmatch(text):
+        if len(text) > 20 or not INT64[0] <= int(text) <= INT64[1]:
+            raise yaml.constructor.ConstructorError(
+                None, None, f'integer {text[:30]}{"..." if len(text) > 30 else ""} is beyond '
+                '64 bits', node.start_mark)
         return int(text)
     if _DOUBLE.fullmatch(text):
         return float(text)
@@ -131,7 +179,7 @@ _SCALAR_VALIDATORS: dict[str, tuple[Callable[..., str | None], Callable[..., str
     'bounds<>': (lambda v, lo, hi: None if lo <= v <= hi else
                  f'{v} is {"below " + _number(lo) if v < lo else "above " + _number(hi)}',
                  lambda lo, hi: f'>= {_number(lo)} and <= {_number(hi)}'),
-    'one_of<>': (lambda v, choices: None if v in choices else f'{v!r} is not a known choice',
+    'one_of<>': (lambda v, choices: None if v in choices else f'{shown(v)} is not a known choice',
                  lambda choices: 'one of ' + ', '.join(str(c) for c in choices)),
 }
 # array validators apply a scalar one to every element (or look at the length)
@@ -222,7 +270,7 @@ class ParameterDefinition:
         problem = self._problem(value)
         if problem:
             raise ParameterError(
-                f"parameter '{self.name}' = {value!r}: {problem}; allowed: {self.allowed()}")
+                f"parameter '{self.name}' = {shown(value)}: {problem}; allowed: {self.allowed()}")
 
     def _problem(self, value: Any) -> str | None:
         if self.is_array:
@@ -298,9 +346,25 @@ def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     Read as rcl reads it (RclLoader); anything that is not a parameter file (missing, a
     folder, binary, broken YAML, not a mapping of sections) is a one-line ParameterError."""
     try:
-        text = Path(path).read_text()
-    except IsADirectoryError:
-        raise ParameterError(f'{path}: a folder, not a parameter file') from None
+        info = Path(path).stat()
+    except OSError as error:
+        raise ParameterError(f'{path}: {error.strerror}') from None
+    if stat.S_ISDIR(info.st_mode):
+        raise ParameterError(f'{path}: a folder, not a parameter file')
+    if not stat.S_ISREG(info.st_mode):  # a FIFO would block, /dev/zero never end
+        raise ParameterError(f'{path}: not a regular file')
+    if info.st_size > MAX_PARAMETER_FILE_BYTES:
+        raise ParameterError(f'{path}: {info.st_size} bytes; a parameter file may have at '
+                             f'most {MAX_PARAMETER_FILE_BYTES}')
+    return copy.deepcopy(_parameter_file(str(path), info.st_mtime_ns, info.st_size))
+
+
+@lru_cache(maxsize=64)
+def _parameter_file(path: str, mtime_ns: int, size: int) -> dict[str, dict[str, Any]]:
+    """read_parameter_file's parse, once per version of a file (callers get copies)."""
+    try:
+        with open(path, 'rb') as stream:
+            text = stream.read(MAX_PARAMETER_FILE_BYTES + 1).decode()
     except UnicodeDecodeError:
         raise ParameterError(f'{path}: not a text file') from None
     except OSError as error:
@@ -362,7 +426,7 @@ def check_values(node: str, values: Mapping[str, Any]) -> None:
             problem = rule.check(values)
             if problem:
                 raise ParameterError(
-                    f"parameter '{rule.parameter}' = {values[rule.parameter]!r}: {problem}")
+                    f"parameter '{rule.parameter}' = {shown(values[rule.parameter])}: {problem}")
 
 
 def node_values(node: str, files: Iterable[str | Path] = (),

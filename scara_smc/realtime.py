@@ -102,13 +102,22 @@ class SchedulingOutcome:
                 'idle_poll': self.idle_poll, 'refused': '; '.join(self.refused)}
 
 
+# the largest CPU number a list may name (the kernel's CONFIG_NR_CPUS is at most 8192):
+# a range is checked against it before it is expanded
+MAX_CPU = 8191
+
+
 def parse_cpu_list(text: str) -> tuple[int, ...]:
-    """CPUs in the Linux list format ('0', '0,1', '0-3,6'); '' for none. ValueError if bad."""
+    """CPUs in the Linux list format ('0', '0,1', '0-3,6'); '' for none. ValueError if bad
+    (a CPU above MAX_CPU too, before anything is expanded)."""
     cpus: set[int] = set()
     for part in filter(None, (p.strip() for p in text.split(','))):
         low, sep, high = part.partition('-')
-        if not low.isdigit() or (sep and not high.isdigit()):
-            raise ValueError(f"'{part}' is not a CPU number or range (e.g. 0 or 0-1)")
+        if not (low.isascii() and low.isdigit()) or (
+                sep and not (high.isascii() and high.isdigit())):
+            raise ValueError(f"'{part[:40]}' is not a CPU number or range (e.g. 0 or 0-1)")
+        if len(low) > 5 or len(high) > 5 or max(int(low), int(high or 0)) > MAX_CPU:
+            raise ValueError(f"'{part[:40]}': CPU numbers go up to {MAX_CPU}")
         first, last = int(low), int(high) if sep else int(low)
         if last < first:
             raise ValueError(f"range '{part}' runs backwards")

@@ -99,7 +99,19 @@ TYPOS = {
     'syntax': ('/**:\n  ros__parameters:\n    period: [0.001\n', 'not valid YAML', 'line'),
     'binary': (b'\x00\xff\xfe\x00', 'not a text file', ''),
     'top level': ('- 1\n- 2\n', 'not a parameter file', 'list'),
-    'alias': ('/**:\n  ros__parameters:\n    joint_names: &x [*x]\n', "'joint_names'", ''),
+    'alias': ('/**:\n  ros__parameters:\n    joint_names: &x [*x]\n', 'YAML aliases', 'line 3'),
+    # short inputs that used to exhaust a process: an alias bomb, a 5000-digit integer, deep
+    # nesting, a 300 kB string (its message is cut), more than the size limit
+    'alias bomb': ('/**:\n  ros__parameters:\n    a: &a [x, x, x, x, x, x, x, x, x]\n'
+                   '    b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\n', 'YAML aliases', ''),
+    'big integer': ('/**:\n  ros__parameters:\n    period: ' + '9' * 5000 + '\n',
+                    'beyond 64 bits', 'line 3'),
+    'deep': ('/**:\n  ros__parameters:\n    period: ' + '[' * 100 + ']' * 100 + '\n',
+             'nested deeper than', ''),
+    'long string': ("/**:\n  ros__parameters:\n    tip_disturbance_profile: '" + 'x' * 300_000
+                    + "'\n",
+                    "'tip_disturbance_profile'", 'characters)'),
+    'too large': ('# ' + 'x' * (1 << 20) + '\n', 'a parameter file may have at most', ''),
 }
 
 
@@ -113,8 +125,28 @@ def test_tools_refuse_bad_files_in_one_line(tmp_path, tool, case):
     proc = subprocess.run([str(BIN / tool), '--params-file', str(path)],
                           capture_output=True, text=True, timeout=60, cwd=tmp_path)
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr[:2000]
     assert named in lines[0] and hint in lines[0] and 'Traceback' not in proc.stderr
+    assert len(lines[0]) < 1000  # one readable line, whatever the input
+
+
+@pytest.mark.parametrize('special', ['fifo', '/dev/zero'])
+def test_a_file_that_is_not_a_regular_file_is_refused_without_reading_it(tmp_path, special):
+    import os
+    import subprocess
+    path = tmp_path / 'fifo' if special == 'fifo' else special
+    if special == 'fifo':
+        os.mkfifo(path)  # opening it would block for ever, /dev/zero never ends
+    proc = subprocess.run([str(BIN / 'simulate'), '--params-file', str(path)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and proc.stderr.strip() == f'simulate: {path}: not a regular file'
+
+
+def test_a_cpu_range_beyond_any_machine_is_refused_before_it_is_expanded():
+    from scara_smc.realtime import parse_cpu_list
+    with pytest.raises(ValueError, match='CPU numbers go up to'):
+        parse_cpu_list('0-99999999999')
+    assert parse_cpu_list('0-1,3') == (0, 1, 3)
 
 
 @pytest.mark.parametrize('argument, named, hint', [
