@@ -1,4 +1,5 @@
-"""Sweep runs per second: in this process against 1 and 2 local Dask workers, in one run.
+"""Sweep runs per second: in this process against 1 and 2 local Dask workers, in one run;
+with --scaling, runs per second in this process against the number of runs.
 
 The same 4000 gain sets of the paper's law (update_gain times 0.5..2); the cluster splits
 them into chunks of --chunk-runs and steps each chunk in numpy arrays on a worker. Cluster
@@ -22,8 +23,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--runs', type=int, default=4000)
     parser.add_argument('--chunk-runs', type=int, default=2000)
+    parser.add_argument('--scaling', metavar='N,N,...', nargs='?', const='100,1000,10000',
+                        help='runs/s in this process for each number of runs (default '
+                             '100,1000,10000), then exit')
     args = parser.parse_args()
     values = parameters.graph_values()
+    if args.scaling:
+        scaling(values, [int(n) for n in args.scaling.split(',')])
+        return
     base = np.array(values['controller']['chattering_free_smc.update_gain'])
     gains = {'update_gain': np.linspace(0.5, 2.0, args.runs)[:, None] * base}
     print(f'machine: {platform.processor() or platform.machine()}, {args.runs} runs of the '
@@ -48,6 +55,24 @@ def main() -> None:
         print(f'{workers} Dask worker(s):  {elapsed:6.1f} s = {args.runs / elapsed:6.1f} runs/s '
               f'({here / elapsed:.2f}x in-process; cluster start {startup:.1f} s; results '
               f"{'identical' if same else 'DIFFER'})")
+
+
+def scaling(values, counts: list[int]) -> None:
+    """Runs per second of one in-process sweep of each size: the per-sample Python is paid
+    once per sweep, the array work once per run."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from benchlib import core_speed
+    print(core_speed())
+    base = np.array(values['controller']['chattering_free_smc.update_gain'])
+    for runs in counts:
+        gains = {'update_gain': np.linspace(0.5, 2.0, runs)[:, None] * base}
+        started = time.perf_counter()
+        sweep(values, 'chattering_free_smc', gains)
+        elapsed = time.perf_counter() - started
+        print(f'{runs:7d} runs: {elapsed:7.1f} s = {runs / elapsed:7.0f} runs/s')
+    print(core_speed())
 
 
 if __name__ == '__main__':

@@ -26,6 +26,7 @@ from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
+from scara_smc.nodes.runtime import SUPERVISOR_ENV  # noqa: E402
 from scara_smc.runaway import real_time_threads  # noqa: E402
 
 # Every process this session starts carries this mark in its environment, whatever domain id
@@ -33,6 +34,10 @@ from scara_smc.runaway import real_time_threads  # noqa: E402
 # runaway left behind, and fails that test.
 SESSION_MARK = 'SCARA_SMC_TEST_SESSION'
 os.environ[SESSION_MARK] = str(os.getpid())
+# ... and every node it starts stops by itself once this process is gone (as under
+# experiment): a session that dies leaves no node behind on a domain id that the next
+# session may claim.
+os.environ.setdefault(SUPERVISOR_ENV, str(os.getpid()))
 _MARK = f'{SESSION_MARK}={os.getpid()}'.encode()
 # a test's processes may take this long to end after it (nodes flush for up to 10 s)
 _LEFT_BEHIND_GRACE_S = 20.0
@@ -75,6 +80,16 @@ def no_real_time_thread_left_behind():
             except OSError:
                 pass
         pytest.fail(f'real-time threads left running after the test (killed): {left}')
+
+
+@pytest.fixture(scope='module')
+def ros_context():
+    """rclpy initialised for a whole module (``pytestmark = pytest.mark.usefixtures(
+    'ros_context')``): its nodes and observers share the default context."""
+    import rclpy
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
 
 
 @pytest.fixture(autouse=True)

@@ -1,19 +1,13 @@
 """The node graph in lock-step reproduces the ROS-free simulator sample by sample."""
 import numpy as np
 import pytest
-import rclpy
 from graph_support import SEPARATE, joint_arrays, parameter_file, run_experiment, xy
 
 from scara_smc import build, parameters
 from scara_smc.nodes.messages import to_ns
 from scara_smc.simulate import experiment_metrics, simulate
 
-
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
+pytestmark = pytest.mark.usefixtures('ros_context')  # rclpy for the whole module
 
 
 def expected(overrides=None):

@@ -39,11 +39,7 @@ from scara_smc.nodes.qos import stream_qos
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
+pytestmark = pytest.mark.usefixtures('ros_context')  # rclpy for the whole module
 
 
 @pytest.mark.parametrize('executable, argument, name', [

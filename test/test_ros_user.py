@@ -5,7 +5,6 @@ import subprocess
 import time
 
 import pytest
-import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
@@ -26,11 +25,7 @@ SAMPLES = build.sample_count(0.001, build.path(parameters.node_values('trajector
     f'path.{k}': v for k, v in SHORT_PATH.items()})).duration) + 1
 
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
+pytestmark = pytest.mark.usefixtures('ros_context')  # rclpy for the whole module
 
 
 class Watcher(Node):

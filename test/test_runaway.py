@@ -6,7 +6,6 @@ import os
 import re
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -23,23 +22,9 @@ except PermissionError:
     CAN_SET_FIFO = False
 needs_fifo = pytest.mark.skipif(not CAN_SET_FIFO, reason='no CAP_SYS_NICE or rtprio limit')
 
-# A probe at normal priority on one CPU: sleeps 5 ms at a time for SECONDS and prints,
-# every 0.2 s and at the end, the longest it was kept waiting beyond its sleep so far, s.
-PROBE = textwrap.dedent('''
-    import os, sys, time
-    os.sched_setaffinity(0, {int(sys.argv[1])})
-    end = time.monotonic() + float(sys.argv[2])
-    worst, shown = 0.0, time.monotonic()
-    print('ready', flush=True)
-    while time.monotonic() < end:
-        before = time.monotonic()
-        time.sleep(0.005)
-        worst = max(worst, time.monotonic() - before - 0.005)
-        if time.monotonic() - shown > 0.2:
-            print(worst, flush=True)
-            shown = time.monotonic()
-    print(worst, flush=True)
-''')
+# helper programs, each a process of its own
+HELPERS = Path(__file__).resolve().parent / 'helpers'
+
 
 
 def probe_worst(probe) -> float:
@@ -48,22 +33,6 @@ def probe_worst(probe) -> float:
     lines = probe.communicate(timeout=30)[0].split()
     return max((float(x) for x in lines if x != 'ready'), default=float('inf'))
 
-# A real-time process with its watchdog that spins on one CPU for at most SECONDS (bounded,
-# whatever happens), then prints its policy and what the watchdog reported.
-SPINNER = textwrap.dedent('''
-    import json, os, sys, time
-    from scara_smc.runaway import RunawayBudget, RunawayWatchdog
-    cpu, seconds, window = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
-    os.sched_setaffinity(0, {cpu})
-    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
-    watchdog = RunawayWatchdog.start('spinner', RunawayBudget(0.9, window, window / 10))
-    watchdog.arm()
-    time.sleep(0.3)  # the probe starts meanwhile
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        pass
-    print(json.dumps({'policy': os.sched_getscheduler(0), 'report': watchdog.tripped()}))
-''')
 
 
 def test_the_meter_sums_real_time_threads_over_a_whole_window_only():
@@ -94,9 +63,10 @@ def test_a_budget_that_cannot_hold_is_refused():
 def test_a_spinning_real_time_thread_is_demoted_and_a_normal_process_runs_again():
     cpu = sorted(os.sched_getaffinity(0))[-1]
     window = 0.1
-    spinner = subprocess.Popen([sys.executable, '-c', SPINNER, str(cpu), '3.0', str(window)],
+    spinner = subprocess.Popen([sys.executable, str(HELPERS / 'spinner.py'), str(cpu), '3.0',
+                                str(window)],
                                stdout=subprocess.PIPE, text=True)
-    probe = subprocess.Popen([sys.executable, '-c', PROBE, str(cpu), '2.5'],
+    probe = subprocess.Popen([sys.executable, str(HELPERS / 'probe.py'), str(cpu), '2.5'],
                              stdout=subprocess.PIPE, text=True)
     try:
         out, _ = spinner.communicate(timeout=30)
@@ -121,7 +91,7 @@ def test_an_overloaded_real_time_plant_is_demoted_and_fails_the_run_naming_it(tm
     demotes its process, the plant goes to safe torque off and experiment exits 1 naming
     the plant; a normal-priority probe on the plant's CPU runs meanwhile."""
     cpu = sorted(os.sched_getaffinity(0))[-1]
-    probe = subprocess.Popen([sys.executable, '-c', PROBE, str(cpu), '40'],
+    probe = subprocess.Popen([sys.executable, str(HELPERS / 'probe.py'), str(cpu), '40'],
                              stdout=subprocess.PIPE, text=True)
     assert probe.stdout.readline().strip() == 'ready'
     try:
@@ -151,37 +121,6 @@ def test_an_overloaded_real_time_plant_is_demoted_and_fails_the_run_naming_it(tm
     assert worst < 1.0, f'a normal process waited {worst:.3f} s during the run'
 
 
-# A real-time process that never blocks on one CPU (FIRST) and another on the other CPUs, for
-# SECONDS at most; on a host slowed down 6x each gets a sixth of its CPU, so the watched one
-# stays below its budget and below what UnblockedThreads looks at, yet with the slow host's
-# spinners they leave nothing to normal processes: only the canary sees it. (Processes, not
-# threads: Python threads of one process cannot all run at once.)
-STARVING = textwrap.dedent('''
-    import json, os, sys, time
-    from scara_smc.runaway import RunawayBudget, RunawayWatchdog
-    seconds = float(sys.argv[1])
-    cpus = sorted(os.sched_getaffinity(0))
-    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
-    end = time.monotonic() + seconds
-    others = []
-    for cpu in cpus[1:]:
-        pid = os.fork()
-        if pid == 0:
-            os.sched_setaffinity(0, {cpu})
-            while time.monotonic() < end:
-                pass
-            os._exit(0)
-        others.append(pid)
-    watchdog = RunawayWatchdog.start('starving', RunawayBudget(0.6, 0.2, 0.02, 0.2, 0.25))
-    watchdog.arm()
-    os.sched_setaffinity(0, {cpus[0]})
-    while time.monotonic() < end and watchdog.tripped() is None:
-        pass
-    for pid in others:
-        os.kill(pid, 9)
-        os.waitpid(pid, 0)
-    print(json.dumps(watchdog.tripped()))
-''')
 
 
 def already_slowed() -> bool:
@@ -203,7 +142,8 @@ def test_real_time_threads_that_starve_normal_processes_are_demoted_below_their_
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'bench'))
     from slow_host import SlowHost
     with SlowHost(6.0, max_s=20.0):
-        out = subprocess.run([sys.executable, '-c', STARVING, '4.0'], capture_output=True,
+        out = subprocess.run([sys.executable, str(HELPERS / 'starving.py'), '4.0'],
+                             capture_output=True,
                              text=True, timeout=60).stdout
     report = json.loads(out)
     assert report is not None, 'the watchdog did not fire'

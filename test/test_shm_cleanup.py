@@ -9,17 +9,14 @@ from pathlib import Path
 
 from scara_smc.tools import ros_env
 
-NODE = '''
-import rclpy, time
-rclpy.init()
-node = rclpy.create_node('segment_owner')
-print('ready', flush=True)
-time.sleep(120)
-'''
+# helper programs, each a process of its own
+HELPERS = Path(__file__).resolve().parent / 'helpers'
+
 
 
 def _start_owner():
-    proc = subprocess.Popen([sys.executable, '-c', NODE], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, str(HELPERS / 'segment_owner.py')],
+                            stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == 'ready'
     maps = Path(f'/proc/{proc.pid}/maps').read_text()
     segments = {name for name in re.findall(r'/dev/shm/(fastrtps_\w+)', maps)

@@ -6,9 +6,9 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
-import rclpy
 from graph_support import SEPARATE, GraphProcesses, parameter_file
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -29,35 +29,15 @@ from scara_smc.nodes.qos import (
     stream_qos,
 )
 
-# A reliable reader of /joint_states in a process of its own: 'hoard' keeps every message
-# and never takes one (its history fills and it stops acknowledging); 'echo' takes them like
-# `ros2 topic echo` and is then suspended with SIGSTOP.
-FOREIGN_READER = '''
-import sys, time, rclpy
-from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
-rclpy.init()
-node = Node('foreign_' + sys.argv[1])
-qos = (QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-       if sys.argv[1] == 'hoard' else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-node.create_subscription(JointState, '/joint_states', lambda msg: None, qos)
-print('ready', flush=True)
-if sys.argv[1] == 'hoard':
-    while True:
-        time.sleep(1.0)
-rclpy.spin(node)
-'''
 # more samples than a writer's history holds, so that a reader that never acknowledges
 # would fill it
 CRUISE_DURATION = 5.0
 
+# helper programs, each a process of its own
+HELPERS = Path(__file__).resolve().parent / 'helpers'
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
+
+pytestmark = pytest.mark.usefixtures('ros_context')  # rclpy for the whole module
 
 
 class Counter(Node):
@@ -80,7 +60,7 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
     assert samples > LOCK_STEP_HISTORY_DEPTH
     foreign = {}
     for kind in ('hoard', 'echo'):
-        foreign[kind] = subprocess.Popen([sys.executable, '-c', FOREIGN_READER, kind],
+        foreign[kind] = subprocess.Popen([sys.executable, str(HELPERS / 'foreign_reader.py'), kind],
                                          stdout=subprocess.PIPE, text=True)
     stalled, release = threading.Event(), threading.Event()
     stall_at = 2 * RECORDER_PROGRESS_EVERY

@@ -5,6 +5,7 @@ import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from graph_support import BIN
@@ -13,44 +14,11 @@ from scara_smc.tools.ros_env import without_domain_id
 
 ENV = without_domain_id()
 
-# well-formed commands from a node that is not the controller
-ROGUE = '''
-import sys, time, rclpy
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from scara_smc.nodes.qos import stream_qos
-rclpy.init()
-node = Node(sys.argv[2] if len(sys.argv) > 2 else 'rogue_commander')
-pub = node.create_publisher(JointState, '/joint_commands', stream_qos(sys.argv[1]))
-print('ready', flush=True)
-while rclpy.ok():
-    pub.publish(JointState(name=['base_joint', 'elbow_joint'], effort=[5.0, 5.0]))
-    time.sleep(0.01)
-'''
+# helper programs, each a process of its own
+HELPERS = Path(__file__).resolve().parent / 'helpers'
 
 
-# a foreign node that says the run is over (latched, as the plant does), or that reports a
-# clean loop on /diagnostics
-FORGER = '''
-import sys, time, rclpy
-from rclpy.node import Node
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from std_msgs.msg import UInt64
-from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS
-rclpy.init()
-node = Node('forger')
-if sys.argv[1] == 'run_complete':
-    node.create_publisher(UInt64, '/plant/run_complete', LATCHED_QOS).publish(UInt64(data=2501))
-else:
-    pub = node.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
-print('ready', flush=True)
-while rclpy.ok():
-    if sys.argv[1] == 'diagnostics':
-        pub.publish(DiagnosticArray(status=[DiagnosticStatus(
-            name='plant: loop', message='running', values=[KeyValue(key='missed_periods',
-                                                                    value='0')])]))
-    rclpy.spin_once(node, timeout_sec=0.05)
-'''
+
 
 
 @pytest.mark.parametrize('forged', ['run_complete', 'diagnostics'])
@@ -65,7 +33,7 @@ def test_a_forged_end_of_run_or_status_fails_the_run_naming_the_forger(tmp_path,
         domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
         while 't =' not in proc.stderr.read(80):  # the run is under way
             assert proc.poll() is None
-        forger = subprocess.Popen([sys.executable, '-c', FORGER, forged],
+        forger = subprocess.Popen([sys.executable, str(HELPERS / 'forger.py'), forged],
                                   stdout=subprocess.PIPE, text=True,
                                   env=dict(os.environ, ROS_DOMAIN_ID=domain))
         _, rest = proc.communicate(timeout=120)
@@ -97,7 +65,8 @@ def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode, rogue_na
         domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
         while 't =' not in proc.stderr.read(80):  # the run is under way
             assert proc.poll() is None
-        rogue = subprocess.Popen([sys.executable, '-c', ROGUE, time_mode, rogue_name],
+        rogue = subprocess.Popen([sys.executable, str(HELPERS / 'rogue_commander.py'), time_mode,
+                                  rogue_name],
                                  stdout=subprocess.PIPE, text=True,
                                  env=dict(os.environ, ROS_DOMAIN_ID=domain))
         started = time.monotonic()
@@ -150,7 +119,7 @@ def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_
         if runaway := commands_or_runaway(observer, 200, 30.0, alive=graph.check_alive):
             assert 'demoted to SCHED_OTHER' in runaway  # a host too slow for 1 ms
             return
-        rogue = subprocess.Popen([sys.executable, '-c', ROGUE, 'real_time'],
+        rogue = subprocess.Popen([sys.executable, str(HELPERS / 'rogue_commander.py'), 'real_time'],
                                  stdout=subprocess.PIPE, text=True)
         assert rogue.stdout.readline().strip() == 'ready'
         status = lambda: observer.latest_status('plant: loop') or {}  # noqa: E731
