@@ -29,6 +29,7 @@ from scara_smc.core.arm import forward_kinematics
 from scara_smc.nodes.messages import to_ns, to_time
 from scara_smc.nodes.observer import (
     ExperimentObserver,
+    GraphTimeout,
     ObserverRunner,
     experiment_streams,
     start_experiment,
@@ -151,6 +152,21 @@ def test_live_gain_change_takes_effect_and_out_of_bounds_is_refused(tmp_path):
         assert graph.stop()['controller'] == 0
 
 
+def parameter_values(client, names: list[str], timeout: float = 30.0) -> list:
+    """The node's values of ``names`` through its parameter service, asked again every 5 s:
+    the services of the previous test's node (gone, its endpoints not yet) may have taken
+    the first request."""
+    deadline = time.monotonic() + timeout
+    while True:
+        future = client.get_parameters(names)
+        try:
+            wait_until(future.done, 5.0, lambda: 'get_parameters unanswered')
+            return future.result().values
+        except GraphTimeout:
+            if time.monotonic() > deadline:
+                raise
+
+
 def test_p_beats_the_installed_file_and_a_shadowed_p_is_named(tmp_path):
     """The usual ``--params-file <installed file> -p ...`` reaches the node; a ``-p`` that a
     node section overrides (ROS 2 gives node sections precedence) is warned about."""
@@ -165,10 +181,8 @@ def test_p_beats_the_installed_file_and_a_shadowed_p_is_named(tmp_path):
     try:
         wait_until(lambda: client.services_are_ready(), 30.0, lambda: 'no parameter services',
                    alive=graph.check_alive)
-        future = client.get_parameters(['chattering_free_smc.update_gain',
-                                         'scheduling.priority'])
-        wait_until(future.done, 10.0, lambda: 'get_parameters unanswered')
-        gain, priority = future.result().values
+        gain, priority = parameter_values(client, ['chattering_free_smc.update_gain',
+                                                    'scheduling.priority'])
         assert list(gain.double_array_value) == [0.2, 0.3]
         assert priority.integer_value == 42
         wait_until(lambda: 'shadowed' in graph.log('controller'), 10.0,
@@ -177,6 +191,39 @@ def test_p_beats_the_installed_file_and_a_shadowed_p_is_named(tmp_path):
                     if 'shadowed' in line]
         assert len(warnings) == 1, warnings  # update_gain is not shadowed
         assert 'scheduling.priority:=60' in warnings[0] and str(own) in warnings[0]
+    finally:
+        runner.stop()
+        probe.destroy_node()
+        assert graph.stop()['controller'] == 0
+
+
+@pytest.mark.parametrize('p_first', [False, True], ids=['file then -p', '-p then file'])
+def test_file_and_p_follow_rclpys_order_and_a_warning_only_when_p_loses(tmp_path, p_first):
+    """As ``ros2 param dump`` writes it (a /controller section only): rclpy applies the
+    sections in the order they first appear, so -p after the file wins and before it loses;
+    the node warns exactly when it loses."""
+    dump = tmp_path / 'dump.yaml'
+    dump.write_text('/controller:\n  ros__parameters:\n    chattering_free_smc:\n'
+                    '      update_gain: [0.2, 0.2]\n')
+    p = ['-p', 'chattering_free_smc.update_gain:=[0.3, 0.3]']
+    file = ['--params-file', str(dump)]
+    # first on the command line, a file that names no section of the controller
+    neutral = tmp_path / 'neutral.yaml'
+    neutral.write_text('recorder:\n  ros__parameters:\n    time_mode: lock_step\n')
+    graph = GraphProcesses(['controller'], neutral, tmp_path, extra_args={
+        'controller': p + file if p_first else file + p})
+    probe = Probe()
+    client = AsyncParameterClient(probe, 'controller')
+    runner = ObserverRunner([probe])
+    try:
+        wait_until(lambda: client.services_are_ready(), 30.0, lambda: 'no parameter services',
+                   alive=graph.check_alive)
+        gain = list(parameter_values(client, ['chattering_free_smc.update_gain'])[0]
+                    .double_array_value)
+        assert gain == ([0.2, 0.2] if p_first else [0.3, 0.3])
+        wait_until(lambda: 'scheduling:' in graph.log('controller'), 10.0,
+                   lambda: graph.log('controller'))  # its start-up lines are out
+        assert ('shadowed' in graph.log('controller')) == p_first, graph.log('controller')
     finally:
         runner.stop()
         probe.destroy_node()

@@ -71,24 +71,24 @@ def _ros_arguments(argv: list[str]) -> list[str]:
 
 def _resolve_command_line(kind: str, argv: list[str]
                           ) -> tuple[dict[str, Any], dict[str, tuple[Any, Any, str]], list[str]]:
-    """Values of ``kind`` as rcl resolves ``argv``; the ``-p`` values a node section
-    shadows: name -> (the -p value, the value used, the file that holds it); and warnings.
+    """Values of ``kind`` as rclpy resolves ``argv``; the ``-p`` values that another entry
+    overrides: name -> (the -p value, the value used, where it comes from); and warnings.
+
+    rcl collects the ``--params-file`` sections and the ``-p`` values (which go under
+    ``/**``) in the order of the arguments, one entry per section name, in the order each
+    name first appears (a later value of the same section replaces an earlier one); rclpy
+    then applies every entry that names the node in that order. So a ``-p`` after a file
+    whose node section came first wins, and one before it loses (rclcpp ranks node sections
+    above ``/**`` instead, ros2/rclcpp#953).
 
     A name the node does not know, in ``-p`` or in a section naming the node, is a
     ParameterError; under ``/**`` (which a file shared with other packages' nodes may
     use) a name that no node of this package knows is a warning, and so is a section whose
     name is a near miss of this node's."""
     args = _ros_arguments(argv)
-    files, cli, name, namespace = [], {}, kind, ''
+    name, namespace = kind, ''
     for flag, value in zip(args, args[1:] + ['']):
-        if flag == '--params-file':
-            files.append(value)
-        elif flag in ('-p', '--param'):
-            key, sep, raw = value.partition(':=')
-            if not sep:
-                raise ParameterError(f"-p {value}: expected name:=value")
-            cli[key] = parameters.load_yaml(raw, f'-p {value}')
-        elif flag in ('-r', '--remap'):
+        if flag in ('-r', '--remap'):
             target, _, replacement = value.rpartition(':=')
             node_prefix, _, what = target.rpartition(':')
             if node_prefix in ('', kind) and what == '__node':
@@ -105,60 +105,73 @@ def _resolve_command_line(kind: str, argv: list[str]
 
     def own_name(key: str) -> bool:
         return key in known or key.startswith(parameters.ROS_PARAMETER_PREFIXES)
-    for key in cli:
-        if not own_name(key):
-            raise ParameterError(parameters.unknown_name(key, f' (-p) for {kind}'))
-    wildcard, specific, source, warnings = {}, {}, {}, []
-    for path in files:
-        sections = parameters.read_parameter_file(path)
-        wildcard.update(sections.get('/**', {}))
-        for key in sections.get('/**', {}):
-            if not parameters.is_known(key):
-                warnings.append(parameters.unknown_name(key, f" under '/**' in {path}")
-                                + ': no node of scara_smc uses it')
-        for section, body in sections.items():
-            if section in own:
-                for key in body:
-                    if not own_name(key):
-                        raise ParameterError(parameters.unknown_name(
-                            key, f" in section '{section}' of {path}"))
-                specific.update(body)
-                source.update(dict.fromkeys(body, path))
-            elif (section != '/**' and (tail := section.rsplit('/', 1)[-1]) != name
-                  and tail not in parameters.SECTION_NODES and parameters.closest(tail, [name])):
-                warnings.append(f"section '{section}' of {path} does not name this node "
-                                f"('{full_name}'): is it a typo?")
-    values.update(wildcard)
-    values.update(cli)
-    values.update(specific)
+    entries: dict[str, dict[str, Any]] = {}  # section: values, in first-appearance order
+    source: dict[tuple[str, str], str] = {}  # (section, name): the file, or '-p'
+    cli, warnings = {}, []
+    for flag, value in zip(args, args[1:] + ['']):
+        if flag in ('-p', '--param'):
+            key, sep, raw = value.partition(':=')
+            if not sep:
+                raise ParameterError(f"-p {value}: expected name:=value")
+            if not own_name(key):
+                raise ParameterError(parameters.unknown_name(key, f' (-p) for {kind}'))
+            cli[key] = entries.setdefault('/**', {})[key] = parameters.load_yaml(
+                raw, f'-p {value}')
+            source[('/**', key)] = '-p'
+        elif flag == '--params-file':
+            for section, body in parameters.read_parameter_file(value).items():
+                if section == '/**':
+                    warnings += [parameters.unknown_name(key, f" under '/**' in {value}")
+                                 + ': no node of scara_smc uses it'
+                                 for key in body if not parameters.is_known(key)]
+                elif section in own:
+                    for key in body:
+                        if not own_name(key):
+                            raise ParameterError(parameters.unknown_name(
+                                key, f" in section '{section}' of {value}"))
+                elif ((tail := section.rsplit('/', 1)[-1]) != name
+                      and tail not in parameters.SECTION_NODES
+                      and parameters.closest(tail, [name])):
+                    warnings.append(f"section '{section}' of {value} does not name this node "
+                                    f"('{full_name}'): is it a typo?")
+                entries.setdefault(section, {}).update(body)
+                source.update({(section, key): value for key in body})
+    winner: dict[str, tuple[str, str]] = {}  # name: (section, where) of the value used
+    for section, body in entries.items():
+        if section == '/**' or section in own:
+            values.update(body)
+            winner.update({key: (section, source[(section, key)]) for key in body})
     result = {key: values[key] for key in declared if key in values}
     parameters.check_values(kind, result)
-    shadowed = {key: (cli[key], specific[key], source[key]) for key in cli
-                if key in declared and key in specific and specific[key] != cli[key]}
+    shadowed = {key: (cli[key], values[key], f"section '{winner[key][0]}' of {winner[key][1]}")
+                for key in cli if key in declared and winner[key][1] != '-p'
+                and values[key] != cli[key]}
     return result, shadowed, warnings
 
 
 def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
     """Parameters of the node ``kind`` as rcl resolves them from ``argv``, checked.
 
-    Package defaults (``/**`` and the ``kind`` section), then the ``/**`` sections of each
-    --params-file, then ``-p`` values (which count as wildcards), then the sections naming
-    the node (``plant``, ``/plant``, ``/ns/plant``, ``/**/plant``; a ``__node`` or ``__ns``
-    remap renames it), which beat wildcards as in rcl.
+    Package defaults (``/**`` and the ``kind`` section), then the entries of --params-file
+    sections and ``-p`` values (``/**``) that name the node (``plant``, ``/plant``,
+    ``/ns/plant``, ``/**/plant``; a ``__node`` or ``__ns`` remap renames it), in the order
+    rclpy applies them (_resolve_command_line).
     """
     return _resolve_command_line(kind, argv)[0]
 
 
 def command_line_warnings(kind: str, argv: list[str]) -> list[str]:
-    """One line per ``-p`` value that a section naming the node overrides (rclcpp#953), per
-    unknown name under ``/**`` and per section that looks meant for this node."""
+    """One line per ``-p`` value that another entry overrides (see _resolve_command_line),
+    per unknown name under ``/**`` and per section that looks meant for this node."""
     try:
         _, shadowed, warnings = _resolve_command_line(kind, argv)
     except (ParameterError, FileNotFoundError):
         return []  # reported where the values are resolved
-    return [f"-p {key}:={cli} is shadowed by the node's own section in {path}, which sets "
-            f'{used}; a node section beats -p in ROS 2: change the value there, or move it '
-            "under '/**'" for key, (cli, used, path) in shadowed.items()] + warnings
+    return [f'-p {key}:={cli} is shadowed by {where}, which sets {used}: rclpy applies '
+            'parameter sections in the order their names first appear on the command line '
+            "(-p counts as '/**'); give -p after the file that first names this node's "
+            'section, or change the value there' for key, (cli, used, where) in shadowed.items()
+            ] + warnings
 
 
 # --- scheduling ------------------------------------------------------------------------------
