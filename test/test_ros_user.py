@@ -202,3 +202,28 @@ def test_a_recorder_on_the_setpoints_does_not_stand_in_for_the_controller(tmp_pa
         runner.stop()
         for node in (controller, *others):
             node.destroy_node()
+
+
+def test_two_arms_in_namespaces_of_their_own_share_a_domain_in_lock_step(tmp_path):
+    """Every node of each arm started with -r __ns:=/armN: each plant's lock-step clock and
+    each node's time source are in the arm's namespace (/armN/clock), so neither trajectory
+    takes the other plant for an intruder and both runs complete."""
+    params = parameter_file(tmp_path / 'p.yaml', {'autostart': True, 'required_subscriber': '',
+                                                  'path': SHORT_PATH})
+    graphs = {}
+    try:
+        for arm in ('arm1', 'arm2'):
+            (tmp_path / arm).mkdir()
+            graphs[arm] = GraphProcesses(SEPARATE, params, tmp_path / arm,
+                                         extra_args=dict.fromkeys(SEPARATE,
+                                                                  ['-r', f'__ns:=/{arm}']))
+        for graph in graphs.values():
+            wait_until(lambda g=graph: f'experiment complete: {SAMPLES} samples' in g.log('plant'),
+                       90.0, lambda g=graph: g.log('plant') + g.log('trajectory'),
+                       alive=graph.check_alive)
+        for graph in graphs.values():
+            assert 'intruder' not in graph.log('trajectory') + graph.log('plant')
+            assert 'answered' in graph.log('controller')
+    finally:
+        codes = {arm: graph.stop() for arm, graph in graphs.items()}
+    assert codes == {arm: dict.fromkeys(SEPARATE, 0) for arm in graphs}, codes

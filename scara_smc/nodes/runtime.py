@@ -35,6 +35,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from scara_smc import build, parameters, realtime
+from scara_smc.names import CLOCK
 from scara_smc.parameters import ParameterError
 from scara_smc.runaway import RunawayWatchdog
 from scara_smc.runaway import describe as describe_runaway
@@ -147,6 +148,25 @@ def _resolve_command_line(kind: str, argv: list[str]
                 for key in cli if key in declared and winner[key][1] != '-p'
                 and values[key] != cli[key]}
     return result, shadowed, warnings
+
+
+def namespaced_clock(argv: list[str]) -> list[str]:
+    """``argv`` with ``-r /clock:=/NS/clock`` when ``-r __ns:=/NS`` puts the process's nodes
+    in a namespace (and /clock is not remapped already): the plant's lock-step clock and
+    every node's time source stay inside their graph, so that several arms, each in a
+    namespace of its own, share a domain without driving each other's time."""
+    args = _ros_arguments(argv)
+    namespace, clock_remapped = '', False
+    for flag, value in zip(args, args[1:] + ['']):
+        if flag in ('-r', '--remap'):
+            target, _, replacement = value.rpartition(':=')
+            if target.rpartition(':')[2] == '__ns':
+                namespace = replacement.strip('/')
+            elif target.rpartition(':')[2] in (CLOCK, CLOCK.lstrip('/')):
+                clock_remapped = True
+    if not namespace or clock_remapped:
+        return list(argv)
+    return [*argv, '--ros-args', '-r', f'{CLOCK}:=/{namespace}{CLOCK}']
 
 
 def command_line_values(kind: str, argv: list[str]) -> dict[str, Any]:
@@ -274,7 +294,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     # a segment a killed process left half-made would hang rclpy.init below for ever
     remove_stale_shm_segments()
     use_discovery_profile()  # the package's Fast DDS profile unless the user chose one
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=namespaced_clock(argv), signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     try:
         for factory in factories:
