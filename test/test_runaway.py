@@ -110,8 +110,9 @@ def test_an_overloaded_real_time_plant_is_demoted_and_fails_the_run_naming_it(tm
              if re.match(r'experiment: (plant|controller|trajectory): runaway', line)]
     assert len(named) == 1 and 'demoted to SCHED_OTHER' in named[0], proc.stderr
     run = json.loads((tmp_path / 'overload' / 'run.json').read_text())
-    assert run['runaway'] and named[0].removeprefix('experiment: ').startswith(
-        run['runaway'][0].split(':')[0])
+    # run.json holds every process's report (both may have been demoted): the named one too
+    assert any(named[0].removeprefix('experiment: ').startswith(report.split(':')[0])
+               for report in run['runaway']), run['runaway']
     plant = list((tmp_path / 'overload').glob('runaway-plant-*.json'))
     if named[0].startswith('experiment: plant'):
         report = json.loads(plant[0].read_text())

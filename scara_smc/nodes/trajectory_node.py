@@ -140,6 +140,7 @@ class TrajectoryNode(Node):
 
     def _publish_pending(self) -> None:
         last = min(self._target, self._last_sample)
+        finishing = self._next <= self._last_sample <= last
         while self._next <= last:
             k = self._next
             setpoint = self._path.sample(build.sample_time(k, self._period))
@@ -156,6 +157,8 @@ class TrajectoryNode(Node):
             self._pose_pub.publish(self._pose)
             self._twist_pub.publish(self._twist)
             self._next += 1
+        if finishing:  # the last setpoint is out: say so now, not at the next period
+            self._publish_diagnostics()
 
     def _path_points(self) -> list:
         """The path drawn: its position every marker period."""
