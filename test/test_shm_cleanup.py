@@ -18,9 +18,21 @@ def _start_owner():
     proc = subprocess.Popen([sys.executable, str(HELPERS / 'segment_owner.py')],
                             stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == 'ready'
+    # its own segments: those whose _el lock it holds (it maps other participants' too, to
+    # read from and write to them)
+    time.sleep(0.5)  # the participant is up, its segments locked
+    locked = {line.split()[5].rsplit(':', 1)[-1]
+              for line in Path('/proc/locks').read_text().splitlines()
+              if len(line.split()) > 5 and line.split()[4] == str(proc.pid)}
     maps = Path(f'/proc/{proc.pid}/maps').read_text()
-    segments = {name for name in re.findall(r'/dev/shm/(fastrtps_\w+)', maps)
-                if (ros_env.SHM_FOLDER / (name + '_el')).exists()}
+    segments = set()
+    for name in re.findall(r'/dev/shm/(fastrtps_\w+)', maps):
+        lock = ros_env.SHM_FOLDER / (name + '_el')
+        try:
+            if str(lock.stat().st_ino) in locked:
+                segments.add(name)
+        except OSError:
+            pass
     return proc, segments
 
 
@@ -40,8 +52,7 @@ def test_a_killed_participants_segments_go_and_a_live_ones_stay(monkeypatch):
         own = {name for name in dead_segments if '_port' not in name}
         assert own and own <= removed
         assert not any((ros_env.SHM_FOLDER / name).exists() for name in own)
-        # what the live one maps and the dead one did not: its own (it maps the others' too)
-        live_own = live_segments - dead_segments
+        live_own = live_segments
         assert live_own and not live_own & removed
         assert all((ros_env.SHM_FOLDER / name).exists() for name in live_own)
     finally:

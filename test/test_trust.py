@@ -51,10 +51,8 @@ def test_a_forged_end_of_run_or_status_fails_the_run_naming_the_forger(tmp_path,
     assert 'Traceback' not in rest
 
 
-@pytest.mark.parametrize('rogue_name', ['rogue_commander', 'controller'])
 @pytest.mark.parametrize('time_mode', ['lock_step', 'real_time'])
-def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode, rogue_name):
-    """A foreign name, or the controller's own name taken by a second process."""
+def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'r', '--no-report', '--set', f'time_mode={time_mode}', '--set',
                              'path.hold_duration=20.0'], stderr=subprocess.PIPE, text=True,
@@ -65,8 +63,7 @@ def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode, rogue_na
         domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
         while 't =' not in proc.stderr.read(80):  # the run is under way
             assert proc.poll() is None
-        rogue = subprocess.Popen([sys.executable, str(HELPERS / 'rogue_commander.py'), time_mode,
-                                  rogue_name],
+        rogue = subprocess.Popen([sys.executable, str(HELPERS / 'rogue_commander.py'), time_mode],
                                  stdout=subprocess.PIPE, text=True,
                                  env=dict(os.environ, ROS_DOMAIN_ID=domain))
         started = time.monotonic()
@@ -82,8 +79,7 @@ def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode, rogue_na
     assert proc.returncode == 1, rest
     if time_mode == 'real_time' and re.match(r'experiment: \w+: runaway', lines[-1]):
         return  # a host too slow for 1 ms: the loop was demoted before the rogue came
-    named = '/rogue_commander' if rogue_name == 'rogue_commander' else '/controller (2 writers)'
-    assert 'intruder' in lines[-1] and named in lines[-1], rest
+    assert 'intruder' in lines[-1] and '/rogue_commander' in lines[-1], rest
     assert '/joint_commands' in lines[-1] and 'Traceback' not in rest
     assert elapsed < 30  # long before the 20 s hold is over
 

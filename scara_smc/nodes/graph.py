@@ -44,16 +44,7 @@ class InputGuard:
         self.intruders: dict[str, set[str]] = {}  # topic: node names, once seen (latched)
 
     def _publishers(self, topic: str) -> set[str]:
-        """The names of the nodes that write on ``topic``; an expected node with more than
-        one writer there (a second process that took its name: identity is only a name in
-        ROS) is named with its count, '/controller (2 writers)'."""
-        endpoints = self._node.get_publishers_info_by_topic(topic)
-        writers: dict[str, set[bytes]] = {}
-        for endpoint in endpoints:
-            for name in endpoint_node_names([endpoint]):
-                writers.setdefault(name, set()).add(bytes(endpoint.endpoint_gid))
-        return {f'{name} ({len(gids)} writers)' if len(gids) > 1 else name
-                for name, gids in writers.items()}
+        return endpoint_node_names(self._node.get_publishers_info_by_topic(topic))
 
     def check(self) -> dict[str, set[str]]:
         """Topics with publishers that are not expected (new ones only), and latch them."""
@@ -74,7 +65,7 @@ class InputGuard:
         text = '; '.join(f"{', '.join(sorted(names))} publishes on {topic} (expected: "
                          f"{', '.join(sorted(self.expected[topic]))})"
                          for topic, names in sorted(found.items()))
-        if any(not name.endswith(' writers)') for names in found.values() for name in names):
+        if found:
             text += ('; if that is the graph\'s own node under another name, set '
                      'graph_nodes.<plant|trajectory|controller>:=NAME on every node')
         return text

@@ -9,7 +9,7 @@ from sensor_msgs.msg import JointState
 from scara_smc.nodes.qos import stream_qos
 
 rclpy.init()
-node = Node(sys.argv[2] if len(sys.argv) > 2 else 'rogue_commander')
+node = Node('rogue_commander')
 pub = node.create_publisher(JointState, '/joint_commands', stream_qos(sys.argv[1]))
 print('ready', flush=True)
 while rclpy.ok():
