@@ -98,7 +98,8 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     deadline = time.monotonic() + 90
     # running, with at least two whole chunks (1 MiB each) written
     while len(nodes) < 3 or not bag_file.is_file() or bag_file.stat().st_size < 2.2 * 2 ** 20:
-        assert proc.poll() is None and time.monotonic() < deadline
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() < deadline
         nodes = children_of(proc.pid)
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)

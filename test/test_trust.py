@@ -21,49 +21,21 @@ HELPERS = Path(__file__).resolve().parent / 'helpers'
 
 
 
-@pytest.mark.parametrize('forged', ['run_complete', 'diagnostics'])
-def test_a_forged_end_of_run_or_status_fails_the_run_naming_the_forger(tmp_path, forged):
-    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
-                             'f', '--no-report', '--set', 'time_mode=real_time', '--set',
-                             'path.hold_duration=20.0'], stderr=subprocess.PIPE, text=True,
-                            env=ENV)
-    forger = None
-    try:
-        first = proc.stderr.readline()
-        domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
-        while 't =' not in proc.stderr.read(80):  # the run is under way
-            assert proc.poll() is None
-        forger = subprocess.Popen([sys.executable, str(HELPERS / 'forger.py'), forged],
-                                  stdout=subprocess.PIPE, text=True,
-                                  env=dict(os.environ, ROS_DOMAIN_ID=domain))
-        _, rest = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        if forger is not None:
-            forger.kill()
-            forger.wait()
-    lines = [line for line in rest.splitlines() if line.strip() and 't =' not in line]
-    assert proc.returncode == 1, rest  # never the forged "complete" (exit 0 after 0.3 s)
-    if re.match(r'experiment: \w+: runaway', lines[-1]):
-        return  # a host too slow for 1 ms: the loop was demoted before the forger came
-    assert 'intruder' in lines[-1] and '/forger' in lines[-1], rest
-    assert 'Traceback' not in rest
-
-
-@pytest.mark.parametrize('time_mode', ['lock_step', 'real_time'])
-def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
+def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
+    """Run ``experiment`` (a 20 s hold) and, once it is under way, start the helper program
+    ``peer`` on its domain; (exit code, its last lines, its stderr, s from the peer's start
+    to the end)."""
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'r', '--no-report', '--set', f'time_mode={time_mode}', '--set',
                              'path.hold_duration=20.0'], stderr=subprocess.PIPE, text=True,
                             env=ENV)
-    rogue = None
+    other = None
     try:
         first = proc.stderr.readline()
         domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
         while 't =' not in proc.stderr.read(80):  # the run is under way
             assert proc.poll() is None
-        rogue = subprocess.Popen([sys.executable, str(HELPERS / 'rogue_commander.py'), time_mode],
+        other = subprocess.Popen([sys.executable, str(HELPERS / peer[0]), *peer[1:]],
                                  stdout=subprocess.PIPE, text=True,
                                  env=dict(os.environ, ROS_DOMAIN_ID=domain))
         started = time.monotonic()
@@ -72,13 +44,35 @@ def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
     finally:
         if proc.poll() is None:
             proc.kill()
-        if rogue is not None:
-            rogue.kill()
-            rogue.wait()
+        if other is not None:
+            other.kill()
+            other.wait()
     lines = [line for line in rest.splitlines() if line.strip() and 't =' not in line]
-    assert proc.returncode == 1, rest
-    if time_mode == 'real_time' and re.match(r'experiment: \w+: runaway', lines[-1]):
-        return  # a host too slow for 1 ms: the loop was demoted before the rogue came
+    return proc.returncode, lines, rest, elapsed
+
+
+def demoted_first(time_mode: str, last_line: str) -> bool:
+    """A host too slow for 1 ms: the loop was demoted before the peer came."""
+    return time_mode == 'real_time' and bool(re.match(r'experiment: \w+: runaway', last_line))
+
+
+@pytest.mark.parametrize('forged', ['run_complete', 'diagnostics'])
+def test_a_forged_end_of_run_or_status_fails_the_run_naming_the_forger(tmp_path, forged):
+    code, lines, rest, _ = run_with_a_peer(tmp_path, 'real_time', ['forger.py', forged])
+    assert code == 1, rest  # never the forged "complete" (exit 0 after 0.3 s)
+    if demoted_first('real_time', lines[-1]):
+        return
+    assert 'intruder' in lines[-1] and '/forger' in lines[-1], rest
+    assert 'Traceback' not in rest
+
+
+@pytest.mark.parametrize('time_mode', ['lock_step', 'real_time'])
+def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
+    code, lines, rest, elapsed = run_with_a_peer(tmp_path, time_mode,
+                                                 ['rogue_commander.py', time_mode])
+    assert code == 1, rest
+    if demoted_first(time_mode, lines[-1]):
+        return
     assert 'intruder' in lines[-1] and '/rogue_commander' in lines[-1], rest
     assert '/joint_commands' in lines[-1] and 'Traceback' not in rest
     assert elapsed < 30  # long before the 20 s hold is over
