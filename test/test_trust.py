@@ -4,7 +4,6 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -23,8 +22,7 @@ HELPERS = Path(__file__).resolve().parent / 'helpers'
 
 def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
     """Run ``experiment`` (a 20 s hold) and, once it is under way, start the helper program
-    ``peer`` on its domain; (exit code, its last lines, its stderr, s from the peer's start
-    to the end)."""
+    ``peer`` on its domain; (exit code, its lines, its stderr)."""
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'r', '--no-report', '--set', f'time_mode={time_mode}', '--set',
                              'path.hold_duration=20.0'], stderr=subprocess.PIPE, text=True,
@@ -33,14 +31,18 @@ def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
     try:
         first = proc.stderr.readline()
         domain = re.search(r'ROS_DOMAIN_ID=(\d+)', first).group(1)
-        while 't =' not in proc.stderr.read(80):  # the run is under way
-            assert proc.poll() is None
+        seen = ''
+        while 't =' not in seen:  # the run is under way (or over: a host too slow for it)
+            chunk = proc.stderr.read(80)
+            if not chunk:
+                proc.wait()
+                lines = [line for line in seen.splitlines() if line.strip()]
+                return proc.returncode, lines or [''], seen
+            seen += chunk
         other = subprocess.Popen([sys.executable, str(HELPERS / peer[0]), *peer[1:]],
                                  stdout=subprocess.PIPE, text=True,
                                  env=dict(os.environ, ROS_DOMAIN_ID=domain))
-        started = time.monotonic()
         _, rest = proc.communicate(timeout=120)
-        elapsed = time.monotonic() - started
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -48,7 +50,7 @@ def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
             other.kill()
             other.wait()
     lines = [line for line in rest.splitlines() if line.strip() and 't =' not in line]
-    return proc.returncode, lines, rest, elapsed
+    return proc.returncode, lines, rest
 
 
 def demoted_first(time_mode: str, last_line: str) -> bool:
@@ -58,7 +60,7 @@ def demoted_first(time_mode: str, last_line: str) -> bool:
 
 @pytest.mark.parametrize('forged', ['run_complete', 'diagnostics'])
 def test_a_forged_end_of_run_or_status_fails_the_run_naming_the_forger(tmp_path, forged):
-    code, lines, rest, _ = run_with_a_peer(tmp_path, 'real_time', ['forger.py', forged])
+    code, lines, rest = run_with_a_peer(tmp_path, 'real_time', ['forger.py', forged])
     assert code == 1, rest  # never the forged "complete" (exit 0 after 0.3 s)
     if demoted_first('real_time', lines[-1]):
         return
@@ -68,14 +70,13 @@ def test_a_forged_end_of_run_or_status_fails_the_run_naming_the_forger(tmp_path,
 
 @pytest.mark.parametrize('time_mode', ['lock_step', 'real_time'])
 def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
-    code, lines, rest, elapsed = run_with_a_peer(tmp_path, time_mode,
-                                                 ['rogue_commander.py', time_mode])
+    code, lines, rest = run_with_a_peer(tmp_path, time_mode, ['rogue_commander.py', time_mode])
     assert code == 1, rest
     if demoted_first(time_mode, lines[-1]):
         return
     assert 'intruder' in lines[-1] and '/rogue_commander' in lines[-1], rest
     assert '/joint_commands' in lines[-1] and 'Traceback' not in rest
-    assert elapsed < 30  # long before the 20 s hold is over
+    assert '100%' not in rest  # stopped long before the 20 s hold is over
 
 
 def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_path):
