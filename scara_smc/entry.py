@@ -104,15 +104,6 @@ def _entry_point(program: str):
     return main
 
 
-plant = _entry_point('plant')
-trajectory = _entry_point('trajectory')
-controller = _entry_point('controller')
-composed = _entry_point('composed')
-simulate = _entry_point('simulate')
-experiment = _entry_point('experiment')
-report = _entry_point('report')
-recorder = _entry_point('recorder')
-compare = _entry_point('compare')
-sweep = _entry_point('sweep')
-bag_recover = _entry_point('bag_recover')
-write_urdf = _entry_point('write_urdf')
+
+# one module-level function per executable, named as it (setup.py's console_scripts)
+globals().update({program: _entry_point(program) for program in TARGETS})

@@ -3,6 +3,7 @@ import os
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -167,20 +168,33 @@ def parameter_values(client, names: list[str], timeout: float = 30.0) -> list:
                 raise
 
 
-def test_p_beats_the_installed_file_and_a_shadowed_p_is_named(tmp_path):
-    """The usual ``--params-file <installed file> -p ...`` reaches the node; a ``-p`` that a
-    node section overrides (ROS 2 gives node sections precedence) is warned about."""
-    installed = parameters.share_path(parameters.DEFAULT_PARAMETER_FILE)
-    own = parameter_file(tmp_path / 'own.yaml', controller={'scheduling': {'priority': 42}})
-    graph = GraphProcesses(['controller'], installed, tmp_path, extra_args={'controller': [
-        '--params-file', str(own), '-p', 'chattering_free_smc.update_gain:=[0.2, 0.3]',
-        '-p', 'scheduling.priority:=60']})
+@contextmanager
+def controller_parameters(params_file, tmp_path, arguments: list[str]):
+    """A controller started with ``arguments``, and a parameter client once its services
+    are up; on leaving, the controller must stop cleanly (exit 0)."""
+    graph = GraphProcesses(['controller'], params_file, tmp_path,
+                           extra_args={'controller': arguments})
     probe = Probe()
     client = AsyncParameterClient(probe, 'controller')
     runner = ObserverRunner([probe])
     try:
         wait_until(lambda: client.services_are_ready(), 30.0, lambda: 'no parameter services',
                    alive=graph.check_alive)
+        yield graph, client
+    finally:
+        runner.stop()
+        probe.destroy_node()
+        assert graph.stop()['controller'] == 0
+
+
+def test_p_beats_the_installed_file_and_a_shadowed_p_is_named(tmp_path):
+    """The usual ``--params-file <installed file> -p ...`` reaches the node; a ``-p`` that a
+    node section overrides (ROS 2 gives node sections precedence) is warned about."""
+    installed = parameters.share_path(parameters.DEFAULT_PARAMETER_FILE)
+    own = parameter_file(tmp_path / 'own.yaml', controller={'scheduling': {'priority': 42}})
+    with controller_parameters(installed, tmp_path, [
+            '--params-file', str(own), '-p', 'chattering_free_smc.update_gain:=[0.2, 0.3]',
+            '-p', 'scheduling.priority:=60']) as (graph, client):
         gain, priority = parameter_values(client, ['chattering_free_smc.update_gain',
                                                     'scheduling.priority'])
         assert list(gain.double_array_value) == [0.2, 0.3]
@@ -191,10 +205,6 @@ def test_p_beats_the_installed_file_and_a_shadowed_p_is_named(tmp_path):
                     if 'shadowed' in line]
         assert len(warnings) == 1, warnings  # update_gain is not shadowed
         assert 'scheduling.priority:=60' in warnings[0] and str(own) in warnings[0]
-    finally:
-        runner.stop()
-        probe.destroy_node()
-        assert graph.stop()['controller'] == 0
 
 
 @pytest.mark.parametrize('p_first', [False, True], ids=['file then -p', '-p then file'])
@@ -210,24 +220,14 @@ def test_file_and_p_follow_rclpys_order_and_a_warning_only_when_p_loses(tmp_path
     # first on the command line, a file that names no section of the controller
     neutral = tmp_path / 'neutral.yaml'
     neutral.write_text('recorder:\n  ros__parameters:\n    time_mode: lock_step\n')
-    graph = GraphProcesses(['controller'], neutral, tmp_path, extra_args={
-        'controller': p + file if p_first else file + p})
-    probe = Probe()
-    client = AsyncParameterClient(probe, 'controller')
-    runner = ObserverRunner([probe])
-    try:
-        wait_until(lambda: client.services_are_ready(), 30.0, lambda: 'no parameter services',
-                   alive=graph.check_alive)
+    with controller_parameters(neutral, tmp_path,
+                               p + file if p_first else file + p) as (graph, client):
         gain = list(parameter_values(client, ['chattering_free_smc.update_gain'])[0]
                     .double_array_value)
         assert gain == ([0.2, 0.2] if p_first else [0.3, 0.3])
         wait_until(lambda: 'scheduling:' in graph.log('controller'), 10.0,
                    lambda: graph.log('controller'))  # its start-up lines are out
         assert ('shadowed' in graph.log('controller')) == p_first, graph.log('controller')
-    finally:
-        runner.stop()
-        probe.destroy_node()
-        assert graph.stop()['controller'] == 0
 
 
 def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):

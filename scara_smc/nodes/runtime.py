@@ -70,6 +70,25 @@ def _ros_arguments(argv: list[str]) -> list[str]:
     return found
 
 
+def _remaps(args: list[str]) -> list[tuple[str, str]]:
+    """The ``-r FROM:=TO`` rules of ROS arguments, as (FROM, TO)."""
+    return [tuple(value.rpartition(':=')[::2]) for flag, value in zip(args, args[1:] + [''])
+            if flag in ('-r', '--remap')]
+
+
+def _node_name_remaps(args: list[str], kind: str) -> tuple[str, str]:
+    """The node's name and namespace (without slashes) after ``__node`` and ``__ns`` remaps
+    (for every node, or prefixed with ``kind:``)."""
+    name, namespace = kind, ''
+    for target, replacement in _remaps(args):
+        node_prefix, _, what = target.rpartition(':')
+        if node_prefix in ('', kind) and what == '__node':
+            name = replacement
+        elif node_prefix in ('', kind) and what == '__ns':
+            namespace = replacement.strip('/')
+    return name, namespace
+
+
 def _resolve_command_line(kind: str, argv: list[str]
                           ) -> tuple[dict[str, Any], dict[str, tuple[Any, Any, str]], list[str]]:
     """Values of ``kind`` as rclpy resolves ``argv``; the ``-p`` values that another entry
@@ -87,15 +106,7 @@ def _resolve_command_line(kind: str, argv: list[str]
     use) a name that no node of this package knows is a warning, and so is a section whose
     name is a near miss of this node's."""
     args = _ros_arguments(argv)
-    name, namespace = kind, ''
-    for flag, value in zip(args, args[1:] + ['']):
-        if flag in ('-r', '--remap'):
-            target, _, replacement = value.rpartition(':=')
-            node_prefix, _, what = target.rpartition(':')
-            if node_prefix in ('', kind) and what == '__node':
-                name = replacement
-            elif node_prefix in ('', kind) and what == '__ns':
-                namespace = replacement.strip('/')
+    name, namespace = _node_name_remaps(args, kind)
     full_name = f'{namespace}/{name}'.strip('/')
     own = {full_name, f'**/{name}'} | ({name} if not namespace else set())
     defaults = parameters.read_parameter_file(
@@ -150,20 +161,15 @@ def _resolve_command_line(kind: str, argv: list[str]
     return result, shadowed, warnings
 
 
-def namespaced_clock(argv: list[str]) -> list[str]:
+def namespaced_clock(kind: str, argv: list[str]) -> list[str]:
     """``argv`` with ``-r /clock:=/NS/clock`` when ``-r __ns:=/NS`` puts the process's nodes
     in a namespace (and /clock is not remapped already): the plant's lock-step clock and
     every node's time source stay inside their graph, so that several arms, each in a
     namespace of its own, share a domain without driving each other's time."""
     args = _ros_arguments(argv)
-    namespace, clock_remapped = '', False
-    for flag, value in zip(args, args[1:] + ['']):
-        if flag in ('-r', '--remap'):
-            target, _, replacement = value.rpartition(':=')
-            if target.rpartition(':')[2] == '__ns':
-                namespace = replacement.strip('/')
-            elif target.rpartition(':')[2] in (CLOCK, CLOCK.lstrip('/')):
-                clock_remapped = True
+    _, namespace = _node_name_remaps(args, kind)
+    clock_remapped = any(target.rpartition(':')[2] in (CLOCK, CLOCK.lstrip('/'))
+                         for target, _ in _remaps(args))
     if not namespace or clock_remapped:
         return list(argv)
     return [*argv, '--ros-args', '-r', f'{CLOCK}:=/{namespace}{CLOCK}']
@@ -294,7 +300,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     # a segment a killed process left half-made would hang rclpy.init below for ever
     remove_stale_shm_segments()
     use_discovery_profile()  # the package's Fast DDS profile unless the user chose one
-    rclpy.init(args=namespaced_clock(argv), signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=namespaced_clock(kind, argv), signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     try:
         for factory in factories:
