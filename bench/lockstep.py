@@ -8,7 +8,7 @@ per second is the share of the floor the graph reaches.
 
 Each is run in three configurations: every topic on every sample (the paper's bag); the
 evaluation topics (true state, F, sigma, e) on every 10th sample only
-(evaluation_period_samples = 10, four publications fewer per period); and that with /clock
+(evaluation_period_samples.lock_step = 10, four publications fewer per period); and that with /clock
 on every 10th sample too (clock_period_samples = 10).
 
 Run: .venv/bin/python bench/lockstep.py [--repeat 1] [--thin 10] [--figure docs/lockstep.png]
@@ -46,7 +46,8 @@ def main() -> None:
             for i in range(args.repeat):
                 name = f'{mode}{every}_{clock_every}_{i}'
                 facts = benchlib.run_experiment(
-                    runs, name, '--no-report', '--set', f'evaluation_period_samples={every}',
+                    runs, name, '--no-report',
+                    '--set', f'evaluation_period_samples.lock_step={every}',
                     '--set', f'clock_period_samples={clock_every}', *extra)
                 if facts['real_time_factor'] > best.get(mode, 0.0):
                     best[mode] = facts['real_time_factor']

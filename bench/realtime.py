@@ -110,6 +110,8 @@ def main() -> None:
                              + ', '.join(repr(c) for c in CONFIGURATIONS))
     parser.add_argument('--loads', nargs='*', default=['idle', 'busy'],
                         choices=['idle', 'busy'])
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='a parameter for every graph run, as experiment --set (repeatable)')
     parser.add_argument('--slow-host', type=float, default=1.0, metavar='FACTOR',
                         help='emulate a host FACTOR times slower (bench/slow_host.py)')
     args = parser.parse_args()
@@ -122,7 +124,11 @@ def run_all(args) -> None:
     print(f'machine: {benchlib.machine()}; {args.seconds:g} s per run, every topic recorded'
           + (f'; slow-host emulation x{args.slow_host:g}' if args.slow_host > 1 else ''))
     print(benchlib.core_speed(), flush=True)
-    chosen = {n: c for n, c in CONFIGURATIONS.items() if args.only is None or n in args.only}
+    settings = [arg for value in args.set for arg in ('--set', value)]
+    if args.set:
+        print('every graph run with ' + ', '.join(args.set))
+    chosen = {n: c + settings for n, c in CONFIGURATIONS.items()
+              if args.only is None or n in args.only}
     for load in args.loads:
         print(f'{load}:' if load == 'idle' else f'{load} (one busy process per core, normal '
               'priority):', flush=True)

@@ -116,17 +116,31 @@ diagnostics_period:
     Wall-clock interval between loop statistics on /diagnostics. At least 10 ms: a shorter
     one is a timer that keeps a (real-time) thread busy.
 evaluation_period_samples:
-  type: int
-  nodes: [plant, controller]
-  unit: samples
-  read_only: true
-  validation:
-    bounds<>: [1, 1000]
-  description: >-
-    plant/true_joint_states and the controller's force, sliding_surface and tracking_error are
-    published on every n-th sample (1 = every sample). The loop itself (joint_states, setpoints,
-    commands) is never thinned; report then takes the tip from the encoders and F from the
-    commands (tau = J^T F), and a period costs four publications fewer.
+  lock_step:
+    type: int
+    nodes: [plant, controller]
+    unit: samples
+    read_only: true
+    validation:
+      bounds<>: [1, 1000]
+    description: >-
+      lock_step: plant/true_joint_states and the controller's force, sliding_surface and
+      tracking_error are published on every n-th sample (1 = every sample, the complete bag).
+      The loop itself (joint_states, setpoints, commands) is never thinned; report then takes
+      the tip from the encoders and F from the commands (tau = J^T F), and a period costs four
+      publications fewer.
+  real_time:
+    type: int
+    nodes: [plant, controller]
+    unit: samples
+    read_only: true
+    validation:
+      bounds<>: [1, 1000]
+    description: >-
+      real_time: the same on every n-th sample. Each of these publications costs its writer
+      about 15-30 us of CPU and the recorder about 25 us to take (bench/publish_cost.py,
+      bench/recorder.py): with four per period, about a sixth of the whole graph's CPU per
+      period, so the default keeps them off nine periods in ten.
 
 arm:
   p1:

@@ -19,7 +19,9 @@
       controller: controller
     graph_check_period: 0.1             # s between looks for other publishers on the inputs
     required_subscriber: ''             # node that must be subscribed before sample 0
-    evaluation_period_samples: 1        # true state, F, sigma, e on every n-th sample
+    evaluation_period_samples:          # true state, F, sigma, e on every n-th sample
+      lock_step: 1                      # the complete bag
+      real_time: 10                     # a publication costs as much as the law's period
     clock_period_samples: 1             # lock_step: /clock on every n-th sample
     marker_period_samples: 40           # ~/markers on every n-th sample (25 Hz); 0: none
     arm:                                # the arm as known to the controller and the plant

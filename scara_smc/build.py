@@ -71,6 +71,12 @@ def sample_count(period: float, duration: float) -> int:
     return count
 
 
+def evaluation_every(values: Values) -> int:
+    """Samples between publications of the evaluation streams (true state, F, sigma, e) in
+    the run's time mode: evaluation_period_samples.lock_step or .real_time."""
+    return values[f"evaluation_period_samples.{values['time_mode']}"]
+
+
 def sample_time(k: int, period: float) -> float:
     """Time of sample k, s: k T."""
     return k * period

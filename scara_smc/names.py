@@ -20,6 +20,7 @@ DIAGNOSTICS = '/diagnostics'
 ROBOT_DESCRIPTION = 'robot_description'
 PLANT_MARKERS = 'plant/markers'
 TRAJECTORY_MARKERS = 'trajectory/markers'
+TRAJECTORY_PATH_MARKERS = 'trajectory/path_markers'
 COMMAND_TOPICS = {'joint_state': JOINT_COMMANDS,
                   'float64_multi_array': EFFORT_CONTROLLER_COMMANDS}
 

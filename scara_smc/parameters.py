@@ -153,8 +153,18 @@ def is_known(name: str) -> bool:
             or name.startswith(ROS_PARAMETER_PREFIXES))
 
 
-def unknown_name(name: str, where: str) -> str:
-    return f"unknown parameter '{name}'{where}{closest(name, definitions())}"
+def unknown_name(name: str, where: str, node: str | None = None) -> str:
+    """The message for a parameter ``name`` that ``node`` (or every node) does not declare:
+    whose parameter it is if another node's, else the closest name the node has."""
+    every = definitions()
+    if node is not None and name in every:
+        owners = ', '.join(every[name].nodes) or 'no node'
+        return f"unknown parameter '{name}'{where}: it is a parameter of {owners}"
+    own = definitions_for(node) if node is not None else every
+    hint = closest(name, own) or closest(name, every)
+    if not hint and node is not None:
+        hint = f" (the {node}'s parameters: README.md, Parameters)"
+    return f"unknown parameter '{name}'{where}{hint}"
 
 
 def unknown_section(section: str, where: str) -> str:

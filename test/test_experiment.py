@@ -124,7 +124,7 @@ def test_thinned_evaluation_and_clock_topics_keep_the_loop_and_the_metrics(defau
     every = 10
     proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                            'thin', '--quiet', '--composed', '--set',
-                           f'evaluation_period_samples={every}', '--set',
+                           f'evaluation_period_samples.lock_step={every}', '--set',
                            f'clock_period_samples={every}'],
                           capture_output=True, text=True, timeout=300, env=ENV)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -308,7 +308,7 @@ def test_a_bag_recorded_elsewhere_gets_the_runs_parameters(default_run, tmp_path
 
 
 def test_progress_shows_no_real_time_factor_before_it_means_something():
-    progress = experiment.Progress(2501, 0.001, quiet=False)
+    progress = experiment.Progress(2501, 0.001, quiet=False, terminal=True)
     progress.show(300)  # within the first instant: no factor (it would be 300x)
     line = str(progress.bar)
     assert 't =   0.299 / 2.500 s' in line and 'x real time' not in line
@@ -379,7 +379,8 @@ def test_report_leaves_out_foreign_and_repeated_joint_states_and_says_so(default
 
 def test_the_bag_draws_the_arm_without_tf(default_run):
     """robot_description once, the arm's markers and the desired point on every
-    marker_period_samples-th sample, the path once: what a viewer needs from the bag."""
+    marker_period_samples-th sample, the path once (latched): what a viewer needs from the
+    bag."""
     from scara_smc import build
     run_dir, _ = default_run
     values = parameters.graph_values()
@@ -394,7 +395,8 @@ def test_the_bag_draws_the_arm_without_tf(default_run):
     assert len(description) == 1
     assert description[0].data == build.robot_description(values['plant'])
     assert counts['/plant/markers'] == -(-samples // every)
-    assert counts['/trajectory/markers'] == -(-samples // every) + 1  # and the path, once
+    assert counts['/trajectory/markers'] == -(-samples // every)
+    assert counts['/trajectory/path_markers'] == 1
     start = values['trajectory']['path.start']
     tip = arms[0].markers[0].points[-1]
     assert (tip.x, tip.y) == pytest.approx(start, abs=1e-4)  # at rest on the path's start
@@ -446,3 +448,20 @@ def test_a_run_that_misses_a_loop_criterion_fails_in_one_line_and_says_why(tmp_p
     assert (tmp_path / 'strict' / 'report.md').read_text().splitlines()[2].startswith(
         '**The loop failed**: largest tracking error')
     assert run['exit_codes'] == {'plant': 0, 'trajectory': 0, 'controller': 0}
+
+
+def test_progress_in_a_log_file_is_whole_lines(capsys):
+    """stderr not a terminal (a log, CI): a line at 0, 25, 50, 75 and 100 % of the run, and
+    no carriage return."""
+    from scara_smc.tools.experiment import Progress
+    progress = Progress(total_samples=2501, period=0.001, quiet=False)
+    for samples in [*range(0, 2501, 50), 2501]:
+        progress.show(samples)
+    progress.close()
+    err = capsys.readouterr().err
+    assert '\r' not in err, repr(err)
+    lines = err.splitlines()
+    shares = [int(line.split('(')[1].split('%')[0]) for line in lines]
+    assert len(shares) == 5 and all(25 * k <= share <= 25 * k + 2  # 50-sample steps
+                                    for k, share in enumerate(shares)), lines
+    assert lines[-1].startswith('experiment: t = 2.500 / 2.500 s')

@@ -295,8 +295,9 @@ def test_remapped_setpoint_topics_start_and_complete(tmp_path):
             graph.check_alive()
             assert time.monotonic() < deadline, graph.log('plant')
             time.sleep(0.1)
-        trajectory_log = graph.log('trajectory')
-        assert '/reference/pose' in trajectory_log and '/reference/twist' in trajectory_log
+        for node in ('trajectory', 'controller'):  # each says where its setpoints go
+            log = graph.log(node)
+            assert '/reference/pose' in log and '/reference/twist' in log, log
     finally:
         assert set(graph.stop(timeout=20).values()) == {0}
 

@@ -67,7 +67,8 @@ BAD = [
     ({'lookahead_samples': 0}, 'lookahead_samples'),
     ({'clock_period_samples': 0}, 'clock_period_samples'),
     ({'clock_period_samples': 100}, 'lookahead_samples'),  # setpoints would stop short
-    ({'evaluation_period_samples': 0}, 'evaluation_period_samples'),
+    ({'evaluation_period_samples.lock_step': 0}, 'evaluation_period_samples.lock_step'),
+    ({'evaluation_period_samples.real_time': 1001}, 'evaluation_period_samples.real_time'),
 ]
 
 
@@ -123,7 +124,7 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     topics, run_parameters = bag_analysis.read_messages(recovered)
     for topic, messages in topics.items():
         if topic in ('/diagnostics', '/robot_description', '/plant/markers',
-                     '/trajectory/markers'):  # not per period
+                     '/trajectory/markers', '/trajectory/path_markers'):  # not per period
             continue
         stamps = [(t.sec * 1_000_000_000 + t.nanosec) for t in (
             m.clock if topic == '/clock' else m.header.stamp for m in messages)]

@@ -13,11 +13,12 @@ from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build, parameters
 from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES, SETPOINT_POSE, SETPOINT_TWIST
 from scara_smc.nodes.observer import ObserverRunner, wait_until
-from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
+from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 
 SHORT_PATH = {'ramp_up_duration': 0.2, 'cruise_duration': 0.2, 'ramp_down_duration': 0.2,
               'hold_duration': 0.1}
@@ -120,11 +121,35 @@ def test_the_plant_after_the_run_and_the_controller_reports_complete(tmp_path, a
             wait_until(lambda: int(watcher.status['controller: loop'][2]['states_after_run'])
                        > 0, 10.0, lambda: str(watcher.status['controller: loop']))
             assert watcher.status['controller: loop'][0] == DiagnosticStatus.OK  # not stale
+            viewer_comes_late_and_sees_the_arm_and_the_path()
+            again = call_start(watcher)
+            assert not again.success and 'complete' in again.message, again.message
+            plant = watcher.status['plant: loop'][2]
+            assert 'answered_in_time' not in plant and 'missed_periods' not in plant, plant
         assert 'use_sim_time:=false is not applied' in graph.log('controller')
     finally:
         graph.stop()
         runner.stop()
         watcher.destroy_node()
+
+
+def viewer_comes_late_and_sees_the_arm_and_the_path() -> None:
+    """A viewer (RViz) started after the run: the path and the arm at rest arrive at once
+    (transient local), and the held arm keeps coming."""
+    viewer = Node('late_viewer')
+    got = {'arm': [], 'path': []}
+    viewer.create_subscription(MarkerArray, '/plant/markers', got['arm'].append, MARKER_QOS)
+    viewer.create_subscription(MarkerArray, '/trajectory/path_markers', got['path'].append,
+                               LATCHED_QOS)
+    runner = ObserverRunner([viewer])
+    try:
+        wait_until(lambda: got['path'] and len(got['arm']) > 1, 10.0,
+                   lambda: f"late viewer: {len(got['path'])} path, {len(got['arm'])} arm")
+        assert got['path'][0].markers[0].ns == 'path'
+        assert len(got['path'][0].markers[0].points) > 2
+    finally:
+        runner.stop()
+        viewer.destroy_node()
 
 
 def call_start(node: Node) -> Trigger.Response:

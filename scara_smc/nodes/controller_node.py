@@ -11,8 +11,8 @@ Publishes (one message per joint state, stamped with the state's stamp)
   ~/sliding_surface (geometry_msgs/Vector3Stamped)  sigma, m/s (z = 0)
   ~/tracking_error (geometry_msgs/Vector3Stamped)   e = x_d - x from the encoders, m
   /diagnostics (diagnostic_msgs/DiagnosticArray)  loop statistics
-The force, sliding_surface and tracking_error go out on every evaluation_period_samples-th
-sample only; the command on every one.
+The force, sliding_surface and tracking_error go out on every n-th sample only
+(evaluation_period_samples.<time_mode>); the command on every one.
 The gains of every law (<law>.*) can be changed while running (ros2 param set); those of the
 running law take effect at the next sample. A value outside its definition is refused with
 the reason.
@@ -94,7 +94,7 @@ class ControllerNode(Node):
                                                       COMMAND_TOPICS[interface], qos)
             self._command = Float64MultiArray()
         self._joint_state_command = interface == 'joint_state'
-        self._evaluation_every = values['evaluation_period_samples']
+        self._evaluation_every = build.evaluation_every(values)
         self._force_pub = self.create_publisher(WrenchStamped, private(FORCE), qos)
         self._sliding_pub = self.create_publisher(Vector3Stamped, private(SLIDING_SURFACE), qos)
         self._error_pub = self.create_publisher(Vector3Stamped, private(TRACKING_ERROR), qos)
@@ -151,7 +151,8 @@ class ControllerNode(Node):
             self.create_timer(self._state_timeout / 2, self._check_input, clock=steady_clock())
         self.get_logger().info(
             f"{values['control_law']} in {values['time_mode']}; joint states from "
-            f'{self._state_sub.topic_name}, commands on {self._command_pub.topic_name} '
+            f'{self._state_sub.topic_name}, setpoints from {pose_sub.topic_name} and '
+            f'{twist_sub.topic_name}, commands on {self._command_pub.topic_name} '
             f'({interface})')
 
     # --- gains --------------------------------------------------------------------------

@@ -42,6 +42,7 @@ from scara_smc.names import (
     SLIDING_SURFACE,
     TRACKING_ERROR,
     TRAJECTORY_MARKERS,
+    TRAJECTORY_PATH_MARKERS,
     TRAJECTORY_SETPOINTS,
     TRUE_JOINT_STATES,
     of_node,
@@ -104,7 +105,9 @@ def recorded_streams(command_interface: str, lock_step: bool,
         Stream(DIAGNOSTICS, DiagnosticArray, per_period=False),
         Stream(ROBOT_DESCRIPTION, String, 'plant', per_period=False, latched=True),
         Stream(PLANT_MARKERS, MarkerArray, 'plant', per_period=False),
-        Stream(TRAJECTORY_MARKERS, MarkerArray, 'trajectory', per_period=False)]
+        Stream(TRAJECTORY_MARKERS, MarkerArray, 'trajectory', per_period=False),
+        Stream(TRAJECTORY_PATH_MARKERS, MarkerArray, 'trajectory', per_period=False,
+               latched=True)]
 
 
 class GraphTimeout(RuntimeError):

@@ -7,7 +7,7 @@ Publishes (every period)
                                                       velocities, effort = torque applied
                                                       over the period just ended
   ~/true_joint_states (sensor_msgs/JointState)        unquantised state, for evaluation only
-                                                      (every evaluation_period_samples-th)
+                                                      (evaluation_period_samples.*)
   /diagnostics (diagnostic_msgs/DiagnosticArray)      loop statistics, every
                                                       diagnostics_period seconds
 Publishes (latched)
@@ -96,6 +96,10 @@ from scara_smc.realtime import CpuPerPeriod, DeadlineClock, Histogram
 _POLL_INTERVAL = 0.02
 
 
+# loop statistics that count deadlines: real_time only
+_DEADLINE_COUNTS = ('late_periods', 'missed_periods', 'answered_in_time', 'late_commands')
+
+
 class PlantNode(Node):
     """The arm integrated period by period under the last torque command."""
 
@@ -119,7 +123,7 @@ class PlantNode(Node):
         self._hold_timer = None
         self._late_tolerance_ns = round(values['late_period_tolerance'] * self._period_ns)
         self._spin_margin_ns = round(values['deadline_spin_margin'] * 1e9)
-        self._evaluation_every = values['evaluation_period_samples']
+        self._evaluation_every = build.evaluation_every(values)
         self._clock_every = values['clock_period_samples']
         apply_time_mode(self, values['time_mode'])
         self.exit_code = 0
@@ -256,7 +260,11 @@ class PlantNode(Node):
             self._begin()
 
     def _on_start_request(self, request, response):
-        if self._started:
+        if self._finished:
+            response.success = False
+            response.message = (f'the run is complete ({self._sample + 1} samples); start '
+                                'the plant again for another run')
+        elif self._started:
             response.success, response.message = False, 'already started'
         elif missing := self.missing_links():
             response.success = False
@@ -289,7 +297,7 @@ class PlantNode(Node):
 
     def _publish_sample(self, index: int) -> None:
         """Read the encoders at the state of sample ``index`` and publish it (the true
-        state follows, on every evaluation_period_samples-th published sample)."""
+        state follows, on every evaluation_period_samples.<time_mode>-th published sample)."""
         elapsed = (index - self._sample) * self._period if self._sample >= 0 else None
         self._sample = index
         if self._lock_step:
@@ -348,6 +356,9 @@ class PlantNode(Node):
         msg.header.stamp = stamp
         msg.velocity = (0.0, 0.0)
         self._state_pub.publish(msg)
+        if self._marker_every:  # the arm at rest, for a viewer that comes after the run
+            self._marker_pub.publish(arm_markers(link_points(self._arm, msg.position),
+                                                 self._frame, stamp))
 
     # --- commands -----------------------------------------------------------------------
 
@@ -563,6 +574,9 @@ class PlantNode(Node):
         """
         values = dict(self._stats, sample=self._sample, last_sample=self._last_sample,
                       published=self._published, finished=self._finished)
+        if self._lock_step:  # counts of deadlines, which a lock-step run does not have
+            for name in _DEADLINE_COUNTS:
+                del values[name]
         if self._latencies.count:
             lat = self._latencies
             values.update(latency_p50_us=lat.percentile(50), latency_p99_us=lat.percentile(99),
@@ -592,7 +606,7 @@ class PlantNode(Node):
         elif level is None and self._runaway:
             level, message = ERROR, self._runaway + '; safe torque off'
         if level is None:
-            level = WARN if (stats['rejected_commands'] or stats['late_periods']
+            level = WARN if (stats['rejected_commands'] or stats.get('late_periods')
                              or self._torque_off) else OK
             message = ('complete' if self._finished else 'waiting to start'
                        if self._sample < 0 else 'safe torque off: no commands'

@@ -47,6 +47,8 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 
 # markers come every marker_period_samples: 100 of them outlast the lock-step recorder's
-# largest lag (RECORDER_MAX_LAG samples)
-MARKER_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# largest lag (RECORDER_MAX_LAG samples); transient local, so that a viewer started late
+# (RViz after the run, with after_run hold) is sent the latest ones at once
+MARKER_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

@@ -28,6 +28,7 @@ import time
 from typing import Any, Callable
 
 import rclpy
+import rclpy.logging
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -126,7 +127,7 @@ def _resolve_command_line(kind: str, argv: list[str]
             if not sep:
                 raise ParameterError(f"-p {value}: expected name:=value")
             if not own_name(key):
-                raise ParameterError(parameters.unknown_name(key, f' (-p) for {kind}'))
+                raise ParameterError(parameters.unknown_name(key, f' (-p) for {kind}', kind))
             cli[key] = entries.setdefault('/**', {})[key] = parameters.load_yaml(
                 raw, f'-p {value}')
             source[('/**', key)] = '-p'
@@ -140,7 +141,7 @@ def _resolve_command_line(kind: str, argv: list[str]
                     for key in body:
                         if not own_name(key):
                             raise ParameterError(parameters.unknown_name(
-                                key, f" in section '{section}' of {value}"))
+                                key, f" in section '{section}' of {value}", kind))
                 elif ((tail := section.rsplit('/', 1)[-1]) != name
                       and tail not in parameters.SECTION_NODES
                       and parameters.closest(tail, [name])):
@@ -290,10 +291,10 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         outcome = realtime.apply_scheduling(request, [0])
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (ParameterError, FileNotFoundError) as error:
-        print(f'{kind}: {error}', file=sys.stderr, flush=True)
+        _log(kind).error(str(error))
         return 2
     if outcome.refused and values.get('scheduling.required'):
-        print(f'{kind}: {refusal_message(outcome)}', file=sys.stderr, flush=True)
+        _log(kind).error(refusal_message(outcome))
         return 2
     # forked while this process has no library threads (before rclpy.init)
     watchdog = start_watchdog(kind, values, request)
@@ -317,7 +318,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             raise ParameterError(refusal_message(outcome))
     except ParameterError as error:
         name = getattr(factory, 'default_name', 'scara_smc')
-        print(f'{name}: {error}', file=sys.stderr, flush=True)
+        _log(name).error(str(error))
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -350,9 +351,14 @@ def start_watchdog(kind: str, values: dict[str, Any], request: realtime.Scheduli
     try:
         return RunawayWatchdog.start(kind, build.runaway_budget(values))
     except OSError as error:
-        print(f'{kind}: the runaway watchdog did not start: {error}', file=sys.stderr,
-              flush=True)
+        _log(kind).warning(f'the runaway watchdog did not start: {error}')
         return None
+
+
+def _log(name: str):
+    """The ROS logger of a node that is not built (yet): a refusal before rclpy.init or
+    during the nodes' construction goes where the node's own log lines go."""
+    return rclpy.logging.get_logger(name)
 
 
 def _report_runaway(nodes: list[Node], report: dict) -> None:
@@ -405,8 +411,8 @@ def _spin(nodes: list[Node], stop: threading.Event,
                     runaway = True
                     _report_runaway(nodes, report)
                 if supervisor and not _process_exists(supervisor):
-                    print(f'{nodes[0].get_name()}: supervising process {supervisor} is gone; '
-                          'stopping', file=sys.stderr, flush=True)
+                    nodes[0].get_logger().warning(f'supervising process {supervisor} is gone; '
+                                                  'stopping')
                     flush_timeout = _ORPHAN_FLUSH_TIMEOUT
                     break
     except (KeyboardInterrupt, ExternalShutdownException):

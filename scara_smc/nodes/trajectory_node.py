@@ -4,6 +4,8 @@ Publishes
   setpoint/pose (geometry_msgs/PoseStamped)     desired tip position, z = 0, identity
                                                 orientation, frame ``frame_id``
   setpoint/twist (geometry_msgs/TwistStamped)   desired tip velocity, same stamp
+  ~/markers (visualization_msgs/MarkerArray)    the desired point, every marker_period_samples
+  ~/path_markers (visualization_msgs/MarkerArray)  the path, once (transient local)
 Subscribes
   /clock (rosgraph_msgs/Clock)                  lock_step: on clock k, publish up to sample
                                                 k + lookahead_samples (the plant publishes
@@ -38,6 +40,7 @@ from scara_smc.names import (
     SETPOINT_POSE,
     SETPOINT_TWIST,
     TRAJECTORY_MARKERS,
+    TRAJECTORY_PATH_MARKERS,
     TRAJECTORY_SETPOINTS,
     private,
 )
@@ -45,7 +48,7 @@ from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_
 from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
 from scara_smc.nodes.markers import desired_point_markers, path_markers
 from scara_smc.nodes.messages import period_ns, to_ns, to_time
-from scara_smc.nodes.qos import DIAGNOSTICS_QOS, MARKER_QOS, stream_qos
+from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import CpuPerPeriod, DeadlineClock
@@ -73,6 +76,9 @@ class TrajectoryNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, private(TRAJECTORY_MARKERS),
                                                  MARKER_QOS)
+        # the path, once: latched like /robot_description, for a viewer that comes late
+        self._path_marker_pub = self.create_publisher(
+            MarkerArray, private(TRAJECTORY_PATH_MARKERS), LATCHED_QOS)
         self._marker_every = values['marker_period_samples']
         self._frame = values['frame_id']
         self._pose = PoseStamped()
@@ -83,7 +89,8 @@ class TrajectoryNode(Node):
         self._next = 0  # next sample to publish
         self._target = -1  # last sample asked for
         self._gate = MatchGate(self, [self._pose_pub, self._twist_pub],
-                               values['required_subscriber'], optional=[self._marker_pub])
+                               values['required_subscriber'],
+                               optional=[self._marker_pub, self._path_marker_pub])
         self._origin_ns = 0  # stamp of sample 0, ns (real_time: the wall clock)
         self._batch = values['setpoint_batch_samples']
         self._phase_ns = round(values['setpoint_phase'] * self._period_ns)
@@ -146,7 +153,8 @@ class TrajectoryNode(Node):
             setpoint = self._path.sample(build.sample_time(k, self._period))
             stamp = to_time(self._origin_ns + k * self._period_ns)
             if self._marker_every and k == 0:
-                self._marker_pub.publish(path_markers(self._path_points(), self._frame, stamp))
+                self._path_marker_pub.publish(path_markers(self._path_points(), self._frame,
+                                                           stamp))
             if self._marker_every and k % self._marker_every == 0:
                 self._marker_pub.publish(desired_point_markers(setpoint.position, self._frame,
                                                                stamp))

@@ -245,7 +245,7 @@ def _complete(series: np.ndarray | None) -> bool:
 
 def tip_positions(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray:
     """Tip positions (m): from the true joint angles if recorded on every sample, else from
-    the encoders (evaluation_period_samples > 1, or not recorded), within 2 pi / N rad."""
+    the encoders (evaluation_period_samples.* > 1, or not recorded), within 2 pi / N rad."""
     arm = build.arm_parameters(values['plant'])
     q = record.q_true if _complete(record.q_true) else record.q_measured
     return np.array([forward_kinematics(arm, (a, b)) for a, b in q])

@@ -67,6 +67,7 @@ DRAIN_TIMEOUT = 10.0
 OBSERVER_NAME = 'scara_smc_experiment'  # the node that records, in this process
 PROGRESS_INTERVAL = 0.5
 PROGRESS_RATE_AFTER = 0.5  # s of wall time before the real-time factor is shown
+PROGRESS_LOG_SHARE = 0.25  # not on a terminal: a progress line every quarter of the run
 
 
 class ExperimentError(RuntimeError):
@@ -247,11 +248,17 @@ class Progress:
     """The run's simulated time on a tqdm bar, with the real-time factor once it means
     something (not in the first instant, where a few samples would read as hundreds x)."""
 
-    def __init__(self, total_samples: int, period: float, quiet: bool) -> None:
+    def __init__(self, total_samples: int, period: float, quiet: bool,
+                 terminal: bool | None = None) -> None:
         from tqdm import tqdm
         self.period = period
         self.total_samples = total_samples
-        self.bar = tqdm(total=round((total_samples - 1) * period, 9), unit='s', disable=quiet,
+        # not a terminal (a log file, CI): whole lines at every PROGRESS_LOG_SHARE of the run
+        # instead of a bar redrawn with carriage returns
+        self.lines = not quiet and not (sys.stderr.isatty() if terminal is None else terminal)
+        self.logged_share = -PROGRESS_LOG_SHARE  # the first line at t = 0
+        self.bar = tqdm(total=round((total_samples - 1) * period, 9), unit='s',
+                        disable=quiet or self.lines,
                         file=sys.stderr, mininterval=PROGRESS_INTERVAL, leave=True,
                         bar_format='  t = {n:7.3f} / {total:.3f} s |{bar:20}| '
                                    '{percentage:3.0f}%  {desc}')
@@ -263,9 +270,16 @@ class Progress:
         the domain, show as the end: the run's own checks name that publisher)."""
         sim = max(min(samples, self.total_samples) - 1, 0) * self.period
         elapsed = time.monotonic() - self.started
-        self.bar.set_description_str(f'{sim / elapsed:5.2f}x real time'
-                                     if elapsed >= PROGRESS_RATE_AFTER else '  -   real time',
-                                     refresh=False)
+        rate = (f'{sim / elapsed:5.2f}x real time' if elapsed >= PROGRESS_RATE_AFTER
+                else '  -   real time')
+        total = (self.total_samples - 1) * self.period
+        share = sim / total if total > 0 else 1.0
+        if self.lines and share >= self.logged_share + PROGRESS_LOG_SHARE - 1e-9:
+            while share >= self.logged_share + PROGRESS_LOG_SHARE - 1e-9:
+                self.logged_share += PROGRESS_LOG_SHARE
+            print(f'experiment: t = {sim:.3f} / {total:.3f} s ({share:.0%}), {rate.strip()}',
+                  file=sys.stderr, flush=True)
+        self.bar.set_description_str(rate, refresh=False)
         self.bar.update(sim - self.bar.n)
 
     def close(self) -> None:
@@ -671,7 +685,7 @@ def run_shape(values: dict[str, dict[str, Any]]) -> tuple[float, int, list]:
     plant = values['plant']
     duration = build.path(values['trajectory']).duration
     streams = recorded_streams(plant['command_interface'], plant['time_mode'] == 'lock_step',
-                               plant['evaluation_period_samples'], plant['clock_period_samples'])
+                               build.evaluation_every(plant), plant['clock_period_samples'])
     return duration, build.sample_count(plant['period'], duration) + 1, streams
 
 
