@@ -39,19 +39,35 @@ def of_node(node: str, topic: str) -> str:
     return f"{node.rstrip('/')}/{topic.split('/', 1)[1]}"
 
 
+# custom_data entry of a bag's metadata.yaml: the run's parameters by node, YAML
+PARAMETERS_KEY = 'scara_smc.parameters'
+
 RECORDER_PROGRESS = 'progress'  # the recorder's ~/progress, std_msgs/UInt64
 # std_msgs/UInt64, latched (transient local): the samples the plant published, once the last
 # is out; what tells a supervisor the run is over
 RUN_COMPLETE = 'plant/run_complete'
 
 # --- statuses on /diagnostics ------------------------------------------------------------------
-PLANT_LOOP = 'plant: loop'
-TRAJECTORY_SETPOINTS = 'trajectory: setpoints'
-CONTROLLER_LOOP = 'controller: loop'
+# A status is named '<node>: <task>' after the node's fully qualified name without its leading
+# '/', as diagnostic_updater prefixes its tasks: 'plant: loop' in the default graph,
+# 'arm1/plant: loop' under -r __ns:=/arm1, 'arm: loop' under -r __node:=arm.
+LOOP_TASK = 'loop'
+SETPOINTS_TASK = 'setpoints'
+SCHEDULING_TASK = 'scheduling'
+
+
+def status_name(node: str, task: str) -> str:
+    """'<node>: <task>' for a node name or fully qualified name ('/arm1/plant')."""
+    return f"{node.lstrip('/')}: {task}"
+
+
+PLANT_LOOP = status_name('plant', LOOP_TASK)  # the default graph's
+TRAJECTORY_SETPOINTS = status_name('trajectory', SETPOINTS_TASK)
+CONTROLLER_LOOP = status_name('controller', LOOP_TASK)
 LOOP_STATUSES = (PLANT_LOOP, TRAJECTORY_SETPOINTS, CONTROLLER_LOOP)
 
 
 def scheduling_status_name(kind: str) -> str:
     """'plant: scheduling': what the process of node ``kind`` got from the kernel."""
-    return f'{kind}: scheduling'
+    return status_name(kind, SCHEDULING_TASK)
 

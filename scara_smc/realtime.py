@@ -96,6 +96,15 @@ class SchedulingOutcome:
                 f"memory {'locked' if self.memory_locked else 'not locked'}"
                 + (', idle CPUs poll' if self.idle_poll else ''))
 
+    @classmethod
+    def from_text(cls, values: dict[str, str]) -> SchedulingOutcome:
+        """The outcome from as_dict()'s entries as text (a node's status on /diagnostics)."""
+        return cls(policy=values['policy'], priority=int(values['priority']),
+                   cpus=parse_cpu_list(values['cpus']),
+                   memory_locked=values['memory_locked'] == 'True',
+                   idle_poll=values.get('idle_poll') == 'True',
+                   refused=[r for r in values.get('refused', '').split('; ') if r])
+
     def as_dict(self) -> dict:
         return {'policy': self.policy, 'priority': self.priority,
                 'cpus': cpu_list_text(self.cpus), 'memory_locked': self.memory_locked,

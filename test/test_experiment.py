@@ -21,7 +21,12 @@ from rosbags.highlevel import AnyReader
 from scara_smc import parameters
 from scara_smc.simulate import experiment_metrics, simulate
 from scara_smc.tools import experiment
-from scara_smc.tools.bag_analysis import read_record, record_parameters, task_forces
+from scara_smc.tools.bag_analysis import (
+    assumed_parameters,
+    read_record,
+    record_parameters,
+    task_forces,
+)
 from scara_smc.tools.ros_env import without_domain_id
 
 # Each experiment claims a ROS domain of its own (as it does for users who set none).
@@ -170,6 +175,8 @@ def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
     assert facts['published_counts']['joint_states'] + int(loop['missed_periods']) == samples
     assert int(loop['sample']) == samples - 1
     assert facts['scheduling']['plant']['policy'] in ('fifo', 'other')
+    for got in facts['scheduling'].values():  # one type per entry, as the recorder's
+        assert isinstance(got['memory_locked'], bool) and isinstance(got['priority'], int), got
     assert facts['missing_messages'] == {}  # a second of history covers this host's stalls
     # the setpoints lie on their own grid in real time: the report interpolates them to
     # each state's stamp; how closely real time tracks depends on how this shared machine
@@ -263,6 +270,9 @@ def test_interrupting_the_experiment_stops_every_child_and_closes_the_bag(tmp_pa
     assert 0 <= counts['/joint_states'] - counts['/joint_commands'] <= 1
 
 
+USAGE_METAVAR = 'Call \\`ros2 <command> -h\\` for more detailed usage.'  # ros2cli's verb metavar
+
+
 def _ros2_without_bag(folder: Path) -> Path:
     """A ``ros2`` on PATH as a ros-core install has it: it knows this package (``pkg prefix``,
     ``run``) but has no ``bag`` verb."""
@@ -270,7 +280,7 @@ def _ros2_without_bag(folder: Path) -> Path:
     stub.write_text(f'''#!/bin/sh
 if [ "$1 $2 $3" = "pkg prefix scara_smc" ]; then echo {sys.prefix}; exit 0; fi
 if [ "$1 $2" = "run scara_smc" ]; then exe=$3; shift 3; exec "{BIN}/$exe" "$@"; fi
-echo "ros2: error: argument verb: invalid choice: '$1'" >&2
+echo "ros2: error: argument {USAGE_METAVAR}: invalid choice: '$1' (choose from 'pkg', 'run')" >&2
 exit 2
 ''')
     stub.chmod(0o755)
@@ -285,7 +295,9 @@ def test_ros2_without_the_bag_verb_runs_with_the_built_in_recorder(tmp_path):
                            '--no-report'], capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert 'ros2 run' in proc.stderr  # the nodes were started through the stub
-    assert 'recording with the built-in recorder (no ros2 bag verb' in proc.stderr
+    assert ('recording with the built-in recorder (no ros2 bag verb (rosbag2 is not installed'
+            in proc.stderr), proc.stderr
+    assert 'Call `ros2' not in proc.stderr  # argparse's garbled words are not passed on
     facts = json.loads((tmp_path / 'r' / 'run.json').read_text())
     assert facts['recorder'].startswith('built-in recorder')
     assert facts['missing_messages'] == {}
@@ -303,8 +315,14 @@ def test_a_bag_recorded_elsewhere_gets_the_runs_parameters(default_run, tmp_path
     custom = metadata['rosbag2_bagfile_information'].pop('custom_data')
     (bag / 'metadata.yaml').write_text(yaml.safe_dump(metadata))  # as ros2 bag leaves it
     assert read_record(bag).parameters is None
+    proc = subprocess.run([str(BIN / 'report'), str(bag), '-o', str(tmp_path / 'out'),
+                           '--no-animation'], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert ('the bag does not hold the parameters of plant, trajectory, controller: the '
+            'package defaults are assumed') in proc.stderr, proc.stderr
     experiment.add_custom_data(bag, custom)
     assert read_record(bag).parameters == read_record(run_dir / 'bag').parameters
+    assert assumed_parameters(read_record(bag)) == []
 
 
 def test_progress_shows_no_real_time_factor_before_it_means_something():

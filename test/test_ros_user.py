@@ -19,6 +19,7 @@ from scara_smc import build, parameters
 from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES, SETPOINT_POSE, SETPOINT_TWIST
 from scara_smc.nodes.observer import ObserverRunner, wait_until
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
+from scara_smc.tools.bag_analysis import read_messages
 
 SHORT_PATH = {'ramp_up_duration': 0.2, 'cruise_duration': 0.2, 'ramp_down_duration': 0.2,
               'hold_duration': 0.1}
@@ -36,6 +37,7 @@ class Watcher(Node):
         super().__init__('ros_user_watcher')
         self.states = self.commands = 0
         self.status = {}
+        self.hardware_ids = {}
         qos = stream_qos('lock_step')
         self.create_subscription(JointState, JOINT_STATES, self._on_state, qos)
         self.create_subscription(JointState, COMMAND_TOPICS['joint_state'],
@@ -53,6 +55,7 @@ class Watcher(Node):
         for status in msg.status:
             self.status[status.name] = (status.level, status.message,
                                         {kv.key: kv.value for kv in status.values})
+            self.hardware_ids[status.name] = status.hardware_id
 
 
 def test_standalone_recorder_with_autostarting_nodes_records_from_sample_0(tmp_path):
@@ -82,6 +85,41 @@ def test_standalone_recorder_with_autostarting_nodes_records_from_sample_0(tmp_p
         assert counts[topic] == SAMPLES, counts
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert info['ros_distro'] in ('jazzy', __import__('os').environ.get('ROS_DISTRO'))
+    # the nodes' parameters, read from their services, as experiment stores the run's
+    stored = read_messages(bag)[1]
+    assert stored['trajectory']['path.cruise_duration'] == SHORT_PATH['cruise_duration']
+    assert stored['plant']['required_subscriber'] == '/scara_smc_recorder'
+    assert stored['controller']['chattering_free_smc.update_gain'] == (
+        parameters.graph_values()['controller']['chattering_free_smc.update_gain'])
+
+
+def test_standalone_recorder_says_what_each_topic_misses(tmp_path):
+    """Started after the nodes have run (nothing waits for it), the recorder names, per
+    topic, what the nodes published and the bag does not hold, and how to avoid it."""
+    params = parameter_file(tmp_path / 'p.yaml', {'path': SHORT_PATH, 'required_subscriber': '',
+                                                  'diagnostics_period': 0.2})
+    graph = GraphProcesses(SEPARATE, params, tmp_path)  # autostart: true
+    recorder = None
+    try:
+        wait_until(lambda: 'experiment complete' in graph.log('plant'), 60.0,
+                   lambda: graph.log('plant'), alive=graph.check_alive)
+        bag = tmp_path / 'bag'
+        recorder = subprocess.Popen([str(BIN / 'recorder'), '-o', str(bag)],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(3.0)  # connected, statuses of every node taken
+        recorder.send_signal(signal.SIGINT)
+        out, err = recorder.communicate(timeout=30)
+    finally:
+        if recorder is not None and recorder.poll() is None:
+            recorder.kill()
+        graph.stop()
+    assert recorder.returncode == 0, err
+    assert 'recording' in out, out + err
+    for topic in ('joint_states', 'setpoint/pose', 'joint_commands', 'controller/force'):
+        assert f'{topic}: {SAMPLES} of {SAMPLES} messages the nodes published are not in the ' \
+               'bag' in err, err
+    assert 'required_subscriber:=/scara_smc_recorder' in err, err
+    assert read_messages(bag)[1]['plant']['autostart'] is True
 
 
 def test_recorder_help_names_only_options_it_has():
@@ -232,10 +270,14 @@ def test_a_recorder_on_the_setpoints_does_not_stand_in_for_the_controller(tmp_pa
 def test_two_arms_in_namespaces_of_their_own_share_a_domain_in_lock_step(tmp_path):
     """Every node of each arm started with -r __ns:=/armN: each plant's lock-step clock and
     each node's time source are in the arm's namespace (/armN/clock), so neither trajectory
-    takes the other plant for an intruder and both runs complete."""
+    takes the other plant for an intruder and both runs complete; on /diagnostics each
+    node's statuses carry its fully qualified name."""
     params = parameter_file(tmp_path / 'p.yaml', {'autostart': True, 'required_subscriber': '',
-                                                  'path': SHORT_PATH})
+                                                  'path': SHORT_PATH,
+                                                  'diagnostics_period': 0.2})
     graphs = {}
+    watcher = Watcher()
+    runner = ObserverRunner([watcher])
     try:
         for arm in ('arm1', 'arm2'):
             (tmp_path / arm).mkdir()
@@ -249,6 +291,16 @@ def test_two_arms_in_namespaces_of_their_own_share_a_domain_in_lock_step(tmp_pat
         for graph in graphs.values():
             assert 'intruder' not in graph.log('trajectory') + graph.log('plant')
             assert 'answered' in graph.log('controller')
+        wanted = {f'{arm}/{node}: {task}': f'/{arm}/{node}' for arm in graphs
+                  for node, task in (('plant', 'loop'), ('controller', 'loop'),
+                                     ('trajectory', 'setpoints'), ('plant', 'scheduling'))}
+        wait_until(lambda: wanted.keys() <= watcher.hardware_ids.keys(), 10.0,
+                   lambda: str(sorted(watcher.hardware_ids)))
+        assert {name: watcher.hardware_ids[name] for name in wanted} == wanted
+        assert not any(name.startswith(('plant:', 'controller:', 'trajectory:'))
+                       for name in watcher.hardware_ids), sorted(watcher.hardware_ids)
     finally:
+        runner.stop()
+        watcher.destroy_node()
         codes = {arm: graph.stop() for arm, graph in graphs.items()}
     assert codes == {arm: dict.fromkeys(SEPARATE, 0) for arm in graphs}, codes

@@ -32,10 +32,10 @@ from scara_smc import build
 from scara_smc.core.setpoints import SetpointBuffer
 from scara_smc.names import (
     COMMAND_TOPICS,
-    CONTROLLER_LOOP,
     DIAGNOSTICS,
     FORCE,
     JOINT_STATES,
+    LOOP_TASK,
     SETPOINT_POSE,
     SETPOINT_TWIST,
     SLIDING_SURFACE,
@@ -112,7 +112,7 @@ class ControllerNode(Node):
         self.create_timer(values['graph_check_period'], self._check_inputs,
                           clock=steady_clock())
         self._gate = MatchGate(self, [self._command_pub, self._force_pub, self._sliding_pub,
-                                      self._error_pub], values['required_subscriber'])
+                                      self._error_pub], [values['required_subscriber']])
         self.add_on_set_parameters_callback(self._check_gains)
         self.add_post_set_parameters_callback(self._apply_gains)
 
@@ -145,10 +145,12 @@ class ControllerNode(Node):
         self._complete = False
         self._last_state_at: float | None = None
         self._stale = False
+        self._stale_timer = None
         if not self._lock_step:
             # checked twice per timeout, not every period: a 1 kHz Python timer costs about
             # a tenth of a core on its own (bench/loop_costs.py); reported within 1.5 timeouts
-            self.create_timer(self._state_timeout / 2, self._check_input, clock=steady_clock())
+            self._stale_timer = self.create_timer(self._state_timeout / 2, self._check_input,
+                                                  clock=steady_clock())
         self.get_logger().info(
             f"{values['control_law']} in {values['time_mode']}; joint states from "
             f'{self._state_sub.topic_name}, setpoints from {pose_sub.topic_name} and '
@@ -299,6 +301,8 @@ class ControllerNode(Node):
         if self._final_stamp is not None and stamp_ns >= self._final_stamp:
             self._complete = True
             self._stale = False
+            if self._stale_timer is not None:  # nothing more to watch: an idle node is idle
+                self._stale_timer.cancel()
             self.get_logger().info(f"experiment complete: {self._stats['samples']} samples "
                                    'answered')
             self._publish_diagnostics()
@@ -344,8 +348,8 @@ class ControllerNode(Node):
                    else 'input stale: no joint states' if self._stale
                    else f"{self._values['control_law']}: complete" if self._complete
                    else self._values['control_law'])
-        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
-            (CONTROLLER_LOOP, level, message, stats), scheduling_status(self, 'controller')]))
+        self._diag_pub.publish(diagnostic_array(self, self.get_clock().now().to_msg(), [
+            (LOOP_TASK, level, message, stats), scheduling_status(self)]))
 
 
 def main(args=None) -> int:

@@ -10,16 +10,20 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from scara_smc.names import scheduling_status_name
+from scara_smc.names import SCHEDULING_TASK, status_name
 
 
-def diagnostic_array(stamp: Time,
+def diagnostic_array(node: Node, stamp: Time,
                      statuses: Iterable[tuple[str, int, str, dict]]) -> DiagnosticArray:
-    """DiagnosticArray of (name, level, message, key-values) statuses."""
+    """DiagnosticArray of ``node``'s (task, level, message, key-values) statuses: each named
+    status_name(node's fully qualified name, task), its hardware_id that name ('/arm1/plant'),
+    so that the instances of several graphs in one domain are told apart."""
+    node_name = node.get_fully_qualified_name()
     return DiagnosticArray(header=Header(stamp=stamp), status=[
-        DiagnosticStatus(level=level, name=name, message=message, hardware_id='scara_smc',
+        DiagnosticStatus(level=level, name=status_name(node_name, task), message=message,
+                         hardware_id=node_name,
                          values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])
-        for name, level, message, values in statuses])
+        for task, level, message, values in statuses])
 
 
 def _text(value: Any) -> str:
@@ -29,14 +33,14 @@ def _text(value: Any) -> str:
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
-def scheduling_status(node: Node, kind: str) -> tuple[str, int, str, dict]:
-    """The '<kind>: scheduling' status: what the node's process got from the kernel (set by
+def scheduling_status(node: Node) -> tuple[str, int, str, dict]:
+    """The '<node>: scheduling' status: what the node's process got from the kernel (set by
     the runtime as ``node.scheduling``), WARN when a request was refused."""
     outcome = getattr(node, 'scheduling', None)
     if outcome is None:
-        return (scheduling_status_name(kind), WARN, 'not applied', {})
+        return (SCHEDULING_TASK, WARN, 'not applied', {})
     values = outcome.as_dict()
-    return (scheduling_status_name(kind), WARN if outcome.refused else OK,
+    return (SCHEDULING_TASK, WARN if outcome.refused else OK,
             outcome.describe()
             + (' (refused: ' + values['refused'] + ')' if outcome.refused else ''), values)
 

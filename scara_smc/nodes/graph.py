@@ -2,7 +2,9 @@
 matched every reader before its first sample."""
 from __future__ import annotations
 
-from typing import Callable
+import math
+import time
+from typing import Callable, Iterable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -77,20 +79,25 @@ class MatchGate:
     DDS matching is per side: a subscriber may see a publisher (and report itself connected)
     before that publisher has matched the subscriber, and a volatile sample written in that
     gap never reaches it. So before its first sample a node waits until each of its writers
-    has matched at least as many subscriptions as the ROS graph shows on that topic and, if
-    ``required_subscriber`` names a node (a recorder), until that node is among them. Once
-    open, the gate stays open (later subscribers get what comes after they join).
-    ``optional`` writers (markers: a recorder may leave them out) only wait for the readers
-    the graph already shows.
+    has matched at least as many subscriptions as the ROS graph shows on that topic and
+    until every node of ``required`` (fully qualified names: a recorder, the trajectory's
+    controller) is among them: a reader this node has not yet discovered is not counted by
+    the graph either. Once open, the gate stays open (later subscribers get what comes after
+    they join). ``optional`` writers (markers: a recorder may leave them out) only wait for
+    the readers the graph already shows. A gate closed for ``report_after`` s logs once what
+    it waits for.
     """
 
-    def __init__(self, node: Node, publishers: list, required_subscriber: str = '',
-                 poll_interval: float = 0.01, optional: list = ()) -> None:
+    def __init__(self, node: Node, publishers: list, required: Iterable[str] = (),
+                 poll_interval: float = 0.01, optional: list = (),
+                 report_after: float = 5.0) -> None:
         self._node = node
         self._publishers = publishers
         self._optional = list(optional)
-        self._required = required_subscriber
+        self._required = {name for name in required if name}
         self._poll_interval = poll_interval
+        self._report_at: float | None = None
+        self._report_after = report_after
         self._open = False
         self._timer = None
         self._waiting: list[Callable[[], None]] = []
@@ -103,9 +110,19 @@ class MatchGate:
 
     def _matched(self, publisher, required: bool = True) -> bool:
         readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
-        if required and self._required and self._required not in endpoint_node_names(readers):
+        if required and not self._required <= endpoint_node_names(readers):
             return False
         return publisher.get_subscription_count() >= len(readers)
+
+    def waiting_for(self) -> list[str]:
+        """'/controller on /setpoint/pose', ...: the required readers not yet matched."""
+        missing = []
+        for publisher in self._publishers:
+            readers = endpoint_node_names(
+                self._node.get_subscriptions_info_by_topic(publisher.topic_name))
+            missing += [f'{name} on {publisher.topic_name}'
+                        for name in sorted(self._required - readers)]
+        return missing
 
     def when_open(self, callback: Callable[[], None]) -> None:
         """Call ``callback`` now if the gate is open, else as soon as it opens."""
@@ -118,10 +135,18 @@ class MatchGate:
                                                   clock=steady_clock())
 
     def _poll(self) -> None:
-        if self.is_open():
-            self._timer.cancel()
-            self._node.destroy_timer(self._timer)
-            self._timer = None
-            waiting, self._waiting = self._waiting, []
-            for callback in waiting:
-                callback()
+        now = time.monotonic()
+        if self._report_at is None:
+            self._report_at = now + self._report_after
+        if not self.is_open():
+            if now >= self._report_at and (missing := self.waiting_for()):
+                self._node.get_logger().info('holding the first sample until these read '
+                                             'it: ' + ', '.join(missing))
+                self._report_at = math.inf
+            return
+        self._timer.cancel()
+        self._node.destroy_timer(self._timer)
+        self._timer = None
+        waiting, self._waiting = self._waiting, []
+        for callback in waiting:
+            callback()

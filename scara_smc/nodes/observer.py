@@ -301,6 +301,32 @@ def wait_until(condition: Callable[[], bool], timeout: float, what: Callable[[],
         time.sleep(poll)
 
 
+def node_parameters(node: Node, target: str, names: list[str], timeout: float,
+                    alive: Callable[[], None] | None = None) -> dict[str, Any]:
+    """The values of ``names`` that node ``target`` (a fully qualified name) holds, through
+    its ~/get_parameters service, as plain Python values; names it does not declare are left
+    out. GraphTimeout when it does not answer within ``timeout`` s. ``node`` makes the call
+    and must be spun by another thread (ObserverRunner)."""
+    from rcl_interfaces.msg import ParameterType
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    from scara_smc.nodes.ros_parameters import plain
+    client = node.create_client(GetParameters, f"{target.rstrip('/')}/get_parameters")
+    try:
+        wait_until(lambda: client.service_is_ready(), timeout,
+                   lambda: f'{target}: no parameter service', alive=alive)
+        names = sorted(names)
+        future = client.call_async(GetParameters.Request(names=names))
+        wait_until(future.done, timeout, lambda: f'{target}: no answer from get_parameters',
+                   alive=alive)
+        return {name: plain(parameter_value_to_python(value))
+                for name, value in zip(names, future.result().values)
+                if value.type != ParameterType.PARAMETER_NOT_SET}
+    finally:
+        node.destroy_client(client)
+
+
 def start_experiment(observer: ExperimentObserver, connect_timeout: float, settle: float,
                      alive: Callable[[], None] | None = None) -> None:
     """Wait until every stream and the plant's ~/start are connected, settle, then start.

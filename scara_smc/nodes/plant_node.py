@@ -52,7 +52,7 @@ from scara_smc.names import (
     COMMAND_TOPICS,
     DIAGNOSTICS,
     JOINT_STATES,
-    PLANT_LOOP,
+    LOOP_TASK,
     PLANT_MARKERS,
     RECORDER_PROGRESS,
     ROBOT_DESCRIPTION,
@@ -150,7 +150,7 @@ class PlantNode(Node):
                 Float64MultiArray, COMMAND_TOPICS[interface], self._on_array_command, qos)
         self.create_service(Trigger, '~/start', self._on_start_request)
         writers = [p for p in (self._state_pub, self._true_pub, self._clock_pub) if p]
-        self._gate = MatchGate(self, writers, values['required_subscriber'],
+        self._gate = MatchGate(self, writers, [values['required_subscriber']],
                                optional=[self._marker_pub])
         # lock_step: the recorder's count of joint states received, if it reports one
         self._recorded: int | None = None
@@ -615,8 +615,8 @@ class PlantNode(Node):
         stats['intruders'] = self._guard.describe()
         stats['runaway'] = self._runaway or ''
         stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(diagnostic_array(stamp, [(PLANT_LOOP, level, message, stats),
-                                                        scheduling_status(self, 'plant')]))
+        self._diag_pub.publish(diagnostic_array(
+            self, stamp, [(LOOP_TASK, level, message, stats), scheduling_status(self)]))
 
 
 def main(args=None) -> int:

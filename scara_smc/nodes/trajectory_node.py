@@ -39,9 +39,9 @@ from scara_smc.names import (
     JOINT_STATES,
     SETPOINT_POSE,
     SETPOINT_TWIST,
+    SETPOINTS_TASK,
     TRAJECTORY_MARKERS,
     TRAJECTORY_PATH_MARKERS,
-    TRAJECTORY_SETPOINTS,
     private,
 )
 from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_status
@@ -88,8 +88,12 @@ class TrajectoryNode(Node):
         self._twist.header.frame_id = values['frame_id']
         self._next = 0  # next sample to publish
         self._target = -1  # last sample asked for
+        # the controller by name: the plant starts once it sees the controller subscribed,
+        # which says nothing of whether this node has discovered that reader (a volatile
+        # first setpoint sent before would be lost, and the plant would wait for a command)
         self._gate = MatchGate(self, [self._pose_pub, self._twist_pub],
-                               values['required_subscriber'],
+                               [values['required_subscriber'],
+                                graph_node_name(self, values['graph_nodes.controller'])],
                                optional=[self._marker_pub, self._path_marker_pub])
         self._origin_ns = 0  # stamp of sample 0, ns (real_time: the wall clock)
         self._batch = values['setpoint_batch_samples']
@@ -208,9 +212,9 @@ class TrajectoryNode(Node):
         level, message = ((ERROR, 'intruder: ' + stats['intruders'] + '; no more setpoints')
                           if self._intruded else (ERROR, self._runaway) if self._runaway
                           else (OK, 'complete' if done else 'running'))
-        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [
-            (TRAJECTORY_SETPOINTS, level, message, stats),
-            scheduling_status(self, 'trajectory')]))
+        self._diag_pub.publish(diagnostic_array(self, self.get_clock().now().to_msg(), [
+            (SETPOINTS_TASK, level, message, stats),
+            scheduling_status(self)]))
 
 
 def main(args=None) -> int:

@@ -21,13 +21,12 @@ from scara_smc.names import (
     FORCE,
     JOINT_COMMANDS,
     JOINT_STATES,
+    PARAMETERS_KEY,
     PLANT_LOOP,
     SETPOINT_POSE,
     SETPOINT_TWIST,
     TRUE_JOINT_STATES,
 )
-
-PARAMETERS_KEY = 'scara_smc.parameters'  # custom_data entry of metadata.yaml
 
 
 @dataclass
@@ -125,10 +124,11 @@ def _usable(msg, joint_names: list[str], *fields: str) -> bool:
 
 
 def _last_status(diagnostics: list | None, name: str) -> dict[str, str]:
-    """Key-values of the last status ``name`` in the bag, with its message as _message."""
+    """Key-values of the last status ``name`` in the bag, with its message as _message; a
+    graph in a namespace names it '<namespace>/<name>' (names.status_name)."""
     for array in reversed(diagnostics or []):
         for status in array.status:
-            if status.name == name:
+            if status.name == name or status.name.endswith('/' + name):
                 return {kv.key: kv.value for kv in status.values} | {'_message': status.message}
     return {}
 
@@ -212,7 +212,7 @@ def _run_problems(run_parameters, samples: int, plant: dict[str, str],
     """Samples missing against the parameters, and what the plant and the controller
     reported at the end (any parameter service client may change the gains)."""
     problems = []
-    if run_parameters:
+    if run_parameters and run_parameters.get('plant') and run_parameters.get('trajectory'):
         expected = build.sample_count(run_parameters['plant']['period'], build.path(
             run_parameters['trajectory']).duration) + 1
         if samples != expected:
@@ -235,8 +235,17 @@ def _run_problems(run_parameters, samples: int, plant: dict[str, str],
 
 def record_parameters(record: ExperimentRecord,
                       files=(), overrides=None) -> dict[str, dict[str, Any]]:
-    """The run's parameters: those stored in the bag, else the given files and defaults."""
-    return record.parameters or parameters.graph_values(files, overrides)
+    """The run's parameters: those stored in the bag, node by node; a node whose values the
+    bag does not hold (assumed_parameters) takes the given files and the defaults."""
+    given = parameters.graph_values(files, overrides)
+    stored = record.parameters or {}
+    return {node: stored.get(node) or values for node, values in given.items()}
+
+
+def assumed_parameters(record: ExperimentRecord) -> list[str]:
+    """The nodes whose parameters the bag does not hold (record_parameters assumes them)."""
+    stored = record.parameters or {}
+    return [node for node in parameters.NODE_NAMES if not stored.get(node)]
 
 
 def _complete(series: np.ndarray | None) -> bool:

@@ -39,6 +39,7 @@ from scara_smc import build, parameters
 from scara_smc.names import (
     CONTROLLER_LOOP,
     LOOP_STATUSES,
+    PARAMETERS_KEY,
     PLANT_LOOP,
     TRAJECTORY_SETPOINTS,
     scheduling_status_name,
@@ -141,8 +142,10 @@ def ros2_bag_problem() -> str | None:
     except (OSError, subprocess.TimeoutExpired) as error:
         return f'ros2 bag record --help failed: {error}'
     if probe.returncode != 0:
+        if "invalid choice: 'bag'" in probe.stderr:  # argparse's words, after ros2cli's metavar
+            return 'no ros2 bag verb (rosbag2 is not installed: ros-jazzy-rosbag2)'
         last = (probe.stderr.strip().splitlines() or ['no output'])[-1]
-        return f'no ros2 bag verb ({last})'
+        return f"no ros2 bag verb ({last.removeprefix('ros2: error: ')})"
     if 'mcap' not in probe.stdout:
         return 'ros2 bag has no mcap storage plugin (install rosbag2_storage_mcap)'
     return None
@@ -347,7 +350,7 @@ class Recording:
                 plan.streams, raw=not plan.use_ros2_bag,
                 on_message=None if plan.use_ros2_bag else self._record,
                 use_sim_time=plan.lock_step, name=OBSERVER_NAME)
-            self.custom = {'scara_smc.parameters': yaml.safe_dump(plan.values, sort_keys=True),
+            self.custom = {PARAMETERS_KEY: yaml.safe_dump(plan.values, sort_keys=True),
                            'scara_smc.time_mode': plan.time_mode,
                            'scara_smc.samples': str(plan.samples)}
             if not plan.use_ros2_bag:
@@ -527,24 +530,11 @@ def parameter_differences(observer, node: str, expected: dict[str, Any], timeout
                           alive) -> list[str]:
     """'name = value where the run has value' for each parameter of ``node`` (through its
     ~/get_parameters service) that differs from ``expected``."""
-    from rcl_interfaces.srv import GetParameters
-    from rclpy.parameter import parameter_value_to_python
-
-    from scara_smc.nodes.observer import wait_until
+    from scara_smc.nodes.observer import node_parameters
     from scara_smc.nodes.ros_parameters import plain
-    client = observer.create_client(GetParameters, f'/{node}/get_parameters')
-    try:
-        wait_until(lambda: client.service_is_ready(), timeout,
-                   lambda: f'{node}: no parameter service', alive=alive)
-        names = sorted(expected)
-        future = client.call_async(GetParameters.Request(names=names))
-        wait_until(future.done, timeout, lambda: f'{node}: no answer from get_parameters',
-                   alive=alive)
-        got = [plain(parameter_value_to_python(v)) for v in future.result().values]
-    finally:
-        observer.destroy_client(client)
-    return [f'{name} = {value!r} where the run has {expected[name]!r}'
-            for name, value in zip(names, got) if value != plain(expected[name])]
+    got = node_parameters(observer, f'/{node}', list(expected), timeout, alive)
+    return [f'{name} = {got.get(name)!r} where the run has {expected[name]!r}'
+            for name in sorted(expected) if got.get(name) != plain(expected[name])]
 
 
 def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) -> None:
@@ -600,9 +590,13 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
 def record_scheduling(recording: Recording) -> dict[str, dict]:
     """What each process got from the kernel (from /diagnostics, and this process's
     recorder threads), into the bag's custom data."""
-    scheduling = {node: _status_values(
-        recording.observer.latest_status(scheduling_status_name(node)))
-        for node in NODE_EXECUTABLES}
+    from scara_smc.realtime import SchedulingOutcome
+    scheduling = {}
+    for node in NODE_EXECUTABLES:
+        reported = _status_values(recording.observer.latest_status(scheduling_status_name(node)))
+        # typed as the recorder's own entry (booleans, integers), not the statuses' text
+        scheduling[node] = (SchedulingOutcome.from_text(reported).as_dict()
+                            if 'policy' in reported else reported)
     scheduling[RECORDER] = recording.scheduling.as_dict()
     recording.set_custom_data(SCHEDULING_KEY, yaml.safe_dump(scheduling, sort_keys=True))
     return scheduling

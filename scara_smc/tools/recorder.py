@@ -39,7 +39,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from scara_smc.names import JOINT_STATES
+from scara_smc.names import JOINT_STATES, PARAMETERS_KEY
 from scara_smc.nodes.observer import Stream
 
 BAG_VERSION = 9  # rosbag2 0.26 (Jazzy)
@@ -263,16 +263,26 @@ def main(argv: list[str] | None = None) -> int:
     scheduling = schedule_worker_threads('recorder', values)
     if scheduling.refused:
         print(f'recorder: warning: {refusal_message(scheduling)}', file=sys.stderr, flush=True)
+    graph_parameters: dict[str, dict] = {}
     try:
         while not stop.is_set() and observer.missing_connections(include_start=False):
             stop.wait(0.05)
         recorder.open_topics({s.topic: observer.resolved_topic(s.topic) for s in streams})
         print(f'recorder: recording {len(streams)} topics to {args.output}', flush=True)
+        read_graph_parameters(observer, graph_parameters, PARAMETER_TIMEOUT)
         stop.wait()
     finally:
+        read_graph_parameters(observer, graph_parameters, PARAMETER_TIMEOUT / 4)  # if missed
+        for kind, problem in graph_parameters.pop('_unread', {}).items():
+            print(f'recorder: warning: the parameters of {kind} are not in the bag ({problem}); '
+                  'report assumes the package defaults for it', file=sys.stderr, flush=True)
+        recorder.set_custom_data(PARAMETERS_KEY, yaml.safe_dump(graph_parameters,
+                                                                sort_keys=True))
         runner.stop()
         recorder.close()
         print(f'recorder: {sum(recorder.counts.values())} messages in {args.output}', flush=True)
+        for line in losses(observer.published_counts(), recorder.counts):
+            print(f'recorder: warning: {line}', file=sys.stderr, flush=True)
         if lock_step and first_stamp_ns and first_stamp_ns[0] > 0:
             print(f'recorder: warning: the bag starts at t = {first_stamp_ns[0] * 1e-9:.3f} s: '
                   'the plant started before this recorder was connected; for a bag from '
@@ -281,6 +291,42 @@ def main(argv: list[str] | None = None) -> int:
         observer.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+PARAMETER_TIMEOUT = 4.0  # s to wait for a node's parameter service
+
+
+def read_graph_parameters(observer: Node, into: dict[str, dict], timeout: float) -> None:
+    """Each graph node's parameters (its own, as parameter_definitions.yaml declares them)
+    through its parameter service, into ``into`` by node kind, as experiment stores the
+    run's in the bag; a node that does not answer is noted under '_unread'."""
+    from scara_smc.nodes.graph import graph_node_name
+    from scara_smc.nodes.observer import GraphTimeout, node_parameters
+    from scara_smc.parameters import NODE_NAMES, definitions_for
+    unread = into.setdefault('_unread', {})
+    for kind in NODE_NAMES:
+        if kind in into:
+            continue
+        name = graph_node_name(observer, kind)
+        try:
+            into[kind] = node_parameters(observer, name, list(definitions_for(kind)), timeout)
+            unread.pop(kind, None)
+        except GraphTimeout as error:
+            unread[kind] = str(error)
+
+
+def losses(published: dict[str, int], recorded: dict[str, int]) -> list[str]:
+    """'joint_states: 384 of 2501 messages the nodes published are not in the bag', per
+    topic, from what the nodes last reported on /diagnostics (a count that arrived late
+    understates a loss, never invents one)."""
+    lines = [f'{topic}: {count - recorded.get(topic, 0)} of {count} messages the nodes '
+             'published are not in the bag' for topic, count in sorted(published.items())
+             if count > recorded.get(topic, 0)]
+    if lines:
+        lines.append('nodes that started before this recorder was connected send their first '
+                     f'messages to no one: start them with -p required_subscriber:=/'
+                     f'{RECORDER_NODE} for a complete bag')
+    return lines
 
 
 if __name__ == '__main__':

@@ -26,6 +26,7 @@ from scara_smc import build, claims, parameters
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP
 from scara_smc.tools.bag_analysis import (
     ExperimentRecord,
+    assumed_parameters,
     read_record,
     record_metrics,
     record_parameters,
@@ -215,6 +216,7 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     result['samples'] = int(len(record.t))
     result['message_counts'] = record.counts
     result['problems'] = record.problems
+    result['assumed_parameters'] = assumed_parameters(record)
     result['complete'] = not record.problems
     result.update(extra or {})
     result['loop_failures'] = (result['run'].get('loop_failures', [])
@@ -297,6 +299,11 @@ def main(argv: list[str] | None = None) -> int:
         print('report: the loop failed: ' + '; '.join(result['loop_failures']), file=sys.stderr)
     for problem in result['problems']:
         print(f'report: warning: {problem}', file=sys.stderr)
+    if result['assumed_parameters']:
+        print('report: warning: the bag does not hold the parameters of '
+              + ', '.join(result['assumed_parameters']) + ': '
+              + ('the given files and --set values' if args.params_file or args.overrides
+                 else 'the package defaults') + ' are assumed for them', file=sys.stderr)
     for line in summary_lines(result):
         print(line)
     print(f'report: {out / "report.md"}')
