@@ -4,7 +4,9 @@
 # validators (gt<>, gt_eq<>, lt_eq<>, bounds<>, fixed_size<>, element_bounds<>,
 # lower_element_bounds<>, upper_element_bounds<>, one_of<>) plus one of this package,
 # scara_smc::element_gt (every element > its argument). Nested keys are the dotted names.
-# Two keys are this package's own: nodes (which nodes declare the parameter) and unit.
+# Three keys are this package's own: nodes (which nodes declare the parameter), unit, and
+# run_control (true: how the run is driven, watched and scheduled on its host, not what the
+# experiment is; experiment --external compares a node started elsewhere on every other one).
 # The values live in scara_smc.yaml. Rules that tie several parameters together are small
 # functions in scara_smc/rules.py. Each node builds its ROS ParameterDescriptors and its
 # checks from this file, and so do the ROS-free tools.
@@ -66,13 +68,15 @@ marker_period_samples:
 required_subscriber:
   type: string
   nodes: [plant, trajectory, controller]
-  read_only: true
+  run_control: true
+  read_only: false
   description: >-
     Fully qualified name of a node (a recorder) that must have subscribed to every per-period
     topic a node publishes before that node sends its first sample; empty for none. The
     experiment tool sets it to its own recorder so that the bag misses no first sample; with the
     standalone recorder, give /scara_smc_recorder. In lock-step the plant also waits while that
-    recorder reports (on <name>/progress) that it has fallen behind.
+    recorder reports (on <name>/progress) that it has fallen behind. May be set until the node
+    sends its first sample (experiment sets it on nodes started elsewhere).
 
 graph_nodes:
   plant:
@@ -96,6 +100,7 @@ graph_nodes:
 graph_check_period:
   type: double
   nodes: [plant, trajectory, controller]
+  run_control: true
   unit: s
   read_only: true
   validation:
@@ -107,6 +112,7 @@ graph_check_period:
 diagnostics_period:
   type: double
   nodes: [plant, trajectory, controller]
+  run_control: true
   unit: s
   read_only: true
   validation:
@@ -374,13 +380,16 @@ measurement_delay_samples:
 autostart:
   type: bool
   nodes: [plant]
-  read_only: true
+  run_control: true
+  read_only: false
   description: >-
     Start the experiment by itself once the controller and trajectory are connected. When false,
-    the plant waits for a call of its ~/start service (std_srvs/Trigger).
+    the plant waits for a call of its ~/start service (std_srvs/Trigger). May be set until the
+    plant starts (experiment sets it to false on a plant started elsewhere).
 after_run:
   type: string
   nodes: [plant]
+  run_control: true
   read_only: true
   validation:
     one_of<>: [[idle, hold, exit]]
@@ -392,6 +401,7 @@ after_run:
 hold_publish_period:
   type: double
   nodes: [plant]
+  run_control: true
   unit: s
   read_only: true
   validation:
@@ -403,6 +413,7 @@ hold_publish_period:
 start_settle_time:
   type: double
   nodes: [plant]
+  run_control: true
   unit: s
   read_only: true
   validation:
@@ -492,6 +503,7 @@ scheduling:
   policy:
     type: string
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     read_only: true
     validation:
       one_of<>: [[auto, other, fifo, rr]]
@@ -507,6 +519,7 @@ scheduling:
   priority:
     type: int
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     read_only: true
     validation:
       bounds<>: [1, 99]
@@ -516,6 +529,7 @@ scheduling:
   cpus:
     type: string
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     read_only: true
     description: >-
       CPUs the process may run on, in the Linux list format ('1', '0,1', '2-3'); empty to leave
@@ -526,6 +540,7 @@ scheduling:
   lock_memory:
     type: string
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     read_only: true
     validation:
       one_of<>: [[auto, locked, unlocked]]
@@ -535,6 +550,7 @@ scheduling:
   cpu_idle:
     type: string
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     read_only: true
     validation:
       one_of<>: [[auto, poll, default]]
@@ -547,6 +563,7 @@ scheduling:
   cpu_time_limit:
     type: double
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     unit: s
     read_only: true
     validation:
@@ -562,6 +579,7 @@ scheduling:
   threads:
     type: string
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     read_only: true
     validation:
       one_of<>: [[loop, process]]
@@ -574,6 +592,7 @@ scheduling:
   runaway_budget:
     type: double
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     unit: CPUs
     read_only: true
     validation:
@@ -588,6 +607,7 @@ scheduling:
   runaway_window:
     type: double
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     unit: s
     read_only: true
     validation:
@@ -598,6 +618,7 @@ scheduling:
   runaway_starvation:
     type: double
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     unit: s
     read_only: true
     validation:
@@ -611,6 +632,7 @@ scheduling:
   runaway_startup_window:
     type: double
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     unit: s
     read_only: true
     validation:
@@ -622,6 +644,7 @@ scheduling:
   required:
     type: bool
     nodes: [plant, trajectory, controller, recorder]
+    run_control: true
     read_only: true
     description: >-
       true: a refused scheduling request (policy, priority, cpus or memory lock) stops the node

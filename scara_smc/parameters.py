@@ -203,6 +203,8 @@ class ParameterDefinition:
 
     validation: (validator, arguments) pairs in generate_parameter_library's names.
     read_only: false for the parameters that may change while a node runs.
+    run_control: how a run is driven, watched and scheduled on its host (autostart,
+    scheduling.*), not what the experiment is: not compared on nodes started elsewhere.
     """
 
     name: str
@@ -211,6 +213,7 @@ class ParameterDefinition:
     description: str
     unit: str = ''
     read_only: bool = False
+    run_control: bool = False
     validation: tuple[tuple[str, tuple], ...] = ()
 
     def __post_init__(self) -> None:

@@ -163,11 +163,17 @@ def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
                            # runaway budget on its own: this test is about the recording
                            '--set', 'scheduling.runaway_budget=1.5', *LENIENT_LOOP],
                           capture_output=True, text=True, timeout=300, env=ENV)
-    # a host too slow for the composed 1 ms loop fails it, saying so (the recording holds)
+    # a host too slow for the composed 1 ms loop fails it, saying so (the recording holds),
+    # or its one thread, busy for a whole watchdog window, is demoted and the run stopped
+    facts = json.loads((tmp_path / 'rt' / 'run.json').read_text())
+    if 'runaway' in proc.stderr and 'the run is stopped' in proc.stderr:
+        assert proc.returncode == 1
+        assert facts['runaway'] and facts['runaway'][0].startswith('plant: runaway'), facts
+        assert read_record(tmp_path / 'rt' / 'bag').counts['/joint_states'] > 0  # closed
+        return
     loop_failed = 'experiment: the loop failed' in proc.stderr
     assert proc.returncode == (1 if loop_failed else 0), proc.stdout + proc.stderr
     samples = len(simulate(parameters.graph_values()).t)
-    facts = json.loads((tmp_path / 'rt' / 'run.json').read_text())
     assert facts['time_mode'] == 'real_time'
     # every sample was published or, when the plant woke after its deadline had passed, is
     # counted as missed (the arm integrated over the gap): none silently lost

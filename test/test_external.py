@@ -12,7 +12,7 @@ from graph_support import BIN
 from scara_smc.tools.ros_env import without_domain_id
 
 
-def _run_with_external_plant(tmp_path: Path, *plant_args: str):
+def _run_with_external_plant(tmp_path: Path, *plant_args: str, run_file: bool = True):
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'ext', '--external', 'plant', '--no-report',
                              '--external-timeout', '60'],
@@ -23,9 +23,10 @@ def _run_with_external_plant(tmp_path: Path, *plant_args: str):
     assert domain, first + proc.communicate()[1]
     params = tmp_path / 'ext' / 'parameters.yaml'
     assert params.is_file()  # written before the run starts
-    plant = subprocess.Popen([str(BIN / 'plant'), '--ros-args', '--params-file', str(params),
-                              *plant_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True, env=dict(os.environ, ROS_DOMAIN_ID=domain.group(1)))
+    files = ['--params-file', str(params)] if run_file else []
+    plant = subprocess.Popen([str(BIN / 'plant'), '--ros-args', *files, *plant_args],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             env=dict(os.environ, ROS_DOMAIN_ID=domain.group(1)))
     try:
         proc.wait(timeout=180)  # (communicate() would skip what readline() buffered)
         out, err = proc.stdout.read(), first + proc.stderr.read()
@@ -47,6 +48,19 @@ def test_an_external_plant_joins_the_run_and_the_bag_has_every_sample(tmp_path):
     assert set(facts['exit_codes']) == {'trajectory', 'controller'}  # the plant is not ours
     assert facts['recorded_counts']['joint_states'] == facts['samples'] == 2501
     assert facts['recorded_counts']['joint_commands'] == 2501
+
+
+def test_an_external_plant_from_the_installed_configuration_is_set_up_for_the_run(tmp_path):
+    """Started as `ros2 run scara_smc plant` would (autostart true, no required subscriber):
+    its run control is not compared but set through its parameter service before this run's
+    own nodes start, so it waits for the run's recorder and start, and the bag is whole."""
+    code, out, err = _run_with_external_plant(tmp_path, run_file=False)
+    assert code == 0, err
+    assert "does not run with the run's parameters" not in err
+    facts = json.loads((tmp_path / 'ext' / 'run.json').read_text())
+    assert facts['recorded_counts']['joint_states'] == facts['samples'] == 2501
+    assert facts['recorded_counts']['setpoint/pose'] == 2501
+    assert facts['missing_messages'] == {}
 
 
 @pytest.mark.parametrize('plant_args, named', [

@@ -17,7 +17,7 @@ from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build, parameters
 from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES, SETPOINT_POSE, SETPOINT_TWIST
-from scara_smc.nodes.observer import ObserverRunner, wait_until
+from scara_smc.nodes.observer import ObserverRunner, set_node_parameters, wait_until
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 from scara_smc.tools.bag_analysis import read_messages
 
@@ -162,6 +162,8 @@ def test_the_plant_after_the_run_and_the_controller_reports_complete(tmp_path, a
             viewer_comes_late_and_sees_the_arm_and_the_path()
             again = call_start(watcher)
             assert not again.success and 'complete' in again.message, again.message
+            refused = set_node_parameters(watcher, '/plant', {'autostart': True}, 10.0)
+            assert len(refused) == 1 and "until the node's first sample" in refused[0], refused
             plant = watcher.status['plant: loop'][2]
             assert 'answered_in_time' not in plant and 'missed_periods' not in plant, plant
         assert 'use_sim_time:=false is not applied' in graph.log('controller')

@@ -64,6 +64,7 @@ from scara_smc.nodes.ros_parameters import (
     check_parameter_changes,
     declare_node_parameters,
     plain,
+    watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import CpuPerPeriod
@@ -113,6 +114,9 @@ class ControllerNode(Node):
                           clock=steady_clock())
         self._gate = MatchGate(self, [self._command_pub, self._force_pub, self._sliding_pub,
                                       self._error_pub], [values['required_subscriber']])
+        watch_start_parameters(self, 'controller', values, lambda: self._gate.opened,
+                               lambda changed: self._gate.require(
+                                   [changed['required_subscriber']]))
         self.add_on_set_parameters_callback(self._check_gains)
         self.add_post_set_parameters_callback(self._apply_gains)
 

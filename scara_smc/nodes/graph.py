@@ -102,6 +102,15 @@ class MatchGate:
         self._timer = None
         self._waiting: list[Callable[[], None]] = []
 
+    @property
+    def opened(self) -> bool:
+        """True once the gate has opened (no look at the graph)."""
+        return self._open
+
+    def require(self, required: Iterable[str]) -> None:
+        """Readers to wait for from now on (before the gate opens)."""
+        self._required = {name for name in required if name}
+
     def is_open(self) -> bool:
         if not self._open:
             self._open = (all(self._matched(p) for p in self._publishers)

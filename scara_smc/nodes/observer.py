@@ -327,6 +327,28 @@ def node_parameters(node: Node, target: str, names: list[str], timeout: float,
         node.destroy_client(client)
 
 
+def set_node_parameters(node: Node, target: str, values: dict[str, Any], timeout: float,
+                        alive: Callable[[], None] | None = None) -> list[str]:
+    """Set ``values`` on node ``target`` (a fully qualified name) through its
+    ~/set_parameters service; 'name: reason' of each one it refused. GraphTimeout when it
+    does not answer within ``timeout`` s (``node`` spun by another thread)."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    client = node.create_client(SetParameters, f"{target.rstrip('/')}/set_parameters")
+    try:
+        wait_until(lambda: client.service_is_ready(), timeout,
+                   lambda: f'{target}: no parameter service', alive=alive)
+        names = sorted(values)
+        future = client.call_async(SetParameters.Request(parameters=[
+            Parameter(name, value=values[name]).to_parameter_msg() for name in names]))
+        wait_until(future.done, timeout, lambda: f'{target}: no answer from set_parameters',
+                   alive=alive)
+        return [f'{name}: {result.reason}' for name, result in
+                zip(names, future.result().results) if not result.successful]
+    finally:
+        node.destroy_client(client)
+
+
 def start_experiment(observer: ExperimentObserver, connect_timeout: float, settle: float,
                      alive: Callable[[], None] | None = None) -> None:
     """Wait until every stream and the plant's ~/start are connected, settle, then start.

@@ -87,7 +87,11 @@ from scara_smc.nodes.qos import (
     RECORDER_MAX_LAG,
     stream_qos,
 )
-from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
+from scara_smc.nodes.ros_parameters import (
+    apply_time_mode,
+    declare_node_parameters,
+    watch_start_parameters,
+)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import CpuPerPeriod, DeadlineClock, Histogram
 
@@ -150,22 +154,15 @@ class PlantNode(Node):
                 Float64MultiArray, COMMAND_TOPICS[interface], self._on_array_command, qos)
         self.create_service(Trigger, '~/start', self._on_start_request)
         writers = [p for p in (self._state_pub, self._true_pub, self._clock_pub) if p]
-        self._gate = MatchGate(self, writers, [values['required_subscriber']],
-                               optional=[self._marker_pub])
+        self._gate = MatchGate(self, writers, optional=[self._marker_pub])
         # lock_step: the recorder's count of joint states received, if it reports one
         self._recorded: int | None = None
         self._recorder_wait_since: float | None = None
-        self._progress_sub = (self.create_subscription(
-            UInt64, f"{values['required_subscriber']}/{RECORDER_PROGRESS}",
-            self._on_recorder_progress, PROGRESS_QOS)
-            if self._lock_step and values['required_subscriber'] else None)
-
+        self._progress_sub = None
         self._steady = steady_clock()
-        expected = {self._command_sub.topic_name: {
-            graph_node_name(self, values['graph_nodes.controller'])}}
-        if self._progress_sub is not None:
-            expected[self._progress_sub.topic_name] = {values['required_subscriber']}
-        self._guard = InputGuard(self, expected)
+        self._guard = InputGuard(self, {self._command_sub.topic_name: {
+            graph_node_name(self, values['graph_nodes.controller'])}})
+        self._follow_recorder(values['required_subscriber'])
         self._intruded = False
         self.create_timer(values['graph_check_period'], self._check_inputs, clock=self._steady)
         self._sample = -1  # index of the last published sample; -1 before start
@@ -212,6 +209,8 @@ class PlantNode(Node):
                                             clock=self._steady) if self._lock_step else None)
         self.create_timer(values['diagnostics_period'], self._on_diagnostics_timer,
                           clock=self._steady)
+        watch_start_parameters(self, 'plant', values, lambda: self._started,
+                               self._apply_start_parameters)
         self.get_logger().info(
             f"{values['time_mode']}: {self._last_sample + 1} samples of {self._period * 1e3:g} ms; "
             f"joint states on {self._state_pub.topic_name}, commands on "
@@ -219,6 +218,34 @@ class PlantNode(Node):
             + ('autostart' if values['autostart'] else 'waiting for ~/start'))
 
     # --- starting -----------------------------------------------------------------------
+
+    def _follow_recorder(self, recorder: str) -> None:
+        """Wait for ``recorder`` (required_subscriber, '' for none) before the first sample
+        and, in lock-step, whenever it reports on <recorder>/progress that it has fallen
+        behind; that topic is its alone (InputGuard)."""
+        self._gate.require([recorder])
+        if self._progress_sub is not None:
+            self._guard.expected.pop(self._progress_sub.topic_name, None)
+            self.destroy_subscription(self._progress_sub)
+            self._progress_sub = None
+        self._recorded = None
+        if self._lock_step and recorder:
+            self._progress_sub = self.create_subscription(
+                UInt64, f'{recorder}/{RECORDER_PROGRESS}', self._on_recorder_progress,
+                PROGRESS_QOS)
+            self._guard.expected[self._progress_sub.topic_name] = {recorder}
+
+    def _apply_start_parameters(self, changed: dict) -> None:
+        """autostart or required_subscriber set before the start (watch_start_parameters)."""
+        if 'required_subscriber' in changed:
+            self._follow_recorder(changed['required_subscriber'])
+        if changed.get('autostart') and self._start_timer is None:
+            self._start_timer = self.create_timer(_POLL_INTERVAL, self._check_autostart,
+                                                  clock=self._steady)
+        elif changed.get('autostart') is False and self._start_timer is not None:
+            self._start_timer.cancel()
+            self.destroy_timer(self._start_timer)
+            self._start_timer = None
 
     def missing_links(self) -> list[str]:
         """What the plant still waits for before it can start: a controller (a publisher of

@@ -3,7 +3,7 @@ on ``param set``, and the time mode's use_sim_time."""
 from __future__ import annotations
 
 import array
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -86,6 +86,41 @@ def check_parameter_changes(kind: str, current: dict[str, Any],
     except ParameterError as error:
         return SetParametersResult(successful=False, reason=str(error))
     return SetParametersResult(successful=True)
+
+
+# run control that a node takes until its first sample (experiment sets them on a node
+# started elsewhere); after it they would mean nothing and are refused
+START_PARAMETERS = ('autostart', 'required_subscriber')
+
+
+def watch_start_parameters(node: Node, kind: str, values: dict[str, Any],
+                           started: Callable[[], bool],
+                           apply: Callable[[dict[str, Any]], None]) -> None:
+    """Let ``node`` take START_PARAMETERS through its parameter service while ``started()``
+    is false: checked as at start, then handed to ``apply`` (name: new value)."""
+    current = dict(values)
+
+    def check(changes: list[Parameter]) -> SetParametersResult:
+        names = sorted({c.name for c in changes} & set(START_PARAMETERS))
+        if not names:
+            return SetParametersResult(successful=True)
+        if started():
+            return SetParametersResult(successful=False, reason=(
+                f"{', '.join(names)}: taken only until the node's first sample, and "
+                f'{node.get_fully_qualified_name()} has started'))
+        return check_parameter_changes(kind, current,
+                                       [c for c in changes if c.name in START_PARAMETERS])
+
+    def after(changes: list[Parameter]) -> None:
+        changed = {c.name: plain(c.value) for c in changes if c.name in START_PARAMETERS}
+        if changed:
+            current.update(changed)
+            node.get_logger().info('before the start: ' + ', '.join(
+                f'{name} = {value!r}' for name, value in changed.items()))
+            apply(changed)
+
+    node.add_on_set_parameters_callback(check)
+    node.add_post_set_parameters_callback(after)
 
 
 def apply_time_mode(node: Node, time_mode: str) -> None:

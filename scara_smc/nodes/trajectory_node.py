@@ -49,7 +49,11 @@ from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady
 from scara_smc.nodes.markers import desired_point_markers, path_markers
 from scara_smc.nodes.messages import period_ns, to_ns, to_time
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
-from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
+from scara_smc.nodes.ros_parameters import (
+    apply_time_mode,
+    declare_node_parameters,
+    watch_start_parameters,
+)
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import CpuPerPeriod, DeadlineClock
 
@@ -91,10 +95,13 @@ class TrajectoryNode(Node):
         # the controller by name: the plant starts once it sees the controller subscribed,
         # which says nothing of whether this node has discovered that reader (a volatile
         # first setpoint sent before would be lost, and the plant would wait for a command)
+        controller = graph_node_name(self, values['graph_nodes.controller'])
         self._gate = MatchGate(self, [self._pose_pub, self._twist_pub],
-                               [values['required_subscriber'],
-                                graph_node_name(self, values['graph_nodes.controller'])],
+                               [values['required_subscriber'], controller],
                                optional=[self._marker_pub, self._path_marker_pub])
+        watch_start_parameters(self, 'trajectory', values, lambda: self._gate.opened,
+                               lambda changed: self._gate.require(
+                                   [changed['required_subscriber'], controller]))
         self._origin_ns = 0  # stamp of sample 0, ns (real_time: the wall clock)
         self._batch = values['setpoint_batch_samples']
         self._phase_ns = round(values['setpoint_phase'] * self._period_ns)

@@ -498,10 +498,12 @@ def discovery_settings() -> str:
 
 def await_external(plan: RunPlan, recording: Recording, alive: Supervisor,
                    timeout: float) -> None:
-    """Wait for the external nodes on the network, then compare every parameter they
-    declare with the run's values through their parameter services (ParameterMismatch
-    naming the differences)."""
-    from scara_smc.nodes.observer import GraphTimeout, wait_until
+    """Wait for the external nodes on the network, compare every parameter they declare
+    that is not run control with the run's values through their parameter services
+    (ParameterMismatch naming the differences), then set the run control this run needs:
+    required_subscriber (this run's recorder) and, on the plant, autostart false (this run
+    starts it)."""
+    from scara_smc.nodes.observer import GraphTimeout, set_node_parameters, wait_until
     observer = recording.observer
     names = {f'/{node}' for node in plan.external}
 
@@ -515,13 +517,21 @@ def await_external(plan: RunPlan, recording: Recording, alive: Supervisor,
                    + ', '.join(sorted(names - present())) + f' ({discovery_settings()})',
                    alive=alive)
         for node in plan.external:
-            differences = parameter_differences(observer, node, plan.values[node], timeout,
-                                                alive)
+            declared = parameters.definitions_for(node)
+            differences = parameter_differences(
+                observer, node, {name: value for name, value in plan.values[node].items()
+                                 if not declared[name].run_control}, timeout, alive)
             if differences:
                 raise ParameterMismatch(
                     f'external {node} does not run with the run\'s parameters: '
                     + '; '.join(differences) + f' (start it with --params-file '
                     f"{plan.run_dir / 'parameters.yaml'})")
+            control = {'required_subscriber': plan.values[node]['required_subscriber'],
+                       **({'autostart': False} if node == 'plant' else {})}
+            refused = set_node_parameters(observer, f'/{node}', control, timeout, alive)
+            if refused:
+                raise ExperimentError(f'external {node} cannot join this run: '
+                                      + '; '.join(refused) + ' (start it again, then this run)')
     except GraphTimeout as error:
         raise ExperimentError(str(error)) from None
 
@@ -630,18 +640,19 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
     from scara_smc.names import CLOCK
     plan = RunPlan.of(args, values, run_dir)
     with Recording(plan) as recording:
+        if not args.quiet:
+            print(f'experiment: {len(plan.executables)} process(es) '
+                  f"({'ros2 run' if plan.use_ros2 else 'installed executables'}), "
+                  f'{plan.time_mode}, {plan.samples} samples; {discovery_settings()}; '
+                  f'recording with the {plan.recorder_text}', file=sys.stderr, flush=True)
+        if plan.external:  # before this run's own nodes: an external plant cannot start yet
+            print(f"experiment: waiting for the external {', '.join(plan.external)}; "
+                  'start each with: ros2 run scara_smc NODE (--ros-args --params-file '
+                  f"{plan.run_dir / 'parameters.yaml'} for this run's values)",
+                  file=sys.stderr, flush=True)
+            await_external(plan, recording, recording.check, args.external_timeout)
         with GraphChildren(plan, recording) as children:
             alive = Supervisor(recording, children)
-            if not args.quiet:
-                print(f'experiment: {len(plan.executables)} process(es) '
-                      f"({'ros2 run' if plan.use_ros2 else 'installed executables'}), "
-                      f'{plan.time_mode}, {plan.samples} samples; {discovery_settings()}; '
-                      f'recording with the {plan.recorder_text}', file=sys.stderr, flush=True)
-            if plan.external:
-                print(f"experiment: waiting for the external {', '.join(plan.external)}; "
-                      'start each with: ros2 run scara_smc NODE --ros-args --params-file '
-                      f"{plan.run_dir / 'parameters.yaml'}", file=sys.stderr, flush=True)
-                await_external(plan, recording, alive, args.external_timeout)
             connect_and_start(plan, recording, alive)
             if not args.quiet:
                 print('experiment: started', file=sys.stderr, flush=True)

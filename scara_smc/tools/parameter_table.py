@@ -17,7 +17,8 @@ def table() -> str:
             f"{node}: `{section[name]!s}`" if section[name] != '' else f"{node}: `''`"
             for node, section in defaults.items() if node != '/**' and name in section]
         default = '; '.join(values)
-        tunable = '' if d.read_only else ' (tunable at runtime)'
+        tunable = ('' if d.read_only else " (settable until the node's first sample)"
+                   if d.run_control else ' (tunable at runtime)')
         lines.append(f"| `{name}` | {', '.join(d.nodes)} | {default} | {d.allowed()} | "
                      f"{' '.join(d.description.split())}{tunable} |")
     return '\n'.join(lines)
