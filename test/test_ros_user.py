@@ -19,7 +19,7 @@ from scara_smc import build, parameters
 from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES, SETPOINT_POSE, SETPOINT_TWIST
 from scara_smc.nodes.observer import ObserverRunner, set_node_parameters, wait_until
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
-from scara_smc.tools.bag_analysis import read_messages
+from scara_smc.tools.bag_analysis import read_messages, read_record
 
 SHORT_PATH = {'ramp_up_duration': 0.2, 'cruise_duration': 0.2, 'ramp_down_duration': 0.2,
               'hold_duration': 0.1}
@@ -306,3 +306,46 @@ def test_two_arms_in_namespaces_of_their_own_share_a_domain_in_lock_step(tmp_pat
         watcher.destroy_node()
         codes = {arm: graph.stop() for arm, graph in graphs.items()}
     assert codes == {arm: dict.fromkeys(SEPARATE, 0) for arm in graphs}, codes
+
+
+def test_experiments_in_namespaces_of_their_own_share_a_domain(tmp_path):
+    """Two `experiment --namespace` runs at once on one ROS_DOMAIN_ID: each graph, its clock,
+    its statuses and its recorder in its namespace, both complete with every sample; a run
+    at the root of that domain is refused, naming --namespace."""
+    import json
+    import os
+
+    from scara_smc.tools.ros_env import claim_domain_id
+    domain = claim_domain_id(shared=True)  # free of other sessions' graphs, open to these
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    path = build.path(parameters.node_values('trajectory'))
+    samples = build.sample_count(0.001, path.duration) + 1  # the paper's path: tracked
+    runs = {arm: subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                                   arm, '--namespace', arm, '--no-report', '--quiet'],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                  env=env) for arm in ('arm1', 'arm2')}
+    try:
+        root = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path / 'root'),
+                               '--quiet', '--no-report'], capture_output=True, text=True,
+                              timeout=60, env=env)
+        ended = {arm: proc.communicate(timeout=180) for arm, proc in runs.items()}
+    finally:
+        for proc in runs.values():
+            if proc.poll() is None:
+                proc.kill()
+    assert root.returncode == 2 and '--namespace' in root.stderr, root.stderr
+    for arm, proc in runs.items():
+        assert proc.returncode == 0, ended[arm][1]
+        facts = json.loads((tmp_path / arm / 'run.json').read_text())
+        assert facts['namespace'] == f'/{arm}' and facts['clock_topic'] == f'/{arm}/clock'
+        assert facts['missing_messages'] == {}
+        with AnyReader([tmp_path / arm / 'bag']) as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+        for topic in ('joint_states', 'setpoint/pose', 'joint_commands', 'clock'):
+            assert counts[f'/{arm}/{topic}'] == samples, counts
+        assert not any(t.startswith('/arm2' if arm == 'arm1' else '/arm1') for t in counts)
+        statuses = {s.name for array in read_messages(tmp_path / arm / 'bag')[0]['/diagnostics']
+                    for s in array.status}
+        assert f'{arm}/plant: loop' in statuses, statuses
+        record = read_record(tmp_path / arm / 'bag')  # the arm's own statuses, not the other's
+        assert record.plant_loop['_message'] == 'complete' and record.problems == [], record

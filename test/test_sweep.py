@@ -150,6 +150,7 @@ def test_a_bad_variation_is_refused_in_one_line_naming_it(tmp_path, vary, named)
     ('compare', ['--scenarios', ''], '--scenarios'),
     ('experiment', ['--timeout', '-1'], '--timeout'),
     ('experiment', ['--external-timeout', '-5'], '--external-timeout'),
+    ('experiment', ['--namespace', 'arm/1st'], '--namespace'),
 ])
 def test_a_value_out_of_range_on_the_command_line_is_refused_naming_it(tmp_path, tool,
                                                                        arguments, named):

@@ -162,3 +162,16 @@ def test_the_domain_id_is_read_as_rcl_reads_it(text, domain):
             rcl_domain_id(text)
     else:
         assert rcl_domain_id(text) == domain
+
+
+def test_other_namespaces_may_write_on_diagnostics_and_the_graphs_own_namespace_may_not():
+    """A graph in /arm1 shares /diagnostics with the graphs of other namespaces; a node of
+    another name inside /arm1 is an intruder there, and is named with what was expected."""
+    from scara_smc.nodes.graph import Writers
+    writers = Writers(frozenset({'/arm1/plant', '/arm1/controller'}), outside='/arm1')
+    assert writers.allow('/arm1/plant') and writers.allow('/arm2/plant')
+    assert writers.allow('/rviz')
+    assert not writers.allow('/arm1/rogue') and not writers.allow('/arm1/sub/plant')
+    assert str(writers) == '/arm1/controller, /arm1/plant, or a node outside /arm1'
+    root = Writers(frozenset({'/plant'}))
+    assert root.allow('/plant') and not root.allow('/arm2/plant')

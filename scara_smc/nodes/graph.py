@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Callable, Iterable
 
 from rclpy.clock import Clock, ClockType
@@ -32,6 +33,23 @@ def endpoint_node_names(endpoints) -> set[str]:
             if e.node_name != '_NODE_NAME_UNKNOWN_'}
 
 
+@dataclass(frozen=True)
+class Writers:
+    """The nodes allowed to write on a topic: ``names`` and, with ``outside`` ('/arm1'), any
+    node outside that namespace (/diagnostics, which the graphs of other namespaces share)."""
+
+    names: frozenset[str]
+    outside: str = ''
+
+    def allow(self, name: str) -> bool:
+        return name in self.names or (bool(self.outside)
+                                      and not name.startswith(self.outside + '/'))
+
+    def __str__(self) -> str:
+        return ', '.join(sorted(self.names)) + (f', or a node outside {self.outside}'
+                                               if self.outside else '')
+
+
 class InputGuard:
     """Watches who publishes on a node's inputs: ``expected`` maps a topic (as the node
     resolves it) to the fully qualified names of the nodes allowed to publish there.
@@ -40,7 +58,7 @@ class InputGuard:
     publisher gid), so the graph is looked at instead, on a slow timer: a writer appears in
     the graph when DDS discovers it, before its first message can be taken."""
 
-    def __init__(self, node: Node, expected: dict[str, set[str]]) -> None:
+    def __init__(self, node: Node, expected: dict[str, set[str] | Writers]) -> None:
         self._node = node
         self.expected = expected
         self.intruders: dict[str, set[str]] = {}  # topic: node names, once seen (latched)
@@ -53,7 +71,9 @@ class InputGuard:
         new = {}
         for topic, allowed in self.expected.items():
             found = self._publishers(topic)
-            foreign = found - allowed - self.intruders.get(topic, set())
+            allows = allowed.allow if isinstance(allowed, Writers) else allowed.__contains__
+            foreign = {name for name in found if not allows(name)} - self.intruders.get(
+                topic, set())
             if foreign:
                 new[topic] = foreign
                 self.intruders.setdefault(topic, set()).update(foreign)
@@ -64,9 +84,11 @@ class InputGuard:
         another name, which parameter names the graph's nodes (a node renamed with
         ``-r __node:=NAME`` needs it on every node)."""
         found = intruders or self.intruders
+        def expected(topic: str) -> str:
+            allowed = self.expected[topic]
+            return str(allowed) if isinstance(allowed, Writers) else ', '.join(sorted(allowed))
         text = '; '.join(f"{', '.join(sorted(names))} publishes on {topic} (expected: "
-                         f"{', '.join(sorted(self.expected[topic]))})"
-                         for topic, names in sorted(found.items()))
+                         f'{expected(topic)})' for topic, names in sorted(found.items()))
         if found:
             text += ('; if that is the graph\'s own node under another name, set '
                      'graph_nodes.<plant|trajectory|controller>:=NAME on every node')

@@ -47,7 +47,7 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
     of_node,
 )
-from scara_smc.nodes.graph import InputGuard
+from scara_smc.nodes.graph import InputGuard, Writers
 from scara_smc.nodes.qos import (
     DIAGNOSTICS_QOS,
     LATCHED_QOS,
@@ -124,8 +124,11 @@ class ExperimentObserver(Node):
     def __init__(self, streams: list[Stream], *, raw: bool = False,
                  on_message: Callable[[str, Any], None] | None = None,
                  plant_name: str = '/plant', name: str = 'experiment_observer',
-                 use_sim_time: bool = False) -> None:
-        super().__init__(name)
+                 use_sim_time: bool = False, namespace: str = '') -> None:
+        # namespace: the graph's ('/arm1'), as its nodes are started with -r __ns:=/arm1;
+        # the observer's relative topics resolve in it and its statuses are named in it
+        super().__init__(name, namespace=namespace or '/')
+        self._status_prefix = namespace.strip('/') + '/' if namespace.strip('/') else ''
         if use_sim_time:
             apply_time_mode(self, 'lock_step')
         self._sim_time = use_sim_time
@@ -157,11 +160,15 @@ class ExperimentObserver(Node):
         self._run_complete_topic = complete.topic_name
         # every per-period stream has one publisher, the node of the graph that owns it; the
         # end of the run comes from the plant only, statuses from the graph's nodes only
-        graph_nodes = {'/' + s.publisher for s in streams if s.publisher} | {plant_name}
+        own = namespace.rstrip('/')
+        graph_nodes = {f'{own}/{s.publisher}' for s in streams if s.publisher} | {plant_name}
+        # /diagnostics is every graph's: in a namespace, the nodes of other namespaces (other
+        # arms) write there too, their statuses named after them
+        diagnostics_writers = Writers(frozenset(graph_nodes), outside=own)
         self.guard = InputGuard(self, {
-            **{self._stream_subs[s.topic].topic_name: {'/' + s.publisher}
+            **{self._stream_subs[s.topic].topic_name: {f'{own}/{s.publisher}'}
                for s in streams if s.per_period and s.publisher},
-            complete.topic_name: {plant_name}, diagnostics.topic_name: graph_nodes})
+            complete.topic_name: {plant_name}, diagnostics.topic_name: diagnostics_writers})
         self._guard_lock = threading.Lock()
 
     def check_guard(self) -> dict[str, set[str]]:
@@ -182,7 +189,9 @@ class ExperimentObserver(Node):
             self.diagnostics.append(msg)
 
     def latest_status(self, name: str) -> dict[str, str] | None:
-        """Key-values of the newest diagnostic status called ``name`` (None if none yet)."""
+        """Key-values of the newest diagnostic status called ``name`` (None if none yet), as
+        the graph's node in this observer's namespace names it ('arm1/plant: loop')."""
+        name = self._status_prefix + name
         with self._lock:
             for array in reversed(self.diagnostics):
                 for status in array.status:

@@ -123,12 +123,21 @@ def _usable(msg, joint_names: list[str], *fields: str) -> bool:
         len(getattr(msg, f)) == len(names) for f in fields)
 
 
-def _last_status(diagnostics: list | None, name: str) -> dict[str, str]:
-    """Key-values of the last status ``name`` in the bag, with its message as _message; a
-    graph in a namespace names it '<namespace>/<name>' (names.status_name)."""
+def _namespace(topics: dict[str, list], name: str) -> str:
+    """The namespace of the graph whose topic ``name`` the bag holds ('arm1/' for
+    /arm1/joint_states, '' at the root)."""
+    topic = next((t for t in topics if t.rstrip('/').endswith('/' + name)), '/' + name)
+    return topic.strip('/')[:-len(name)]
+
+
+def _last_status(diagnostics: list | None, name: str, namespace: str = '') -> dict[str, str]:
+    """Key-values of the last status ``name`` in the bag, with its message as _message, of
+    the graph in ``namespace`` ('arm1/': 'arm1/plant: loop', names.status_name): other
+    graphs of the domain write on /diagnostics too."""
+    name = namespace + name
     for array in reversed(diagnostics or []):
         for status in array.status:
-            if status.name == name or status.name.endswith('/' + name):
+            if status.name == name:
                 return {kv.key: kv.value for kv in status.values} | {'_message': status.message}
     return {}
 
@@ -187,8 +196,9 @@ def read_record(bag: Path) -> ExperimentRecord:
             torque = np.vstack([torque, np.full((n - len(torque), 2), np.nan)])
     pose = at_stamps(_find(topics, SETPOINT_POSE), lambda m: _xy(m.pose.position), stamps)
     twist = at_stamps(_find(topics, SETPOINT_TWIST), lambda m: _xy(m.twist.linear), stamps)
-    plant_loop = _last_status(topics.get(DIAGNOSTICS), PLANT_LOOP)
-    controller_loop = _last_status(topics.get(DIAGNOSTICS), CONTROLLER_LOOP)
+    namespace = _namespace(topics, JOINT_STATES)
+    plant_loop = _last_status(topics.get(DIAGNOSTICS), PLANT_LOOP, namespace)
+    controller_loop = _last_status(topics.get(DIAGNOSTICS), CONTROLLER_LOOP, namespace)
     return ExperimentRecord(
         t=(np.array(stamps) - stamps[0]) * 1e-9,
         q_measured=np.array([_ordered(m, 'position', joint_names) for m in states]),

@@ -81,7 +81,11 @@ def run_parameters(bag: Path) -> dict | None:
     folder = Path(bag).resolve()
     folder = folder.parent if folder.is_dir() else folder.parent.parent
     path = folder / RUN_PARAMETERS_FILE
-    return parameters.read_parameter_file(path) if path.is_file() else None
+    if not path.is_file():
+        return None
+    # a run in a namespace names its sections '/arm1/plant'
+    return {section.rsplit('/', 1)[-1]: values
+            for section, values in parameters.read_parameter_file(path).items()}
 
 
 def recover(bag: Path, output: Path) -> Recovery:

@@ -12,11 +12,12 @@ fig4..fig8 PNGs, metrics.json and report.md.
 
 Unless set already, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a free ROS_DOMAIN_ID are
 used, for this process and every child; discovery settings you give (range, static peers,
-domain) are kept and printed. --external NODE[,NODE]: those nodes run elsewhere, started
-there with the run's parameters.yaml; experiment waits for them and compares their
-parameters with the run's through their parameter services. Exit codes: 0 done, 1 a node
-failed or the graph stalled, 2 bad parameters or arguments (an external node with other
-values), 130 interrupted.
+domain) are kept and printed. --external NODE[,NODE]: those nodes run elsewhere;
+experiment waits for them, compares the parameters that define the experiment with the
+run's and sets the run control it needs, through their parameter services. --namespace
+NS: the graph in /NS, so that runs in namespaces of their own share a domain. Exit codes:
+0 done, 1 a node failed or the graph stalled, 2 bad parameters or arguments (an external
+node with other values), 130 interrupted.
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ import argparse
 import datetime
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -94,18 +96,22 @@ def resolve(files, overrides) -> dict[str, dict[str, Any]]:
     return values
 
 
-def as_run(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def as_run(values: dict[str, dict[str, Any]], namespace: str = '') -> dict[str, dict[str, Any]]:
     """The values the nodes of an experiment run with: the plant waits for ~/start and does
-    nothing after the last sample, and every node waits for the experiment's recorder."""
+    nothing after the last sample, and every node waits for the experiment's recorder (in
+    the run's ``namespace``, '/arm1', or at the root)."""
     run = {node: dict(node_values) for node, node_values in values.items()}
     run['plant'].update(autostart=False, after_run='idle')
     for node in NODE_EXECUTABLES:
-        run[node]['required_subscriber'] = '/' + OBSERVER_NAME
+        run[node]['required_subscriber'] = f'{namespace}/{OBSERVER_NAME}'
     return run
 
 
-def write_parameter_file(values: dict[str, dict[str, Any]], path: Path) -> Path:
-    """A ROS parameter file with each node's complete values (``as_run``)."""
+def write_parameter_file(values: dict[str, dict[str, Any]], path: Path,
+                         namespace: str = '') -> Path:
+    """A ROS parameter file with each node's complete values (``as_run``), each section
+    named after the node's fully qualified name in ``namespace`` ('/arm1/plant'), as rcl
+    matches them ('plant' is /plant only)."""
     body = {}
     for node, node_values in values.items():
         tree: dict[str, Any] = {}
@@ -115,7 +121,7 @@ def write_parameter_file(values: dict[str, dict[str, Any]], path: Path) -> Path:
             for part in parts[:-1]:
                 branch = branch.setdefault(part, {})
             branch[parts[-1]] = value
-        body[node] = {'ros__parameters': tree}
+        body[f'{namespace}/{node}' if namespace else node] = {'ros__parameters': tree}
     path.write_text('# every value each node of this run used (written by experiment)\n'
                     + yaml.safe_dump(body, sort_keys=False))
     return path
@@ -303,18 +309,27 @@ class RunPlan:
     recorder_text: str
     executables: tuple[str, ...]
     external: tuple[str, ...] = ()
+    namespace: str = ''  # the graph's ('/arm1'), '' for the root
 
     @classmethod
     def of(cls, args, values: dict[str, dict[str, Any]], run_dir: Path) -> RunPlan:
         _, samples, streams = run_shape(values)
         use_ros2 = args.launcher == 'ros2' or (args.launcher == 'auto' and ros2_available())
-        use_ros2_bag, recorder_text = choose_recorder(args.recorder, use_ros2)
+        lock_step = values['plant']['time_mode'] == 'lock_step'
+        # ros2 bag record --use-sim-time takes /clock; in a namespace the plant's is not that
+        use_ros2_bag, recorder_text = choose_recorder(
+            args.recorder, use_ros2 and not (args.namespace and lock_step))
         external = tuple(args.external)
         return cls(values, run_dir, samples, streams,
                    values['plant']['time_mode'] == 'lock_step', use_ros2, use_ros2_bag,
                    recorder_text,
                    (COMPOSED_EXECUTABLE,) if args.composed else
-                   tuple(n for n in NODE_EXECUTABLES if n not in external), external)
+                   tuple(n for n in NODE_EXECUTABLES if n not in external), external,
+                   args.namespace)
+
+    def node_name(self, node: str) -> str:
+        """A graph node's fully qualified name in this run ('/arm1/plant')."""
+        return f'{self.namespace}/{node}'
 
     @property
     def time_mode(self) -> str:
@@ -344,12 +359,17 @@ class Recording:
         self.plan = plan
         self.recorder = None
         self.runner = None
-        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        # in a namespace the plant's lock-step clock is <namespace>/clock, as its nodes take it
+        from scara_smc.names import CLOCK
+        clock = (['--ros-args', '-r', f'{CLOCK}:={plan.namespace}{CLOCK}'] if plan.namespace
+                 else [])
+        rclpy.init(args=clock, signal_handler_options=SignalHandlerOptions.NO)
         try:
             self.observer = ExperimentObserver(
                 plan.streams, raw=not plan.use_ros2_bag,
                 on_message=None if plan.use_ros2_bag else self._record,
-                use_sim_time=plan.lock_step, name=OBSERVER_NAME)
+                use_sim_time=plan.lock_step, name=OBSERVER_NAME, namespace=plan.namespace,
+                plant_name=plan.node_name('plant'))
             self.custom = {PARAMETERS_KEY: yaml.safe_dump(plan.values, sort_keys=True),
                            'scara_smc.time_mode': plan.time_mode,
                            'scara_smc.samples': str(plan.samples)}
@@ -418,7 +438,8 @@ class GraphChildren:
         try:
             for name in plan.executables:
                 command = node_command(name, plan.use_ros2) + [
-                    '--ros-args', '--params-file', str(plan.run_dir / 'parameters.yaml')]
+                    '--ros-args', '--params-file', str(plan.run_dir / 'parameters.yaml')] + (
+                    ['-r', f'__ns:={plan.namespace}'] if plan.namespace else [])
                 self.children.append(Child(name, command, plan.logs / f'{name}.log', env))
             if plan.use_ros2_bag:
                 topics = [recording.observer.resolved_topic(s.topic) for s in plan.streams]
@@ -505,7 +526,7 @@ def await_external(plan: RunPlan, recording: Recording, alive: Supervisor,
     starts it)."""
     from scara_smc.nodes.observer import GraphTimeout, set_node_parameters, wait_until
     observer = recording.observer
-    names = {f'/{node}' for node in plan.external}
+    names = {plan.node_name(node) for node in plan.external}
 
     def present() -> set[str]:
         return {f"{ns.rstrip('/')}/{name}" for name, ns in
@@ -518,9 +539,10 @@ def await_external(plan: RunPlan, recording: Recording, alive: Supervisor,
                    alive=alive)
         for node in plan.external:
             declared = parameters.definitions_for(node)
-            differences = parameter_differences(
-                observer, node, {name: value for name, value in plan.values[node].items()
-                                 if not declared[name].run_control}, timeout, alive)
+            defining = {name: value for name, value in plan.values[node].items()
+                        if not declared[name].run_control}
+            differences = parameter_differences(observer, plan.node_name(node), defining,
+                                                timeout, alive)
             if differences:
                 raise ParameterMismatch(
                     f'external {node} does not run with the run\'s parameters: '
@@ -528,7 +550,8 @@ def await_external(plan: RunPlan, recording: Recording, alive: Supervisor,
                     f"{plan.run_dir / 'parameters.yaml'})")
             control = {'required_subscriber': plan.values[node]['required_subscriber'],
                        **({'autostart': False} if node == 'plant' else {})}
-            refused = set_node_parameters(observer, f'/{node}', control, timeout, alive)
+            refused = set_node_parameters(observer, plan.node_name(node), control, timeout,
+                                          alive)
             if refused:
                 raise ExperimentError(f'external {node} cannot join this run: '
                                       + '; '.join(refused) + ' (start it again, then this run)')
@@ -542,7 +565,7 @@ def parameter_differences(observer, node: str, expected: dict[str, Any], timeout
     ~/get_parameters service) that differs from ``expected``."""
     from scara_smc.nodes.observer import node_parameters
     from scara_smc.nodes.ros_parameters import plain
-    got = node_parameters(observer, f'/{node}', list(expected), timeout, alive)
+    got = node_parameters(observer, node, list(expected), timeout, alive)
     return [f'{name} = {got.get(name)!r} where the run has {expected[name]!r}'
             for name in sorted(expected) if got.get(name) != plain(expected[name])]
 
@@ -675,7 +698,8 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             'plant_loop': _status_values(plant_status),
             'controller_loop': _status_values(controller_status),
             'trajectory_loop': _status_values(trajectory_status), 'runaway': runaway,
-            'scheduling': scheduling, 'clock_topic': CLOCK}
+            'scheduling': scheduling, 'clock_topic': plan.namespace + CLOCK,
+            'namespace': plan.namespace or '/'}
 
 
 # s between the orchestrator's looks at the graph for publishers that are not the graph's
@@ -803,11 +827,28 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                              'for them and checks their parameters')
     parser.add_argument('--external-timeout', type=at_least(0.001, float), default=120.0,
                         help='s to wait for the external nodes (default 120)')
+    parser.add_argument('--namespace', type=_namespace, default='', metavar='NS',
+                        help="the graph's ROS namespace (its nodes started with -r __ns:=/NS, "
+                             'the lock-step clock /NS/clock): several runs share one domain, '
+                             'each in a namespace of its own')
     parser.add_argument('--no-report', action='store_true', help='record only')
     parser.add_argument('--no-animation', action='store_true',
                         help='report without animation.gif (for long runs)')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
     return parser.parse_args(argv)
+
+
+def _namespace(text: str) -> str:
+    """'/arm1' from 'arm1' or '/arm1' (a ROS namespace: tokens of letters, digits and _,
+    not starting with a digit); '' for the root."""
+    name = '/' + text.strip('/')
+    if name == '/':
+        return ''
+    if not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', name):
+        raise argparse.ArgumentTypeError(f'{text!r}: not a ROS namespace (tokens of letters, '
+                                         'digits and _ separated by /, none starting with a '
+                                         'digit)')
+    return name
 
 
 def _external_nodes(text: str) -> tuple[str, ...]:
@@ -827,9 +868,14 @@ class Refused(Exception):
 def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
     """The run's values and its new folder with parameters.yaml, or Refused."""
     try:
-        values = as_run(resolve(args.params_file, dict(args.overrides)))
+        values = as_run(resolve(args.params_file, dict(args.overrides)), args.namespace)
     except (parameters.ParameterError, FileNotFoundError) as error:
         raise Refused(str(error)) from None
+    if args.namespace and args.recorder == 'ros2bag' and values['plant']['time_mode'] == \
+            'lock_step':
+        raise Refused("--recorder ros2bag and --namespace exclude each other in lock-step (ros2 "
+                      "bag record --use-sim-time reads /clock; the plant's clock is "
+                      f'{args.namespace}/clock): use --recorder builtin')
     run_dir = args.runs_dir / (args.name or datetime.datetime.now().strftime('%Y%m%d-%H%M%S'))
     if run_dir.exists():
         raise Refused(f'{run_dir} exists; choose another --name')
@@ -839,12 +885,12 @@ def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
     if note and not args.quiet:
         print(f'experiment: {note}', file=sys.stderr)
     try:
-        lock_given_domain_id()
+        lock_given_domain_id(namespace=args.namespace)
     except (DomainInUse, ValueError) as error:  # held by another run, or not a domain id
         raise Refused(str(error)) from None
     try:
         run_dir.mkdir(parents=True)
-        write_parameter_file(values, run_dir / 'parameters.yaml')
+        write_parameter_file(values, run_dir / 'parameters.yaml', args.namespace)
     except OSError as error:
         raise Refused(f'cannot write the run folder {run_dir}: '
                       f'{error.strerror or error}') from None

@@ -17,16 +17,22 @@ from typing import IO, MutableMapping
 # with ephemeral ports under Fast DDS's default port mapping).
 DOMAIN_IDS = range(1, 101)
 _held: dict[int, IO] = {}  # domain id: its lock, held while this process runs
+_held_namespaces: dict[int, IO] = {}  # domain id: the lock of this process's namespace in it
 
 
 class DomainInUse(RuntimeError):
     """The ROS_DOMAIN_ID the user set is held by another scara_smc run on this machine."""
 
 
-def _lock(domain_id: int) -> IO | None:
-    lock = open(Path(tempfile.gettempdir()) / f'scara_smc_ros_domain_{domain_id}.lock', 'w')
+def _lock(domain_id: int, name: str = '', shared: bool = False) -> IO | None:
+    """The lock of a domain (or of ``name`` within it, a graph's namespace), held by this
+    process; None when another holds it."""
+    suffix = name.strip('/').replace('/', '.')
+    lock = open(Path(tempfile.gettempdir()) / (f'scara_smc_ros_domain_{domain_id}'
+                                               + (f'_{suffix}' if suffix else '') + '.lock'),
+                'w')
     try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(lock, (fcntl.LOCK_SH if shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
     except OSError:
         lock.close()
         return None
@@ -63,29 +69,44 @@ def rcl_domain_id(text: str) -> int | None:
     return number
 
 
-def lock_given_domain_id(environ: MutableMapping[str, str] = os.environ) -> None:
+def lock_given_domain_id(environ: MutableMapping[str, str] = os.environ,
+                         namespace: str = '') -> None:
     """Hold the lock of a ROS_DOMAIN_ID set by the user, as claim_domain_id does for its own:
     two experiments on one domain would drive each other's nodes. The domain is the one rcl
-    will use (rcl_domain_id: '0xDD' is 221). DomainInUse if another run holds it; ValueError
-    for a value rcl refuses."""
+    will use (rcl_domain_id: '0xDD' is 221). Graphs in namespaces of their own ('/arm1')
+    share the domain (each holds it shared and its namespace alone); a graph at the root
+    holds it alone. DomainInUse if another run holds what this one needs; ValueError for a
+    value rcl refuses."""
     value = environ.get('ROS_DOMAIN_ID', '')
     domain_id = rcl_domain_id(value)
     if domain_id is None or domain_id in _held:
         return
-    lock = _lock(domain_id)
+    spelled = '' if value == str(domain_id) else f' (domain {domain_id})'
+    lock = _lock(domain_id, shared=bool(namespace))
     if lock is None:
-        spelled = '' if value == str(domain_id) else f' (domain {domain_id})'
         raise DomainInUse(f'ROS_DOMAIN_ID={value}{spelled} is in use by another scara_smc run '
-                          'on this machine (an experiment or a test session): two graphs on '
-                          'one domain drive each other\'s nodes; unset it to get a free one')
+                          'on this machine (an experiment or a test session) '
+                          + ('at the root namespace' if namespace else '')
+                          + ': two graphs in one namespace of one domain drive each other\'s '
+                          'nodes; unset it to get a free one'
+                          + ('' if namespace else ', or give each run a --namespace'))
+    if namespace:
+        own = _lock(domain_id, namespace)
+        if own is None:
+            lock.close()
+            raise DomainInUse(f'ROS_DOMAIN_ID={value}{spelled}: namespace {namespace} is in '
+                              'use by another scara_smc run on this machine; choose another '
+                              '--namespace')
+        _held_namespaces[domain_id] = own
     _held[domain_id] = lock
 
 
-def claim_domain_id(start: int | None = None) -> int:
+def claim_domain_id(start: int | None = None, shared: bool = False) -> int:
     """Lock and return a ROS domain id that no other process of this machine holds.
 
     The lock lasts as long as this process. ``start`` is where the search begins (defaults to a
-    value derived from the pid, so concurrent runs rarely contend).
+    value derived from the pid, so concurrent runs rarely contend). ``shared``: then held
+    shared, for runs in namespaces of their own to join (lock_given_domain_id).
     """
     ids = list(DOMAIN_IDS)
     first = (os.getpid() if start is None else start) % len(ids)
@@ -93,6 +114,8 @@ def claim_domain_id(start: int | None = None) -> int:
         lock = _lock(domain_id)
         if lock is None:
             continue
+        if shared:
+            fcntl.flock(lock, fcntl.LOCK_SH | fcntl.LOCK_NB)
         _held[domain_id] = lock
         return domain_id
     raise RuntimeError('every ROS domain id in 1..100 is held by another scara_smc run')
