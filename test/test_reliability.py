@@ -201,9 +201,16 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
             return
         os.kill(graph.procs['controller'].pid, signal.SIGKILL)
         graph.procs['controller'].wait()
-        wait_until(lambda: status('plant') == 'safe torque off: no commands', 20.0,
+        # the kill may also make a plant thread spin (ros2/rmw_fastrtps#666) or starve the
+        # host's normal processes: then its watchdog demotes it, in safe torque off as well
+        wait_until(lambda: status('plant') == 'safe torque off: no commands'
+                   or (status('plant') or '').startswith('runaway'), 20.0,
                    lambda: f'plant says {status("plant")!r}')
         stats = observer.latest_status('plant: loop')
+        if status('plant').startswith('runaway'):
+            assert stats['torque_off'] == 'True', stats
+            assert 'demoted to SCHED_OTHER' in stats['_message'], stats
+            return
         assert stats['torque_off'] == 'True' and int(stats['torque_off_periods']) > 0
         commands_before = observer.count('joint_commands')
         (tmp_path / 'again').mkdir()

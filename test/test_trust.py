@@ -36,7 +36,8 @@ def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
             chunk = proc.stderr.read(80)
             if not chunk:
                 proc.wait()
-                lines = [line for line in seen.splitlines() if line.strip()]
+                lines = [line for line in seen.splitlines()
+                         if line.startswith('experiment: ') and 't =' not in line]
                 return proc.returncode, lines or [''], seen
             seen += chunk
         other = subprocess.Popen([sys.executable, str(HELPERS / peer[0]), *peer[1:]],
@@ -49,13 +50,21 @@ def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
         if other is not None:
             other.kill()
             other.wait()
-    lines = [line for line in rest.splitlines() if line.strip() and 't =' not in line]
-    return proc.returncode, lines, rest
+    # what came with the first progress line belongs to the run too (a run that failed at
+    # once wrote its last line there)
+    rest = seen + rest
+    # experiment's own lines, not its progress, nor what a watchdog process (the recorder's)
+    # writes on the same stderr, maybe after experiment's last line
+    lines = [line for line in rest.splitlines()
+             if line.startswith('experiment: ') and 't =' not in line]
+    return proc.returncode, lines or [''], rest
 
 
 def demoted_first(time_mode: str, last_line: str) -> bool:
-    """A host too slow for 1 ms: the loop was demoted before the peer came."""
-    return time_mode == 'real_time' and bool(re.match(r'experiment: \w+: runaway', last_line))
+    """A host too slow for 1 ms: the loop was demoted before the peer came (the run stopped
+    naming the process, or its verdict names the watchdog)."""
+    return time_mode == 'real_time' and bool(re.match(
+        r'experiment: (\w+: runaway|the loop failed: runaway watchdog)', last_line))
 
 
 @pytest.mark.parametrize('forged', ['run_complete', 'diagnostics'])
