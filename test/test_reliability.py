@@ -231,7 +231,8 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
             stats = observer.latest_status('plant: loop')
             assert stats['torque_off'] == 'True' and int(stats['runaway_events']) == 1
             assert 'demoted to SCHED_OTHER' in graph.log('plant')
-        elif runaway := runaway_text(observer):  # the restarted controller was demoted
+            return  # the restarted controller need not have answered a state since
+        if runaway := runaway_text(observer):  # the restarted controller was demoted
             assert 'demoted to SCHED_OTHER' in runaway
             return
         os.kill(graph.procs['plant'].pid, signal.SIGKILL)

@@ -106,9 +106,19 @@ def test_standalone_recorder_says_what_each_topic_misses(tmp_path):
         bag = tmp_path / 'bag'
         recorder = subprocess.Popen([str(BIN / 'recorder'), '-o', str(bag)],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(3.0)  # connected, statuses of every node taken
+        out = recorder.stdout.readline()  # connected: 'recording ...'
+        watcher = Watcher()  # the recorder has every node's status once a watcher has them
+        runner = ObserverRunner([watcher])
+        try:
+            wait_until(lambda: {'plant: loop', 'trajectory: setpoints', 'controller: loop'}
+                       <= watcher.status.keys(), 30.0, lambda: str(sorted(watcher.status)))
+        finally:
+            runner.stop()
+            watcher.destroy_node()
+        time.sleep(1.0)  # a few more of each, 0.2 s apart
         recorder.send_signal(signal.SIGINT)
-        out, err = recorder.communicate(timeout=30)
+        rest, err = recorder.communicate(timeout=30)
+        out += rest
     finally:
         if recorder is not None and recorder.poll() is None:
             recorder.kill()

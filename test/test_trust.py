@@ -43,7 +43,8 @@ def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
         other = subprocess.Popen([sys.executable, str(HELPERS / peer[0]), *peer[1:]],
                                  stdout=subprocess.PIPE, text=True,
                                  env=dict(os.environ, ROS_DOMAIN_ID=domain))
-        _, rest = proc.communicate(timeout=120)
+        proc.wait(timeout=120)  # (communicate() would skip what read() buffered)
+        rest = proc.stderr.read()
     finally:
         if proc.poll() is None:
             proc.kill()
