@@ -46,3 +46,15 @@ def test_run_problems_name_what_the_plant_and_the_controller_reported():
     assert problems == ["2400 of the run's 2501 samples recorded",
                         '7 periods of safe torque off (plant)',
                         'the gains were changed 2 time(s) during the run (parameter service)']
+
+
+def test_a_window_without_answered_samples_has_no_tracking_figures():
+    """A cruise in which the controller answered nothing (a host too slow) gives NaN, not a
+    reduction over an empty array."""
+    import math
+
+    from scara_smc.core.metrics import tracking_metrics
+    empty = tracking_metrics(np.zeros((0, 2)))
+    assert all(math.isnan(value) for value in (empty.rms, empty.max, empty.max_x, empty.max_y))
+    one = tracking_metrics(np.array([[3e-3, -4e-3]]))
+    assert math.isclose(one.rms, 5e-3) and math.isclose(one.max_y, 4e-3)

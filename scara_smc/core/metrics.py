@@ -17,6 +17,7 @@ percentile of |tau| and the total variation after a moving average over a few pe
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -40,7 +41,10 @@ class TrackingMetrics:
 
 
 def tracking_metrics(error: np.ndarray) -> TrackingMetrics:
-    """Metrics of an (n, 2) array of Cartesian errors, m."""
+    """Metrics of an (n, 2) array of Cartesian errors, m (NaN for none: a window of the run
+    in which no sample was answered)."""
+    if len(error) == 0:
+        return TrackingMetrics(math.nan, math.nan, math.nan, math.nan)
     norm = np.hypot(error[:, 0], error[:, 1])
     return TrackingMetrics(float(np.sqrt(np.mean(norm ** 2))), float(norm.max()),
                            float(np.abs(error[:, 0]).max()), float(np.abs(error[:, 1]).max()))

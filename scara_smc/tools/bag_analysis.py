@@ -291,5 +291,8 @@ def record_metrics(record: ExperimentRecord, values: dict[str, dict],
     error = record.x_desired - tip_positions(record, values)
     force = task_forces(record, values)
     keep = answered & ~np.isnan(force).any(axis=1)
+    if keep.sum() < 2:
+        raise ValueError(f'{int(keep.sum())} of {len(keep)} samples have a command and a '
+                         'setpoint: no metrics (the controller answered almost nothing)')
     return metrics.run_metrics(record.t[keep], error[keep], force[keep], record.torque[keep],
                                cruise, cutoff, values['plant']['torque_limits'])

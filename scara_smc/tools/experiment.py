@@ -928,8 +928,14 @@ def _report(args, run_dir: Path, facts: dict[str, Any], values) -> int:
             print(verdict, file=sys.stderr)
         return 1 if failures else 0
     from scara_smc.tools.report import summary_lines, write_report
-    result = write_report(run_dir / 'bag', run_dir, extra={'run': facts},
-                          animation=not args.no_animation)
+    try:
+        result = write_report(run_dir / 'bag', run_dir, extra={'run': facts},
+                              animation=not args.no_animation)
+    except ValueError as error:  # a bag that holds no run to measure
+        print(f'experiment: no report: {error}', file=sys.stderr)
+        if verdict:
+            print(verdict, file=sys.stderr)
+        return 1
     print(f"experiment: {facts['samples']} samples in {facts['wall_time_s']:.2f} s "
           f"({facts['real_time_factor']:.2f}x real time)")
     for line in summary_lines(result):
