@@ -60,8 +60,15 @@ class InputGuard:
 
     def __init__(self, node: Node, expected: dict[str, set[str] | Writers]) -> None:
         self._node = node
-        self.expected = expected
+        self.expected: dict[str, Writers] = {}
+        for topic, allowed in expected.items():
+            self.expect(topic, allowed)
         self.intruders: dict[str, set[str]] = {}  # topic: node names, once seen (latched)
+
+    def expect(self, topic: str, allowed: set[str] | Writers) -> None:
+        """The writers allowed on ``topic`` from now on (a set of names, or Writers)."""
+        self.expected[topic] = (allowed if isinstance(allowed, Writers)
+                                else Writers(frozenset(allowed)))
 
     def _publishers(self, topic: str) -> set[str]:
         return endpoint_node_names(self._node.get_publishers_info_by_topic(topic))
@@ -71,8 +78,7 @@ class InputGuard:
         new = {}
         for topic, allowed in self.expected.items():
             found = self._publishers(topic)
-            allows = allowed.allow if isinstance(allowed, Writers) else allowed.__contains__
-            foreign = {name for name in found if not allows(name)} - self.intruders.get(
+            foreign = {name for name in found if not allowed.allow(name)} - self.intruders.get(
                 topic, set())
             if foreign:
                 new[topic] = foreign
@@ -84,11 +90,8 @@ class InputGuard:
         another name, which parameter names the graph's nodes (a node renamed with
         ``-r __node:=NAME`` needs it on every node)."""
         found = intruders or self.intruders
-        def expected(topic: str) -> str:
-            allowed = self.expected[topic]
-            return str(allowed) if isinstance(allowed, Writers) else ', '.join(sorted(allowed))
         text = '; '.join(f"{', '.join(sorted(names))} publishes on {topic} (expected: "
-                         f'{expected(topic)})' for topic, names in sorted(found.items()))
+                         f'{self.expected[topic]})' for topic, names in sorted(found.items()))
         if found:
             text += ('; if that is the graph\'s own node under another name, set '
                      'graph_nodes.<plant|trajectory|controller>:=NAME on every node')
@@ -141,19 +144,15 @@ class MatchGate:
 
     def _matched(self, publisher, required: bool = True) -> bool:
         readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
-        if required and not self._required <= endpoint_node_names(readers):
+        if required and self._required - endpoint_node_names(readers):
             return False
         return publisher.get_subscription_count() >= len(readers)
 
     def waiting_for(self) -> list[str]:
-        """'/controller on /setpoint/pose', ...: the required readers not yet matched."""
-        missing = []
-        for publisher in self._publishers:
-            readers = endpoint_node_names(
-                self._node.get_subscriptions_info_by_topic(publisher.topic_name))
-            missing += [f'{name} on {publisher.topic_name}'
-                        for name in sorted(self._required - readers)]
-        return missing
+        """'/controller on /setpoint/pose', ...: the required readers not in the graph yet."""
+        return [f'{name} on {publisher.topic_name}' for publisher in self._publishers
+                for name in sorted(self._required - endpoint_node_names(
+                    self._node.get_subscriptions_info_by_topic(publisher.topic_name)))]
 
     def when_open(self, callback: Callable[[], None]) -> None:
         """Call ``callback`` now if the gate is open, else as soon as it opens."""

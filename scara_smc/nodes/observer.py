@@ -310,6 +310,23 @@ def wait_until(condition: Callable[[], bool], timeout: float, what: Callable[[],
         time.sleep(poll)
 
 
+def _call_parameter_service(node: Node, service_type, target: str, service: str, request,
+                            timeout: float, alive: Callable[[], None] | None):
+    """The response of ``target``'s (a fully qualified name) ~/``service`` to ``request``,
+    called from ``node`` (spun by another thread); GraphTimeout when there is no service or
+    no answer within ``timeout`` s."""
+    client = node.create_client(service_type, f"{target.rstrip('/')}/{service}")
+    try:
+        wait_until(lambda: client.service_is_ready(), timeout,
+                   lambda: f'{target}: no parameter service', alive=alive)
+        future = client.call_async(request)
+        wait_until(future.done, timeout, lambda: f'{target}: no answer from {service}',
+                   alive=alive)
+        return future.result()
+    finally:
+        node.destroy_client(client)
+
+
 def node_parameters(node: Node, target: str, names: list[str], timeout: float,
                     alive: Callable[[], None] | None = None) -> dict[str, Any]:
     """The values of ``names`` that node ``target`` (a fully qualified name) holds, through
@@ -321,19 +338,12 @@ def node_parameters(node: Node, target: str, names: list[str], timeout: float,
     from rclpy.parameter import parameter_value_to_python
 
     from scara_smc.nodes.ros_parameters import plain
-    client = node.create_client(GetParameters, f"{target.rstrip('/')}/get_parameters")
-    try:
-        wait_until(lambda: client.service_is_ready(), timeout,
-                   lambda: f'{target}: no parameter service', alive=alive)
-        names = sorted(names)
-        future = client.call_async(GetParameters.Request(names=names))
-        wait_until(future.done, timeout, lambda: f'{target}: no answer from get_parameters',
-                   alive=alive)
-        return {name: plain(parameter_value_to_python(value))
-                for name, value in zip(names, future.result().values)
-                if value.type != ParameterType.PARAMETER_NOT_SET}
-    finally:
-        node.destroy_client(client)
+    names = sorted(names)
+    response = _call_parameter_service(node, GetParameters, target, 'get_parameters',
+                                       GetParameters.Request(names=names), timeout, alive)
+    return {name: plain(parameter_value_to_python(value))
+            for name, value in zip(names, response.values)
+            if value.type != ParameterType.PARAMETER_NOT_SET}
 
 
 def set_node_parameters(node: Node, target: str, values: dict[str, Any], timeout: float,
@@ -343,19 +353,13 @@ def set_node_parameters(node: Node, target: str, values: dict[str, Any], timeout
     does not answer within ``timeout`` s (``node`` spun by another thread)."""
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
-    client = node.create_client(SetParameters, f"{target.rstrip('/')}/set_parameters")
-    try:
-        wait_until(lambda: client.service_is_ready(), timeout,
-                   lambda: f'{target}: no parameter service', alive=alive)
-        names = sorted(values)
-        future = client.call_async(SetParameters.Request(parameters=[
-            Parameter(name, value=values[name]).to_parameter_msg() for name in names]))
-        wait_until(future.done, timeout, lambda: f'{target}: no answer from set_parameters',
-                   alive=alive)
-        return [f'{name}: {result.reason}' for name, result in
-                zip(names, future.result().results) if not result.successful]
-    finally:
-        node.destroy_client(client)
+    names = sorted(values)
+    request = SetParameters.Request(parameters=[
+        Parameter(name, value=values[name]).to_parameter_msg() for name in names])
+    response = _call_parameter_service(node, SetParameters, target, 'set_parameters',
+                                       request, timeout, alive)
+    return [f'{name}: {result.reason}' for name, result in zip(names, response.results)
+            if not result.successful]
 
 
 def start_experiment(observer: ExperimentObserver, connect_timeout: float, settle: float,

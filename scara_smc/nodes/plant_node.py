@@ -233,7 +233,7 @@ class PlantNode(Node):
             self._progress_sub = self.create_subscription(
                 UInt64, f'{recorder}/{RECORDER_PROGRESS}', self._on_recorder_progress,
                 PROGRESS_QOS)
-            self._guard.expected[self._progress_sub.topic_name] = {recorder}
+            self._guard.expect(self._progress_sub.topic_name, {recorder})
 
     def _apply_start_parameters(self, changed: dict) -> None:
         """autostart or required_subscriber set before the start (watch_start_parameters)."""

@@ -86,12 +86,16 @@ def read_messages(bag: Path) -> tuple[dict[str, list], dict[str, Any] | None]:
     return topics, run_parameters
 
 
+def _topic(topics: dict[str, list], name: str) -> str | None:
+    """The bag's topic ``name`` under any namespace (``/ns/joint_states``), None if absent."""
+    return next((topic for topic in topics
+                 if topic.rstrip('/').endswith('/' + name) or topic == name), None)
+
+
 def _find(topics: dict[str, list], name: str) -> list | None:
     """Messages of topic ``name`` under any namespace (``/ns/joint_states``)."""
-    for topic, msgs in topics.items():
-        if topic.rstrip('/').endswith('/' + name) or topic == name:
-            return msgs
-    return None
+    topic = _topic(topics, name)
+    return None if topic is None else topics[topic]
 
 
 def at_stamps(msgs: list | None, extract, stamps: list[int]) -> np.ndarray:
@@ -126,7 +130,7 @@ def _usable(msg, joint_names: list[str], *fields: str) -> bool:
 def _namespace(topics: dict[str, list], name: str) -> str:
     """The namespace of the graph whose topic ``name`` the bag holds ('arm1/' for
     /arm1/joint_states, '' at the root)."""
-    topic = next((t for t in topics if t.rstrip('/').endswith('/' + name)), '/' + name)
+    topic = _topic(topics, name) or '/' + name
     return topic.strip('/')[:-len(name)]
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import os
 import re
 import shutil
@@ -265,7 +266,7 @@ class Progress:
         # not a terminal (a log file, CI): whole lines at every PROGRESS_LOG_SHARE of the run
         # instead of a bar redrawn with carriage returns
         self.lines = not quiet and not (sys.stderr.isatty() if terminal is None else terminal)
-        self.logged_share = -PROGRESS_LOG_SHARE  # the first line at t = 0
+        self.logged_step = -1  # the last step of PROGRESS_LOG_SHARE logged; 0 is t = 0
         self.bar = tqdm(total=round((total_samples - 1) * period, 9), unit='s',
                         disable=quiet or self.lines,
                         file=sys.stderr, mininterval=PROGRESS_INTERVAL, leave=True,
@@ -283,9 +284,9 @@ class Progress:
                 else '  -   real time')
         total = (self.total_samples - 1) * self.period
         share = sim / total if total > 0 else 1.0
-        if self.lines and share >= self.logged_share + PROGRESS_LOG_SHARE - 1e-9:
-            while share >= self.logged_share + PROGRESS_LOG_SHARE - 1e-9:
-                self.logged_share += PROGRESS_LOG_SHARE
+        step = math.floor(share / PROGRESS_LOG_SHARE + 1e-9)
+        if self.lines and step > self.logged_step:
+            self.logged_step = step
             print(f'experiment: t = {sim:.3f} / {total:.3f} s ({share:.0%}), {rate.strip()}',
                   file=sys.stderr, flush=True)
         self.bar.set_description_str(rate, refresh=False)
@@ -653,9 +654,8 @@ def missing_messages(recording: Recording, published: dict[str, int]) -> dict[st
     KEEP_LAST history overwritten before the recorder took it, after a stall)."""
     if recording.recorder is None:
         return {}
-    counts = recording.recorder.counts
-    return {topic: count - counts.get(topic, 0) for topic, count in published.items()
-            if count > counts.get(topic, 0)}
+    from scara_smc.tools.recorder import missing_messages as missing
+    return missing(published, recording.recorder.counts)
 
 
 def run(args, values, run_dir: Path) -> dict[str, Any]:

@@ -272,8 +272,9 @@ def main(argv: list[str] | None = None) -> int:
         read_graph_parameters(observer, graph_parameters, PARAMETER_TIMEOUT)
         stop.wait()
     finally:
-        read_graph_parameters(observer, graph_parameters, PARAMETER_TIMEOUT / 4)  # if missed
-        for kind, problem in graph_parameters.pop('_unread', {}).items():
+        unread = read_graph_parameters(observer, graph_parameters,
+                                       PARAMETER_TIMEOUT / 4)  # those not read at the start
+        for kind, problem in unread.items():
             print(f'recorder: warning: the parameters of {kind} are not in the bag ({problem}); '
                   'report assumes the package defaults for it', file=sys.stderr, flush=True)
         recorder.set_custom_data(PARAMETERS_KEY, yaml.safe_dump(graph_parameters,
@@ -296,32 +297,41 @@ def main(argv: list[str] | None = None) -> int:
 PARAMETER_TIMEOUT = 4.0  # s to wait for a node's parameter service
 
 
-def read_graph_parameters(observer: Node, into: dict[str, dict], timeout: float) -> None:
-    """Each graph node's parameters (its own, as parameter_definitions.yaml declares them)
-    through its parameter service, into ``into`` by node kind, as experiment stores the
-    run's in the bag; a node that does not answer is noted under '_unread'."""
+def read_graph_parameters(observer: Node, into: dict[str, dict],
+                          timeout: float) -> dict[str, str]:
+    """Each graph node's parameters not in ``into`` yet (its own, as
+    parameter_definitions.yaml declares them) through its parameter service, into ``into``
+    by node kind, as experiment stores the run's in the bag; the nodes that did not answer,
+    with why."""
     from scara_smc.nodes.graph import graph_node_name
     from scara_smc.nodes.observer import GraphTimeout, node_parameters
     from scara_smc.parameters import NODE_NAMES, definitions_for
-    unread = into.setdefault('_unread', {})
+    unread = {}
     for kind in NODE_NAMES:
         if kind in into:
             continue
         name = graph_node_name(observer, kind)
         try:
             into[kind] = node_parameters(observer, name, list(definitions_for(kind)), timeout)
-            unread.pop(kind, None)
         except GraphTimeout as error:
             unread[kind] = str(error)
+    return unread
+
+
+def missing_messages(published: dict[str, int], recorded: dict[str, int]) -> dict[str, int]:
+    """Per topic, how many of the messages the nodes say they ``published`` (on
+    /diagnostics) are not among those ``recorded``: a count that arrived late understates a
+    loss, never invents one."""
+    return {topic: count - recorded.get(topic, 0) for topic, count in published.items()
+            if count > recorded.get(topic, 0)}
 
 
 def losses(published: dict[str, int], recorded: dict[str, int]) -> list[str]:
     """'joint_states: 384 of 2501 messages the nodes published are not in the bag', per
-    topic, from what the nodes last reported on /diagnostics (a count that arrived late
-    understates a loss, never invents one)."""
-    lines = [f'{topic}: {count - recorded.get(topic, 0)} of {count} messages the nodes '
-             'published are not in the bag' for topic, count in sorted(published.items())
-             if count > recorded.get(topic, 0)]
+    topic (missing_messages), and what avoids it."""
+    lines = [f'{topic}: {missing} of {published[topic]} messages the nodes published are not '
+             'in the bag' for topic, missing in sorted(missing_messages(published,
+                                                                        recorded).items())]
     if lines:
         lines.append('nodes that started before this recorder was connected send their first '
                      f'messages to no one: start them with -p required_subscriber:=/'
