@@ -299,12 +299,15 @@ class RunawayJudge:
             last_canary = struct.unpack_from('d', self._canary, 0)[0]
             if last_canary > 0:  # (0: a page never written, no canary to go by)
                 starved = time.monotonic() - last_canary - _CANARY_SLEEP_S
-        if not (share > budget.share or spinning is not None
-                or (starved > budget.starvation_s and share > budget.share / 6)):
+        causes = [cause for cause, tripped in (
+            ('cpu_share', share > budget.share),
+            ('unblocked', spinning is not None),
+            ('starved', starved > budget.starvation_s and share > budget.share / 6)) if tripped]
+        if not causes:
             return None
         busiest = sorted(per_thread.items(), key=lambda kv: -kv[1])[:4]
         name = self._threads.name
-        return {'rt_cpus': round(share, 3), 'budget_cpus': budget.share,
+        return {'causes': causes, 'rt_cpus': round(share, 3), 'budget_cpus': budget.share,
                 'window_s': self.window_s,
                 'threads': {name(tid): round(v, 3) for tid, v in busiest},
                 'normal_starved_s': round(starved, 3),
@@ -360,7 +363,7 @@ def describe(report: dict) -> str:
     starved = report.get('normal_starved_s', 0.0)
     unblocked = report.get('unblocked') or {}
     why = ''.join(f'; {name} ran {s:.3f} s without blocking' for name, s in unblocked.items())
-    if report['rt_cpus'] <= report['budget_cpus'] and not unblocked:
+    if 'starved' in report.get('causes', ()):
         why += (f"; normal processes had not run for {starved:.3f} s (limit "
                 f"{report.get('starvation_s', 0):g} s)")
     return (f"runaway: real-time threads of process {report['pid']} used "

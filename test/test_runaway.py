@@ -79,7 +79,9 @@ def test_a_spinning_real_time_thread_is_demoted_and_a_normal_process_runs_again(
     assert result['policy'] == os.SCHED_OTHER
     report = result['report']
     # over its budget; on a slow host (its share of wall time lower) it never blocks
-    assert report['process'] == 'spinner' and (report['rt_cpus'] > 0.9 or report['unblocked'])
+    assert report['process'] == 'spinner' and report['causes'], report
+    # each cause the report gives is borne out by its figures
+    assert ('unblocked' in report['causes']) == bool(report['unblocked'])
     assert any(name.startswith('python') for name in report['demoted'])
     # without the watchdog the probe would wait for the whole 3 s spin (less RT throttling)
     assert worst < window + 0.4, f'the probe waited {worst:.3f} s'
@@ -116,7 +118,9 @@ def test_an_overloaded_real_time_plant_is_demoted_and_fails_the_run_naming_it(tm
     plant = list((tmp_path / 'overload').glob('runaway-plant-*.json'))
     if named[0].startswith('experiment: plant'):
         report = json.loads(plant[0].read_text())
-        assert (report['rt_cpus'] > 0.9 or report['unblocked']) and report['window_s'] == 0.1
+        # over budget, never blocking or starving others: whichever the window saw first
+        assert report['causes'] and report['window_s'] == 0.1, report
+        assert ('unblocked' in report['causes']) == bool(report['unblocked'])
         assert any(name.startswith('plant[') for name in report['demoted'])
     # the spin lasts a window and a look: then the machine is everyone's again
     assert worst < 1.0, f'a normal process waited {worst:.3f} s during the run'
@@ -148,6 +152,6 @@ def test_real_time_threads_that_starve_normal_processes_are_demoted_below_their_
                              text=True, timeout=60).stdout
     report = json.loads(out)
     assert report is not None, 'the watchdog did not fire'
-    assert report['rt_cpus'] <= report['budget_cpus'] and not report['unblocked']
+    assert report['causes'] == ['starved'] and not report['unblocked']
     assert report['normal_starved_s'] > 0.25
     assert report['demoted']
