@@ -7,6 +7,9 @@
 # Three keys are this package's own: nodes (which nodes declare the parameter), unit, and
 # run_control (true: how the run is driven, watched and scheduled on its host, not what the
 # experiment is; experiment --external compares a node started elsewhere on every other one).
+# The gains of each control law (<law>.*) are declared by the law itself, on its Gains
+# fields (scara_smc/core/laws/gains.py), in the same terms, and added to these; a law of
+# another package may give them a default, which this file's parameters do not.
 # The values live in scara_smc.yaml. Rules that tie several parameters together are small
 # functions in scara_smc/rules.py. Each node builds its ROS ParameterDescriptors and its
 # checks from this file, and so do the ROS-free tools.
@@ -708,11 +711,10 @@ control_law:
   type: string
   nodes: [controller]
   read_only: true
-  validation:
-    one_of<>: [[chattering_free_smc, sign_smc, boundary_layer_smc, cartesian_pd, computed_torque]]
   description: >-
-    The control law the controller runs (equations in scara_smc/core/laws/<control_law>.py). Its
-    gains are the parameters named <control_law>.*.
+    The control law the controller runs: a module of scara_smc/core/laws (its equations in
+    <control_law>.py) or a law another package registers (entry point group scara_smc.laws).
+    Its gains are the parameters named <control_law>.*.
 nominal_configuration:
   type: double_array
   nodes: [controller]
@@ -724,173 +726,3 @@ nominal_configuration:
   description: >-
     Joint angles where the nominal inertia Mn is the diagonal of the task-space inertia (eq.
     57); the paper uses (0, pi/2). Must not be singular.
-
-chattering_free_smc:
-  sliding_slope:
-    type: double_array
-    nodes: [controller]
-    unit: 1/s
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [10000.0]
-    description: c11, c22, slopes of the sliding lines, G1 = diag(c11, c22) (eq. 54).
-  lyapunov_rate:
-    type: double_array
-    nodes: [controller]
-    unit: 1/s
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [10000.0]
-    description: d11, d22, the diagonal of D in V' = -sigma^T D sigma (eq. 7).
-  update_gain:
-    type: double_array
-    nodes: [controller]
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [10.0]
-    description: k11, k22, the diagonal tuning gain K (dimensionless).
-  force_limit:
-    type: double_array
-    nodes: [controller]
-    unit: N
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: Bound of the saturation sat[.] on each axis of F (eq. 17).
-
-sign_smc:
-  sliding_slope:
-    type: double_array
-    nodes: [controller]
-    unit: 1/s
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: c11, c22 of the sliding surface sigma = G1 e + e'.
-  switching_gain:
-    type: double_array
-    nodes: [controller]
-    unit: N
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: eta per axis, the amplitude of the switching term eta sign(sigma).
-  force_limit:
-    type: double_array
-    nodes: [controller]
-    unit: N
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: Saturation of each axis of F.
-
-boundary_layer_smc:
-  sliding_slope:
-    type: double_array
-    nodes: [controller]
-    unit: 1/s
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: c11, c22 of the sliding surface sigma = G1 e + e'.
-  switching_gain:
-    type: double_array
-    nodes: [controller]
-    unit: N
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: eta per axis, the amplitude of eta sat(sigma / phi).
-  boundary_layer:
-    type: double_array
-    nodes: [controller]
-    unit: m/s
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: phi per axis, the width of the boundary layer.
-  force_limit:
-    type: double_array
-    nodes: [controller]
-    unit: N
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: Saturation of each axis of F.
-
-cartesian_pd:
-  stiffness:
-    type: double_array
-    nodes: [controller]
-    unit: N/m
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [10000000.0]
-    description: Kp per axis of F = Kp e + Kd e'.
-  damping:
-    type: double_array
-    nodes: [controller]
-    unit: N s/m
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [1000000.0]
-    description: Kd per axis of F = Kp e + Kd e'.
-  force_limit:
-    type: double_array
-    nodes: [controller]
-    unit: N
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: Saturation of each axis of F.
-
-computed_torque:
-  stiffness:
-    type: double_array
-    nodes: [controller]
-    unit: 1/s^2
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [10000000.0]
-    description: Kp per axis of the error dynamics e'' + Kd e' + Kp e = 0.
-  damping:
-    type: double_array
-    nodes: [controller]
-    unit: 1/s
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: Kd per axis of the error dynamics e'' + Kd e' + Kp e = 0.
-  model_inertia_scale:
-    type: double
-    nodes: [controller]
-    validation:
-      gt<>: [0.0]
-      lt_eq<>: [100.0]
-    description: >-
-      The controller's model of p1, p2, p3 is the nominal arm's times this (1 = exact).
-  force_limit:
-    type: double_array
-    nodes: [controller]
-    unit: N
-    validation:
-      fixed_size<>: [2]
-      "scara_smc::element_gt": [0.0]
-      upper_element_bounds<>: [100000.0]
-    description: Saturation of each axis of F.

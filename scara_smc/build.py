@@ -241,9 +241,9 @@ def check_graph(values: Mapping[str, Values]) -> None:
         scheduling_request(node_values, node)
 
 
-# The laws in the order of control_law's choices (every choice is a module of core.laws).
-LAWS: dict[str, type[ControlLaw]] = {
-    name: laws()[name] for name in parameters.definitions()['control_law'].choices}
+# Every law by name (core.laws.laws: this package's and the registered ones), in the order
+# of control_law's choices.
+LAWS: dict[str, type[ControlLaw]] = laws()
 
 
 def law_model(values: Values) -> LawModel:

@@ -8,6 +8,7 @@ the ROS-free simulator reads the same files, so both see the same values and the
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import math
 import re
@@ -205,6 +206,8 @@ class ParameterDefinition:
     read_only: false for the parameters that may change while a node runs.
     run_control: how a run is driven, watched and scheduled on its host (autostart,
     scheduling.*), not what the experiment is: not compared on nodes started elsewhere.
+    default: the value when no parameter file gives one (None: the package's
+    config/scara_smc.yaml must, as for every parameter of this package's own).
     """
 
     name: str
@@ -215,6 +218,7 @@ class ParameterDefinition:
     read_only: bool = False
     run_control: bool = False
     validation: tuple[tuple[str, tuple], ...] = ()
+    default: Any = None
 
     def __post_init__(self) -> None:
         known = {*_SCALAR_VALIDATORS, *_ELEMENT_VALIDATORS, 'fixed_size<>'}
@@ -318,9 +322,25 @@ class ParameterDefinition:
 @lru_cache(maxsize=None)
 def definitions() -> dict[str, ParameterDefinition]:
     """All parameter definitions, by dotted name (a mapping with a ``type`` is one; any other
-    mapping is a group of them, as in generate_parameter_library)."""
+    mapping is a group of them, as in generate_parameter_library): those of
+    parameter_definitions.yaml, then each law's gains as ``<law>.<field>`` on the controller
+    (declared by the law's Gains, scara_smc.core.laws.gains); control_law's choices are the
+    laws found."""
+    from scara_smc.core.laws import laws  # noqa: PLC0415 (the laws use the core, this does not)
+    from scara_smc.core.laws.gains import gain_definitions  # noqa: PLC0415
     raw = yaml.safe_load(share_path(DEFINITIONS_FILE).read_text())
-    return dict(_definitions(raw, ''))
+    found = dict(_definitions(raw, ''))
+    for law_name, law in laws().items():
+        if law_name in raw:
+            raise ValueError(f'{DEFINITIONS_FILE}: {law_name}: the law declares its own gains '
+                             '(its Gains fields); remove the section')
+        tree = {law_name: {name: {**entry, 'nodes': ['controller']}
+                           for name, entry in gain_definitions(law_name, law.Gains).items()}}
+        found.update(_definitions(tree, ''))
+    law_choice = found['control_law']
+    found['control_law'] = dataclasses.replace(
+        law_choice, validation=(*law_choice.validation, ('one_of<>', (list(laws()),))))
+    return found
 
 
 def _definitions(tree: Mapping[str, Any], prefix: str):
@@ -339,6 +359,15 @@ def _definitions(tree: Mapping[str, Any], prefix: str):
 def definitions_for(node: str) -> dict[str, ParameterDefinition]:
     """The parameters a node declares."""
     return {name: d for name, d in definitions().items() if node in d.nodes}
+
+
+def default_values(node: str) -> dict[str, Any]:
+    """A node's values before any file of the user's: the definitions' defaults, then the
+    ``/**`` and ``node`` sections of the package's config/scara_smc.yaml."""
+    sections = read_parameter_file(share_path(DEFAULT_PARAMETER_FILE))
+    defaults = {name: d.default for name, d in definitions_for(node).items()
+                if d.default is not None}
+    return {**defaults, **sections.get('/**', {}), **sections.get(node, {})}
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
@@ -451,8 +480,8 @@ def node_values(node: str, files: Iterable[str | Path] = (),
     ``node:name`` (one node) to a value. Every value the node declares is checked.
     """
     check_known(files, overrides)
-    values: dict[str, Any] = {}
-    for path in (share_path(DEFAULT_PARAMETER_FILE), *files):
+    values = default_values(node)
+    for path in files:
         sections = read_parameter_file(path)
         values.update(sections.get('/**', {}))
         values.update(sections.get(node, {}))

@@ -1,6 +1,8 @@
 """Control laws side by side, plant-side scenarios, and the comparison command."""
 import csv
 import subprocess
+import sys
+from dataclasses import fields
 
 import numpy as np
 import pytest
@@ -10,16 +12,6 @@ from scara_smc import build, parameters
 from scara_smc.core import arm as model
 from scara_smc.simulate import experiment_metrics, simulate
 from scara_smc.tools import compare
-
-# Each law's documented bound on the default line (RMS, max |e|, m), with a margin over what
-# it reaches (see the comparison table in the README).
-TRACKING_BOUNDS = {
-    'chattering_free_smc': (2.5e-3, 8e-3),
-    'sign_smc': (0.5e-3, 1.5e-3),
-    'boundary_layer_smc': (1e-3, 3e-3),
-    'cartesian_pd': (6e-3, 18e-3),
-    'computed_torque': (6e-3, 8e-3),
-}
 
 
 def run(**overrides):
@@ -32,16 +24,19 @@ def by_law():
 
 
 def test_every_law_is_a_choice_bounded_and_documented():
-    from scara_smc.core import laws
-    assert set(TRACKING_BOUNDS) == set(build.LAWS) == set(laws.laws())
-    for law in build.LAWS:
-        assert f'``{law}``' in laws.__doc__
+    assert parameters.definitions()['control_law'].choices == tuple(build.LAWS)
+    for name, law in build.LAWS.items():
+        rms, peak = law.tracking_bound
+        assert 0 < rms < peak, name
+        assert sys.modules[law.__module__].__doc__, f'{name}: its module states its equations'
+        for gain in fields(law.Gains):
+            assert parameters.definitions()[f'{name}.{gain.name}'].description
 
 
-@pytest.mark.parametrize('law', list(TRACKING_BOUNDS))
+@pytest.mark.parametrize('law', list(build.LAWS))
 def test_each_law_tracks_the_line_within_its_bound(by_law, law):
     m = experiment_metrics(by_law[law])
-    rms, peak = TRACKING_BOUNDS[law]
+    rms, peak = build.LAWS[law].tracking_bound
     assert m.tracking.rms < rms and m.tracking.max < peak
     limits = by_law[law].parameters['plant']['torque_limits']
     assert np.all(np.abs(by_law[law].applied_torque) <= limits)

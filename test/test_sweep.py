@@ -2,6 +2,7 @@
 import csv
 import json
 import subprocess
+from dataclasses import fields
 
 import numpy as np
 import pytest
@@ -19,9 +20,10 @@ from scara_smc.sweep import pareto_front, sweep, sweep_runs
 def test_a_swept_run_is_the_simulators_run(law):
     values = parameters.graph_values(overrides={'control_law': law})
     reference = experiment_metrics(simulate(values))
-    other = {'chattering_free_smc': 'update_gain', 'sign_smc': 'switching_gain',
-             'boundary_layer_smc': 'switching_gain', 'cartesian_pd': 'stiffness',
-             'computed_torque': 'damping'}[law]
+    # the law's first per-axis gain other than the saturation, doubled in the second run
+    other = next(gain.name for gain in fields(build.LAWS[law].Gains)
+                 if gain.name != 'force_limit'
+                 and parameters.definitions()[f'{law}.{gain.name}'].is_array)
     base = np.array(values['controller'][f'{law}.{other}'])
     result = sweep(values, law, {other: np.vstack([base, 2 * base, base])})
     assert result.rms_error[0] == pytest.approx(reference.tracking.rms, rel=1e-9)

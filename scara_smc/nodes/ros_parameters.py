@@ -54,18 +54,17 @@ def plain(value: Any) -> Any:
 def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
     """Declare the parameters of node ``kind`` from the definitions and return their values.
 
-    Defaults come from the package's config/scara_smc.yaml (``/**`` and the ``kind`` section);
+    Defaults: parameters.default_values (the definitions', then config/scara_smc.yaml's);
     --params-file and -p overrides apply on top, as usual in ROS. Every value is checked
     against its definition before it is used (ParameterError names the first bad one); then
     each parameter gets its typed, ranged, descriptor (read_only as defined).
     """
-    sections = parameters.read_parameter_file(
-        parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
-    defaults = {**sections.get('/**', {}), **sections.get(kind, {})}
+    defaults = parameters.default_values(kind)
     declared = parameters.definitions_for(kind)
     for name, definition in declared.items():
         if name not in defaults:
-            raise ParameterError(f"parameter '{name}': no default in the package's parameter file")
+            raise ParameterError(f"parameter '{name}': no default (in its definition or the "
+                                 "package's parameter file)")
         node.declare_parameter(name, defaults[name], _descriptor(definition, dynamic=True))
     values = {name: plain(node.get_parameter(name).value) for name in declared}
     parameters.check_values(kind, values)

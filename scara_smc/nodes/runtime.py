@@ -110,9 +110,7 @@ def _resolve_command_line(kind: str, argv: list[str]
     name, namespace = _node_name_remaps(args, kind)
     full_name = f'{namespace}/{name}'.strip('/')
     own = {full_name, f'**/{name}'} | ({name} if not namespace else set())
-    defaults = parameters.read_parameter_file(
-        parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
-    values = {**defaults.get('/**', {}), **defaults.get(kind, {})}
+    values = parameters.default_values(kind)
     declared = parameters.definitions_for(kind)
     known = set(declared) | set(parameters.ROS_PARAMETERS)
 

@@ -16,15 +16,18 @@ sigma = G1 e + e' (eq. 53) throughout; Mn is the diagonal nominal inertia of eq.
 is the backward difference of the velocity reference (zero at the first sample).
 
 Each law is a module of this package that sets ``LAW`` to a class of the ControlLaw shape:
-its ``Gains`` dataclass (the fields are the names of its parameters), one constructor
-signature, and its state kept outside it, as in python-control's ``update(t, x, u, params)``
-systems. ``step`` is arithmetic on its inputs, so one law's code serves the servo loop
-(floats, SCALAR) and a sweep of many runs at once (arrays, ARRAY). A new law is its module
-plus its parameter definitions and values; nothing here lists the laws.
+its ``Gains`` dataclass, whose fields declare its parameters ``<law>.<field>`` (see
+``gains``), one constructor signature, and its state kept outside it, as in
+python-control's ``update(t, x, u, params)`` systems. ``step`` is arithmetic on its inputs,
+so one law's code serves the servo loop (floats, SCALAR) and a sweep of many runs at once
+(arrays, ARRAY). A law of another Python package is found through the entry point group
+``scara_smc.laws`` (name = module:Class). Nothing here lists the laws: a new law is its
+module plus its values (docs/architecture.md, "Adding a law").
 """
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
 import pkgutil
 from functools import lru_cache
 from typing import Any, ClassVar, Protocol
@@ -40,6 +43,9 @@ class ControlLaw(Protocol):
     """What every law is: built from the model and its gains, stepped with explicit state."""
 
     Gains: ClassVar[type]
+    # (RMS, max) of |e| (m) the law stays within on the paper's experiment with its
+    # configured values: the bound its tests hold it to (README, the comparison table)
+    tracking_bound: ClassVar[tuple[float, float]]
     model: LawModel
     gains: Any
 
@@ -52,14 +58,30 @@ class ControlLaw(Protocol):
         """One sample: the output and the next state (``ops``: SCALAR or ARRAY)."""
 
 
+ENTRY_POINT_GROUP = 'scara_smc.laws'
+
+
 @lru_cache(maxsize=None)
 def laws() -> dict[str, type[ControlLaw]]:
-    """Every law of this package by name (its module's name), in alphabetical order."""
+    """Every law by name, in alphabetical order: this package's modules (the module's name)
+    and the ``scara_smc.laws`` entry points of installed packages (the entry point's name).
+    ValueError when a name is taken twice or an entry point's object is not a law."""
     found = {}
     for module in pkgutil.iter_modules(__path__):
         law = getattr(importlib.import_module(f'{__name__}.{module.name}'), 'LAW', None)
         if law is not None:
             found[module.name] = law
+    for entry in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        where = f"entry point '{entry.name} = {entry.value}' ({ENTRY_POINT_GROUP})"
+        if entry.name in found:
+            raise ValueError(f'{where}: a law named {entry.name!r} exists already')
+        law = entry.load()
+        law = getattr(law, 'LAW', law)  # a module that sets LAW, or the class itself
+        if not (isinstance(getattr(law, 'Gains', None), type) and callable(
+                getattr(law, 'step', None)) and callable(getattr(law, 'initial_state', None))):
+            raise ValueError(f'{where}: not a law (a class with Gains, initial_state and '
+                             'step, as scara_smc.core.laws.ControlLaw)')
+        found[entry.name] = law
     return dict(sorted(found.items()))
 
 

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2
+from scara_smc.core.laws.gains import force_limit_gain, per_axis_gain
 from scara_smc.core.laws.terms import (
     ControlOutput,
     Law,
@@ -17,17 +18,18 @@ from scara_smc.core.laws.terms import (
 
 @dataclass(frozen=True)
 class Gains:
-    """stiffness: Kp per axis (N/m); damping: Kd per axis (N s/m); force_limit (N)."""
+    """Kp, Kd and the saturation of F."""
 
-    stiffness: Vec2
-    damping: Vec2
-    force_limit: Vec2
+    stiffness: Vec2 = per_axis_gain("Kp per axis of F = Kp e + Kd e'.", 'N/m', upper=1e7)
+    damping: Vec2 = per_axis_gain("Kd per axis of F = Kp e + Kd e'.", 'N s/m', upper=1e6)
+    force_limit: Vec2 = force_limit_gain()
 
 
 class CartesianPd(Law):
     """The law of the module docstring; it has no state."""
 
     Gains = Gains
+    tracking_bound = (6e-3, 18e-3)  # RMS, max |e| on the paper's line, m
 
     def initial_state(self) -> None:
         return None

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2
+from scara_smc.core.laws.gains import force_limit_gain, per_axis_gain, sliding_slope_gain
 from scara_smc.core.laws.terms import (
     ControlOutput,
     Law,
@@ -28,18 +29,14 @@ from scara_smc.core.laws.terms import (
 
 @dataclass(frozen=True)
 class Gains:
-    """Gains of the chattering-free law (paper eq. 60 gives c, d, k).
+    """Gains of the chattering-free law (paper eq. 60 gives c, d, k)."""
 
-    sliding_slope: (c11, c22) slopes of the sliding lines, 1/s.
-    lyapunov_rate: (d11, d22) diagonal of D in V' = -sigma^T D sigma, 1/s.
-    update_gain: (k11, k22) diagonal of the tuning gain K, dimensionless.
-    force_limit: bound of the saturation sat[.] on each axis of F, N.
-    """
-
-    sliding_slope: Vec2
-    lyapunov_rate: Vec2
-    update_gain: Vec2
-    force_limit: Vec2
+    sliding_slope: Vec2 = sliding_slope_gain(upper=1e4)
+    lyapunov_rate: Vec2 = per_axis_gain(
+        "d11, d22, the diagonal of D in V' = -sigma^T D sigma (eq. 7).", '1/s', upper=1e4)
+    update_gain: Vec2 = per_axis_gain(
+        'k11, k22, the diagonal tuning gain K (dimensionless).', upper=10.0)
+    force_limit: Vec2 = force_limit_gain()
 
 
 @dataclass(frozen=True)
@@ -66,6 +63,7 @@ class ChatteringFreeSmc(Law):
     """The law of the module docstring."""
 
     Gains = Gains
+    tracking_bound = (2.5e-3, 8e-3)  # RMS, max |e| on the paper's line, m
 
     def initial_state(self) -> State:
         return State((0.0, 0.0), None)

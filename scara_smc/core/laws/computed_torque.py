@@ -23,6 +23,7 @@ from scara_smc.core.arm import (
     task_space_inertia_from_trig,
     tip_velocity,
 )
+from scara_smc.core.laws.gains import force_limit_gain, per_axis_gain, scalar_gain
 from scara_smc.core.laws.terms import (
     ControlOutput,
     Law,
@@ -37,20 +38,23 @@ from scara_smc.core.laws.terms import (
 
 @dataclass(frozen=True)
 class Gains:
-    """stiffness: Kp (1/s^2); damping: Kd (1/s) of the error dynamics e'' + Kd e' + Kp e = 0;
-    model_inertia_scale: the controller's model of p1, p2, p3 is the nominal arm's times this
-    (1 = exact inertia); force_limit (N)."""
+    """Kp, Kd of the error dynamics, the model's inertia scale and the saturation of F."""
 
-    stiffness: Vec2
-    damping: Vec2
-    model_inertia_scale: float
-    force_limit: Vec2
+    stiffness: Vec2 = per_axis_gain(
+        "Kp per axis of the error dynamics e'' + Kd e' + Kp e = 0.", '1/s^2', upper=1e7)
+    damping: Vec2 = per_axis_gain(
+        "Kd per axis of the error dynamics e'' + Kd e' + Kp e = 0.", '1/s')
+    model_inertia_scale: float = scalar_gain(
+        "The controller's model of p1, p2, p3 is the nominal arm's times this (1 = exact).",
+        upper=100.0)
+    force_limit: Vec2 = force_limit_gain()
 
 
 class ComputedTorque(Law):
     """The law of the module docstring."""
 
     Gains = Gains
+    tracking_bound = (6e-3, 8e-3)  # RMS, max |e| on the paper's line, m
 
     def initial_state(self) -> PreviousReference:
         return PreviousReference(None)
