@@ -51,21 +51,22 @@ def nodes():
 @given(joint_names=names, effort=numbers)
 def test_plant_rejects_unusable_joint_state_commands(nodes, joint_names, effort):
     plant, _ = nodes
-    state, rejected = plant._plant_side.state, plant._stats['rejected_commands']
+    loop = plant._loop
+    state, rejected = loop.side.state, loop.counters.rejected_commands
     plant._on_joint_state_command(JointState(name=joint_names, effort=effort))
     # nothing reaches the physics before the experiment starts
-    assert plant._plant_side.state == state
-    assert plant._stats['rejected_commands'] == rejected + (not usable(joint_names, effort))
+    assert loop.side.state == state
+    assert loop.counters.rejected_commands == rejected + (not usable(joint_names, effort))
 
 
 @FUZZ
 @given(data=numbers)
 def test_plant_rejects_unusable_array_commands(nodes, data):
     plant, _ = nodes
-    rejected = plant._stats['rejected_commands']
+    rejected = plant._loop.counters.rejected_commands
     plant._on_array_command(Float64MultiArray(data=data))
     good = len(data) == 2 and all(math.isfinite(v) for v in data)
-    assert plant._stats['rejected_commands'] == rejected + (not good)
+    assert plant._loop.counters.rejected_commands == rejected + (not good)
 
 
 stamps = iter(range(1, 10 ** 9))
@@ -149,30 +150,15 @@ def test_controller_rejects_a_joint_state_ahead_of_the_schedule(nodes):
     assert controller._stats['samples'] == sent and controller._previous_stamp < ahead
 
 
-def test_real_time_plant_refuses_a_command_for_a_sample_not_yet_published(nodes):
-    plant = PlantNode(parameter_overrides=[
-        Parameter('required_subscriber', value=''), Parameter('autostart', value=False),
-        Parameter('time_mode', value='real_time')])
-    try:
-        plant._sample, plant._origin_ns = 10, 5_000_000_000  # sample 10 is out
-        forged = plant._origin_ns + 10 ** 12  # far in the future
-        plant._on_command((1.0, 1.0), forged)
-        assert plant._stats['future_commands'] == 1 and plant._held_command == (0.0, 0.0)
-        genuine = plant._origin_ns + 10 * plant._period_ns
-        plant._on_command((2.0, 2.0), genuine)  # not made to look stale by the forgery
-        assert plant._held_command == (2.0, 2.0) and plant._stats['stale_commands'] == 0
-    finally:
-        plant.destroy_node()
-
-
 def test_lock_step_plant_names_commands_for_other_samples_when_it_gives_up(nodes, monkeypatch):
     plant, _ = nodes
     aborted = []
     monkeypatch.setattr(plant, '_abort', aborted.append)
-    monkeypatch.setattr(plant, '_sample', 5)
-    monkeypatch.setattr(plant, '_awaiting_stamp', 5_000_000)
-    monkeypatch.setattr(plant, '_out_of_step', (0, None))
+    loop = plant._loop
+    monkeypatch.setattr(loop, 'sample', 5)
+    monkeypatch.setattr(loop, 'awaiting_stamp', 5_000_000)
+    monkeypatch.setattr(loop, 'out_of_step', (0, None))
     plant._on_command((1.0, 1.0), 9_000_000)  # answers a sample that was never published
-    monkeypatch.setattr(plant, '_published_at', time.monotonic() - 2 * plant._timeout)
+    monkeypatch.setattr(loop, 'published_at', time.monotonic() - 2 * plant._timeout)
     plant._check_watchdog()
     assert len(aborted) == 1 and 'out of step' in aborted[0] and 't = 0.009 s' in aborted[0]

@@ -19,17 +19,12 @@ Subscribes
 Services
   ~/start (std_srvs/Trigger)                          start the experiment (autostart: false)
 
-Real time: the plant's periods run on absolute deadlines k T of CLOCK_MONOTONIC from
-sample 0 (realtime.DeadlineClock), stamped t0 + k T on the wall clock. Between deadlines the
-process handles messages; the command answering sample k is integrated over [kT, (k+1)T]
-when it arrives, so that at deadline k+1 the plant only reads the encoders and publishes.
-At a deadline it publishes the joint state first; the true state, statistics and
-diagnostics follow in the slack. A wake-up after further deadlines have passed misses
-those periods: the arm is integrated over the whole elapsed time under the held torque
-(the real arm does not wait) and the next sample is the latest deadline passed, so the
-sample index always equals the deadline index (missed_periods counts the gaps). No valid
-command for command_timeout_periods periods sets the torque to zero (safe torque off,
-reported on /diagnostics) until commands come back.
+Which command drives the arm, when it is integrated, safe torque off and the counters are
+scara_smc.plant_loop's PlantLoop (no ROS); this node turns messages into its calls and
+publishes what they return. Real time: the periods run on absolute deadlines k T of
+CLOCK_MONOTONIC from sample 0 (realtime.DeadlineClock, paced by the runtime), stamped
+t0 + k T on the wall clock. At a deadline the node publishes the joint state first; the
+true state, statistics and diagnostics follow in the slack.
 """
 from __future__ import annotations
 
@@ -93,15 +88,12 @@ from scara_smc.nodes.ros_parameters import (
     watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.realtime import CpuPerPeriod, DeadlineClock, Histogram
+from scara_smc.plant_loop import Command, PlantLoop
+from scara_smc.realtime import DeadlineClock
 
 # How often the plant looks at the graph while waiting to start, and at the lock-step
 # watchdog, in seconds of wall time.
 _POLL_INTERVAL = 0.02
-
-
-# loop statistics that count deadlines: real_time only
-_DEADLINE_COUNTS = ('late_periods', 'missed_periods', 'answered_in_time', 'late_commands')
 
 
 class PlantNode(Node):
@@ -113,19 +105,20 @@ class PlantNode(Node):
         super().__init__(self.default_name, **kwargs)
         values = declare_node_parameters(self, 'plant')
         setup = build.experiment_setup(values)
-        # the arm, its amplifiers and encoders, as simulate and the sweep run them
-        self._plant_side = PlantSide(setup)
         self._period = setup.period
         self._period_ns = period_ns(self._period)
-        self._last_sample = setup.samples - 1
         self._joint_names = list(values['joint_names'])
         self._lock_step = values['time_mode'] == 'lock_step'
+        # the arm, its amplifiers and encoders as simulate and the sweep run them, in the loop
+        self._loop = PlantLoop(
+            PlantSide(setup), self._period_ns, setup.samples - 1, self._lock_step,
+            values['command_timeout_periods'],
+            round(values['late_period_tolerance'] * self._period_ns))
         self._timeout = values['lock_step_timeout']
         self._settle = values['start_settle_time']
         self._after_run = values['after_run']
         self._hold_period = values['hold_publish_period']
         self._hold_timer = None
-        self._late_tolerance_ns = round(values['late_period_tolerance'] * self._period_ns)
         self._spin_margin_ns = round(values['deadline_spin_margin'] * 1e9)
         self._evaluation_every = build.evaluation_every(values)
         self._clock_every = values['clock_period_samples']
@@ -165,40 +158,13 @@ class PlantNode(Node):
         self._follow_recorder(values['required_subscriber'])
         self._intruded = False
         self.create_timer(values['graph_check_period'], self._check_inputs, clock=self._steady)
-        self._sample = -1  # index of the last published sample; -1 before start
-        self._published = 0  # joint states published
-        self._origin_ns = 0  # real_time: wall-clock stamp of sample 0, ns
         # real_time: the clock the runtime paces the process on, while the loop runs
         self.deadline_clock: DeadlineClock | None = None
         self._diagnostics_due = False  # real_time: published in the next slack
         self._diagnostics_waited = False
         self._started = False
-        self._held_command = (0.0, 0.0)
-        self._awaiting_stamp: int | None = None
-        self._published_at = 0.0
-        self._finished = False
         self._ready_since: float | None = None
-        self._stats = dict(commands=0, rejected_commands=0, stale_commands=0,
-                           saturated_samples=0, late_periods=0, missed_periods=0,
-                           answered_in_time=0, late_commands=0, torque_off_periods=0,
-                           torque_off_events=0, intruder_events=0, ignored_commands=0,
-                           future_commands=0, runaway_events=0)
         self._runaway: str | None = None  # the watchdog's report, once it fired
-        self._held_stamp = -1
-        # lock_step: commands for other samples since the last one published, and the newest
-        self._out_of_step: tuple[int, int | None] = (0, None)
-        self._torque_off = False
-        # counted in the plant's own periods, not in wall time: a stall of the whole process
-        # (the host descheduling it) delays plant and controller alike and is no fault of
-        # the controller's; a controller that is gone lets the plant's periods run on
-        self._periods_without_command = 0
-        self._command_timeout_periods = values['command_timeout_periods']
-        # state-to-command latency, interval between published samples and lateness of
-        # each wake-up against its deadline, us: fixed bins, O(1) per sample
-        self._latencies = Histogram()
-        self._intervals = Histogram()
-        self._wake_late = Histogram()
-        self._cpu = CpuPerPeriod()  # real_time: the process's CPU per period
         self._events = RateLimitedLog(self.get_logger())
         self._state_msg = JointState(name=self._joint_names)
         self._true_msg = JointState(name=self._joint_names)
@@ -212,7 +178,7 @@ class PlantNode(Node):
         watch_start_parameters(self, 'plant', values, lambda: self._started,
                                self._apply_start_parameters)
         self.get_logger().info(
-            f"{values['time_mode']}: {self._last_sample + 1} samples of {self._period * 1e3:g} ms; "
+            f"{values['time_mode']}: {setup.samples} samples of {self._period * 1e3:g} ms; "
             f"joint states on {self._state_pub.topic_name}, commands on "
             f"{self._command_sub.topic_name} ({interface}); "
             + ('autostart' if values['autostart'] else 'waiting for ~/start'))
@@ -287,10 +253,10 @@ class PlantNode(Node):
             self._begin()
 
     def _on_start_request(self, request, response):
-        if self._finished:
+        if self._loop.finished:
             response.success = False
-            response.message = (f'the run is complete ({self._sample + 1} samples); start '
-                                'the plant again for another run')
+            response.message = (f'the run is complete ({self._loop.sample + 1} samples); '
+                                'start the plant again for another run')
         elif self._started:
             response.success, response.message = False, 'already started'
         elif missing := self.missing_links():
@@ -315,8 +281,7 @@ class PlantNode(Node):
             return
         clock = DeadlineClock(self._period_ns, self._spin_margin_ns)
         clock.start()
-        self._origin_ns = self.get_clock().now().nanoseconds
-        self._last_publish_ns = clock.origin_ns
+        self._loop.start_deadlines(self.get_clock().now().nanoseconds, clock.origin_ns)
         self._publish_sample(0)
         self.deadline_clock = clock
 
@@ -325,46 +290,32 @@ class PlantNode(Node):
     def _publish_sample(self, index: int) -> None:
         """Read the encoders at the state of sample ``index`` and publish it (the true
         state follows, on every evaluation_period_samples.<time_mode>-th published sample)."""
-        elapsed = (index - self._sample) * self._period if self._sample >= 0 else None
-        self._sample = index
-        if self._lock_step:
-            stamp = to_time(index * self._period_ns)
-            if index % self._clock_every == 0:
-                self._clock_pub.publish(Clock(clock=stamp))
-        else:
-            stamp = to_time(self._origin_ns + index * self._period_ns)
-        side = self._plant_side
-        q_measured, qd_measured = side.read(elapsed)
+        stamp = to_time(self._loop.stamp_ns(index))
+        if self._lock_step and index % self._clock_every == 0:
+            self._clock_pub.publish(Clock(clock=stamp))
+        sample = self._loop.read_sample(index, time.monotonic())
         msg = self._state_msg
         msg.header.stamp = stamp
-        msg.position, msg.velocity, msg.effort = q_measured, qd_measured, side.applied
-        self._awaiting_stamp = to_ns(stamp)
-        self._out_of_step = (0, None)
-        self._published_at = time.monotonic()
+        msg.position, msg.velocity, msg.effort = sample.position, sample.velocity, sample.effort
         self._state_pub.publish(msg)
         if self._marker_every and index % self._marker_every == 0:
-            self._marker_pub.publish(arm_markers(link_points(self._arm, q_measured),
+            self._marker_pub.publish(arm_markers(link_points(self._arm, sample.position),
                                                  self._frame, stamp))
-        if self._published % self._evaluation_every == 0:
+        if sample.ordinal % self._evaluation_every == 0:
+            state = self._loop.side.state
             true = self._true_msg
             true.header.stamp = stamp
-            true.position, true.velocity, true.effort = side.state.q, side.state.qd, side.applied
+            true.position, true.velocity, true.effort = state.q, state.qd, sample.effort
             self._true_pub.publish(true)
-        self._published += 1
-
-    def _advance(self, torque) -> None:
-        """Integrate one period from the sample time of the state, under ``torque`` held."""
-        if self._plant_side.advance(torque) != tuple(torque):
-            self._stats['saturated_samples'] += 1
 
     def _finish(self) -> None:
-        self._finished = True
-        self._awaiting_stamp = None
+        self._loop.finish()
         self.deadline_clock = None
-        self.get_logger().info(f'experiment complete: {self._sample + 1} samples; after_run '
+        samples = self._loop.sample + 1
+        self.get_logger().info(f'experiment complete: {samples} samples; after_run '
                                f'{self._after_run}')
         self._publish_diagnostics()
-        self._complete_pub.publish(UInt64(data=self._sample + 1))
+        self._complete_pub.publish(UInt64(data=samples))
         if self._after_run == 'hold':
             self._hold_timer = self.create_timer(self._hold_period, self._hold_final_state,
                                                  clock=self._steady)
@@ -409,62 +360,25 @@ class PlantNode(Node):
         self._on_command(torque, None)
 
     def _reject(self, reason: str) -> None:
-        self._stats['rejected_commands'] += 1
+        self._loop.reject()
         self._events('warning', 'rejected', f'command rejected: {reason}')
 
     def _on_command(self, torque, stamp: int | None) -> None:
         """A command answering the sample stamped ``stamp`` (None: the latest sample)."""
-        if self._finished or self._sample < 0:
-            return
-        if self._intruded or self._runaway:  # another node publishes commands, or this
-            self._stats['ignored_commands'] += 1  # process lost its real time: torque off
-            return
-        if self._lock_step:
-            if self._awaiting_stamp is None or (stamp is not None
-                                                and stamp != self._awaiting_stamp):
-                self._stats['stale_commands'] += 1  # answered already, or not this sample
-                self._out_of_step = (self._out_of_step[0] + 1, stamp)
-                return
-            self._stats['commands'] += 1
-            self._latencies.record((time.monotonic() - self._published_at) * 1e6)
-            if self._sample == self._last_sample:
-                self._finish()
-                return
-            self._advance(torque)
-            self._awaiting_stamp = None
+        loop = self._loop
+        was_off = loop.torque_off
+        outcome = loop.on_command(torque, stamp, time.monotonic())
+        if outcome is Command.FUTURE:
+            self._events('warning', 'rejected',
+                         f'command rejected: stamp {stamp} ns answers no published sample yet')
+        elif outcome is Command.LAST:
+            self._finish()
+        elif outcome is Command.TAKEN and self._lock_step:
             self._next_lock_step_sample()
-            return
-        # real_time: the newest command is held until the next one, even when it answers an
-        # older sample than the last published (it is late, but still the freshest torque);
-        # one that answers a sample not yet published is forged or out of step
-        if stamp is not None and stamp > self._newest_sample_stamp():
-            self._stats['future_commands'] += 1
-            self._reject(f'stamp {stamp} ns answers no published sample yet')
-            return
-        if stamp is not None and stamp <= self._held_stamp:
-            self._stats['stale_commands'] += 1
-            return
-        self._stats['commands'] += 1
-        self._held_command = torque
-        self._periods_without_command = 0
-        if self._torque_off:
-            self._torque_off = False
+        if was_off and not loop.torque_off:
             self._events('info', 'torque_on', 'commands are back: torque on')
-        self._held_stamp = stamp if stamp is not None else self._held_stamp
-        if not (stamp is None or stamp == self._awaiting_stamp):
-            self._stats['late_commands'] += 1
-            return
-        self._awaiting_stamp = None  # one answer per sample
-        self._latencies.record((time.monotonic() - self._published_at) * 1e6)
-        self._stats['answered_in_time'] += 1
-        if self._plant_side.sample == self._sample:  # the next state, ready for the deadline
-            self._advance(torque)
-        if self._diagnostics_due:  # the slack of this period
+        if outcome is Command.TAKEN and self._diagnostics_due:  # the slack of this period
             self._publish_diagnostics()
-
-    def _newest_sample_stamp(self) -> int:
-        """real_time: stamp of the newest published sample, ns."""
-        return self._origin_ns + self._sample * self._period_ns
 
     # --- intruders ----------------------------------------------------------------------
 
@@ -473,40 +387,35 @@ class PlantNode(Node):
         if not new:
             return
         self._intruded = True
-        self._stats['intruder_events'] += 1
+        loop = self._loop
+        loop.counters.intruder_events += 1
+        loop.refuse_commands()  # real time: safe torque off for the rest of the run
         message = 'intruder: ' + self._guard.describe(new)
-        if self._lock_step and self._sample >= 0 and not self._finished:
+        if self._lock_step and loop.sample >= 0 and not loop.finished:
             self._abort(message + '; the run is stopped')
             return
-        if not self._lock_step:  # safe torque off for the rest of the run
-            self._safe_torque_off()
         self.get_logger().error(message + ('; safe torque off, commands ignored'
-                                           if self._sample >= 0 else '; not starting'))
+                                           if loop.sample >= 0 else '; not starting'))
         self._publish_diagnostics()
 
     def on_runaway(self, text: str) -> None:
         """The process's watchdog demoted its real-time threads (called by the runtime):
         safe torque off for the rest of the run (lock-step: the run is stopped)."""
         self._runaway = text
-        self._stats['runaway_events'] += 1
-        if self._lock_step and self._sample >= 0 and not self._finished:
+        loop = self._loop
+        loop.counters.runaway_events += 1
+        loop.refuse_commands()
+        if self._lock_step and loop.sample >= 0 and not loop.finished:
             self._abort(text + '; the run is stopped')
             return
-        self._safe_torque_off()
+        loop.safe_torque_off()
         self._publish_diagnostics()
-
-    def _safe_torque_off(self) -> None:
-        """Zero torque from now on (real time), counted as one safe-torque-off event."""
-        self._held_command = (0.0, 0.0)
-        if not self._torque_off:
-            self._torque_off = True
-            self._stats['torque_off_events'] += 1
 
     def _recorder_behind(self) -> bool:
         """lock_step: the recorder reports more than RECORDER_MAX_LAG joint states fewer
         than published (only a recorder that reports its progress is waited for)."""
         return (self._recorded is not None and self._progress_sub.get_publisher_count() > 0
-                and self._published - self._recorded > RECORDER_MAX_LAG)
+                and self._loop.read_count - self._recorded > RECORDER_MAX_LAG)
 
     def _next_lock_step_sample(self) -> None:
         if self._recorder_behind():
@@ -514,45 +423,30 @@ class PlantNode(Node):
                 self._recorder_wait_since = time.monotonic()
             return
         self._recorder_wait_since = None
-        self._publish_sample(self._sample + 1)
+        self._publish_sample(self._loop.sample + 1)
 
     def _on_recorder_progress(self, msg: UInt64) -> None:
         self._recorded = msg.data
-        if self._recorder_wait_since is not None and not self._finished:
+        if self._recorder_wait_since is not None and not self._loop.finished:
             self._next_lock_step_sample()
 
     # --- real-time loop ---------------------------------------------------------------
 
     def on_deadline(self, now_ns: int) -> None:
         """Deadline of the next sample (called by the runtime at ``now_ns``, monotonic)."""
-        clock = self.deadline_clock
+        clock, loop = self.deadline_clock, self._loop
         late_ns = now_ns - clock.deadline_ns()
         index, missed = clock.advance(now_ns)
-        if self._sample == self._last_sample:
+        was_off = loop.torque_off
+        index = loop.on_deadline(now_ns, late_ns, index, missed)
+        if index is None:
             self._finish()
             return
-        if index > self._last_sample:  # the gap runs past the end: only the run's periods
-            missed -= index - self._last_sample
-            index = self._last_sample
-        self._stats['missed_periods'] += missed
-        self._cpu.mark(missed + 1)
-        self._wake_late.record(late_ns * 1e-3)
-        if late_ns > self._late_tolerance_ns:
-            self._stats['late_periods'] += 1
-        self._periods_without_command += 1
-        if (self._periods_without_command > self._command_timeout_periods
-                and not self._torque_off):
-            self._safe_torque_off()
+        if loop.torque_off and not was_off:
             self._events('warning', 'torque_off',
-                         f'no valid command for {self._command_timeout_periods} periods '
+                         f'no valid command for {loop.command_timeout_periods} periods '
                          '(command_timeout_periods): safe torque off')
-        if self._torque_off:
-            self._stats['torque_off_periods'] += 1
-        while self._plant_side.sample < index:  # not integrated on the command's arrival
-            self._advance(self._held_command)
         self._publish_sample(index)
-        self._intervals.record((now_ns - self._last_publish_ns) * 1e-3)
-        self._last_publish_ns = now_ns
         if self._diagnostics_due:  # due since the last period and no slack came: now
             if self._diagnostics_waited:
                 self._publish_diagnostics()
@@ -561,20 +455,21 @@ class PlantNode(Node):
     # --- watchdog and diagnostics -------------------------------------------------------
 
     def _check_watchdog(self) -> None:
-        if self._finished or self._sample < 0:
+        loop = self._loop
+        if loop.finished or loop.sample < 0:
             return
         if self._recorder_wait_since is not None:
             if time.monotonic() - self._recorder_wait_since > self._timeout:
                 self._abort(f'the recorder {self._progress_sub.topic_name} reports '
-                            f'{self._recorded} of {self._published} joint states and has not '
+                            f'{self._recorded} of {loop.read_count} joint states and has not '
                             f'caught up within lock_step_timeout = {self._timeout:g} s')
             return
-        if self._awaiting_stamp is None:
+        if loop.awaiting_stamp is None:
             return
-        waited = time.monotonic() - self._published_at
+        waited = time.monotonic() - loop.published_at
         if waited > self._timeout:
-            t = self._sample * self._period
-            count, newest = self._out_of_step
+            t = loop.sample * self._period
+            count, newest = loop.out_of_step
             if count:
                 cause = (f'{count} command(s) for other samples arrived meanwhile (the newest '
                          f'for t = {(newest or 0) * 1e-9:.3f} s): plant and controller are out '
@@ -582,40 +477,19 @@ class PlantNode(Node):
             else:
                 cause = ('is the controller running and publishing on '
                          f'{self._command_sub.topic_name}?')
-            self._abort(f'no command for sample {self._sample} (t = {t:.3f}'
+            self._abort(f'no command for sample {loop.sample} (t = {t:.3f}'
                         f' s) within lock_step_timeout = {self._timeout:g} s: {cause}')
 
     def _abort(self, message: str) -> None:
         self.get_logger().error(message)
         self._publish_diagnostics(ERROR, message)
         self.exit_code = 1
-        self._finished = True
+        self._loop.finish()
         rclpy.try_shutdown(context=self.context)
 
     def loop_statistics(self) -> dict:
-        """Counters and timing of the loop so far (also published on /diagnostics).
-
-        Percentiles are upper bin edges of 5 us bins (realtime.Histogram). in_time_share:
-        commands that answered the latest sample before the next deadline, per period
-        (missed periods count as not in time).
-        """
-        values = dict(self._stats, sample=self._sample, last_sample=self._last_sample,
-                      published=self._published, finished=self._finished)
-        if self._lock_step:  # counts of deadlines, which a lock-step run does not have
-            for name in _DEADLINE_COUNTS:
-                del values[name]
-        if self._latencies.count:
-            lat = self._latencies
-            values.update(latency_p50_us=lat.percentile(50), latency_p99_us=lat.percentile(99),
-                          latency_p999_us=lat.percentile(99.9), latency_max_us=lat.maximum)
-        if self._intervals.count:
-            iv, wake = self._intervals, self._wake_late
-            values.update(period_mean_us=iv.mean, period_std_us=iv.std,
-                          period_max_us=iv.maximum, wake_late_p99_us=wake.percentile(99),
-                          wake_late_max_us=wake.maximum)
-            values['in_time_share'] = self._stats['answered_in_time'] / max(self._sample, 1)
-        values.update(self._cpu.figures())
-        return values
+        """Counters and timing of the loop so far (PlantLoop.statistics)."""
+        return self._loop.statistics()
 
     def _on_diagnostics_timer(self) -> None:
         """Publish now unless the real-time loop runs: then in its next slack."""
@@ -632,13 +506,14 @@ class PlantNode(Node):
             level, message = ERROR, 'intruder: ' + self._guard.describe()
         elif level is None and self._runaway:
             level, message = ERROR, self._runaway + '; safe torque off'
+        loop = self._loop
         if level is None:
             level = WARN if (stats['rejected_commands'] or stats.get('late_periods')
-                             or self._torque_off) else OK
-            message = ('complete' if self._finished else 'waiting to start'
-                       if self._sample < 0 else 'safe torque off: no commands'
-                       if self._torque_off else 'running')
-        stats['torque_off'] = self._torque_off
+                             or loop.torque_off) else OK
+            message = ('complete' if loop.finished else 'waiting to start'
+                       if loop.sample < 0 else 'safe torque off: no commands'
+                       if loop.torque_off else 'running')
+        stats['torque_off'] = loop.torque_off
         stats['intruders'] = self._guard.describe()
         stats['runaway'] = self._runaway or ''
         stamp = self.get_clock().now().to_msg()

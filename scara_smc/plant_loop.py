@@ -1,0 +1,266 @@
+"""The plant's loop without ROS: which command drives the arm, when the arm is integrated,
+safe torque off, and the loop's counters and timing.
+
+The plant node is a shell around a ``PlantLoop``: it turns messages into calls and
+publishes what the calls return. Times are passed in (monotonic seconds and nanoseconds),
+so a test drives the loop as the node does, without a clock or a graph.
+
+Lock-step: ``read_sample(k)`` gives sample k; the command stamped k is integrated over
+[kT, (k+1)T] (``on_command`` returns TAKEN) and the node publishes sample k + 1; the one
+that answers the last sample ends the run (LAST). A command for another sample is stale.
+
+Real time: the newest command is held until the next one, even when it answers an older
+sample than the last published (LATE: late, but the freshest torque); one that answers a
+sample not yet published is refused (FUTURE). The command answering the newest sample is
+integrated at once, so that at the next deadline the plant only reads the encoders.
+``on_deadline`` integrates whatever the commands did not, under the held torque, over every
+period that passed (the real arm does not wait), and returns the sample to publish (the
+latest deadline passed: missed_periods counts the gaps). No command for
+``command_timeout_periods`` of the plant's own periods is safe torque off (zero torque)
+until commands come back.
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+from typing import NamedTuple
+
+from scara_smc.closed_loop import PlantSide
+from scara_smc.core.arm import Vec2
+from scara_smc.realtime import CpuPerPeriod, Histogram
+
+# loop counters that count deadlines: real_time only
+DEADLINE_COUNTS = ('late_periods', 'missed_periods', 'answered_in_time', 'late_commands')
+
+
+@dataclasses.dataclass
+class LoopCounters:
+    """What the loop counted (published on /diagnostics as they are named here)."""
+
+    commands: int = 0  # commands taken (held or integrated)
+    rejected_commands: int = 0  # unreadable, or answering a sample not published (FUTURE)
+    stale_commands: int = 0  # answered already, or not the awaited sample (lock-step)
+    saturated_samples: int = 0  # periods whose torque the amplifiers saturated
+    late_periods: int = 0  # deadlines woken later than late_period_tolerance
+    missed_periods: int = 0  # deadlines passed without a sample of their own
+    answered_in_time: int = 0  # samples answered before the next deadline
+    late_commands: int = 0  # commands held that answered an older sample
+    torque_off_periods: int = 0
+    torque_off_events: int = 0
+    intruder_events: int = 0
+    ignored_commands: int = 0  # commands while they are refused (intruder, runaway)
+    future_commands: int = 0
+    runaway_events: int = 0
+
+
+class Command(enum.Enum):
+    """What became of a command (``PlantLoop.on_command``)."""
+
+    IGNORED = 'ignored'  # before the first sample, after the run, or commands refused
+    STALE = 'stale'
+    FUTURE = 'future'  # answers a sample not published yet: refused
+    LATE = 'late'  # real time: held, though it answers an older sample
+    TAKEN = 'taken'  # answered the awaited sample
+    LAST = 'last'  # lock-step: answered the last sample, the run is complete
+
+
+class Sample(NamedTuple):
+    """One sample read from the encoders: ``ordinal`` counts the samples read before it."""
+
+    index: int
+    ordinal: int
+    position: Vec2
+    velocity: Vec2
+    effort: Vec2
+
+
+class PlantLoop:
+    """The arm's loop, period by period, for the plant node (see the module docstring).
+
+    period_ns: T. last_sample: index of the run's last sample. late_tolerance_ns: a
+    deadline woken later than this counts as a late period.
+    """
+
+    def __init__(self, plant_side: PlantSide, period_ns: int, last_sample: int,
+                 lock_step: bool, command_timeout_periods: int, late_tolerance_ns: int) -> None:
+        self.side = plant_side
+        self.period_ns = period_ns
+        self.last_sample = last_sample
+        self.lock_step = lock_step
+        self.command_timeout_periods = command_timeout_periods
+        self.late_tolerance_ns = late_tolerance_ns
+        self.counters = LoopCounters()
+        self.sample = -1  # index of the last sample read; -1 before the start
+        self.read_count = 0
+        self.origin_ns = 0  # real time: stamp of sample 0, ns
+        self.awaiting_stamp: int | None = None  # the sample a command should answer, ns
+        self.published_at = 0.0  # monotonic s of the last sample
+        self.held_command: Vec2 = (0.0, 0.0)
+        self.held_stamp = -1
+        self.torque_off = False
+        self.commands_refused = False
+        self.finished = False
+        # lock-step: commands for other samples since the last one read, and the newest
+        self.out_of_step: tuple[int, int | None] = (0, None)
+        self._periods_without_command = 0
+        self._last_deadline_ns: int | None = None
+        # state-to-command latency, interval between samples and lateness of each wake-up
+        # against its deadline, us: fixed bins, O(1) per sample
+        self.latencies = Histogram()
+        self.intervals = Histogram()
+        self.wake_late = Histogram()
+        self.cpu = CpuPerPeriod()
+
+    # --- samples ----------------------------------------------------------------------
+
+    def stamp_ns(self, index: int) -> int:
+        """The stamp of sample ``index``: k T in lock-step, origin + k T in real time."""
+        return (0 if self.lock_step else self.origin_ns) + index * self.period_ns
+
+    def read_sample(self, index: int, now_s: float) -> Sample:
+        """Read the encoders at the state of sample ``index`` (at ``now_s``, monotonic)."""
+        elapsed = (index - self.sample) * self.side.setup.period if self.sample >= 0 else None
+        self.sample = index
+        position, velocity = self.side.read(elapsed)
+        self.awaiting_stamp = self.stamp_ns(index)
+        self.out_of_step = (0, None)
+        self.published_at = now_s
+        reading = Sample(index, self.read_count, position, velocity, self.side.applied)
+        self.read_count += 1
+        return reading
+
+    def finish(self) -> None:
+        self.finished = True
+        self.awaiting_stamp = None
+
+    def _advance(self, torque: Vec2) -> None:
+        """Integrate one period under ``torque`` held, counting a saturated one."""
+        if self.side.advance(torque) != tuple(torque):
+            self.counters.saturated_samples += 1
+
+    # --- commands ---------------------------------------------------------------------
+
+    def on_command(self, torque: Vec2, stamp: int | None, now_s: float) -> Command:
+        """A command answering the sample stamped ``stamp`` (ns; None: the latest sample)."""
+        counters = self.counters
+        if self.finished or self.sample < 0:
+            return Command.IGNORED
+        if self.commands_refused:
+            counters.ignored_commands += 1
+            return Command.IGNORED
+        if self.lock_step:
+            if self.awaiting_stamp is None or (stamp is not None
+                                               and stamp != self.awaiting_stamp):
+                counters.stale_commands += 1
+                self.out_of_step = (self.out_of_step[0] + 1, stamp)
+                return Command.STALE
+            counters.commands += 1
+            self.latencies.record((now_s - self.published_at) * 1e6)
+            if self.sample == self.last_sample:
+                self.finish()
+                return Command.LAST
+            self._advance(torque)
+            self.awaiting_stamp = None
+            return Command.TAKEN
+        if stamp is not None and stamp > self.stamp_ns(self.sample):
+            counters.future_commands += 1
+            counters.rejected_commands += 1
+            return Command.FUTURE
+        if stamp is not None and stamp <= self.held_stamp:
+            counters.stale_commands += 1
+            return Command.STALE
+        counters.commands += 1
+        self.held_command = tuple(torque)
+        self._periods_without_command = 0
+        self.torque_off = False
+        self.held_stamp = stamp if stamp is not None else self.held_stamp
+        if not (stamp is None or stamp == self.awaiting_stamp):
+            counters.late_commands += 1
+            return Command.LATE
+        self.awaiting_stamp = None  # one answer per sample
+        self.latencies.record((now_s - self.published_at) * 1e6)
+        counters.answered_in_time += 1
+        if self.side.sample == self.sample:  # the next state, ready for the deadline
+            self._advance(self.held_command)
+        return Command.TAKEN
+
+    def reject(self) -> None:
+        """A command that could not be read (counted)."""
+        self.counters.rejected_commands += 1
+
+    # --- real time --------------------------------------------------------------------
+
+    def on_deadline(self, now_ns: int, late_ns: int, index: int, missed: int) -> int | None:
+        """The deadline of sample ``index`` (``missed`` passed before it without one), woken
+        ``late_ns`` after it at ``now_ns`` (monotonic): the sample to read, or None when the
+        run is complete (the last sample was read)."""
+        counters = self.counters
+        if self.sample == self.last_sample:
+            self.finish()
+            return None
+        if index > self.last_sample:  # the gap runs past the end: only the run's periods
+            missed -= index - self.last_sample
+            index = self.last_sample
+        counters.missed_periods += missed
+        self.cpu.mark(missed + 1)
+        self.wake_late.record(late_ns * 1e-3)
+        if late_ns > self.late_tolerance_ns:
+            counters.late_periods += 1
+        self._periods_without_command += 1
+        if self._periods_without_command > self.command_timeout_periods:
+            self.safe_torque_off()
+        if self.torque_off:
+            counters.torque_off_periods += 1
+        while self.side.sample < index:  # not integrated on the command's arrival
+            self._advance(self.held_command)
+        if self._last_deadline_ns is not None:
+            self.intervals.record((now_ns - self._last_deadline_ns) * 1e-3)
+        self._last_deadline_ns = now_ns
+        return index
+
+    def start_deadlines(self, origin_stamp_ns: int, now_ns: int) -> None:
+        """Real time: sample 0 is stamped ``origin_stamp_ns`` and due at ``now_ns``."""
+        self.origin_ns = origin_stamp_ns
+        self._last_deadline_ns = now_ns
+
+    def safe_torque_off(self) -> None:
+        """Zero torque from now on, until a command comes (one event per stretch)."""
+        self.held_command = (0.0, 0.0)
+        if not self.torque_off:
+            self.torque_off = True
+            self.counters.torque_off_events += 1
+
+    def refuse_commands(self) -> None:
+        """From now on every command is ignored (an intruder, or this process lost its real
+        time); in real time the arm goes to safe torque off for the rest of the run."""
+        self.commands_refused = True
+        if not self.lock_step:
+            self.safe_torque_off()
+
+    # --- figures ----------------------------------------------------------------------
+
+    def statistics(self) -> dict:
+        """Counters and timing of the loop so far (published on /diagnostics).
+
+        Percentiles are upper bin edges of 5 us bins (realtime.Histogram). in_time_share:
+        commands that answered the latest sample before the next deadline, per period
+        (missed periods count as not in time).
+        """
+        values = dict(dataclasses.asdict(self.counters), sample=self.sample,
+                      last_sample=self.last_sample, published=self.read_count,
+                      finished=self.finished)
+        if self.lock_step:  # counts of deadlines, which a lock-step run does not have
+            for name in DEADLINE_COUNTS:
+                del values[name]
+        if self.latencies.count:
+            lat = self.latencies
+            values.update(latency_p50_us=lat.percentile(50), latency_p99_us=lat.percentile(99),
+                          latency_p999_us=lat.percentile(99.9), latency_max_us=lat.maximum)
+        if self.intervals.count:
+            iv, wake = self.intervals, self.wake_late
+            values.update(period_mean_us=iv.mean, period_std_us=iv.std,
+                          period_max_us=iv.maximum, wake_late_p99_us=wake.percentile(99),
+                          wake_late_max_us=wake.maximum)
+            values['in_time_share'] = self.counters.answered_in_time / max(self.sample, 1)
+        values.update(self.cpu.figures())
+        return values

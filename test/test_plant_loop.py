@@ -1,0 +1,87 @@
+"""The plant's loop without ROS: the node graph's timing, driven as the plant node drives it."""
+import pytest
+
+from scara_smc import build, parameters
+from scara_smc.closed_loop import PlantSide
+from scara_smc.plant_loop import Command, PlantLoop
+from scara_smc.simulate import simulate
+
+
+def make_loop(lock_step: bool, **overrides) -> tuple[PlantLoop, dict]:
+    values = parameters.graph_values(overrides=overrides)
+    setup = build.experiment_setup(values['plant'])
+    period_ns = round(setup.period * 1e9)
+    plant = values['plant']
+    loop = PlantLoop(PlantSide(setup), period_ns, setup.samples - 1, lock_step,
+                     plant['command_timeout_periods'],
+                     round(plant['late_period_tolerance'] * period_ns))
+    return loop, values
+
+
+def test_lock_step_loop_driven_by_the_law_is_the_simulators_run():
+    loop, values = make_loop(True)
+    reference = simulate(values)
+    law, path = build.controller(values['controller']), build.path(values['trajectory'])
+    outcomes, positions = [], []
+    for k in range(loop.last_sample + 1):
+        sample = loop.read_sample(k, now_s=0.0)
+        positions.append(sample.position)
+        stale = loop.on_command((9.0, 9.0), loop.stamp_ns(k) + 1, now_s=0.0)  # not sample k
+        assert stale is Command.STALE and loop.side.sample == k
+        setpoint = path.sample(k * loop.side.setup.period)
+        out = law.update(sample.position, sample.velocity, setpoint.position, setpoint.velocity)
+        outcomes.append(loop.on_command(out.torque, loop.stamp_ns(k), now_s=0.0))
+    assert outcomes == [Command.TAKEN] * loop.last_sample + [Command.LAST]
+    assert loop.finished and positions == [tuple(q) for q in reference.q_measured]
+    assert loop.counters.stale_commands == loop.last_sample + 1
+    assert loop.counters.commands == loop.last_sample + 1
+    assert loop.on_command((1.0, 1.0), None, now_s=0.0) is Command.IGNORED
+
+
+def test_real_time_loop_holds_torque_over_missed_periods_and_turns_it_off_without_commands():
+    loop, values = make_loop(False)
+    timeout = values['plant']['command_timeout_periods']
+    period = loop.period_ns
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000, now_ns=0)
+    loop.read_sample(0, now_s=0.0)
+    assert loop.on_command((1.0, -1.0), loop.stamp_ns(0), now_s=0.0) is Command.TAKEN
+    assert loop.side.sample == 1  # integrated on arrival, ready for the deadline
+    # the process woke three periods late: the arm ran on under the held torque
+    assert loop.on_deadline(4 * period, late_ns=3 * period, index=4, missed=3) == 4
+    assert loop.side.sample == 4 and loop.counters.missed_periods == 3
+    assert loop.side.applied == (1.0, -1.0)
+    loop.read_sample(4, now_s=0.0)
+    for k in range(5, 5 + timeout):
+        loop.on_deadline(k * period, late_ns=0, index=k, missed=0)
+        loop.read_sample(k, now_s=0.0)
+    assert loop.torque_off and loop.held_command == (0.0, 0.0)
+    assert loop.counters.torque_off_events == 1
+    newest = loop.stamp_ns(loop.sample)
+    assert loop.on_command((0.5, 0.5), newest, now_s=0.0) is Command.TAKEN
+    assert not loop.torque_off and loop.held_command == (0.5, 0.5)
+    statistics = loop.statistics()
+    assert statistics['missed_periods'] == 3 and statistics['torque_off_events'] == 1
+
+
+def test_real_time_loop_refuses_a_command_for_a_sample_not_yet_published():
+    loop, _ = make_loop(False)
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000, now_ns=0)
+    loop.read_sample(10, now_s=0.0)
+    forged = loop.stamp_ns(10) + 10 ** 12  # far in the future
+    assert loop.on_command((1.0, 1.0), forged, now_s=0.0) is Command.FUTURE
+    assert loop.counters.future_commands == 1 and loop.held_command == (0.0, 0.0)
+    # not made to look stale by the forgery
+    assert loop.on_command((2.0, 2.0), loop.stamp_ns(10), now_s=0.0) is Command.TAKEN
+    assert loop.held_command == (2.0, 2.0) and loop.counters.stale_commands == 0
+    older = loop.stamp_ns(9)
+    assert loop.on_command((3.0, 3.0), older, now_s=0.0) is Command.STALE
+
+
+@pytest.mark.parametrize('lock_step', [True, False])
+def test_refused_commands_are_ignored_and_real_time_goes_to_safe_torque_off(lock_step):
+    loop, _ = make_loop(lock_step)
+    loop.read_sample(0, now_s=0.0)
+    loop.refuse_commands()
+    assert loop.on_command((1.0, 1.0), loop.stamp_ns(0), now_s=0.0) is Command.IGNORED
+    assert loop.counters.ignored_commands == 1 and loop.side.sample == 0
+    assert loop.torque_off is (not lock_step)
