@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-from typing import NamedTuple
+from typing import Any, Mapping, NamedTuple
 
+from scara_smc import build
 from scara_smc.closed_loop import PlantSide
 from scara_smc.core.arm import Vec2
-from scara_smc.realtime import CpuPerPeriod, Histogram
+from scara_smc.realtime import CpuPerPeriod, Histogram, period_ns
 
 # loop counters that count deadlines: real_time only
 DEADLINE_COUNTS = ('late_periods', 'missed_periods', 'answered_in_time', 'late_commands')
@@ -102,6 +103,9 @@ class PlantLoop:
         self.finished = False
         # lock-step: commands for other samples since the last one read, and the newest
         self.out_of_step: tuple[int, int | None] = (0, None)
+        # counted in the plant's own periods, not in wall time: a stall of the whole process
+        # (the host descheduling it) delays plant and controller alike and is no fault of
+        # the controller's; a controller that is gone lets the plant's periods run on
         self._periods_without_command = 0
         self._last_deadline_ns: int | None = None
         # state-to-command latency, interval between samples and lateness of each wake-up
@@ -110,6 +114,16 @@ class PlantLoop:
         self.intervals = Histogram()
         self.wake_late = Histogram()
         self.cpu = CpuPerPeriod()
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> PlantLoop:
+        """The loop of a plant's resolved parameter values: the arm, its amplifiers and its
+        encoders as simulate and the sweep run them (build.experiment_setup), at time_mode."""
+        setup = build.experiment_setup(values)
+        period = period_ns(setup.period)
+        return cls(PlantSide(setup), period, setup.samples - 1,
+                   values['time_mode'] == 'lock_step', values['command_timeout_periods'],
+                   round(values['late_period_tolerance'] * period))
 
     # --- samples ----------------------------------------------------------------------
 

@@ -43,6 +43,11 @@ HOW_TO_ALLOW = ('allow it with an rtprio limit (/etc/security/limits.conf: '
                 'root')
 
 
+def period_ns(period: float) -> int:
+    """Sample period in integer nanoseconds (stamps are exact multiples of it)."""
+    return round(period * 1e9)
+
+
 class RequestError(ValueError):
     """A scheduling request that cannot be right on this machine; ``field`` names the part."""
 

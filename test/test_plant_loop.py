@@ -2,20 +2,14 @@
 import pytest
 
 from scara_smc import build, parameters
-from scara_smc.closed_loop import PlantSide
 from scara_smc.plant_loop import Command, PlantLoop
 from scara_smc.simulate import simulate
 
 
 def make_loop(lock_step: bool, **overrides) -> tuple[PlantLoop, dict]:
-    values = parameters.graph_values(overrides=overrides)
-    setup = build.experiment_setup(values['plant'])
-    period_ns = round(setup.period * 1e9)
-    plant = values['plant']
-    loop = PlantLoop(PlantSide(setup), period_ns, setup.samples - 1, lock_step,
-                     plant['command_timeout_periods'],
-                     round(plant['late_period_tolerance'] * period_ns))
-    return loop, values
+    values = parameters.graph_values(overrides={
+        'time_mode': 'lock_step' if lock_step else 'real_time', **overrides})
+    return PlantLoop.from_values(values['plant']), values
 
 
 def test_lock_step_loop_driven_by_the_law_is_the_simulators_run():

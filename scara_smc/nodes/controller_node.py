@@ -55,7 +55,6 @@ from scara_smc.nodes.messages import (
     MessageError,
     checked_setpoint,
     ordered_joint_values,
-    period_ns,
     to_ns,
 )
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
@@ -67,7 +66,7 @@ from scara_smc.nodes.ros_parameters import (
     watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.realtime import CpuPerPeriod
+from scara_smc.realtime import CpuPerPeriod, period_ns
 
 
 class ControllerNode(Node):

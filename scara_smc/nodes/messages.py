@@ -7,11 +7,6 @@ from typing import Iterable
 from builtin_interfaces.msg import Time
 
 
-def period_ns(period: float) -> int:
-    """Sample period in integer nanoseconds (stamps are exact multiples of it)."""
-    return round(period * 1e9)
-
-
 def to_time(ns: int) -> Time:
     """builtin_interfaces/Time from integer nanoseconds."""
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)

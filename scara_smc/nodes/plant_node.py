@@ -40,7 +40,6 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build
-from scara_smc.closed_loop import PlantSide
 from scara_smc.core.description import link_points
 from scara_smc.names import (
     CLOCK,
@@ -73,7 +72,7 @@ from scara_smc.nodes.graph import (
     steady_clock,
 )
 from scara_smc.nodes.markers import arm_markers
-from scara_smc.nodes.messages import MessageError, ordered_joint_values, period_ns, to_ns, to_time
+from scara_smc.nodes.messages import MessageError, ordered_joint_values, to_ns, to_time
 from scara_smc.nodes.qos import (
     DIAGNOSTICS_QOS,
     LATCHED_QOS,
@@ -104,16 +103,12 @@ class PlantNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(self.default_name, **kwargs)
         values = declare_node_parameters(self, 'plant')
-        setup = build.experiment_setup(values)
+        self._loop = PlantLoop.from_values(values)
+        setup = self._loop.side.setup
         self._period = setup.period
-        self._period_ns = period_ns(self._period)
+        self._period_ns = self._loop.period_ns
         self._joint_names = list(values['joint_names'])
-        self._lock_step = values['time_mode'] == 'lock_step'
-        # the arm, its amplifiers and encoders as simulate and the sweep run them, in the loop
-        self._loop = PlantLoop(
-            PlantSide(setup), self._period_ns, setup.samples - 1, self._lock_step,
-            values['command_timeout_periods'],
-            round(values['late_period_tolerance'] * self._period_ns))
+        self._lock_step = self._loop.lock_step
         self._timeout = values['lock_step_timeout']
         self._settle = values['start_settle_time']
         self._after_run = values['after_run']
@@ -360,7 +355,11 @@ class PlantNode(Node):
         self._on_command(torque, None)
 
     def _reject(self, reason: str) -> None:
+        """A command that could not be read: counted and logged."""
         self._loop.reject()
+        self._log_rejected(reason)
+
+    def _log_rejected(self, reason: str) -> None:
         self._events('warning', 'rejected', f'command rejected: {reason}')
 
     def _on_command(self, torque, stamp: int | None) -> None:
@@ -369,8 +368,7 @@ class PlantNode(Node):
         was_off = loop.torque_off
         outcome = loop.on_command(torque, stamp, time.monotonic())
         if outcome is Command.FUTURE:
-            self._events('warning', 'rejected',
-                         f'command rejected: stamp {stamp} ns answers no published sample yet')
+            self._log_rejected(f'stamp {stamp} ns answers no published sample yet')
         elif outcome is Command.LAST:
             self._finish()
         elif outcome is Command.TAKEN and self._lock_step:

@@ -47,7 +47,7 @@ from scara_smc.names import (
 from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_status
 from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
 from scara_smc.nodes.markers import desired_point_markers, path_markers
-from scara_smc.nodes.messages import period_ns, to_ns, to_time
+from scara_smc.nodes.messages import to_ns, to_time
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 from scara_smc.nodes.ros_parameters import (
     apply_time_mode,
@@ -55,7 +55,7 @@ from scara_smc.nodes.ros_parameters import (
     watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.realtime import CpuPerPeriod, DeadlineClock
+from scara_smc.realtime import CpuPerPeriod, DeadlineClock, period_ns
 
 
 class TrajectoryNode(Node):
