@@ -5,6 +5,7 @@ and the refusal path drops that capability and the rtprio limit in a child proce
 """
 import os
 import random
+import re
 import shutil
 import subprocess
 import time
@@ -252,8 +253,12 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
         start_experiment(observer, 30.0, 0.2, alive=graph.check_alive)
         if runaway := commands_or_runaway(observer, 100, 30.0):  # a host too slow for 1 ms
             assert 'demoted to SCHED_OTHER' in runaway
+            # the demoted process is the one the report names (the plant, or another node
+            # of the graph whose work no longer fits): none of its threads is real-time
+            demoted = int(re.search(r'of process (\d+)', runaway).group(1))
+            assert demoted in {proc.pid for proc in graph.procs.values()}, runaway
             time.sleep(0.5)
-            assert not any(t.real_time for t in ProcessThreads(plant.pid).sample())
+            assert not any(t.real_time for t in ProcessThreads(demoted).sample())
             return
         threads = ProcessThreads(plant.pid)
 
