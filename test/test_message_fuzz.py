@@ -9,9 +9,11 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from scara_smc.nodes import wire
 from scara_smc.nodes.controller_node import ControllerNode
 from scara_smc.nodes.messages import to_time
 from scara_smc.nodes.plant_node import PlantNode
@@ -19,6 +21,9 @@ from scara_smc.nodes.plant_node import PlantNode
 JOINTS = ['base_joint', 'elbow_joint']
 names = st.lists(st.sampled_from(JOINTS + ['wrist_joint', '']), max_size=4)
 numbers = st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=4)
+# the bytes a DDS writer sends (the graph's own shapes are read at their offsets), or
+# rclpy's serialize_message (whatever its buffer held in the padding: deserialized)
+as_sent = st.sampled_from([wire.serialized, serialize_message])
 FUZZ = settings(max_examples=150, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
 
@@ -48,23 +53,23 @@ def nodes():
 
 
 @FUZZ
-@given(joint_names=names, effort=numbers)
-def test_plant_rejects_unusable_joint_state_commands(nodes, joint_names, effort):
+@given(joint_names=names, effort=numbers, serialize=as_sent)
+def test_plant_rejects_unusable_joint_state_commands(nodes, joint_names, effort, serialize):
     plant, _ = nodes
     loop = plant._loop
     state, rejected = loop.side.state, loop.counters.rejected_commands
-    plant._on_joint_state_command(JointState(name=joint_names, effort=effort))
+    plant._on_joint_state_command(serialize(JointState(name=joint_names, effort=effort)))
     # nothing reaches the physics before the experiment starts
     assert loop.side.state == state
     assert loop.counters.rejected_commands == rejected + (not usable(joint_names, effort))
 
 
 @FUZZ
-@given(data=numbers)
-def test_plant_rejects_unusable_array_commands(nodes, data):
+@given(data=numbers, serialize=as_sent)
+def test_plant_rejects_unusable_array_commands(nodes, data, serialize):
     plant, _ = nodes
     rejected = plant._loop.counters.rejected_commands
-    plant._on_array_command(Float64MultiArray(data=data))
+    plant._on_array_command(serialize(Float64MultiArray(data=data)))
     good = len(data) == 2 and all(math.isfinite(v) for v in data)
     assert plant._loop.counters.rejected_commands == rejected + (not good)
 
@@ -80,23 +85,26 @@ def next_sample_stamp(controller) -> int:
 
 
 @FUZZ
-@given(joint_names=names, position=numbers, velocity=numbers)
+@given(joint_names=names, position=numbers, velocity=numbers, with_effort=st.booleans(),
+       serialize=as_sent)
 def test_controller_commands_only_on_usable_joint_states(nodes, joint_names, position,
-                                                         velocity):
+                                                         velocity, with_effort, serialize):
     _, controller = nodes
     stamp = to_time(next_sample_stamp(controller))
     for msg, value in ((PoseStamped(), 'pose'), (TwistStamped(), 'twist')):
         msg.header.stamp, msg.header.frame_id = stamp, 'base_link'
         if value == 'pose':
             msg.pose.position.x, msg.pose.position.y = -0.3, 0.3
-            controller._on_pose(msg)
+            controller._on_pose(serialize(msg))
         else:
-            controller._on_twist(msg)
+            controller._on_twist(serialize(msg))
     controller._gate._open = True  # no subscribers here: let the first sample out
     sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
-    controller._on_joint_state(JointState(header=PoseStamped().header.__class__(stamp=stamp),
-                                          name=joint_names, position=position,
-                                          velocity=velocity))
+    # with an effort per name, as the plant sends it
+    effort = [0.0] * len(joint_names) if with_effort else []
+    controller._on_joint_state(serialize(JointState(
+        header=PoseStamped().header.__class__(stamp=stamp), name=joint_names,
+        position=position, velocity=velocity, effort=effort)))
     good = usable(joint_names, position, velocity)
     assert controller._stats['samples'] == sent + good
     assert controller._stats['rejected_states'] == rejected + (not good)
@@ -104,14 +112,17 @@ def test_controller_commands_only_on_usable_joint_states(nodes, joint_names, pos
 
 @FUZZ
 @given(frame=st.sampled_from(['base_link', 'map', '', 'world']),
-       x=st.floats(allow_nan=True, allow_infinity=True), y=st.floats(allow_nan=True))
-def test_controller_rejects_setpoints_from_the_wrong_frame_or_not_finite(nodes, frame, x, y):
+       x=st.floats(allow_nan=True, allow_infinity=True), y=st.floats(allow_nan=True),
+       serialize=as_sent)
+def test_controller_rejects_setpoints_from_the_wrong_frame_or_not_finite(nodes, frame, x, y,
+                                                                         serialize):
     _, controller = nodes
     rejected = controller._stats['rejected_setpoints']
     msg = PoseStamped()
     msg.header.stamp, msg.header.frame_id = to_time(10 ** 12 + next(stamps)), frame
+    msg.pose.orientation.w = 1.0  # the trajectory's shape
     msg.pose.position.x, msg.pose.position.y = x, y
-    controller._on_pose(msg)
+    controller._on_pose(serialize(msg))
     good = frame == 'base_link' and math.isfinite(x) and math.isfinite(y)
     assert controller._stats['rejected_setpoints'] == rejected + (not good)
 
@@ -129,9 +140,9 @@ def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
         msg.header.stamp = to_time(stamp)
         return msg
 
-    controller._on_joint_state(state(later))
+    controller._on_joint_state(wire.serialized(state(later)))
     sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
-    controller._on_joint_state(state(later - 1_000_000))
+    controller._on_joint_state(wire.serialized(state(later - 1_000_000)))
     assert controller._stats['rejected_states'] == rejected + 1
     assert controller._stats['samples'] == sent
 
@@ -145,7 +156,7 @@ def test_controller_rejects_a_joint_state_ahead_of_the_schedule(nodes):
     msg = JointState(name=JOINTS, position=[1.7, 1.6], velocity=[0.0, 0.0])
     msg.header.stamp = to_time(ahead)
     sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
-    controller._on_joint_state(msg)
+    controller._on_joint_state(wire.serialized(msg))
     assert controller._stats['rejected_states'] == rejected + 1
     assert controller._stats['samples'] == sent and controller._previous_stamp < ahead
 

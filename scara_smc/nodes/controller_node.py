@@ -25,6 +25,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -42,6 +43,7 @@ from scara_smc.names import (
     TRACKING_ERROR,
     private,
 )
+from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import (
     ERROR,
     OK,
@@ -54,6 +56,7 @@ from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady
 from scara_smc.nodes.messages import (
     MessageError,
     checked_setpoint,
+    finite_values,
     ordered_joint_values,
     to_ns,
 )
@@ -86,23 +89,31 @@ class ControllerNode(Node):
 
         qos = stream_qos(values['time_mode'])
         interface = values['command_interface']
+        frame = self._frame = values['frame_id']
+        # the per-period messages as bytes at their offsets (scara_smc.nodes.wire): the
+        # graph's own shapes are read there, any other message is deserialized
+        self._state_layout = wire.joint_state(self._joint_names)
+        self._pose_layout, self._twist_layout = wire.pose(frame), wire.twist(frame)
+        self._force_layout, self._vector_layout = wire.planar_force(frame), wire.planar_vector(
+            frame)
         if interface == 'joint_state':
             self._command_pub = self.create_publisher(JointState, COMMAND_TOPICS[interface], qos)
-            self._command = JointState(name=self._joint_names)
+            self._command_layout = wire.joint_command(self._joint_names)
         else:
             self._command_pub = self.create_publisher(Float64MultiArray,
                                                       COMMAND_TOPICS[interface], qos)
-            self._command = Float64MultiArray()
-        self._joint_state_command = interface == 'joint_state'
+            self._command_layout = wire.array_command(len(self._joint_names))
         self._evaluation_every = build.evaluation_every(values)
         self._force_pub = self.create_publisher(WrenchStamped, private(FORCE), qos)
         self._sliding_pub = self.create_publisher(Vector3Stamped, private(SLIDING_SURFACE), qos)
         self._error_pub = self.create_publisher(Vector3Stamped, private(TRACKING_ERROR), qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._state_sub = self.create_subscription(JointState, JOINT_STATES,
-                                                   self._on_joint_state, qos)
-        pose_sub = self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos)
-        twist_sub = self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos)
+                                                   self._on_joint_state, qos, raw=True)
+        pose_sub = self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos,
+                                            raw=True)
+        twist_sub = self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos,
+                                             raw=True)
         plant = graph_node_name(self, values['graph_nodes.plant'])
         trajectory = graph_node_name(self, values['graph_nodes.trajectory'])
         self._guard = InputGuard(self, {self._state_sub.topic_name: {plant},
@@ -120,14 +131,8 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self._apply_gains)
 
         self._setpoints = SetpointBuffer()
-        self._pending = None  # (stamp, msg) waiting for its setpoint (lock_step)
+        self._pending = None  # (stamp, q, qd) waiting for its setpoint (lock_step)
         self._previous_stamp: int | None = None
-        frame = self._frame = values['frame_id']
-        self._force = WrenchStamped()
-        self._sliding = Vector3Stamped()
-        self._error = Vector3Stamped()
-        for msg in (self._force, self._sliding, self._error):
-            msg.header.frame_id = frame
         self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
                            held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
                            rejected_setpoints=0, states_after_run=0, intruder_events=0,
@@ -175,21 +180,30 @@ class ControllerNode(Node):
 
     # --- inputs -------------------------------------------------------------------------
 
-    def _on_pose(self, msg: PoseStamped) -> None:
+    def _on_pose(self, raw: bytes) -> None:
+        if (fast := self._pose_layout.decode(raw)) is not None:  # the trajectory's shape
+            self._add_setpoint(self._setpoints.add_position, self._frame, *fast)
+            return
+        msg = deserialize_message(raw, PoseStamped)
         p = msg.pose.position
-        self._add_setpoint(self._setpoints.add_position, msg.header, p.x, p.y)
+        self._add_setpoint(self._setpoints.add_position, msg.header.frame_id,
+                           to_ns(msg.header.stamp), p.x, p.y)
 
-    def _on_twist(self, msg: TwistStamped) -> None:
+    def _on_twist(self, raw: bytes) -> None:
+        if (fast := self._twist_layout.decode(raw)) is not None:
+            self._add_setpoint(self._setpoints.add_velocity, self._frame, *fast)
+            return
+        msg = deserialize_message(raw, TwistStamped)
         v = msg.twist.linear
-        self._add_setpoint(self._setpoints.add_velocity, msg.header, v.x, v.y)
+        self._add_setpoint(self._setpoints.add_velocity, msg.header.frame_id,
+                           to_ns(msg.header.stamp), v.x, v.y)
 
-    def _add_setpoint(self, add, header, x: float, y: float) -> None:
+    def _add_setpoint(self, add, frame_id: str, stamp: int, x: float, y: float) -> None:
         try:
-            value = checked_setpoint(header.frame_id, self._frame, x, y)
+            value = checked_setpoint(frame_id, self._frame, x, y)
         except MessageError as error:
             self._reject('rejected_setpoints', 'setpoint', error)
             return
-        stamp = to_ns(header.stamp)
         if self._final_stamp is None:
             self._final_stamp = stamp + self._run_length_ns
         add(stamp, value)
@@ -202,11 +216,11 @@ class ControllerNode(Node):
 
     def _serve_pending(self) -> None:
         if self._pending is not None:
-            stamp, msg = self._pending
+            stamp, q, qd = self._pending
             setpoint = self._setpoints.exact(stamp)
             if setpoint is not None:
                 self._pending = None
-                self._control(msg, setpoint)
+                self._control(stamp, q, qd, setpoint)
 
     def _check_input(self) -> None:
         """real_time: report stale joint states (the law runs only in answer to a state)."""
@@ -234,7 +248,18 @@ class ControllerNode(Node):
         self._runaway = text
         self._publish_diagnostics()
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _read_state(self, raw: bytes) -> tuple[int, tuple, tuple]:
+        """(stamp ns, q, qd) of a joint state in joint_names order; MessageError if
+        unusable."""
+        if (fast := self._state_layout.decode(raw)) is not None:  # the plant's own shape
+            stamp, q, qd, _ = fast
+            return stamp, finite_values(q, 'position'), finite_values(qd, 'velocity')
+        msg = deserialize_message(raw, JointState)
+        return (to_ns(msg.header.stamp),
+                ordered_joint_values(msg.name, msg.position, self._joint_names, 'position'),
+                ordered_joint_values(msg.name, msg.velocity, self._joint_names, 'velocity'))
+
+    def _on_joint_state(self, raw: bytes) -> None:
         if self._intruded or self._runaway:  # untrusted inputs, or lost real time
             self._stats['ignored_states'] += 1
             return
@@ -246,14 +271,18 @@ class ControllerNode(Node):
             self._stale = False
             self._events('info', 'fresh', 'joint states are back: commanding')
         if not self._gate.is_open():  # first state: wait until every reader is matched
-            self._gate.when_open(lambda: self._on_joint_state(msg))
+            self._gate.when_open(lambda: self._on_joint_state(raw))
             return
-        stamp = to_ns(msg.header.stamp)
+        try:
+            stamp, q, qd = self._read_state(raw)
+        except MessageError as error:
+            self._reject('rejected_states', 'joint state', error)
+            return
         if self._lock_step:
             setpoint = self._setpoints.exact(stamp)
             if setpoint is None:
                 self._stats['waited_for_setpoint'] += 1
-                self._pending = (stamp, msg)
+                self._pending = (stamp, q, qd)
                 return
         else:
             setpoint = self._setpoints.interpolated(stamp)
@@ -262,17 +291,13 @@ class ControllerNode(Node):
                 return
             if setpoint.held:
                 self._stats['held_setpoints'] += 1
-        self._control(msg, setpoint)
+        self._control(stamp, q, qd, setpoint)
 
     # --- the law ------------------------------------------------------------------------
 
-    def _control(self, msg: JointState, setpoint) -> None:
+    def _control(self, stamp_ns: int, q: tuple, qd: tuple, setpoint) -> None:
         started = time.perf_counter()
-        stamp = msg.header.stamp
-        stamp_ns = to_ns(stamp)
         try:
-            q = ordered_joint_values(msg.name, msg.position, self._joint_names, 'position')
-            qd = ordered_joint_values(msg.name, msg.velocity, self._joint_names, 'velocity')
             if self._previous_stamp is not None and stamp_ns <= self._previous_stamp:
                 raise MessageError(f'stamp {stamp_ns} ns is not after the last state\'s '
                                    f'{self._previous_stamp} ns')
@@ -287,14 +312,9 @@ class ControllerNode(Node):
             elapsed = (stamp_ns - self._previous_stamp) * 1e-9
         self._previous_stamp = stamp_ns
         out = self._law.update(q, qd, setpoint.position, setpoint.velocity, elapsed)
-        if self._joint_state_command:
-            self._command.header.stamp = stamp
-            self._command.effort = out.torque
-        else:
-            self._command.data = out.torque
-        self._command_pub.publish(self._command)
+        self._command_pub.publish(self._command_layout.encode(stamp_ns, out.torque))
         if self._stats['samples'] % self._evaluation_every == 0:
-            self._publish_evaluation(stamp, out)
+            self._publish_evaluation(stamp_ns, out)
         self._setpoints.discard_before(stamp_ns)
         self._error_max = max(self._error_max, math.hypot(*out.error))
         self._stats['samples'] += 1
@@ -319,14 +339,10 @@ class ControllerNode(Node):
                     else self._previous_stamp + self._period_ns)
         return time.time_ns() + round(self._state_timeout * 1e9)
 
-    def _publish_evaluation(self, stamp, out) -> None:
-        self._force.header.stamp = self._sliding.header.stamp = self._error.header.stamp = stamp
-        self._force.wrench.force.x, self._force.wrench.force.y = out.force
-        self._sliding.vector.x, self._sliding.vector.y = out.sliding
-        self._error.vector.x, self._error.vector.y = out.error
-        self._force_pub.publish(self._force)
-        self._sliding_pub.publish(self._sliding)
-        self._error_pub.publish(self._error)
+    def _publish_evaluation(self, stamp_ns: int, out) -> None:
+        self._force_pub.publish(self._force_layout.encode(stamp_ns, *out.force))
+        self._sliding_pub.publish(self._vector_layout.encode(stamp_ns, *out.sliding))
+        self._error_pub.publish(self._vector_layout.encode(stamp_ns, *out.error))
 
     def _publish_diagnostics(self) -> None:
         self._events.flush()

@@ -33,9 +33,14 @@ def ordered_joint_values(names: Iterable[str], values: Iterable[float],
         ordered = tuple(values[names.index(joint)] for joint in joint_names)
     except ValueError:
         raise MessageError(f'joint names {names} do not contain {joint_names}') from None
-    if not all(math.isfinite(v) for v in ordered):
-        raise MessageError(f'non-finite {field}: {ordered}')
-    return ordered
+    return finite_values(ordered, field)
+
+
+def finite_values(values: tuple[float, ...], field: str) -> tuple[float, ...]:
+    """``values`` if every one is finite; MessageError naming ``field`` otherwise."""
+    if not all(math.isfinite(v) for v in values):
+        raise MessageError(f'non-finite {field}: {values}')
+    return values
 
 
 def checked_setpoint(frame_id: str, expected_frame: str, x: float, y: float) -> tuple[float, float]:

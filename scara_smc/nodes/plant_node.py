@@ -33,6 +33,7 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String, UInt64
@@ -56,6 +57,7 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
     private,
 )
+from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import (
     ERROR,
     OK,
@@ -72,7 +74,13 @@ from scara_smc.nodes.graph import (
     steady_clock,
 )
 from scara_smc.nodes.markers import arm_markers
-from scara_smc.nodes.messages import MessageError, ordered_joint_values, to_ns, to_time
+from scara_smc.nodes.messages import (
+    MessageError,
+    finite_values,
+    ordered_joint_values,
+    to_ns,
+    to_time,
+)
 from scara_smc.nodes.qos import (
     DIAGNOSTICS_QOS,
     LATCHED_QOS,
@@ -134,12 +142,20 @@ class PlantNode(Node):
         self._arm = setup.plant.arm  # its geometry, for the markers
         self._frame = values['frame_id']
         interface = values['command_interface']
+        # the per-period messages as bytes at their offsets (scara_smc.nodes.wire): the
+        # controller's own commands are read there, any other message is deserialized
+        self._state_layout = wire.joint_state(self._joint_names)
+        self._clock_layout = wire.clock()
         if interface == 'joint_state':
+            self._command_layout = wire.joint_command(self._joint_names)
             self._command_sub = self.create_subscription(
-                JointState, COMMAND_TOPICS[interface], self._on_joint_state_command, qos)
+                JointState, COMMAND_TOPICS[interface], self._on_joint_state_command, qos,
+                raw=True)
         else:
+            self._command_layout = wire.array_command(len(self._joint_names))
             self._command_sub = self.create_subscription(
-                Float64MultiArray, COMMAND_TOPICS[interface], self._on_array_command, qos)
+                Float64MultiArray, COMMAND_TOPICS[interface], self._on_array_command, qos,
+                raw=True)
         self.create_service(Trigger, '~/start', self._on_start_request)
         writers = [p for p in (self._state_pub, self._true_pub, self._clock_pub) if p]
         self._gate = MatchGate(self, writers, optional=[self._marker_pub])
@@ -161,8 +177,7 @@ class PlantNode(Node):
         self._ready_since: float | None = None
         self._runaway: str | None = None  # the watchdog's report, once it fired
         self._events = RateLimitedLog(self.get_logger())
-        self._state_msg = JointState(name=self._joint_names)
-        self._true_msg = JointState(name=self._joint_names)
+        self._last_state: tuple[int, tuple, tuple] | None = None  # (stamp, q, effort) published
         self._start_timer = (self.create_timer(_POLL_INTERVAL, self._check_autostart,
                                                clock=self._steady)
                              if values['autostart'] else None)
@@ -285,23 +300,20 @@ class PlantNode(Node):
     def _publish_sample(self, index: int) -> None:
         """Read the encoders at the state of sample ``index`` and publish it (the true
         state follows, on every evaluation_period_samples.<time_mode>-th published sample)."""
-        stamp = to_time(self._loop.stamp_ns(index))
+        stamp = self._loop.stamp_ns(index)
         if self._lock_step and index % self._clock_every == 0:
-            self._clock_pub.publish(Clock(clock=stamp))
+            self._clock_pub.publish(self._clock_layout.encode(stamp))
         sample = self._loop.read_sample(index, time.monotonic())
-        msg = self._state_msg
-        msg.header.stamp = stamp
-        msg.position, msg.velocity, msg.effort = sample.position, sample.velocity, sample.effort
-        self._state_pub.publish(msg)
+        self._state_pub.publish(self._state_layout.encode(
+            stamp, sample.position, sample.velocity, sample.effort))
+        self._last_state = (stamp, sample.position, sample.effort)
         if self._marker_every and index % self._marker_every == 0:
             self._marker_pub.publish(arm_markers(link_points(self._arm, sample.position),
-                                                 self._frame, stamp))
+                                                 self._frame, to_time(stamp)))
         if sample.ordinal % self._evaluation_every == 0:
             state = self._loop.side.state
-            true = self._true_msg
-            true.header.stamp = stamp
-            true.position, true.velocity, true.effort = state.q, state.qd, sample.effort
-            self._true_pub.publish(true)
+            self._true_pub.publish(self._state_layout.encode(stamp, state.q, state.qd,
+                                                             sample.effort))
 
     def _finish(self) -> None:
         self._loop.finish()
@@ -320,22 +332,32 @@ class PlantNode(Node):
     def _hold_final_state(self) -> None:
         """after_run hold: the final measured joint state again, stamped now: in lock-step
         simulated time goes on in steps of hold_publish_period (on /clock as well)."""
-        msg = self._state_msg
+        stamp, position, effort = self._last_state
         if self._lock_step:
-            stamp = to_time(to_ns(msg.header.stamp) + round(self._hold_period * 1e9))
-            self._clock_pub.publish(Clock(clock=stamp))
+            stamp += round(self._hold_period * 1e9)
+            self._clock_pub.publish(self._clock_layout.encode(stamp))
         else:
-            stamp = self.get_clock().now().to_msg()
-        msg.header.stamp = stamp
-        msg.velocity = (0.0, 0.0)
-        self._state_pub.publish(msg)
+            stamp = self.get_clock().now().nanoseconds
+        self._last_state = (stamp, position, effort)
+        self._state_pub.publish(self._state_layout.encode(stamp, position,
+                                                          (0.0,) * len(position), effort))
         if self._marker_every:  # the arm at rest, for a viewer that comes after the run
-            self._marker_pub.publish(arm_markers(link_points(self._arm, msg.position),
-                                                 self._frame, stamp))
+            self._marker_pub.publish(arm_markers(link_points(self._arm, position),
+                                                 self._frame, to_time(stamp)))
 
     # --- commands -----------------------------------------------------------------------
 
-    def _on_joint_state_command(self, msg: JointState) -> None:
+    def _on_joint_state_command(self, raw: bytes) -> None:
+        if (fast := self._command_layout.decode(raw)) is not None:  # the controller's shape
+            stamp, torque = fast
+            try:
+                torque = finite_values(torque, 'effort')
+            except MessageError as error:
+                self._reject(str(error))
+                return
+            self._on_command(torque, stamp)
+            return
+        msg = deserialize_message(raw, JointState)
         try:
             torque = ordered_joint_values(msg.name, msg.effort, self._joint_names, 'effort')
         except MessageError as error:
@@ -343,7 +365,16 @@ class PlantNode(Node):
             return
         self._on_command(torque, to_ns(msg.header.stamp))
 
-    def _on_array_command(self, msg: Float64MultiArray) -> None:
+    def _on_array_command(self, raw: bytes) -> None:
+        if (fast := self._command_layout.decode(raw)) is not None:
+            try:
+                torque = finite_values(fast[1], 'effort')
+            except MessageError as error:
+                self._reject(str(error))
+                return
+            self._on_command(torque, None)
+            return
+        msg = deserialize_message(raw, Float64MultiArray)
         try:
             if len(msg.data) != len(self._joint_names):
                 raise MessageError(f'{len(msg.data)} values for {len(self._joint_names)} joints')

@@ -44,6 +44,7 @@ from scara_smc.names import (
     TRAJECTORY_PATH_MARKERS,
     private,
 )
+from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_status
 from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
 from scara_smc.nodes.markers import desired_point_markers, path_markers
@@ -85,11 +86,9 @@ class TrajectoryNode(Node):
             MarkerArray, private(TRAJECTORY_PATH_MARKERS), LATCHED_QOS)
         self._marker_every = values['marker_period_samples']
         self._frame = values['frame_id']
-        self._pose = PoseStamped()
-        self._pose.header.frame_id = values['frame_id']
-        self._pose.pose.orientation.w = 1.0
-        self._twist = TwistStamped()
-        self._twist.header.frame_id = values['frame_id']
+        # published as bytes at the messages' offsets (scara_smc.nodes.wire)
+        self._pose_layout = wire.pose(values['frame_id'])
+        self._twist_layout = wire.twist(values['frame_id'])
         self._next = 0  # next sample to publish
         self._target = -1  # last sample asked for
         # the controller by name: the plant starts once it sees the controller subscribed,
@@ -162,19 +161,15 @@ class TrajectoryNode(Node):
         while self._next <= last:
             k = self._next
             setpoint = self._path.sample(build.sample_time(k, self._period))
-            stamp = to_time(self._origin_ns + k * self._period_ns)
+            stamp_ns = self._origin_ns + k * self._period_ns
             if self._marker_every and k == 0:
                 self._path_marker_pub.publish(path_markers(self._path_points(), self._frame,
-                                                           stamp))
+                                                           to_time(stamp_ns)))
             if self._marker_every and k % self._marker_every == 0:
                 self._marker_pub.publish(desired_point_markers(setpoint.position, self._frame,
-                                                               stamp))
-            self._pose.header.stamp = stamp
-            self._pose.pose.position.x, self._pose.pose.position.y = setpoint.position
-            self._twist.header.stamp = stamp
-            self._twist.twist.linear.x, self._twist.twist.linear.y = setpoint.velocity
-            self._pose_pub.publish(self._pose)
-            self._twist_pub.publish(self._twist)
+                                                               to_time(stamp_ns)))
+            self._pose_pub.publish(self._pose_layout.encode(stamp_ns, *setpoint.position))
+            self._twist_pub.publish(self._twist_layout.encode(stamp_ns, *setpoint.velocity))
             self._next += 1
         if finishing:  # the last setpoint is out: say so now, not at the next period
             self._publish_diagnostics()
