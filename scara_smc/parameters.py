@@ -98,6 +98,26 @@ class RclLoader(yaml.SafeLoader):
         finally:
             self._depth -= 1
 
+    def construct_mapping(self, node, deep=False):
+        """A key given twice in one mapping: two mappings are merged, the later values
+        winning, as rcl adds a repeated node section's (or namespace's) parameters to the
+        same node; any other value given twice is the later one, as rcl keeps it."""
+        mapping = {}
+        for key, value in super().construct_pairs(node, deep=True):
+            if isinstance(mapping.get(key), dict) and isinstance(value, dict):
+                value = _merged(mapping[key], value)
+            mapping[key] = value
+        return mapping
+
+
+def _merged(first: dict, later: dict) -> dict:
+    """``first`` updated by ``later``, nested mappings merged the same way."""
+    merged = dict(first)
+    for key, value in later.items():
+        merged[key] = (_merged(merged[key], value) if isinstance(merged.get(key), dict)
+                       and isinstance(value, dict) else value)
+    return merged
+
 
 RclLoader.yaml_implicit_resolvers = {}
 RclLoader.add_implicit_resolver(_PLAIN, re.compile(r'.*', re.DOTALL), None)
@@ -425,7 +445,8 @@ def _parameter_file(path: str, mtime_ns: int, size: int) -> dict[str, dict[str, 
             raise ParameterError(f"{path}: section '{section}': ros__parameters is not a "
                                  'mapping of names to values')
         key = '/**' if section in ('/**', '**') else str(section).lstrip('/')
-        sections[key] = flatten(body['ros__parameters'])
+        # two spellings of one section ('/**' and '**'): one section, as rcl reads them
+        sections[key] = {**sections.get(key, {}), **flatten(body['ros__parameters'])}
     return sections
 
 

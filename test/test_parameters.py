@@ -69,6 +69,58 @@ def test_later_parameter_files_win(tmp_path):
     assert values['plant']['integration_substeps'] == 8
 
 
+REPEATED_SECTIONS = """\
+/**:
+  ros__parameters:
+    period: 0.002
+    scheduling:
+      priority: 50
+controller:
+  ros__parameters:
+    frame_id: world
+/**:
+  ros__parameters:
+    frame_id: map
+    scheduling:
+      policy: other
+"**":
+  ros__parameters:
+    lookahead_samples: 60
+    lookahead_samples: 70
+"""
+
+# what rclpy itself makes of a file: a node that takes every override it is given
+RCLPY_OVERRIDES = """\
+import json, sys, rclpy
+from rclpy.node import Node
+rclpy.init(args=['x', '--ros-args', '--params-file', sys.argv[1]])
+node = Node('controller', automatically_declare_parameters_from_overrides=True)
+print(json.dumps({name: node.get_parameter(name).value for name in node._parameters}))
+rclpy.shutdown()
+"""
+
+
+def test_a_section_given_twice_is_merged_as_rcl_merges_it(tmp_path):
+    """Two '/**' sections (and '**'), a namespace given twice and a name given twice: the
+    values rclpy gives a node from the file are the values read here, none lost."""
+    import json
+    import subprocess
+    import sys
+
+    path = tmp_path / 'repeated.yaml'
+    path.write_text(REPEATED_SECTIONS)
+    sections = parameters.read_parameter_file(path)
+    assert sections['/**'] == {'period': 0.002, 'scheduling.priority': 50,
+                               'scheduling.policy': 'other', 'frame_id': 'map',
+                               'lookahead_samples': 70}
+    rclpy_values = json.loads(subprocess.run(
+        [sys.executable, '-c', RCLPY_OVERRIDES, str(path)], capture_output=True, text=True,
+        timeout=60, check=True).stdout)
+    # rclpy applies the sections in the order their names first appear: /** then controller
+    expected = {**sections['/**'], **sections['controller']}
+    assert {name: rclpy_values[name] for name in expected} == expected
+
+
 def test_readme_parameter_reference_is_current():
     from pathlib import Path
 
