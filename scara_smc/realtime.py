@@ -83,6 +83,10 @@ class SchedulingRequest:
         return self.policy in REAL_TIME_POLICIES
 
 
+# SCHED_FIFO priority of the kernel's per-CPU threads (migration/N, watchdogd)
+KERNEL_THREAD_PRIORITY = 99
+
+
 @dataclass
 class SchedulingOutcome:
     """What a process got: its policy, priority, CPUs and memory lock as the kernel reports
@@ -94,6 +98,15 @@ class SchedulingOutcome:
     memory_locked: bool
     idle_poll: bool = False
     refused: list[str] = field(default_factory=list)
+
+    def caution(self) -> str:
+        """Why this scheduling, though granted, puts the machine at risk ('' if it does
+        not): a real-time priority as high as the kernel's own per-CPU threads."""
+        if self.policy in REAL_TIME_POLICIES and self.priority >= KERNEL_THREAD_PRIORITY:
+            return (f'{self.policy} priority {self.priority} is that of the kernel\'s own '
+                    'per-CPU threads (migration, watchdog): a loop that does not block there '
+                    'holds off the kernel itself (parameter scheduling.priority)')
+        return ''
 
     def describe(self) -> str:
         """One line: 'fifo priority 80, CPUs 1, memory locked, idle CPUs poll'."""

@@ -26,6 +26,7 @@ from graph_support import (
 from scara_smc import build, parameters, realtime
 from scara_smc.nodes.runtime import command_line_values
 from scara_smc.runaway import ProcessThreads
+from scara_smc.tools.ros_env import without_domain_id
 
 CAN_SET_FIFO = True
 try:
@@ -184,6 +185,27 @@ def test_a_refused_request_warns_naming_the_parameter_and_the_node_runs_on(tmp_p
         assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER  # it runs on as it is
     finally:
         assert graph.stop(timeout=20) == {'plant': 0}
+
+
+@needs_setpriv
+def test_experiment_says_each_node_whose_scheduling_was_refused(tmp_path):
+    """The nodes' refusals are in their logs; the console names every one of them."""
+    result = subprocess.run(
+        [*UNPRIVILEGED, str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--no-report',
+         '--quiet', '--set', 'time_mode=real_time', '--set', 'path.hold_duration=0.0'],
+        capture_output=True, text=True, timeout=180, env=without_domain_id())
+    refused = {line.split(':')[2].strip() for line in result.stderr.splitlines()
+               if line.startswith('experiment: warning:') and 'scheduling refused' in line}
+    assert refused == {'plant', 'controller', 'trajectory', 'recorder'}, result.stderr
+
+
+def test_a_priority_as_high_as_the_kernels_threads_is_a_caution_naming_the_parameter():
+    def outcome(policy, priority):
+        return realtime.SchedulingOutcome(policy=policy, priority=priority, cpus=(0,),
+                                          memory_locked=True)
+    assert 'scheduling.priority' in outcome('fifo', realtime.KERNEL_THREAD_PRIORITY).caution()
+    assert outcome('rr', 99).caution()
+    assert not outcome('fifo', 98).caution() and not outcome('other', 0).caution()
 
 
 @needs_setpriv

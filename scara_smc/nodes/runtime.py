@@ -327,6 +327,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         node.scheduling = outcome
         for warning in command_line_warnings(getattr(factory, 'default_name', kind), argv):
             node.get_logger().warning(warning)
+    if outcome.caution():
+        nodes[0].get_logger().warning(outcome.caution())
     if outcome.refused:
         nodes[0].get_logger().warning(refusal_message(outcome))
     else:

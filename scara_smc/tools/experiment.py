@@ -621,19 +621,41 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
     return wall
 
 
-def record_scheduling(recording: Recording) -> dict[str, dict]:
-    """What each process got from the kernel (from /diagnostics, and this process's
-    recorder threads), into the bag's custom data."""
+def node_scheduling(recording: Recording) -> dict[str, Any]:
+    """What each node's process reported it got from the kernel (its scheduling status on
+    /diagnostics): a SchedulingOutcome, or the status's values if it reported none."""
     from scara_smc.realtime import SchedulingOutcome
-    scheduling = {}
+    outcomes = {}
     for node in NODE_EXECUTABLES:
         reported = _status_values(recording.observer.latest_status(scheduling_status_name(node)))
-        # typed as the recorder's own entry (booleans, integers), not the statuses' text
-        scheduling[node] = (SchedulingOutcome.from_text(reported).as_dict()
-                            if 'policy' in reported else reported)
+        outcomes[node] = SchedulingOutcome.from_text(reported) if 'policy' in reported else reported
+    return outcomes
+
+
+def record_scheduling(recording: Recording, outcomes: dict[str, Any]) -> dict[str, dict]:
+    """What each process got from the kernel (``outcomes``, node_scheduling, and this
+    process's recorder threads), into the bag's custom data."""
+    from scara_smc.realtime import SchedulingOutcome
+    # typed as the recorder's own entry (booleans, integers), not the statuses' text
+    scheduling = {node: outcome.as_dict() if isinstance(outcome, SchedulingOutcome) else outcome
+                  for node, outcome in outcomes.items()}
     scheduling[RECORDER] = recording.scheduling.as_dict()
     recording.set_custom_data(SCHEDULING_KEY, yaml.safe_dump(scheduling, sort_keys=True))
     return scheduling
+
+
+def warn_scheduling(outcomes: dict[str, Any]) -> None:
+    """One console line per node process whose scheduling was refused or is a risk
+    (``outcomes``, node_scheduling): the nodes say it in their own logs only (the
+    recorder's is said on the console when it starts)."""
+    from scara_smc.nodes.runtime import refusal_message
+    from scara_smc.realtime import SchedulingOutcome
+    for node, outcome in outcomes.items():
+        if not isinstance(outcome, SchedulingOutcome):
+            continue
+        for message in ([refusal_message(outcome)] if outcome.refused else []) + (
+                [outcome.caution()] if outcome.caution() else []):
+            print(f'experiment: warning: {node}: {message}', file=sys.stderr, flush=True)
 
 
 def finish_bag(plan: RunPlan, recording: Recording) -> None:
@@ -684,7 +706,9 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             controller_status = recording.observer.latest_status(CONTROLLER_LOOP) or {}
             trajectory_status = recording.observer.latest_status(TRAJECTORY_SETPOINTS) or {}
             runaway = runaway_reports(plan.run_dir, recording.observer)
-            scheduling = record_scheduling(recording)
+            outcomes = node_scheduling(recording)
+            scheduling = record_scheduling(recording, outcomes)
+            warn_scheduling(outcomes)
     # the bag is closed now, with everything that was still on its way
     finish_bag(plan, recording)
     published = recording.observer.published_counts()
