@@ -117,3 +117,36 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
             proc.send_signal(signal.SIGCONT)
             proc.kill()
             proc.wait()
+
+
+def test_a_reader_that_can_never_be_matched_does_not_hold_the_start_and_is_named(tmp_path):
+    """A transient-local reader of /joint_states (the plant's writer is volatile: DDS never
+    matches them) must not keep the plant's first sample waiting for it: the run goes on and
+    the plant's log names the reader it does not wait for."""
+    samples = build.sample_count(0.001, build.path(parameters.node_values(
+        'trajectory')).duration) + 1
+    latched = subprocess.Popen([sys.executable, str(HELPERS / 'foreign_reader.py'), 'latched'],
+                               stdout=subprocess.PIPE, text=True)
+    observer = ExperimentObserver(experiment_streams('joint_state', lock_step=True))
+    runner = ObserverRunner([observer])
+    graph = None
+    try:
+        assert latched.stdout.readline().strip() == 'ready'
+        params = parameter_file(tmp_path / 'p.yaml', plant={'autostart': False})
+        graph = GraphProcesses(SEPARATE, params, tmp_path)
+        # the plant has discovered the reader (DDS says it cannot match it) before the start
+        wait_until(lambda: 'requesting incompatible QoS' in graph.log('plant'), 60.0,
+                   lambda: 'the plant never discovered the latched reader',
+                   alive=graph.check_alive)
+        start_experiment(observer, connect_timeout=30.0, settle=0.2, alive=graph.check_alive)
+        wait_until(lambda: observer.samples_complete(samples), 120.0,
+                   lambda: f'incomplete: {observer.counts}', alive=graph.check_alive)
+        assert ('not waiting for /foreign_latched on /joint_states: its QoS can never match'
+                in graph.log('plant'))
+    finally:
+        if graph is not None:
+            graph.stop()
+        runner.stop()
+        observer.destroy_node()
+        latched.kill()
+        latched.wait()

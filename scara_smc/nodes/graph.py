@@ -9,6 +9,7 @@ from typing import Callable, Iterable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
 
 def steady_clock() -> Clock:
@@ -31,6 +32,22 @@ def endpoint_node_names(endpoints) -> set[str]:
     lease ends. (A bare DDS endpoint, with no ROS node, is therefore never named.)"""
     return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints
             if e.node_name != '_NODE_NAME_UNKNOWN_'}
+
+
+def never_matched(writer, reader) -> str:
+    """Why a reader with QoS ``reader`` can never be matched by a writer with QoS ``writer``
+    ('' if it can): DDS matches only a reader that asks for no more than the writer offers,
+    in reliability and durability. (The graph reports other endpoints' deadline and
+    liveliness as unknown values, so those, which this package's writers never set, are not
+    judged.)"""
+    reasons = []
+    if (reader.reliability == ReliabilityPolicy.RELIABLE
+            and writer.reliability == ReliabilityPolicy.BEST_EFFORT):
+        reasons.append('it asks for reliable delivery, the writer is best effort')
+    if (reader.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            and writer.durability == DurabilityPolicy.VOLATILE):
+        reasons.append('it asks for transient-local durability, the writer is volatile')
+    return '; '.join(reasons)
 
 
 @dataclass(frozen=True)
@@ -110,7 +127,8 @@ class MatchGate:
     the graph either. Once open, the gate stays open (later subscribers get what comes after
     they join). ``optional`` writers (markers: a recorder may leave them out) only wait for
     the readers the graph already shows. A gate closed for ``report_after`` s logs once what
-    it waits for.
+    it waits for. A reader whose QoS can never match the writer's (a transient-local
+    subscriber to a volatile topic) is not waited for: it is named in the log, once.
     """
 
     def __init__(self, node: Node, publishers: list, required: Iterable[str] = (),
@@ -126,6 +144,7 @@ class MatchGate:
         self._open = False
         self._timer = None
         self._waiting: list[Callable[[], None]] = []
+        self._ignored: set[tuple[str, str]] = set()  # (topic, reader) named in the log
 
     @property
     def opened(self) -> bool:
@@ -142,8 +161,24 @@ class MatchGate:
                           and all(self._matched(p, required=False) for p in self._optional))
         return self._open
 
+    def _readers(self, publisher) -> list:
+        """The graph's readers of ``publisher``'s topic that it can ever match."""
+        readers = []
+        for info in self._node.get_subscriptions_info_by_topic(publisher.topic_name):
+            reason = never_matched(publisher.qos_profile, info.qos_profile)
+            if not reason:
+                readers.append(info)
+                continue
+            name = next(iter(endpoint_node_names([info])), 'a reader of no known node')
+            if (publisher.topic_name, name) not in self._ignored:
+                self._ignored.add((publisher.topic_name, name))
+                self._node.get_logger().warning(
+                    f'not waiting for {name} on {publisher.topic_name}: its QoS can never '
+                    f"match this writer's ({reason})")
+        return readers
+
     def _matched(self, publisher, required: bool = True) -> bool:
-        readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
+        readers = self._readers(publisher)
         if required and self._required - endpoint_node_names(readers):
             return False
         return publisher.get_subscription_count() >= len(readers)
