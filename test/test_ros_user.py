@@ -140,6 +140,20 @@ def test_recorder_help_names_only_options_it_has():
         '  ', ' ')
 
 
+@pytest.mark.parametrize('output, reason', [
+    ('{tmp}/exists', 'exists already'), ('{tmp}/afile/bag', 'is not a folder'),
+    ('', 'an empty path'), ('/proc/no_such_folder/bag', 'cannot create'),
+])
+def test_recorder_refuses_an_output_it_cannot_create_in_one_line(tmp_path, output, reason):
+    (tmp_path / 'exists').mkdir()
+    (tmp_path / 'afile').write_text('')
+    proc = subprocess.run([str(BIN / 'recorder'), '-o', output.format(tmp=tmp_path)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert reason in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith('recorder: '), proc.stderr
+
+
 @pytest.mark.parametrize('after_run', ['hold', 'exit'])
 def test_the_plant_after_the_run_and_the_controller_reports_complete(tmp_path, after_run):
     params = parameter_file(tmp_path / 'p.yaml', {'path': SHORT_PATH, 'required_subscriber': ''},

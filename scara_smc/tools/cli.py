@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+from pathlib import Path
 from typing import Any, Callable
 
 from scara_smc import parameters
@@ -54,3 +56,21 @@ def name_list(text: str) -> list[str]:
     if not names:
         raise argparse.ArgumentTypeError('an empty list: give at least one name')
     return names
+
+
+def new_folder(text: str) -> Path:
+    """An argparse type: a folder that does not exist yet and can be created (its missing
+    parents too), else an error saying why, before anything starts."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError('an empty path')
+    path = Path(text)
+    if path.exists() or path.is_symlink():
+        raise argparse.ArgumentTypeError(f'{text} exists already (a bag is never overwritten)')
+    ancestor = path.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise argparse.ArgumentTypeError(f'cannot create {text}: {ancestor} is not a folder')
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f'cannot create {text}: {ancestor} is not writable')
+    return path

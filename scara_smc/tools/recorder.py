@@ -36,11 +36,12 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
 from scara_smc.names import JOINT_STATES, PARAMETERS_KEY
 from scara_smc.nodes.observer import Stream
+from scara_smc.tools.cli import new_folder
 
 BAG_VERSION = 9  # rosbag2 0.26 (Jazzy)
 ROS_DISTRO = 'jazzy'  # the distribution the package is built for
@@ -234,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     argv = argv[:len(argv) - len(ros_args)]
     parser = argparse.ArgumentParser(prog='recorder', description=' '.join(main.__doc__.split()))
-    parser.add_argument('-o', '--output', required=True, help='bag folder to create')
+    parser.add_argument('-o', '--output', required=True, type=new_folder,
+                        help='bag folder to create (it must not exist)')
     parser.add_argument('--time-mode', choices=['lock_step', 'real_time'], default='lock_step')
     parser.add_argument('--command-interface', choices=['joint_state', 'float64_multi_array'],
                         default='joint_state')
@@ -254,7 +256,14 @@ def main(argv: list[str] | None = None) -> int:
 
     observer = ExperimentObserver(streams, raw=True, on_message=on_message,
                                   name=RECORDER_NODE, use_sim_time=lock_step)
-    recorder = BagRecorder(Path(args.output), observer, streams)
+    try:
+        recorder = BagRecorder(args.output, observer, streams)
+    except (OSError, WriterError) as error:  # checked above; this is what the disk said
+        print(f'recorder: cannot create {args.output}: '
+              f'{getattr(error, "strerror", None) or error}', file=sys.stderr, flush=True)
+        observer.destroy_node()
+        rclpy.try_shutdown()
+        return 2
     runner = ObserverRunner([observer])
     # the recording threads below the loop in real time (the recorder section; the files and
     # -p values of --ros-args apply), as inside experiment
