@@ -11,7 +11,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from scara_smc.install import executable  # noqa: E402
-from scara_smc.tools.ros_env import use_localhost_ros, without_domain_id  # noqa: E402
+from scara_smc.nodes.ros_env import use_localhost_ros, without_domain_id  # noqa: E402
 
 BIN = executable('experiment').parent
 use_localhost_ros(os.environ)

@@ -23,8 +23,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
-from scara_smc.nodes.observer import ExperimentObserver, ObserverRunner, Stream
-from scara_smc.tools.recorder import BagRecorder
+from scara_smc.experiment.bag import BagRecorder
+from scara_smc.experiment.observer import ExperimentObserver, ObserverRunner, Stream
 
 # the publisher waits for the recorder instead of overwriting what it has not acknowledged
 FLOW_CONTROLLED = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)

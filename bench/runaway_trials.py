@@ -30,8 +30,8 @@ from pathlib import Path
 import benchlib
 from slow_host import SlowHost
 
+from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.runaway import real_time_threads
-from scara_smc.tools.ros_env import without_domain_id
 
 ACTIONS = ('kill-controller', 'stop-recorder', 'kill-trajectory')
 PROBE = textwrap.dedent('''

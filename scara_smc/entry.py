@@ -86,7 +86,7 @@ TARGETS = {
     'controller': 'scara_smc.nodes.controller_node:main',
     'composed': 'scara_smc.nodes.composed:main',
     'simulate': 'scara_smc.tools.simulate_cli:main',
-    'experiment': 'scara_smc.tools.experiment:main',
+    'experiment': 'scara_smc.experiment.cli:main',
     'report': 'scara_smc.tools.report:main',
     'recorder': 'scara_smc.tools.recorder:main',
     'compare': 'scara_smc.tools.compare:main',

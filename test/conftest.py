@@ -7,7 +7,7 @@ package's Fast DDS discovery profile, as the nodes and tools use it by default.
 """
 import os
 
-from scara_smc.tools.ros_env import (
+from scara_smc.nodes.ros_env import (
     claim_domain_id,
     remove_stale_shm_segments,
     use_discovery_profile,

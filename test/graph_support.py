@@ -10,14 +10,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from scara_smc.install import executable
-from scara_smc.nodes.observer import (
+from scara_smc.experiment.observer import (
     ExperimentObserver,
     ObserverRunner,
     experiment_streams,
     start_experiment,
     wait_until,
 )
+from scara_smc.install import executable
 
 # the package's executables, found as ROS finds them (a colcon install's lib/scara_smc, a
 # virtual environment's bin)

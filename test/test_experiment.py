@@ -19,15 +19,16 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from scara_smc import parameters
+from scara_smc.experiment import cli, plan, processes, recording
+from scara_smc.experiment.run import Progress
+from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.simulate import experiment_metrics, simulate
-from scara_smc.tools import experiment
 from scara_smc.tools.bag_analysis import (
     assumed_parameters,
     read_record,
     record_parameters,
     task_forces,
 )
-from scara_smc.tools.ros_env import without_domain_id
 
 # Each experiment claims a ROS domain of its own (as it does for users who set none).
 ENV = without_domain_id()
@@ -206,21 +207,21 @@ def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
 
 
 def test_a_node_that_fails_to_start_fails_the_experiment(tmp_path, monkeypatch, capfd):
-    real = experiment.node_command
+    real = processes.node_command
 
     def broken(executable, use_ros2):
         return ['false'] if executable == 'controller' else real(executable, use_ros2)
 
-    monkeypatch.setattr(experiment, 'node_command', broken)
+    monkeypatch.setattr(processes, 'node_command', broken)
     monkeypatch.delenv('ROS_DOMAIN_ID')  # a domain of its own, restored afterwards
-    code = experiment.main(['--runs-dir', str(tmp_path), '--name', 'broken', '--quiet',
-                            '--launcher', 'executables'])
+    code = cli.main(['--runs-dir', str(tmp_path), '--name', 'broken', '--quiet',
+                     '--launcher', 'executables'])
     assert code == 1
     assert 'controller exited with code 1' in capfd.readouterr().err
 
 
 def test_bad_parameter_is_refused_before_anything_starts(tmp_path, capfd):
-    code = experiment.main(['--runs-dir', str(tmp_path), '--set', 'period=-1.0'])
+    code = cli.main(['--runs-dir', str(tmp_path), '--set', 'period=-1.0'])
     assert code == 2
     assert "parameter 'period' = -1.0" in capfd.readouterr().err
     assert not any(tmp_path.iterdir())
@@ -335,13 +336,13 @@ def test_a_bag_recorded_elsewhere_gets_the_runs_parameters(default_run, tmp_path
     assert proc.returncode == 0, proc.stderr
     assert ('the bag does not hold the parameters of plant, trajectory, controller: the '
             'package defaults are assumed') in proc.stderr, proc.stderr
-    experiment.add_custom_data(bag, custom)
+    recording.add_custom_data(bag, custom)
     assert read_record(bag).parameters == read_record(run_dir / 'bag').parameters
     assert assumed_parameters(read_record(bag)) == []
 
 
 def test_progress_shows_no_real_time_factor_before_it_means_something():
-    progress = experiment.Progress(2501, 0.001, quiet=False, terminal=True)
+    progress = Progress(2501, 0.001, quiet=False, terminal=True)
     progress.show(300)  # within the first instant: no factor (it would be 300x)
     line = str(progress.bar)
     assert 't =   0.299 / 2.500 s' in line and 'x real time' not in line
@@ -361,7 +362,7 @@ def test_the_bag_says_what_the_nodes_ran_with(default_run):
     ran_with = yaml.safe_load((run_dir / 'parameters.yaml').read_text())
     assert stored['plant']['autostart'] is False and stored['plant']['after_run'] == 'idle'
     for node in ('plant', 'trajectory', 'controller'):
-        assert stored[node]['required_subscriber'] == '/' + experiment.OBSERVER_NAME
+        assert stored[node]['required_subscriber'] == '/' + plan.OBSERVER_NAME
         assert ran_with[node]['ros__parameters']['required_subscriber'] == \
             stored[node]['required_subscriber']
 
@@ -486,7 +487,6 @@ def test_a_run_that_misses_a_loop_criterion_fails_in_one_line_and_says_why(tmp_p
 def test_progress_in_a_log_file_is_whole_lines(capsys):
     """stderr not a terminal (a log, CI): a line at 0, 25, 50, 75 and 100 % of the run, and
     no carriage return."""
-    from scara_smc.tools.experiment import Progress
     progress = Progress(total_samples=2501, period=0.001, quiet=False)
     for samples in [*range(0, 2501, 50), 2501]:
         progress.show(samples)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from graph_support import BIN
 
-from scara_smc.tools.ros_env import without_domain_id
+from scara_smc.nodes.ros_env import without_domain_id
 
 
 def _run_with_external_plant(tmp_path: Path, *plant_args: str, run_file: bool = True):

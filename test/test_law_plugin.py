@@ -11,7 +11,7 @@ import pytest
 import yaml
 from graph_support import BIN
 
-from scara_smc.tools.ros_env import without_domain_id
+from scara_smc.nodes.ros_env import without_domain_id
 
 HELPERS = Path(__file__).resolve().parent / 'helpers'
 LAW = 'throwaway_pd'

@@ -27,8 +27,7 @@ from sensor_msgs.msg import JointState
 
 from scara_smc import build, parameters
 from scara_smc.core.arm import forward_kinematics
-from scara_smc.nodes.messages import to_ns, to_time
-from scara_smc.nodes.observer import (
+from scara_smc.experiment.observer import (
     ExperimentObserver,
     GraphTimeout,
     ObserverRunner,
@@ -36,6 +35,7 @@ from scara_smc.nodes.observer import (
     start_experiment,
     wait_until,
 )
+from scara_smc.nodes.messages import to_ns, to_time
 from scara_smc.nodes.qos import stream_qos
 
 ROOT = Path(__file__).resolve().parent.parent

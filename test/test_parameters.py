@@ -222,7 +222,7 @@ def test_a_bad_set_is_refused_in_one_line(tmp_path, argument, named, hint):
 def test_an_unwritable_run_folder_is_one_line(tmp_path):
     import subprocess
     (tmp_path / 'file').write_text('')
-    from scara_smc.tools.ros_env import without_domain_id
+    from scara_smc.nodes.ros_env import without_domain_id
     proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir',
                            str(tmp_path / 'file' / 'runs'), '--quiet'],
                           capture_output=True, text=True, timeout=60, env=without_domain_id())

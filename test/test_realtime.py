@@ -24,9 +24,9 @@ from graph_support import (
 )
 
 from scara_smc import build, parameters, realtime
+from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.nodes.runtime import command_line_values
 from scara_smc.runaway import ProcessThreads
-from scara_smc.tools.ros_env import without_domain_id
 
 CAN_SET_FIFO = True
 try:
@@ -220,7 +220,7 @@ def test_a_refused_request_with_required_is_an_error_with_exit_code_2(tmp_path):
 def test_the_scheduling_a_node_reports_is_what_the_kernel_has(tmp_path):
     import rclpy
 
-    from scara_smc.nodes.observer import ExperimentObserver, ObserverRunner, wait_until
+    from scara_smc.experiment.observer import ExperimentObserver, ObserverRunner, wait_until
     cpu = realtime.available_cpus()[-1]
     proc, log, graph = _start_plant(tmp_path, **{'scheduling.priority': 33,
                                           'scheduling.cpus': str(cpu)})
@@ -257,7 +257,7 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
     loop running, the plant's CPU time stays well below the one core it is pinned to."""
     import rclpy
 
-    from scara_smc.nodes.observer import (
+    from scara_smc.experiment.observer import (
         ExperimentObserver,
         experiment_streams,
         start_experiment,

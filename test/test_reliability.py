@@ -19,8 +19,8 @@ from graph_support import (
 )
 
 from scara_smc import build, parameters
+from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.tools import bag_analysis
-from scara_smc.tools.ros_env import without_domain_id
 
 ENV = without_domain_id()
 
@@ -172,7 +172,7 @@ def test_a_full_experiment_sends_nothing_off_loopback(tmp_path):
 def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     import rclpy
 
-    from scara_smc.nodes.observer import (
+    from scara_smc.experiment.observer import (
         ExperimentObserver,
         experiment_streams,
         start_experiment,

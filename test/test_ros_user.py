@@ -16,8 +16,8 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from scara_smc import build, parameters
+from scara_smc.experiment.observer import ObserverRunner, set_node_parameters, wait_until
 from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES, SETPOINT_POSE, SETPOINT_TWIST
-from scara_smc.nodes.observer import ObserverRunner, set_node_parameters, wait_until
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 from scara_smc.tools.bag_analysis import read_messages, read_record
 
@@ -339,7 +339,7 @@ def test_experiments_in_namespaces_of_their_own_share_a_domain(tmp_path):
     import json
     import os
 
-    from scara_smc.tools.ros_env import claim_domain_id
+    from scara_smc.nodes.ros_env import claim_domain_id
     domain = claim_domain_id(shared=True)  # free of other sessions' graphs, open to these
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     path = build.path(parameters.node_values('trajectory'))

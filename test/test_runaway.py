@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from graph_support import BIN
 
+from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.runaway import RealTimeMeter, RunawayBudget, ThreadSample
-from scara_smc.tools.ros_env import without_domain_id
 
 try:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from scara_smc.tools import ros_env
+from scara_smc.nodes import ros_env
 
 # helper programs, each a process of its own
 HELPERS = Path(__file__).resolve().parent / 'helpers'

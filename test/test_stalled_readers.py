@@ -14,14 +14,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from scara_smc import build, parameters
-from scara_smc.names import JOINT_STATES
-from scara_smc.nodes.observer import (
+from scara_smc.experiment.observer import (
     ExperimentObserver,
     ObserverRunner,
     experiment_streams,
     start_experiment,
     wait_until,
 )
+from scara_smc.names import JOINT_STATES
 from scara_smc.nodes.qos import (
     LOCK_STEP_HISTORY_DEPTH,
     RECORDER_MAX_LAG,

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from graph_support import BIN
 
-from scara_smc.tools.ros_env import without_domain_id
+from scara_smc.nodes.ros_env import without_domain_id
 
 ENV = without_domain_id()
 
@@ -100,7 +100,7 @@ def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_
         runaway_text,
     )
 
-    from scara_smc.nodes.observer import (
+    from scara_smc.experiment.observer import (
         ExperimentObserver,
         experiment_streams,
         start_experiment,
@@ -151,7 +151,7 @@ SPELLINGS = [str, hex, lambda n: '0' + format(n, 'o'), lambda n: f' {n}', lambda
 
 @pytest.mark.parametrize('spelling', SPELLINGS, ids=['decimal', 'hex', 'octal', 'space', 'plus'])
 def test_a_domain_another_run_holds_is_refused(tmp_path, spelling):
-    from scara_smc.tools.ros_env import claim_domain_id
+    from scara_smc.nodes.ros_env import claim_domain_id
     held = claim_domain_id()  # held by this test session from here on
     proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--quiet'],
                           capture_output=True, text=True, timeout=60,
@@ -166,7 +166,7 @@ def test_a_domain_another_run_holds_is_refused(tmp_path, spelling):
     ('42abc', 42), ('', None), ('abc', ValueError), (' ', ValueError), ('0x', ValueError),
     ('-3', ValueError)])
 def test_the_domain_id_is_read_as_rcl_reads_it(text, domain):
-    from scara_smc.tools.ros_env import rcl_domain_id
+    from scara_smc.nodes.ros_env import rcl_domain_id
     if domain is ValueError:
         with pytest.raises(ValueError, match='ROS_DOMAIN_ID'):
             rcl_domain_id(text)

@@ -37,10 +37,10 @@ from rclpy.signals import SignalHandlerOptions
 
 from scara_smc import build, parameters, realtime
 from scara_smc.names import CLOCK
+from scara_smc.nodes.ros_env import remove_stale_shm_segments, use_discovery_profile
 from scara_smc.parameters import ParameterError
 from scara_smc.runaway import RunawayWatchdog
 from scara_smc.runaway import describe as describe_runaway
-from scara_smc.tools.ros_env import remove_stale_shm_segments, use_discovery_profile
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1

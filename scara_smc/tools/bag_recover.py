@@ -31,8 +31,8 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
 
 from scara_smc import parameters
+from scara_smc.experiment.bag import BAG_VERSION
 from scara_smc.names import PARAMETERS_KEY
-from scara_smc.tools.recorder import BAG_VERSION
 
 RUN_PARAMETERS_FILE = 'parameters.yaml'  # written by experiment beside bag/
 

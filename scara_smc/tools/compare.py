@@ -23,8 +23,8 @@ import yaml
 
 from scara_smc import build, parameters
 from scara_smc.install import executable
+from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.tools.cli import add_parameter_arguments, name_list
-from scara_smc.tools.ros_env import without_domain_id
 
 SCENARIO_FILE = 'scenarios.yaml'
 

@@ -1,0 +1,185 @@
+"""The run's processes: the nodes (and ``ros2 bag record``) started, watched and
+stopped, and what the runaway watchdogs reported."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+from scara_smc.experiment.plan import ExperimentError, RunPlan
+from scara_smc.experiment.recording import Recording
+from scara_smc.names import LOOP_STATUSES
+
+STOP_TIMEOUT = 20.0  # > the nodes flush timeout (10 s)
+ABORT_STOP_TIMEOUT = 2.0  # after a failure: what is still unsent no longer matters
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM."""
+
+
+def raise_interrupted(signum, frame):
+    raise Interrupted(signal.Signals(signum).name)
+
+
+def node_command(executable: str, use_ros2: bool) -> list[str]:
+    """How to start one of this package's executables."""
+    if use_ros2:
+        return ['ros2', 'run', 'scara_smc', executable]
+    from scara_smc.install import executable as installed
+    try:
+        return [str(installed(executable))]
+    except FileNotFoundError as error:
+        raise ExperimentError(str(error)) from None
+
+
+class Child:
+    """A child process in its own process group, its output in a log file."""
+
+    def __init__(self, name: str, command: list[str], log: Path, env: dict[str, str]) -> None:
+        self.name = name
+        self.log = log
+        self._stream = open(log, 'w')
+        self.proc = subprocess.Popen(command, stdout=self._stream, stderr=subprocess.STDOUT,
+                                     env=env, start_new_session=True)
+
+    def check(self) -> None:
+        """ExperimentError if the process has exited."""
+        code = self.proc.poll()
+        if code is not None:
+            tail = self.log.read_text().strip().splitlines()[-5:]
+            raise ExperimentError(f'{self.name} exited with code {code} (log: {self.log})'
+                                  + ''.join(f'\n  | {line}' for line in tail))
+
+    def interrupt(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGINT)  # the whole group: ros2 run too
+            except ProcessLookupError:
+                pass
+
+    def wait(self, timeout: float) -> int:
+        try:
+            code = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            code = self.proc.wait()
+        self._stream.close()
+        return code
+
+
+def stop_children(children: list[Child], drain=None, timeout: float = STOP_TIMEOUT
+                  ) -> dict[str, int]:
+    """Stop the first child (the plant, which drives the loop), let ``drain`` take what the
+    others still have to deliver, then stop the rest together; each gets ``timeout`` s to
+    exit before SIGKILL."""
+    codes = {}
+    if not children:
+        return codes
+    first, rest = children[0], children[1:]
+    first.interrupt()
+    codes[first.name] = first.wait(timeout)
+    if drain is not None:
+        drain()
+    for child in rest:
+        child.interrupt()
+    deadline = time.monotonic() + timeout
+    for child in rest:
+        codes[child.name] = child.wait(max(deadline - time.monotonic(), 0.0))
+    return codes
+
+
+class GraphChildren:
+    """The node processes (and ``ros2 bag record``) of a run. On exit they are stopped, the
+    plant first (see stop_children); after a failure at once, since a dead reader never
+    acknowledges what the nodes would flush."""
+
+    def __init__(self, plan: RunPlan, recording: Recording) -> None:
+        from scara_smc.nodes.runtime import SUPERVISOR_ENV
+        from scara_smc.runaway import REPORT_DIR_ENV
+        self.recording = recording
+        self.codes: dict[str, int] = {}
+        env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid()),
+                                  REPORT_DIR_ENV: str(plan.run_dir)})
+        plan.logs.mkdir()
+        self.children = []
+        try:
+            for name in plan.executables:
+                command = node_command(name, plan.use_ros2) + [
+                    '--ros-args', '--params-file', str(plan.run_dir / 'parameters.yaml')] + (
+                    ['-r', f'__ns:={plan.namespace}'] if plan.namespace else [])
+                self.children.append(Child(name, command, plan.logs / f'{name}.log', env))
+            if plan.use_ros2_bag:
+                topics = [recording.observer.resolved_topic(s.topic) for s in plan.streams]
+                command = ['ros2', 'bag', 'record', '-s', 'mcap', '-o', str(plan.bag_path)]
+                if plan.lock_step:
+                    command.append('--use-sim-time')
+                self.children.append(Child('ros2_bag', command + topics,
+                                           plan.logs / 'ros2_bag.log', env))
+        except BaseException:
+            self.stop(failing=True)
+            raise
+
+    def check(self) -> None:
+        for child in self.children:
+            child.check()
+
+    def stop(self, failing: bool) -> None:
+        self.codes = stop_children(self.children, self.recording.drain,
+                                   ABORT_STOP_TIMEOUT if failing else STOP_TIMEOUT)
+
+    def __enter__(self) -> GraphChildren:
+        return self
+
+    def __exit__(self, exc_type, *exc) -> None:
+        self.stop(failing=exc_type not in (None, Interrupted))
+
+
+class Supervisor:
+    """What is checked on every poll while the run waits: the bag, intruders, the children."""
+
+    def __init__(self, recording: Recording, children: GraphChildren) -> None:
+        self.recording = recording
+        self.children = children
+        self._graph_checked = 0.0
+
+    def __call__(self) -> None:
+        self.recording.check()
+        if time.monotonic() - self._graph_checked > GRAPH_CHECK_PERIOD:
+            self._graph_checked = time.monotonic()
+            if intruders := self.recording.observer.intruders():
+                raise ExperimentError(f'intruder on the domain: {intruders}; the run is '
+                                      f"stopped (ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']})")
+            if runaway := runaway_reports(self.recording.plan.run_dir, self.recording.observer):
+                raise ExperimentError(f'{runaway[0]}; the run is stopped')
+        self.children.check()
+
+
+def runaway_reports(run_dir: Path, observer=None) -> list[str]:
+    """What the runaway watchdogs of the run's processes reported: their files in the run
+    folder (written even when the process itself is wedged), else the nodes' /diagnostics
+    (nodes started elsewhere; with an ``observer``), one line each naming the process."""
+    from scara_smc.loop_verdict import reported_runaways
+    from scara_smc.runaway import describe
+    found = []
+    for path in sorted(run_dir.glob('runaway-*.json')):
+        try:
+            report = json.loads(path.read_text())
+            found.append(f"{report['process']}: {describe(report)}")
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    if not found and observer is not None:
+        found = reported_runaways({status: observer.latest_status(status) or {}
+                                   for status in LOOP_STATUSES})
+    return found
+
+
+# s between the orchestrator's looks at the graph for publishers that are not the graph's
+GRAPH_CHECK_PERIOD = 0.2
+
