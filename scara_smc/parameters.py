@@ -7,6 +7,7 @@ the ROS-free simulator reads the same files, so both see the same values and the
 """
 from __future__ import annotations
 
+import builtins
 import copy
 import dataclasses
 import difflib
@@ -248,7 +249,7 @@ class ParameterDefinition:
                                  f'{validator!r}')
 
     @property
-    def element_type(self) -> type:
+    def element_type(self) -> builtins.type:
         return _SCALAR_TYPES.get(self.type) or _ARRAY_TYPES[self.type]
 
     @property
@@ -330,7 +331,7 @@ class ParameterDefinition:
             return f'expected {expected.__name__}, got bool'
         if not isinstance(element, expected):
             return f'expected {expected.__name__}, got {type(element).__name__}'
-        if expected is float and not math.isfinite(element):
+        if isinstance(element, float) and not math.isfinite(element):  # (expected float)
             return 'not a finite number'
         for validator, args in self._element_rules():
             problem = _SCALAR_VALIDATORS[validator][0](element, *args)
@@ -437,7 +438,7 @@ def _parameter_file(path: str, mtime_ns: int, size: int) -> dict[str, dict[str, 
     if not isinstance(raw, Mapping):
         raise ParameterError(f'{path}: not a parameter file (the top level is a '
                              f'{type(raw).__name__}, not node sections)')
-    sections = {}
+    sections: dict[str, dict[str, Any]] = {}
     for section, body in raw.items():
         if not isinstance(body, Mapping) or 'ros__parameters' not in body:
             raise ParameterError(f"{path}: section '{section}' has no ros__parameters")

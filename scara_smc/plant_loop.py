@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-from typing import Any, Mapping, NamedTuple
+from typing import Any, Mapping
 
 from scara_smc import build
 from scara_smc.closed_loop import PlantSide
@@ -65,7 +65,8 @@ class Command(enum.Enum):
     LAST = 'last'  # lock-step: answered the last sample, the run is complete
 
 
-class Sample(NamedTuple):
+@dataclasses.dataclass(frozen=True)
+class Sample:
     """One sample read from the encoders: ``ordinal`` counts the samples read before it."""
 
     index: int
@@ -184,7 +185,7 @@ class PlantLoop:
             counters.stale_commands += 1
             return Command.STALE
         counters.commands += 1
-        self.held_command = tuple(torque)
+        self.held_command = (torque[0], torque[1])
         self._periods_without_command = 0
         self.torque_off = False
         self.held_stamp = stamp if stamp is not None else self.held_stamp

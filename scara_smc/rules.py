@@ -75,7 +75,8 @@ def path_has_length(values: Values) -> str | None:
 
 def _point_reachable(name: str) -> Callable[[Values], str | None]:
     def check(values: Values) -> str | None:
-        problem = point_reach_problem(values[name], *(values[n] for n in LINKS),
+        link1, link2 = (values[n] for n in LINKS)
+        problem = point_reach_problem(values[name], link1, link2,
                                       values['path.workspace_margin'])
         return problem and f"{problem} (margin: path.workspace_margin)"
     check.__name__ = f'{name.replace(".", "_")}_reachable'
@@ -85,8 +86,9 @@ def _point_reachable(name: str) -> Callable[[Values], str | None]:
 def line_clear_of_the_base(values: Values) -> str | None:
     if values['path.start'] == values['path.end']:
         return None  # path_has_length says so
-    problem = line_reach_problem(values['path.start'], values['path.end'],
-                                 *(values[n] for n in LINKS), values['path.workspace_margin'])
+    link1, link2 = (values[n] for n in LINKS)
+    problem = line_reach_problem(values['path.start'], values['path.end'], link1, link2,
+                                 values['path.workspace_margin'])
     return problem and f"(from path.start = {list(values['path.start'])}): {problem}"
 
 

@@ -1,4 +1,5 @@
-"""The code passes the project's lint configuration (ruff.toml)."""
+"""The code passes the project's lint configuration (ruff.toml) and its type check (mypy,
+setup.cfg)."""
 import subprocess
 import sys
 from pathlib import Path
@@ -11,4 +12,13 @@ def test_ruff_finds_nothing():
     helper programs of the tests are files of their own (test/helpers), so it sees them."""
     proc = subprocess.run([sys.executable, '-m', 'ruff', 'check', '--no-cache', str(ROOT)],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_mypy_finds_nothing_in_the_core_and_the_nodes():
+    """mypy is a requirement too: the ROS-free core, the node shells and every module they
+    import type-check (rclpy carries no types: its names are Any)."""
+    proc = subprocess.run([sys.executable, '-m', 'mypy', '--no-incremental', 'scara_smc/core',
+                           'scara_smc/nodes'], capture_output=True, text=True, cwd=ROOT,
+                          timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr

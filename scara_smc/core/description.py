@@ -70,7 +70,8 @@ def lumped_parameters(inertias: LinkInertias, link1_length: float) -> tuple[floa
 def link_points(arm: ArmParameters, q: Sequence[float]) -> list[tuple[float, float]]:
     """Base, elbow and tip in the base frame, m: the polyline a viewer draws."""
     elbow = (arm.link1_length * math.cos(q[0]), arm.link1_length * math.sin(q[0]))
-    return [(0.0, 0.0), elbow, tuple(forward_kinematics(arm, (q[0], q[1])))]
+    tip = forward_kinematics(arm, (q[0], q[1]))
+    return [(0.0, 0.0), elbow, (tip[0], tip[1])]
 
 
 def _inertial(mass: float, com: float, izz: float) -> str:

@@ -26,6 +26,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -71,10 +72,11 @@ class PlantParameters:
 
 @dataclass(frozen=True)
 class ArmState:
-    """Joint angles q (rad) and velocities qd (rad/s)."""
+    """Joint angles q (rad) and velocities qd (rad/s): floats for one arm, arrays (one
+    element per run) in a sweep."""
 
-    q: Vec2
-    qd: Vec2
+    q: tuple[Any, Any]
+    qd: tuple[Any, Any]
 
 
 def _free_torque(ops, plant: PlantParameters, tau1, tau2, q1, q2, qd1, qd2):

@@ -77,7 +77,7 @@ class JointEncoders:
         enc, quantum = self.encoder, self.encoder.quantum
         interval = self.period if elapsed is None else elapsed
         counts = (enc.counts(angles[0], self._ops), enc.counts(angles[1], self._ops))
-        velocity = tuple(backward_difference_velocity(n, p, quantum, interval)
-                         for n, p in zip(counts, self._previous))
+        velocity = (backward_difference_velocity(counts[0], self._previous[0], quantum, interval),
+                    backward_difference_velocity(counts[1], self._previous[1], quantum, interval))
         self._previous = counts
         return (enc.angle(counts[0]), enc.angle(counts[1])), velocity

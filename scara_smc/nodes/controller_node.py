@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -60,6 +60,7 @@ from scara_smc.nodes.messages import (
     ordered_joint_values,
     to_ns,
 )
+from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
 from scara_smc.nodes.ros_parameters import (
     apply_time_mode,
@@ -72,7 +73,7 @@ from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import CpuPerPeriod, period_ns
 
 
-class ControllerNode(Node):
+class ControllerNode(ProcessNode):
     """Runs the control law on every joint state and publishes the effort command."""
 
     default_name = 'controller'
@@ -131,14 +132,15 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self._apply_gains)
 
         self._setpoints = SetpointBuffer()
-        self._pending = None  # (stamp, q, qd) waiting for its setpoint (lock_step)
+        # (stamp, q, qd) waiting for its setpoint (lock_step)
+        self._pending: tuple[int, tuple, tuple] | None = None
         self._previous_stamp: int | None = None
         self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
                            held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
                            rejected_setpoints=0, states_after_run=0, intruder_events=0,
                            ignored_states=0)
         self._runaway: str | None = None  # the watchdog's report, once it fired
-        self._compute_s = []
+        self._compute_s: list[float] = []  # s per sample answered, since the last report
         self._error_max = 0.0  # largest |e| so far, m
         self._cpu = CpuPerPeriod()  # the process's CPU per state answered
         self._events = RateLimitedLog(self.get_logger())
@@ -346,7 +348,7 @@ class ControllerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         self._events.flush()
-        stats = dict(self._stats)
+        stats: dict[str, Any] = dict(self._stats)
         if self._compute_s:
             stats['compute_mean_us'] = 1e6 * sum(self._compute_s) / len(self._compute_s)
             stats['compute_max_us'] = 1e6 * max(self._compute_s)

@@ -10,6 +10,7 @@ from typing import Callable, Iterable
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rclpy.timer import Timer
 
 
 def steady_clock() -> Clock:
@@ -132,7 +133,7 @@ class MatchGate:
     """
 
     def __init__(self, node: Node, publishers: list, required: Iterable[str] = (),
-                 poll_interval: float = 0.01, optional: list = (),
+                 poll_interval: float = 0.01, optional: Iterable = (),
                  report_after: float = 5.0) -> None:
         self._node = node
         self._publishers = publishers
@@ -142,7 +143,7 @@ class MatchGate:
         self._report_at: float | None = None
         self._report_after = report_after
         self._open = False
-        self._timer = None
+        self._timer: Timer | None = None
         self._waiting: list[Callable[[], None]] = []
         self._ignored: set[tuple[str, str]] = set()  # (topic, reader) named in the log
 
@@ -209,9 +210,10 @@ class MatchGate:
                                              'it: ' + ', '.join(missing))
                 self._report_at = math.inf
             return
-        self._timer.cancel()
-        self._node.destroy_timer(self._timer)
-        self._timer = None
+        if self._timer is not None:
+            self._timer.cancel()
+            self._node.destroy_timer(self._timer)
+            self._timer = None
         waiting, self._waiting = self._waiting, []
         for callback in waiting:
             callback()

@@ -22,7 +22,7 @@ class MessageError(ValueError):
 
 
 def ordered_joint_values(names: Iterable[str], values: Iterable[float],
-                         joint_names: list[str], field: str) -> tuple[float, float]:
+                         joint_names: list[str], field: str) -> tuple[float, ...]:
     """The values of a JointState field in ``joint_names`` order; MessageError if unusable."""
     names, values = list(names), list(values)
     if len(values) != len(names):

@@ -32,8 +32,9 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String, UInt64
@@ -81,6 +82,7 @@ from scara_smc.nodes.messages import (
     to_ns,
     to_time,
 )
+from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.nodes.qos import (
     DIAGNOSTICS_QOS,
     LATCHED_QOS,
@@ -103,7 +105,7 @@ from scara_smc.realtime import DeadlineClock
 _POLL_INTERVAL = 0.02
 
 
-class PlantNode(Node):
+class PlantNode(ProcessNode):
     """The arm integrated period by period under the last torque command."""
 
     default_name = 'plant'
@@ -121,7 +123,7 @@ class PlantNode(Node):
         self._settle = values['start_settle_time']
         self._after_run = values['after_run']
         self._hold_period = values['hold_publish_period']
-        self._hold_timer = None
+        self._hold_timer: Timer | None = None
         self._spin_margin_ns = round(values['deadline_spin_margin'] * 1e9)
         self._evaluation_every = build.evaluation_every(values)
         self._clock_every = values['clock_period_samples']
@@ -162,7 +164,7 @@ class PlantNode(Node):
         # lock_step: the recorder's count of joint states received, if it reports one
         self._recorded: int | None = None
         self._recorder_wait_since: float | None = None
-        self._progress_sub = None
+        self._progress_sub: Subscription | None = None
         self._steady = steady_clock()
         self._guard = InputGuard(self, {self._command_sub.topic_name: {
             graph_node_name(self, values['graph_nodes.controller'])}})
@@ -170,7 +172,7 @@ class PlantNode(Node):
         self._intruded = False
         self.create_timer(values['graph_check_period'], self._check_inputs, clock=self._steady)
         # real_time: the clock the runtime paces the process on, while the loop runs
-        self.deadline_clock: DeadlineClock | None = None
+        self.deadline_clock = None
         self._diagnostics_due = False  # real_time: published in the next slack
         self._diagnostics_waited = False
         self._started = False
@@ -206,10 +208,10 @@ class PlantNode(Node):
             self._progress_sub = None
         self._recorded = None
         if self._lock_step and recorder:
-            self._progress_sub = self.create_subscription(
+            progress = self._progress_sub = self.create_subscription(
                 UInt64, f'{recorder}/{RECORDER_PROGRESS}', self._on_recorder_progress,
                 PROGRESS_QOS)
-            self._guard.expect(self._progress_sub.topic_name, {recorder})
+            self._guard.expect(progress.topic_name, {recorder})
 
     def _apply_start_parameters(self, changed: dict) -> None:
         """autostart or required_subscriber set before the start (watch_start_parameters)."""
@@ -258,7 +260,7 @@ class PlantNode(Node):
         now = time.monotonic()
         if self._ready_since is None:
             self._ready_since = now
-        if now - self._ready_since >= self._settle:
+        if now - self._ready_since >= self._settle and self._start_timer is not None:
             self._start_timer.cancel()
             self._begin()
 
@@ -301,7 +303,7 @@ class PlantNode(Node):
         """Read the encoders at the state of sample ``index`` and publish it (the true
         state follows, on every evaluation_period_samples.<time_mode>-th published sample)."""
         stamp = self._loop.stamp_ns(index)
-        if self._lock_step and index % self._clock_every == 0:
+        if self._clock_pub is not None and index % self._clock_every == 0:  # lock-step
             self._clock_pub.publish(self._clock_layout.encode(stamp))
         sample = self._loop.read_sample(index, time.monotonic())
         self._state_pub.publish(self._state_layout.encode(
@@ -332,8 +334,10 @@ class PlantNode(Node):
     def _hold_final_state(self) -> None:
         """after_run hold: the final measured joint state again, stamped now: in lock-step
         simulated time goes on in steps of hold_publish_period (on /clock as well)."""
+        if self._last_state is None:  # (held only after the run, which published)
+            return
         stamp, position, effort = self._last_state
-        if self._lock_step:
+        if self._clock_pub is not None:  # lock-step
             stamp += round(self._hold_period * 1e9)
             self._clock_pub.publish(self._clock_layout.encode(stamp))
         else:
@@ -443,7 +447,8 @@ class PlantNode(Node):
     def _recorder_behind(self) -> bool:
         """lock_step: the recorder reports more than RECORDER_MAX_LAG joint states fewer
         than published (only a recorder that reports its progress is waited for)."""
-        return (self._recorded is not None and self._progress_sub.get_publisher_count() > 0
+        return (self._recorded is not None and self._progress_sub is not None
+                and self._progress_sub.get_publisher_count() > 0
                 and self._loop.read_count - self._recorded > RECORDER_MAX_LAG)
 
     def _next_lock_step_sample(self) -> None:
@@ -464,13 +469,16 @@ class PlantNode(Node):
     def on_deadline(self, now_ns: int) -> None:
         """Deadline of the next sample (called by the runtime at ``now_ns``, monotonic)."""
         clock, loop = self.deadline_clock, self._loop
+        if clock is None:  # (the runtime calls it only while the clock runs)
+            return
         late_ns = now_ns - clock.deadline_ns()
         index, missed = clock.advance(now_ns)
         was_off = loop.torque_off
-        index = loop.on_deadline(now_ns, late_ns, index, missed)
-        if index is None:
+        sample = loop.on_deadline(now_ns, late_ns, index, missed)
+        if sample is None:
             self._finish()
             return
+        index = sample
         if loop.torque_off and not was_off:
             self._events('warning', 'torque_off',
                          f'no valid command for {loop.command_timeout_periods} periods '
@@ -489,7 +497,8 @@ class PlantNode(Node):
             return
         if self._recorder_wait_since is not None:
             if time.monotonic() - self._recorder_wait_since > self._timeout:
-                self._abort(f'the recorder {self._progress_sub.topic_name} reports '
+                progress = self._progress_sub.topic_name if self._progress_sub else 'progress'
+                self._abort(f'the recorder {progress} reports '
                             f'{self._recorded} of {loop.read_count} joint states and has not '
                             f'caught up within lock_step_timeout = {self._timeout:g} s')
             return
@@ -528,7 +537,7 @@ class PlantNode(Node):
         else:
             self._diagnostics_due = True
 
-    def _publish_diagnostics(self, level=None, message: str | None = None) -> None:
+    def _publish_diagnostics(self, level: int | None = None, message: str = '') -> None:
         self._diagnostics_due = self._diagnostics_waited = False
         stats = self.loop_statistics()
         if level is None and self._intruded:

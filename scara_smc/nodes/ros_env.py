@@ -190,7 +190,7 @@ def remove_stale_shm_segments(folder: Path = SHM_FOLDER) -> list[str]:
     import fcntl
     import struct
     import time
-    removed = []
+    removed: list[str] = []
     try:
         entries = list(folder.glob('fastrtps_*'))
     except OSError:

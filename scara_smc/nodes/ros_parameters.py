@@ -16,6 +16,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from scara_smc import parameters
+from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.parameters import ParameterDefinition, ParameterError
 
 _ROS_TYPES = {
@@ -51,7 +52,7 @@ def plain(value: Any) -> Any:
     return list(value) if isinstance(value, (array.array, tuple)) else value
 
 
-def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
+def declare_node_parameters(node: ProcessNode, kind: str) -> dict[str, Any]:
     """Declare the parameters of node ``kind`` from the definitions and return their values.
 
     Defaults: parameters.default_values (the definitions', then config/scara_smc.yaml's);

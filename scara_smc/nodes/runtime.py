@@ -25,7 +25,7 @@ import signal
 import sys
 import threading
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import rclpy
 import rclpy.logging
@@ -37,6 +37,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from scara_smc import build, parameters, realtime
 from scara_smc.names import CLOCK
+from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.nodes.ros_env import remove_stale_shm_segments, use_discovery_profile
 from scara_smc.parameters import ParameterError
 from scara_smc.runaway import RunawayWatchdog
@@ -73,8 +74,9 @@ def _ros_arguments(argv: list[str]) -> list[str]:
 
 def _remaps(args: list[str]) -> list[tuple[str, str]]:
     """The ``-r FROM:=TO`` rules of ROS arguments, as (FROM, TO)."""
-    return [tuple(value.rpartition(':=')[::2]) for flag, value in zip(args, args[1:] + [''])
-            if flag in ('-r', '--remap')]
+    return [(target, replacement) for flag, value in zip(args, args[1:] + [''])
+            if flag in ('-r', '--remap')
+            for target, _, replacement in [value.rpartition(':=')]]
 
 
 def _node_name_remaps(args: list[str], kind: str) -> tuple[str, str]:
@@ -263,7 +265,7 @@ def _process_exists(pid: int) -> bool:
     return True
 
 
-def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:
+def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None = None) -> int:
     """Schedule the process, create the nodes and spin them until shutdown; an exit code.
 
     A ParameterError (before or while constructing a node) and a refused scheduling request
@@ -300,7 +302,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     remove_stale_shm_segments()
     use_discovery_profile()  # the package's Fast DDS profile unless the user chose one
     rclpy.init(args=namespaced_clock(kind, argv), signal_handler_options=SignalHandlerOptions.NO)
-    nodes: list[Node] = []
+    nodes: list[ProcessNode] = []
     try:
         for factory in factories:
             nodes.append(factory())
@@ -361,22 +363,19 @@ def _log(name: str):
     return rclpy.logging.get_logger(name)
 
 
-def _report_runaway(nodes: list[Node], report: dict) -> None:
+def _report_runaway(nodes: list[ProcessNode], report: dict) -> None:
     """The watchdog fired: every node hears it (the plant goes to safe torque off)."""
     text = describe_runaway(report)
     for node in nodes:
-        handler = getattr(node, 'on_runaway', None)
-        if handler is not None:
-            handler(text)
+        node.on_runaway(text)
     nodes[0].get_logger().error(text)
 
 
-def _spin(nodes: list[Node], stop: threading.Event,
+def _spin(nodes: list[ProcessNode], stop: threading.Event,
           watchdog: RunawayWatchdog | None = None) -> int:
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
-    periodic = [node for node in nodes if hasattr(node, 'on_deadline')]
     # Everything built so far lives as long as the process: keep it out of the cyclic
     # collector's generations, so that a collection during the loop scans only new objects.
     gc.collect()
@@ -396,12 +395,12 @@ def _spin(nodes: list[Node], stop: threading.Event,
         running = True
         runaway = False
         while running and not stop.is_set():
-            owner = min((n for n in periodic if n.deadline_clock is not None), default=None,
-                        key=lambda n: n.deadline_clock.deadline_ns())
-            if owner is None:
+            clocks = [(n.deadline_clock, n) for n in nodes if n.deadline_clock is not None]
+            if not clocks:
                 executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
             else:
-                now = owner.deadline_clock.wait(sleep)
+                clock, owner = min(clocks, key=lambda pair: pair[0].deadline_ns())
+                now = clock.wait(sleep)
                 if owner.deadline_clock is not None:  # not finished meanwhile
                     owner.on_deadline(now)
             if time.monotonic() - checked > _SPIN_TIMEOUT:  # not on every period
@@ -418,7 +417,7 @@ def _spin(nodes: list[Node], stop: threading.Event,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        code = max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
+        code = max((node.exit_code for node in nodes), default=0)
         if rclpy.ok():
             flush_publishers(nodes, flush_timeout)
         for node in nodes:
@@ -427,7 +426,7 @@ def _spin(nodes: list[Node], stop: threading.Event,
     return code
 
 
-def flush_publishers(nodes: list[Node], timeout: float = _FLUSH_TIMEOUT) -> None:
+def flush_publishers(nodes: Sequence[Node], timeout: float = _FLUSH_TIMEOUT) -> None:
     """Wait up to ``timeout`` s until every reliable subscriber acknowledged what was
     published."""
     deadline = time.monotonic() + timeout

@@ -26,7 +26,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -49,6 +48,7 @@ from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_
 from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
 from scara_smc.nodes.markers import desired_point_markers, path_markers
 from scara_smc.nodes.messages import to_ns, to_time
+from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 from scara_smc.nodes.ros_parameters import (
     apply_time_mode,
@@ -59,7 +59,7 @@ from scara_smc.nodes.runtime import run_nodes
 from scara_smc.realtime import CpuPerPeriod, DeadlineClock, period_ns
 
 
-class TrajectoryNode(Node):
+class TrajectoryNode(ProcessNode):
     """Publishes the path's position and velocity references sample by sample."""
 
     default_name = 'trajectory'
@@ -106,7 +106,7 @@ class TrajectoryNode(Node):
         self._phase_ns = round(values['setpoint_phase'] * self._period_ns)
         self._monotonic_origin_ns = 0  # sample 0 on CLOCK_MONOTONIC
         # real_time: the clock the runtime paces the batches on, once t0 is known
-        self.deadline_clock: DeadlineClock | None = None
+        self.deadline_clock = None
         if self._lock_step:
             clock_sub = self.create_subscription(Clock, CLOCK, self._on_clock, qos)
             watched = clock_sub.topic_name
@@ -197,6 +197,8 @@ class TrajectoryNode(Node):
 
     def on_deadline(self, now_ns: int) -> None:
         """A batch (called by the runtime): publish up to lookahead_samples ahead of now."""
+        if self.deadline_clock is None:  # (the runtime calls it only while it runs)
+            return
         _, skipped = self.deadline_clock.advance(now_ns)
         self._cpu.mark((skipped + 1) * self._batch)
         self.publish_through((now_ns - self._monotonic_origin_ns) // self._period_ns

@@ -148,7 +148,7 @@ class MessageLayout:
         order = '<' if marked[1] == 1 else '>'  # CDR_LE or CDR_BE encapsulation
         self._stamp = struct.Struct(order + 'iI') if stamp is not None else None
         self._stamp_offset = (self._find(marked, self._stamp.pack(*_STAMP_MARKER), stamp)
-                              if self._stamp else 0)
+                              if self._stamp and stamp else 0)
         self._fields: list[_Field] = []
         for path, (count, values) in markers.items():
             packer = struct.Struct(f'{order}{max(count, 1)}d')
@@ -160,7 +160,7 @@ class MessageLayout:
                              'put it')
         length = len(self.template)
         ignored, _ = padding(template)
-        variable = set()
+        variable: set[int] = set()
         for offset, size in ([(self._stamp_offset, self._stamp.size)] if self._stamp else []
                              ) + [(f.offset, f.packer.size) for f in self._fields]:
             if offset + size > length:
