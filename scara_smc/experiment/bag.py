@@ -30,6 +30,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from scara_smc.experiment.observer import Stream
+from scara_smc.tools.files import write_text_atomically
 
 BAG_VERSION = 9  # rosbag2 0.26 (Jazzy)
 
@@ -159,7 +160,7 @@ def set_ros_distro(bag: Path) -> None:
     metadata = yaml.safe_load(path.read_text())
     metadata['rosbag2_bagfile_information']['ros_distro'] = os.environ.get(
         'ROS_DISTRO', ROS_DISTRO)
-    path.write_text(yaml.safe_dump(metadata, sort_keys=False))
+    write_text_atomically(path, yaml.safe_dump(metadata, sort_keys=False))
 
 
 # MCAP bytes around each message: its record header (opcode, length, channel, sequence,

@@ -51,6 +51,7 @@ from scara_smc.nodes.ros_env import (
     use_localhost_ros,
 )
 from scara_smc.tools.cli import add_parameter_arguments, at_least
+from scara_smc.tools.files import write_text_atomically
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -167,7 +168,7 @@ def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any]) -> li
 def _report(args, run_dir: Path, facts: dict[str, Any], values) -> int:
     """run.json, the warnings of the run, then the report; the exit code."""
     failures = facts['loop_failures'] = loop_verdict(values, facts)
-    (run_dir / 'run.json').write_text(json.dumps(facts, indent=2) + '\n')
+    write_text_atomically(run_dir / 'run.json', json.dumps(facts, indent=2) + '\n')
     if facts['missing_messages']:
         from scara_smc.nodes.qos import REAL_TIME_HISTORY_DEPTH
         print('experiment: warning: the bag misses messages the nodes published (real time '

@@ -19,6 +19,7 @@ from scara_smc.experiment.plan import (
     RunPlan,
 )
 from scara_smc.names import PARAMETERS_KEY, scheduling_status_name
+from scara_smc.tools.files import write_text_atomically
 
 SCHEDULING_KEY = 'scara_smc.scheduling'  # custom_data entry: what each process got
 
@@ -36,7 +37,7 @@ def add_custom_data(bag: Path, custom: dict[str, str]) -> None:
     metadata = yaml.safe_load(path.read_text())
     info = metadata['rosbag2_bagfile_information']
     info['custom_data'] = {**(info.get('custom_data') or {}), **custom}
-    path.write_text(yaml.safe_dump(metadata, sort_keys=False))
+    write_text_atomically(path, yaml.safe_dump(metadata, sort_keys=False))
 
 
 class Recording:

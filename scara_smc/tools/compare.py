@@ -25,6 +25,7 @@ from scara_smc import build, parameters
 from scara_smc.install import executable
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.tools.cli import add_parameter_arguments, name_list
+from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
 
 SCENARIO_FILE = 'scenarios.yaml'
 
@@ -87,7 +88,7 @@ COLUMNS = [
 
 def write_table(cases: list[Case], out: Path, label: str) -> None:
     rows = [[f(c) for _, f in COLUMNS] for c in cases]
-    with open(out / 'comparison.csv', 'w', newline='') as stream:
+    with replaced_atomically(out / 'comparison.csv', newline='') as stream:
         writer = csv.writer(stream)
         writer.writerow([name for name, _ in COLUMNS])
         writer.writerows(rows)
@@ -101,7 +102,7 @@ def write_table(cases: list[Case], out: Path, label: str) -> None:
     for row in rows:
         lines.append('| {} | {} | {:.3f} | {:.3f} | {:.1f} | {:.1f} | {:.0f} | {:.0f} | '
                      '{:.0%} | {:.1%} |'.format(*row))
-    (out / 'comparison.md').write_text('\n'.join(lines) + '\n')
+    write_text_atomically(out / 'comparison.md', '\n'.join(lines) + '\n')
 
 
 def write_overlays(cases: list[Case], out: Path) -> list[Path]:
@@ -123,7 +124,7 @@ def write_overlays(cases: list[Case], out: Path) -> list[Path]:
             ax.grid(True, alpha=0.3)
         fig.tight_layout()
         path = out / f'overlay_{scenario}.png'
-        fig.savefig(path)
+        save_figure_atomically(fig, path)
         plt.close(fig)
         written.append(path)
     return written

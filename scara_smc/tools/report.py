@@ -34,6 +34,7 @@ from scara_smc.tools.bag_analysis import (
     tip_positions,
 )
 from scara_smc.tools.cli import add_parameter_arguments
+from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
 
 FIGURES = {
     'fig4_path.png': 'Fig. 4: reference and actual path',
@@ -62,7 +63,7 @@ def _time_plot(path: Path, title: str, t, series: dict[str, np.ndarray], ylabel:
         ax.plot(t, values, label=label, linewidth=0.9)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure_atomically(fig, path)
     import matplotlib.pyplot as plt
     plt.close(fig)
 
@@ -79,7 +80,7 @@ def write_figures(record: ExperimentRecord, values: dict, out: Path) -> list[Pat
     ax.set_aspect('equal', adjustable='datalim')
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out / 'fig4_path.png')
+    save_figure_atomically(fig, out / 'fig4_path.png')
     plt.close(fig)
     t = record.t
     _time_plot(out / 'fig5_velocity_references.png', FIGURES['fig5_velocity_references.png'], t,
@@ -161,8 +162,9 @@ def write_animation(record: ExperimentRecord, values: dict, path: Path, speed: f
     # so that the frames quantise fast and the colours do not flicker
     palette = images[-1].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
     frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
-    frames_p[0].save(path, save_all=True, append_images=frames_p[1:],
-                     duration=round(1000 / fps), loop=0, optimize=False)
+    with replaced_atomically(path, 'wb') as stream:
+        frames_p[0].save(stream, format='GIF', save_all=True, append_images=frames_p[1:],
+                         duration=round(1000 / fps), loop=0, optimize=False)
     return len(frames)
 
 
@@ -235,7 +237,7 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     result['claims'] = [verdict.as_dict() for verdict in verdicts]
     timing['claims_s'] = time.perf_counter() - started
     result['report_timing'] = timing
-    (out / 'metrics.json').write_text(json.dumps(result, indent=2) + '\n')
+    write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
     lines = [f'# Experiment report: {run_name(bag)}', '']
     if result['loop_failures']:
         lines += ['**The loop failed**: ' + '; '.join(result['loop_failures']), '']
@@ -267,7 +269,7 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
               'As used by each node' + ('' if record.parameters else
                                         ' (not stored in the bag: given or default values)')
               + ':', '', '```yaml', yaml.safe_dump(values, sort_keys=True).rstrip(), '```', '']
-    (out / 'report.md').write_text('\n'.join(lines))
+    write_text_atomically(out / 'report.md', '\n'.join(lines))
     return result
 
 

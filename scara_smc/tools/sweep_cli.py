@@ -30,6 +30,7 @@ from scara_smc.distributed import DEFAULT_CHUNK_RUNS
 from scara_smc.robustness import QUANTILES, draw, parse_variation, quantiles, study
 from scara_smc.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
 from scara_smc.tools.cli import add_parameter_arguments, at_least, name_list
+from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
 
 # not swept unless asked for: the bound of the force, not a gain of the law's dynamics
 UNSWEPT_BY_DEFAULT = ('force_limit',)
@@ -231,7 +232,7 @@ def _gain_grid(args, values, base, names, client) -> int:
     finite = np.all(np.isfinite(costs), axis=1)
     front = np.zeros(len(grid), bool)
     front[finite] = pareto_front(costs[finite])
-    with open(args.output / 'sweep.csv', 'w', newline='') as stream:
+    with replaced_atomically(args.output / 'sweep.csv', newline='') as stream:
         writer = csv.writer(stream)
         writer.writerow([c for n in names for c in _columns(n, getattr(base, n))]
                         + ['rms_error_m', 'max_error_m', 'torque_variation_Nm_per_s', 'pareto'])
@@ -262,7 +263,7 @@ def _robustness(args, values, variations, laws, client) -> int:
     results = study(values, laws, plants, chunk_runs, run_chunks, progress)
     elapsed = time.perf_counter() - started
     bar.close()
-    with open(args.output / 'robustness.csv', 'w', newline='') as stream:
+    with replaced_atomically(args.output / 'robustness.csv', newline='') as stream:
         writer = csv.writer(stream)
         writer.writerow(['law', 'plant'] + [v.name for v in variations]
                         + ['rms_error_m', 'max_error_m', 'torque_variation_Nm_per_s'])
@@ -272,7 +273,7 @@ def _robustness(args, values, variations, laws, client) -> int:
                                 + [result.rms_error[i], result.max_error[i],
                                    result.torque_variation[i]])
     summary = quantiles(results)
-    (args.output / 'robustness.json').write_text(json.dumps(
+    write_text_atomically(args.output / 'robustness.json', json.dumps(
         {'varied': {v.name: [v.low, v.high] for v in variations}, 'plants': runs,
          'seed': None if args.grid else args.seed, 'quantiles': list(QUANTILES),
          'laws': summary}, indent=2) + '\n')
@@ -309,7 +310,7 @@ def write_robustness_figure(path: Path, results, variations) -> None:
                                                  for v in variations)
                  + ' (whiskers: min and max)')
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure_atomically(fig, path)
     plt.close(fig)
 
 
@@ -333,7 +334,7 @@ def write_figure(path: Path, costs, front, finite, law: str) -> None:
     ax.grid(True, which='both', alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure_atomically(fig, path)
     plt.close(fig)
 
 
