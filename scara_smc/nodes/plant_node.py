@@ -352,42 +352,36 @@ class PlantNode(ProcessNode):
     # --- commands -----------------------------------------------------------------------
 
     def _on_joint_state_command(self, raw: bytes) -> None:
-        if (fast := self._command_layout.decode(raw)) is not None:  # the controller's shape
-            stamp, torque = fast
-            try:
-                torque = finite_values(torque, 'effort')
-            except MessageError as error:
-                self._reject(str(error))
-                return
-            self._on_command(torque, stamp)
-            return
-        msg = deserialize_message(raw, JointState)
-        try:
-            torque = ordered_joint_values(msg.name, msg.effort, self._joint_names, 'effort')
-        except MessageError as error:
-            self._reject(str(error))
-            return
-        self._on_command(torque, to_ns(msg.header.stamp))
+        self._take_command(raw, self._joint_state_command)
 
     def _on_array_command(self, raw: bytes) -> None:
-        if (fast := self._command_layout.decode(raw)) is not None:
-            try:
-                torque = finite_values(fast[1], 'effort')
-            except MessageError as error:
-                self._reject(str(error))
-                return
-            self._on_command(torque, None)
-            return
-        msg = deserialize_message(raw, Float64MultiArray)
+        self._take_command(raw, self._array_command)
+
+    def _take_command(self, raw: bytes, read) -> None:
+        """A command as ``read`` reads it (torque, stamp or None), or counted as rejected."""
         try:
-            if len(msg.data) != len(self._joint_names):
-                raise MessageError(f'{len(msg.data)} values for {len(self._joint_names)} joints')
-            torque = ordered_joint_values(self._joint_names, msg.data, self._joint_names,
-                                          'effort')
+            torque, stamp = read(raw)
         except MessageError as error:
             self._reject(str(error))
             return
-        self._on_command(torque, None)
+        self._on_command(torque, stamp)
+
+    def _joint_state_command(self, raw: bytes) -> tuple[tuple[float, ...], int]:
+        if (fast := self._command_layout.decode(raw)) is not None:  # the controller's shape
+            stamp, torque = fast
+            return finite_values(torque, 'effort'), stamp
+        msg = deserialize_message(raw, JointState)
+        return (ordered_joint_values(msg.name, msg.effort, self._joint_names, 'effort'),
+                to_ns(msg.header.stamp))
+
+    def _array_command(self, raw: bytes) -> tuple[tuple[float, ...], None]:
+        if (fast := self._command_layout.decode(raw)) is not None:
+            return finite_values(fast[1], 'effort'), None
+        msg = deserialize_message(raw, Float64MultiArray)
+        if len(msg.data) != len(self._joint_names):
+            raise MessageError(f'{len(msg.data)} values for {len(self._joint_names)} joints')
+        return ordered_joint_values(self._joint_names, msg.data, self._joint_names,
+                                    'effort'), None
 
     def _reject(self, reason: str) -> None:
         """A command that could not be read: counted and logged."""
