@@ -498,3 +498,20 @@ def test_progress_in_a_log_file_is_whole_lines(capsys):
     assert len(shares) == 5 and all(25 * k <= share <= 25 * k + 2  # 50-sample steps
                                     for k, share in enumerate(shares)), lines
     assert lines[-1].startswith('experiment: t = 2.500 / 2.500 s')
+
+
+def test_a_node_that_exits_with_an_error_is_named_with_its_reason(tmp_path):
+    """The node's last error log line is the first line of the failure (a plant that caught
+    an intruder before this process did says which)."""
+    import os
+    line = ("[ERROR] [1797595824.87] [plant]: intruder: /rogue publishes on /joint_commands "
+            "(expected: /controller); the run is stopped")
+    child = processes.Child('plant', ['sh', '-c', f"echo '[INFO] [1.0] [plant]: started'; "
+                                                  f"echo '{line}'; exit 1"],
+                            tmp_path / 'plant.log', dict(os.environ))
+    assert child.wait(timeout=30) == 1
+    with pytest.raises(plan.ExperimentError) as failure:
+        child.check()
+    first = str(failure.value).splitlines()[0]
+    assert first.startswith('plant exited with code 1: intruder: /rogue publishes on '
+                            '/joint_commands'), first

@@ -47,12 +47,16 @@ class Child:
                                      env=env, start_new_session=True)
 
     def check(self) -> None:
-        """ExperimentError if the process has exited."""
+        """ExperimentError if the process has exited: its first line says why, as the
+        node's last error log line does (an intruder it caught, a refused parameter),
+        then the end of its log."""
         code = self.proc.poll()
         if code is not None:
-            tail = self.log.read_text().strip().splitlines()[-5:]
-            raise ExperimentError(f'{self.name} exited with code {code} (log: {self.log})'
-                                  + ''.join(f'\n  | {line}' for line in tail))
+            lines = self.log.read_text().strip().splitlines()
+            errors = [line for line in lines if line.startswith(('[ERROR]', '[FATAL]'))]
+            why = ': ' + errors[-1].split(']: ', 1)[-1] if errors else ''
+            raise ExperimentError(f'{self.name} exited with code {code}{why} (log: {self.log})'
+                                  + ''.join(f'\n  | {line}' for line in lines[-5:]))
 
     def interrupt(self) -> None:
         if self.proc.poll() is None:
