@@ -11,6 +11,7 @@ import argparse
 import signal
 import sys
 import threading
+import time
 
 import rclpy
 import yaml
@@ -94,6 +95,12 @@ def main(argv: list[str] | None = None) -> int:
         read_graph_parameters(observer, graph_parameters, PARAMETER_TIMEOUT)
         stop.wait()
     finally:
+        # what the nodes say they published and is still on its way (a loaded host) comes in
+        # before the bag closes
+        deadline = time.monotonic() + IN_FLIGHT_TIMEOUT
+        while (missing_messages(observer.published_counts(), recorder.counts)
+               and time.monotonic() < deadline):
+            time.sleep(0.02)
         unread = read_graph_parameters(observer, graph_parameters,
                                        PARAMETER_TIMEOUT / 4)  # those not read at the start
         for kind, problem in unread.items():
@@ -115,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
     return 0
 PARAMETER_TIMEOUT = 4.0  # s to wait for a node's parameter service
+IN_FLIGHT_TIMEOUT = 2.0  # s, at most, to take what was published before the stop
 
 
 def read_graph_parameters(observer: Node, into: dict[str, dict],
