@@ -14,6 +14,7 @@ import os
 import struct
 import threading
 from pathlib import Path
+from typing import Callable
 
 import yaml
 from rclpy.node import Node
@@ -152,15 +153,21 @@ class BagRecorder:
                 self.failure = error
 
 
+def update_metadata(bag: Path, change: Callable[[dict], None]) -> None:
+    """Rewrite a closed bag's metadata.yaml after ``change`` edited its
+    rosbag2_bagfile_information (in place), whole or not at all."""
+    path = Path(bag) / 'metadata.yaml'
+    metadata = yaml.safe_load(path.read_text())
+    change(metadata['rosbag2_bagfile_information'])
+    write_text_atomically(path, yaml.safe_dump(metadata, sort_keys=False))
+
+
 def set_ros_distro(bag: Path) -> None:
     """metadata.yaml names the ROS distribution (rosbags writes its own name there), as
     rosbag2 does: $ROS_DISTRO, or jazzy, the distribution this package is for. The copy of
     the metadata inside the MCAP file keeps what rosbags wrote."""
-    path = Path(bag) / 'metadata.yaml'
-    metadata = yaml.safe_load(path.read_text())
-    metadata['rosbag2_bagfile_information']['ros_distro'] = os.environ.get(
-        'ROS_DISTRO', ROS_DISTRO)
-    write_text_atomically(path, yaml.safe_dump(metadata, sort_keys=False))
+    update_metadata(bag, lambda info: info.update(
+        ros_distro=os.environ.get('ROS_DISTRO', ROS_DISTRO)))
 
 
 # MCAP bytes around each message: its record header (opcode, length, channel, sequence,

@@ -15,6 +15,8 @@ from scara_smc.names import LOOP_STATUSES
 
 STOP_TIMEOUT = 20.0  # > the nodes flush timeout (10 s)
 ABORT_STOP_TIMEOUT = 2.0  # after a failure: what is still unsent no longer matters
+# s between the orchestrator's looks at the graph for publishers that are not the graph's
+GRAPH_CHECK_PERIOD = 0.2
 
 
 class Interrupted(Exception):
@@ -182,8 +184,3 @@ def runaway_reports(run_dir: Path, observer=None) -> list[str]:
         found = reported_runaways({status: observer.latest_status(status) or {}
                                    for status in LOOP_STATUSES})
     return found
-
-
-# s between the orchestrator's looks at the graph for publishers that are not the graph's
-GRAPH_CHECK_PERIOD = 0.2
-

@@ -19,7 +19,6 @@ from scara_smc.experiment.plan import (
     RunPlan,
 )
 from scara_smc.names import PARAMETERS_KEY, scheduling_status_name
-from scara_smc.tools.files import write_text_atomically
 
 SCHEDULING_KEY = 'scara_smc.scheduling'  # custom_data entry: what each process got
 
@@ -33,11 +32,9 @@ def add_custom_data(bag: Path, custom: dict[str, str]) -> None:
     """Add entries to the custom_data of a closed bag's metadata.yaml (what the built-in
     recorder writes itself), so that ``report`` reads the run's parameters from a bag
     recorded by ``ros2 bag record`` too."""
-    path = bag / 'metadata.yaml'
-    metadata = yaml.safe_load(path.read_text())
-    info = metadata['rosbag2_bagfile_information']
-    info['custom_data'] = {**(info.get('custom_data') or {}), **custom}
-    write_text_atomically(path, yaml.safe_dump(metadata, sort_keys=False))
+    from scara_smc.experiment.bag import update_metadata  # (rclpy and rosbags: when used)
+    update_metadata(bag, lambda info: info.update(
+        custom_data={**(info.get('custom_data') or {}), **custom}))
 
 
 class Recording:

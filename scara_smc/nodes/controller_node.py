@@ -95,8 +95,8 @@ class ControllerNode(ProcessNode):
         # graph's own shapes are read there, any other message is deserialized
         self._state_layout = wire.joint_state(self._joint_names)
         self._pose_layout, self._twist_layout = wire.pose(frame), wire.twist(frame)
-        self._force_layout, self._vector_layout = wire.planar_force(frame), wire.planar_vector(
-            frame)
+        self._force_layout = wire.planar_force(frame)
+        self._vector_layout = wire.planar_vector(frame)
         if interface == 'joint_state':
             self._command_pub = self.create_publisher(JointState, COMMAND_TOPICS[interface], qos)
             self._command_layout = wire.joint_command(self._joint_names)
@@ -183,22 +183,21 @@ class ControllerNode(ProcessNode):
     # --- inputs -------------------------------------------------------------------------
 
     def _on_pose(self, raw: bytes) -> None:
-        if (fast := self._pose_layout.decode(raw)) is not None:  # the trajectory's shape
-            self._add_setpoint(self._setpoints.add_position, self._frame, *fast)
-            return
-        msg = deserialize_message(raw, PoseStamped)
-        p = msg.pose.position
-        self._add_setpoint(self._setpoints.add_position, msg.header.frame_id,
-                           to_ns(msg.header.stamp), p.x, p.y)
+        self._on_setpoint(raw, self._pose_layout, lambda msg: msg.pose.position,
+                          self._setpoints.add_position)
 
     def _on_twist(self, raw: bytes) -> None:
-        if (fast := self._twist_layout.decode(raw)) is not None:
-            self._add_setpoint(self._setpoints.add_velocity, self._frame, *fast)
+        self._on_setpoint(raw, self._twist_layout, lambda msg: msg.twist.linear,
+                          self._setpoints.add_velocity)
+
+    def _on_setpoint(self, raw: bytes, layout: wire.MessageLayout, vector, add) -> None:
+        """A setpoint message (``vector(msg)``: its x and y) into the buffer by ``add``."""
+        if (fast := layout.decode(raw)) is not None:  # the trajectory's shape, in our frame
+            self._add_setpoint(add, self._frame, *fast)
             return
-        msg = deserialize_message(raw, TwistStamped)
-        v = msg.twist.linear
-        self._add_setpoint(self._setpoints.add_velocity, msg.header.frame_id,
-                           to_ns(msg.header.stamp), v.x, v.y)
+        msg = deserialize_message(raw, layout.msg_type)
+        value = vector(msg)
+        self._add_setpoint(add, msg.header.frame_id, to_ns(msg.header.stamp), value.x, value.y)
 
     def _add_setpoint(self, add, frame_id: str, stamp: int, x: float, y: float) -> None:
         try:

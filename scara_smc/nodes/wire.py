@@ -2,12 +2,13 @@
 message.
 
 rclpy converts a message between its Python object and the C struct on every publish and
-take, field by field; for a JointState that is about half of what a publication or a take
-costs here (bench/publish_cost.py --raw). A message of a fixed shape (the same names, frame
-and array lengths every period) has its numbers at fixed byte offsets of its serialization:
-``MessageLayout`` finds them once, by serializing a template with marker values through
-rclpy's own serializer, and then writes and reads only those bytes. Nothing of the wire
-format is written here by hand.
+take, field by field: a large share of what a publication or a take costs here
+(bench/publish_cost.py compares a JointState published as a message and as bytes). A
+message of a fixed shape (the same names, frame and array lengths every period) has its
+numbers at fixed byte offsets of its serialization: ``MessageLayout`` finds them once, by
+serializing a template with marker values through rclpy's own serializer, and then writes
+and reads only those bytes. What is written here of CDR is its alignment rule (``padding``),
+which rclpy's deserializer checks in test_wire: the padding a DDS writer sends as zeros.
 
 Publishing bytes (``Publisher.publish(bytes)``) and raw subscriptions (``raw=True``) are
 rclpy's own API. A received message of another shape (a driver with other joint names, a
@@ -92,9 +93,11 @@ def serialized(msg: Any) -> bytes:
     """``msg`` serialized as a Fast DDS writer sends it: padding zero, no bytes after its end
     (rclpy's serialize_message leaves whatever its buffer held in the padding, and may give a
     few bytes more), so that two writers of the same message send the same bytes."""
-    ignored, length = padding(msg)
-    return bytes(0 if i in ignored else byte
-                 for i, byte in enumerate(serialize_message(msg)[:length]))
+    return _zero_padding(serialize_message(msg), *padding(msg))
+
+
+def _zero_padding(raw: bytes, ignored: set[int], length: int) -> bytes:
+    return bytes(0 if i in ignored else byte for i, byte in enumerate(raw[:length]))
 
 
 def _set(msg: Any, path: str, value: Any) -> None:
@@ -124,9 +127,10 @@ class MessageLayout:
     of messages shaped like ``template``.
 
     ``encode(stamp_ns, *values)`` is the serialization of the template with that stamp and
-    those values (exactly what ``serialize_message`` gives); ``decode(raw)`` gives
+    those values, as a DDS writer sends it (``serialized``); ``decode(raw)`` gives
     ``(stamp_ns, *values)`` back (arrays as tuples; stamp_ns 0 without a stamp) when every
-    other byte of ``raw`` is the template's, else None (another shape: deserialize it).
+    other byte of ``raw`` that carries something is the template's, else None (another
+    shape: deserialize it).
     ValueError if a field cannot be found at one place.
     """
 
@@ -146,20 +150,21 @@ class MessageLayout:
             marked_stamp.sec, marked_stamp.nanosec = _STAMP_MARKER
         marked = serialize_message(probe)
         order = '<' if marked[1] == 1 else '>'  # CDR_LE or CDR_BE encapsulation
-        self._stamp = struct.Struct(order + 'iI') if stamp is not None else None
-        self._stamp_offset = (self._find(marked, self._stamp.pack(*_STAMP_MARKER), stamp)
-                              if self._stamp and stamp else 0)
+        self._stamp: struct.Struct | None = None
+        self._stamp_offset = 0
+        if stamp is not None:
+            self._stamp = struct.Struct(order + 'iI')
+            self._stamp_offset = self._find(marked, self._stamp.pack(*_STAMP_MARKER), stamp)
         self._fields: list[_Field] = []
         for path, (count, values) in markers.items():
             packer = struct.Struct(f'{order}{max(count, 1)}d')
             self._fields.append(_Field(path, count, packer,
                                        self._find(marked, packer.pack(*values), path)))
-        self.template = serialized(template)
+        ignored, length = padding(template)
+        self.template = _zero_padding(serialize_message(template), ignored, length)
         if deserialize_message(self.template, self.msg_type) != template:
             raise ValueError(f'{self.msg_type.__name__}: its padding is not where the CDR walk '
                              'put it')
-        length = len(self.template)
-        ignored, _ = padding(template)
         variable: set[int] = set()
         for offset, size in ([(self._stamp_offset, self._stamp.size)] if self._stamp else []
                              ) + [(f.offset, f.packer.size) for f in self._fields]:
