@@ -47,7 +47,7 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
     of_node,
 )
-from scara_smc.nodes.graph import InputGuard, Writers
+from scara_smc.nodes.graph import InputGuard, Writers, unnamed_endpoints
 from scara_smc.nodes.qos import (
     DIAGNOSTICS_QOS,
     LATCHED_QOS,
@@ -153,8 +153,8 @@ class ExperimentObserver(Node):
         self.diagnostics: list[DiagnosticArray] = []
         diagnostics = self.create_subscription(DiagnosticArray, DIAGNOSTICS,
                                                self._on_diagnostics, DIAGNOSTICS_QOS)
-        # the samples the plant published, once it says the run is over (None until then)
-        self.run_complete: int | None = None
+        # the latched ~/run_complete received, not yet judged (see run_complete)
+        self._run_complete_received: int | None = None
         complete = self.create_subscription(UInt64, of_node(plant_name, RUN_COMPLETE),
                                             self._on_run_complete, LATCHED_QOS)
         self._run_complete_topic = complete.topic_name
@@ -177,12 +177,23 @@ class ExperimentObserver(Node):
             return self.guard.check()
 
     def _on_run_complete(self, msg: UInt64) -> None:
-        # taken only while the plant is its only writer: a latched message of another node
-        # would end the run early (the intruder is reported by intruders())
+        self._run_complete_received = msg.data
+
+    @property
+    def run_complete(self) -> int | None:
+        """The samples the plant published, once it says the run is over (None until then).
+
+        Taken only while the plant is the topic's only writer, each known by name: a latched
+        message of another node would end the run early (that intruder is reported by
+        intruders()), and a writer's node name reaches the graph shortly after its endpoint
+        (and its first message), so a writer not named yet is waited for."""
+        if self._run_complete_received is None:
+            return None
         self.check_guard()
-        if self._run_complete_topic in self.guard.intruders:
-            return
-        self.run_complete = msg.data
+        writers = self.get_publishers_info_by_topic(self._run_complete_topic)
+        if self._run_complete_topic in self.guard.intruders or unnamed_endpoints(writers):
+            return None
+        return self._run_complete_received
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         with self._lock:

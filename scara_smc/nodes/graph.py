@@ -26,13 +26,23 @@ def graph_node_name(node: Node, name: str) -> str:
     return f"{node.get_namespace().rstrip('/')}/{name}"
 
 
+# the node name of an endpoint whose node the graph does not know (yet)
+_UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+
+
 def endpoint_node_names(endpoints) -> set[str]:
     """Fully qualified node names of graph endpoints (TopicEndpointInfo), leaving out those
     whose node is not known (yet): a writer's or reader's node name reaches the graph shortly
     after the endpoint itself, and a killed process's endpoints lose theirs until their
     lease ends. (A bare DDS endpoint, with no ROS node, is therefore never named.)"""
     return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints
-            if e.node_name != '_NODE_NAME_UNKNOWN_'}
+            if e.node_name != _UNKNOWN_NODE}
+
+
+def unnamed_endpoints(endpoints) -> int:
+    """How many graph endpoints (TopicEndpointInfo) have no node name yet (see
+    endpoint_node_names)."""
+    return sum(e.node_name == _UNKNOWN_NODE for e in endpoints)
 
 
 def never_matched(writer, reader) -> str:
