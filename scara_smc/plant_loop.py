@@ -9,9 +9,13 @@ Lock-step: ``read_sample(k)`` gives sample k; the command stamped k is integrate
 [kT, (k+1)T] (``on_command`` returns TAKEN) and the node publishes sample k + 1; the one
 that answers the last sample ends the run (LAST). A command for another sample is stale.
 
+Either mode: one writer delivers in order and the controller answers each sample once, so a
+command that answers a sample already answered (REPEATED) comes from a second commander.
+
 Real time: the newest command is held until the next one, even when it answers an older
-sample than the last published (LATE: late, but the freshest torque); one that answers a
-sample not yet published is refused (FUTURE). The command answering the newest sample is
+sample than the last published (LATE: late, but the freshest torque); one whose stamp is
+no published sample's (later than the newest, or between two samples' stamps) is refused
+(FUTURE). The command answering the newest sample is
 integrated at once, so that at the next deadline the plant only reads the encoders.
 ``on_deadline`` integrates whatever the commands did not, under the held torque, over every
 period that passed (the real arm does not wait), and returns the sample to publish (the
@@ -39,8 +43,9 @@ class LoopCounters:
     """What the loop counted (published on /diagnostics as they are named here)."""
 
     commands: int = 0  # commands taken (held or integrated)
-    rejected_commands: int = 0  # unreadable, or answering a sample not published (FUTURE)
-    stale_commands: int = 0  # answered already, or not the awaited sample (lock-step)
+    rejected_commands: int = 0  # unreadable, or answering no published sample (FUTURE)
+    stale_commands: int = 0  # lock-step: not the awaited sample
+    repeated_answers: int = 0  # answered a sample already answered: a second commander
     saturated_samples: int = 0  # periods whose torque the amplifiers saturated
     late_periods: int = 0  # deadlines woken later than late_period_tolerance
     missed_periods: int = 0  # deadlines passed without a sample of their own
@@ -59,7 +64,8 @@ class Command(enum.Enum):
 
     IGNORED = 'ignored'  # before the first sample, after the run, or commands refused
     STALE = 'stale'
-    FUTURE = 'future'  # answers a sample not published yet: refused
+    REPEATED = 'repeated'  # answers a sample already answered: another commander
+    FUTURE = 'future'  # answers no published sample (not yet, or no sample's stamp)
     LATE = 'late'  # real time: held, though it answers an older sample
     TAKEN = 'taken'  # answered the awaited sample
     LAST = 'last'  # lock-step: answered the last sample, the run is complete
@@ -98,7 +104,7 @@ class PlantLoop:
         self.awaiting_stamp: int | None = None  # the sample a command should answer, ns
         self.published_at = 0.0  # monotonic s of the last sample
         self.held_command: Vec2 = (0.0, 0.0)
-        self.held_stamp = -1
+        self.held_stamp = -1  # the stamp of the newest command taken, ns
         self.torque_off = False
         self.commands_refused = False
         self.finished = False
@@ -163,6 +169,9 @@ class PlantLoop:
         if self.commands_refused:
             counters.ignored_commands += 1
             return Command.IGNORED
+        if stamp is not None and stamp <= self.held_stamp:
+            counters.repeated_answers += 1
+            return Command.REPEATED
         if self.lock_step:
             if self.awaiting_stamp is None or (stamp is not None
                                                and stamp != self.awaiting_stamp):
@@ -171,19 +180,18 @@ class PlantLoop:
                 return Command.STALE
             counters.commands += 1
             self.latencies.record((now_s - self.published_at) * 1e6)
+            self.held_stamp = self.awaiting_stamp
             if self.sample == self.last_sample:
                 self.finish()
                 return Command.LAST
             self._advance(torque)
             self.awaiting_stamp = None
             return Command.TAKEN
-        if stamp is not None and stamp > self.stamp_ns(self.sample):
+        if stamp is not None and (stamp > self.stamp_ns(self.sample)
+                                  or (stamp - self.origin_ns) % self.period_ns):
             counters.future_commands += 1
             counters.rejected_commands += 1
             return Command.FUTURE
-        if stamp is not None and stamp <= self.held_stamp:
-            counters.stale_commands += 1
-            return Command.STALE
         counters.commands += 1
         self.held_command = (torque[0], torque[1])
         self._periods_without_command = 0

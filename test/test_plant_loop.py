@@ -67,8 +67,24 @@ def test_real_time_loop_refuses_a_command_for_a_sample_not_yet_published():
     # not made to look stale by the forgery
     assert loop.on_command((2.0, 2.0), loop.stamp_ns(10), now_s=0.0) is Command.TAKEN
     assert loop.held_command == (2.0, 2.0) and loop.counters.stale_commands == 0
-    older = loop.stamp_ns(9)
-    assert loop.on_command((3.0, 3.0), older, now_s=0.0) is Command.STALE
+    loop.read_sample(11, now_s=0.0)
+    between = loop.stamp_ns(11) - 1  # after the newest answered, but no sample's stamp
+    assert loop.on_command((4.0, 4.0), between, now_s=0.0) is Command.FUTURE
+    assert loop.held_command == (2.0, 2.0) and loop.counters.future_commands == 2
+
+
+@pytest.mark.parametrize('lock_step', [True, False])
+def test_an_answer_to_a_sample_already_answered_is_a_repeat_and_not_taken(lock_step):
+    loop, _ = make_loop(lock_step)
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000, now_ns=0)
+    for k in range(3):
+        loop.read_sample(k, now_s=0.0)
+        assert loop.on_command((1.0, 1.0), loop.stamp_ns(k), now_s=0.0) is Command.TAKEN
+    state = loop.side.state
+    for k in (2, 0):  # the newest sample answered, an older one
+        assert loop.on_command((9.0, 9.0), loop.stamp_ns(k), now_s=0.0) is Command.REPEATED
+    assert loop.counters.repeated_answers == 2 and loop.counters.commands == 3
+    assert loop.side.state == state and loop.held_command != (9.0, 9.0)
 
 
 @pytest.mark.parametrize('lock_step', [True, False])

@@ -36,9 +36,7 @@ def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
             chunk = proc.stderr.read(80)
             if not chunk:
                 proc.wait()
-                lines = [line for line in seen.splitlines()
-                         if line.startswith('experiment: ') and 't =' not in line]
-                return proc.returncode, lines or [''], seen
+                return proc.returncode, experiment_lines(seen), seen
             seen += chunk
         other = subprocess.Popen([sys.executable, str(HELPERS / peer[0]), *peer[1:]],
                                  stdout=subprocess.PIPE, text=True,
@@ -56,9 +54,13 @@ def run_with_a_peer(tmp_path, time_mode: str, peer: list[str]):
     rest = seen + rest
     # experiment's own lines, not its progress, nor what a watchdog process (the recorder's)
     # writes on the same stderr, maybe after experiment's last line
-    lines = [line for line in rest.splitlines()
-             if line.startswith('experiment: ') and 't =' not in line]
-    return proc.returncode, lines or [''], rest
+    return proc.returncode, experiment_lines(rest), rest
+
+
+def experiment_lines(text: str) -> list[str]:
+    """experiment's own lines of ``text`` (at least ''), without its progress lines."""
+    return [line for line in text.splitlines() if line.startswith('experiment: ')
+            and not line.startswith('experiment: t = ')] or ['']
 
 
 def demoted_first(time_mode: str, last_line: str) -> bool:
@@ -87,6 +89,20 @@ def test_a_rogue_commander_fails_the_run_naming_it(tmp_path, time_mode):
     assert 'intruder' in lines[-1] and '/rogue_commander' in lines[-1], rest
     assert '/joint_commands' in lines[-1] and 'Traceback' not in rest
     assert '100%' not in rest  # stopped long before the 20 s hold is over
+
+
+@pytest.mark.parametrize('time_mode', ['lock_step', 'real_time'])
+@pytest.mark.parametrize('role, topic', [('controller', '/joint_commands'),
+                                         ('plant', '/joint_states')])
+def test_a_second_node_under_a_graph_nodes_name_fails_the_run(tmp_path, time_mode, role,
+                                                               topic):
+    code, lines, rest = run_with_a_peer(tmp_path, time_mode, ['impostor.py', role, time_mode])
+    assert code == 1, rest
+    if demoted_first(time_mode, lines[-1]):
+        return
+    assert 'intruder' in lines[-1] and 'a second writer' in lines[-1], rest
+    assert f'writers named /{role}' in lines[-1] and topic in lines[-1], rest
+    assert 'Traceback' not in rest and '100%' not in rest
 
 
 def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_path):

@@ -115,7 +115,7 @@ class ControllerNode(ProcessNode):
                                             raw=True)
         twist_sub = self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos,
                                              raw=True)
-        plant = graph_node_name(self, values['graph_nodes.plant'])
+        plant = self._plant_name = graph_node_name(self, values['graph_nodes.plant'])
         trajectory = graph_node_name(self, values['graph_nodes.trajectory'])
         self._guard = InputGuard(self, {self._state_sub.topic_name: {plant},
                                         pose_sub.topic_name: {trajectory},
@@ -243,6 +243,24 @@ class ControllerNode(ProcessNode):
             self.get_logger().error(f'intruder: {self._guard.describe(new)}; not commanding')
             self._publish_diagnostics()
 
+    def _second_plant(self, stamp_ns: int) -> bool:
+        """Whether a joint state stamped at or before the last one answered comes from a
+        second plant (maybe under the plant's name): one plant publishes a sample once and in
+        order, so a repeated stamp is another writer, and so is an older one while the graph
+        shows more than one writer of the plant's name. Then nothing more is commanded and
+        the graph check names the writers."""
+        topic = self._state_sub.topic_name
+        if stamp_ns == self._previous_stamp:
+            evidence = f'two joint states stamped {stamp_ns} ns'
+        elif self._guard.writers(topic).get(self._plant_name, 0) > 1:
+            evidence = (f'a joint state stamped {stamp_ns} ns, before the last one answered '
+                        f'({self._previous_stamp} ns)')
+        else:
+            return False
+        self._intruded = True
+        self._guard.second_writer(topic, evidence)
+        return True
+
     def on_runaway(self, text: str) -> None:
         """The process's watchdog demoted its real-time threads (called by the runtime):
         command nothing more (the plant goes to safe torque off), report it."""
@@ -300,6 +318,8 @@ class ControllerNode(ProcessNode):
         started = time.perf_counter()
         try:
             if self._previous_stamp is not None and stamp_ns <= self._previous_stamp:
+                if self._second_plant(stamp_ns):
+                    return
                 raise MessageError(f'stamp {stamp_ns} ns is not after the last state\'s '
                                    f'{self._previous_stamp} ns')
             if stamp_ns > self._latest_plausible_stamp():

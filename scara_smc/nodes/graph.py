@@ -78,13 +78,26 @@ class Writers:
                                                if self.outside else '')
 
 
+# looks at the graph (InputGuard.check calls) a suspected second writer waits at most for
+# its node name to reach the graph before it is reported without one
+NAMING_CHECKS = 5
+
+
 class InputGuard:
     """Watches who publishes on a node's inputs: ``expected`` maps a topic (as the node
     resolves it) to the fully qualified names of the nodes allowed to publish there.
 
     rclpy 7.1 tells a callback nothing about the writer of a message (MessageInfo has no
     publisher gid), so the graph is looked at instead, on a slow timer: a writer appears in
-    the graph when DDS discovers it, before its first message can be taken."""
+    the graph when DDS discovers it, before its first message can be taken.
+
+    A name is all the graph says of a node: a second process started under an expected
+    name (``-r __node:=controller``) looks like the first, and a killed node's writers keep
+    its name until their lease ends, so two writers of one name are no proof. What only a
+    second writer can do (answer a sample already answered: one writer delivers in order)
+    is for the node to see and report with ``second_writer``; the guard names it once the
+    graph has named every writer of the topic.
+    """
 
     def __init__(self, node: Node, expected: dict[str, set[str] | Writers]) -> None:
         self._node = node
@@ -92,26 +105,59 @@ class InputGuard:
         for topic, allowed in expected.items():
             self.expect(topic, allowed)
         self.intruders: dict[str, set[str]] = {}  # topic: node names, once seen (latched)
+        self._suspected: dict[str, list] = {}  # topic: [evidence, checks since]
 
     def expect(self, topic: str, allowed: set[str] | Writers) -> None:
         """The writers allowed on ``topic`` from now on (a set of names, or Writers)."""
         self.expected[topic] = (allowed if isinstance(allowed, Writers)
                                 else Writers(frozenset(allowed)))
 
-    def _publishers(self, topic: str) -> set[str]:
-        return endpoint_node_names(self._node.get_publishers_info_by_topic(topic))
+    def writers(self, topic: str) -> dict[str, int]:
+        """The writers on ``topic`` the graph shows, counted per node name; those of no
+        known node (yet) under ''."""
+        counts: dict[str, int] = {}
+        for endpoint in self._node.get_publishers_info_by_topic(topic):
+            name = next(iter(endpoint_node_names([endpoint])), '')
+            counts[name] = counts.get(name, 0) + 1
+        return counts
+
+    def second_writer(self, topic: str, evidence: str) -> None:
+        """What came on ``topic`` shows a writer besides the expected one (``evidence``:
+        'sample 12 answered twice'): check() reports it, naming the topic's writers."""
+        self._suspected.setdefault(topic, [evidence, 0])
+
+    @property
+    def suspected(self) -> bool:
+        """A second writer was seen and is not reported yet."""
+        return bool(self._suspected)
 
     def check(self) -> dict[str, set[str]]:
         """Topics with publishers that are not expected (new ones only), and latch them."""
         new = {}
         for topic, allowed in self.expected.items():
-            found = self._publishers(topic)
-            foreign = {name for name in found if not allowed.allow(name)} - self.intruders.get(
-                topic, set())
+            found = self.writers(topic)
+            foreign = {name for name in found if name and not allowed.allow(name)} - (
+                self.intruders.get(topic, set()))
+            if not foreign and topic in self._suspected:
+                evidence = self._suspected[topic]
+                evidence[1] += 1
+                if '' in found and evidence[1] < NAMING_CHECKS:
+                    continue  # the graph may name the other writer at the next look
+                foreign = {self._second_writer_label(found, evidence[0])}
             if foreign:
+                self._suspected.pop(topic, None)
                 new[topic] = foreign
                 self.intruders.setdefault(topic, set()).update(foreign)
         return new
+
+    @staticmethod
+    def _second_writer_label(found: dict[str, int], evidence: str) -> str:
+        """'a second writer (sample 12 answered twice; the graph shows 2 writers named
+        /controller)'."""
+        shown = ', '.join(f"{count} writer{'s' * (count > 1)} "
+                          + (f'named {name}' if name else 'of no known node')
+                          for name, count in sorted(found.items()))
+        return f"a second writer ({evidence}; the graph shows {shown or 'no writer'})"
 
     def describe(self, intruders: dict[str, set[str]] | None = None) -> str:
         """'/rogue publishes on /joint_commands (expected: /controller)', and for a node of
@@ -120,7 +166,8 @@ class InputGuard:
         found = intruders or self.intruders
         text = '; '.join(f"{', '.join(sorted(names))} publishes on {topic} (expected: "
                          f'{self.expected[topic]})' for topic, names in sorted(found.items()))
-        if found:
+        if any(not name.startswith('a second writer') for names in found.values()
+               for name in names):
             text += ('; if that is the graph\'s own node under another name, set '
                      'graph_nodes.<plant|trajectory|controller>:=NAME on every node')
         return text

@@ -397,7 +397,9 @@ class PlantNode(ProcessNode):
         was_off = loop.torque_off
         outcome = loop.on_command(torque, stamp, time.monotonic())
         if outcome is Command.FUTURE:
-            self._log_rejected(f'stamp {stamp} ns answers no published sample yet')
+            self._log_rejected(f'stamp {stamp} ns answers no published sample')
+        elif outcome is Command.REPEATED:
+            self._second_commander(stamp)
         elif outcome is Command.LAST:
             self._finish()
         elif outcome is Command.TAKEN and self._lock_step:
@@ -408,6 +410,16 @@ class PlantNode(ProcessNode):
             self._publish_diagnostics()
 
     # --- intruders ----------------------------------------------------------------------
+
+    def _second_commander(self, stamp: int) -> None:
+        """A command answered a sample already answered: another node commands (maybe
+        under the controller's name). Commands are refused at once; the graph check names
+        the writers and stops the run."""
+        loop = self._loop
+        loop.refuse_commands()
+        t = (stamp - loop.stamp_ns(0)) * 1e-9
+        self._guard.second_writer(self._command_sub.topic_name,
+                                  f'a command for t = {t:.3f} s, a sample already answered')
 
     def _check_inputs(self) -> None:
         new = self._guard.check()
