@@ -398,7 +398,7 @@ class PlantNode(ProcessNode):
         outcome = loop.on_command(torque, stamp, time.monotonic())
         if outcome is Command.FUTURE:
             self._log_rejected(f'stamp {stamp} ns answers no published sample')
-        elif outcome is Command.REPEATED:
+        elif outcome is Command.REPEATED and stamp is not None:  # (only a stamp repeats)
             self._second_commander(stamp)
         elif outcome is Command.LAST:
             self._finish()
