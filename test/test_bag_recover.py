@@ -109,3 +109,73 @@ def test_cli_refuses_a_complete_bag_and_an_existing_output(complete, tmp_path, c
     out = capfd.readouterr().out
     assert '/joint_states:' in out and (tmp_path / 'killed_recovered' / 'metadata.yaml').is_file()
     shutil.rmtree(tmp_path / 'killed_recovered')
+
+
+JOINT_STATE_SCHEMA = TYPESTORE.generate_msgdef('sensor_msgs/msg/JointState')[0].encode()
+
+
+def _crafted(path, damage: str):
+    """An MCAP file of a killed recording (no summary) that holds 10 joint states on
+    /joint_states and one thing a recorder never writes (``damage``)."""
+    from mcap.writer import Writer as McapWriter
+    raw = TYPESTORE.serialize_cdr(_state(1), 'sensor_msgs/msg/JointState')
+    with path.open('wb') as stream:
+        writer = McapWriter(stream, use_chunking=False)  # each record as it comes
+        writer.start(profile='ros2', library='test')
+        if damage == 'a message before its channel':
+            writer.add_message(7, log_time=0, data=raw, publish_time=0)
+        schema = writer.register_schema('sensor_msgs/msg/JointState', 'ros2msg',
+                                        JOINT_STATE_SCHEMA)
+        metadata = {'offered_qos_profiles': 'garbage: [' if damage == 'garbage QoS' else ''}
+        channel = writer.register_channel('/joint_states', 'cdr', schema, metadata)
+        if damage == 'a channel defined twice':
+            channel = writer.register_channel('/joint_states', 'cdr', schema, metadata)
+        other = None
+        if damage == 'a schema that is not UTF-8':
+            other = writer.register_schema('my_msgs/msg/Thing', 'ros2msg', b'\xff\xfe int32 x')
+        elif damage == 'an unknown type':
+            other = writer.register_schema('my_msgs/msg/Thing', 'ros2msg', b'int32 x\n')
+        elif damage == 'a definition that is no message definition':
+            other = writer.register_schema('my_msgs/msg/Thing', 'ros2msg', b'{{{ !! x')
+        if other is not None:
+            thing = writer.register_channel('/thing', 'cdr', other)
+            writer.add_message(thing, log_time=1, data=b'\x00\x01\x00\x00\x07\x00\x00\x00',
+                               publish_time=1)
+        for k in range(10):
+            writer.add_message(channel, log_time=k * 1_000_000, data=raw, publish_time=0)
+        # killed before finish(): no summary, no end magic
+    return path
+
+
+@pytest.mark.parametrize('damage, left_out', [
+    ('a message before its channel', 'does not define before them'),
+    ('garbage QoS', 'QoS profiles cannot be read'),
+    ('a channel defined twice', None),
+    ('a schema that is not UTF-8', 'definition cannot be used'),
+    ('an unknown type', None),
+    ('a definition that is no message definition', 'definition cannot be used'),
+])
+def test_a_crafted_recording_gives_every_message_that_can_be_typed(tmp_path, capfd, damage,
+                                                                   left_out):
+    source = _crafted(tmp_path / 'killed.mcap', damage)
+    assert bag_recover.main([str(source), '-o', str(tmp_path / 'out')]) == 0
+    out, err = capfd.readouterr()
+    assert 'Traceback' not in err and '/joint_states: 10' in out, out + err
+    with AnyReader([tmp_path / 'out'], default_typestore=TYPESTORE) as reader:  # it opens
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts['/joint_states'] == 10
+    assert counts.get('/thing', 1) == 1  # a type of the user's comes along, if usable
+    if left_out:
+        assert 'left out: ' in out and left_out in out, out
+    else:
+        assert 'left out' not in out, out
+
+
+def test_a_bag_whose_metadata_is_broken_is_not_called_complete(complete, tmp_path, capfd):
+    bag = tmp_path / 'bag'
+    shutil.copytree(complete.parent, bag)
+    (bag / 'metadata.yaml').write_text('{{{ broken')
+    assert not bag_recover.is_complete(bag)
+    assert bag_recover.main([str(bag), '-o', str(tmp_path / 'out')]) == 0
+    assert 'nothing to recover' not in capfd.readouterr().err
+    assert len(_stamps(tmp_path / 'out')) == 20_000

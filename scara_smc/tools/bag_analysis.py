@@ -8,8 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import Stores, get_typestore
 
 from scara_smc import build, parameters
@@ -18,6 +17,7 @@ from scara_smc.core.arm import forward_kinematics, jacobian, solve2, transpose2
 from scara_smc.names import (
     CONTROLLER_LOOP,
     DIAGNOSTICS,
+    EFFORT_CONTROLLER_COMMANDS,
     FORCE,
     JOINT_COMMANDS,
     JOINT_STATES,
@@ -25,8 +25,43 @@ from scara_smc.names import (
     PLANT_LOOP,
     SETPOINT_POSE,
     SETPOINT_TWIST,
+    SLIDING_SURFACE,
+    TRACKING_ERROR,
     TRUE_JOINT_STATES,
 )
+
+# the message type of each topic the report reads (under any namespace)
+TOPIC_TYPES = {
+    JOINT_STATES: 'sensor_msgs/msg/JointState',
+    TRUE_JOINT_STATES: 'sensor_msgs/msg/JointState',
+    JOINT_COMMANDS: 'sensor_msgs/msg/JointState',
+    EFFORT_CONTROLLER_COMMANDS: 'std_msgs/msg/Float64MultiArray',
+    SETPOINT_POSE: 'geometry_msgs/msg/PoseStamped',
+    SETPOINT_TWIST: 'geometry_msgs/msg/TwistStamped',
+    FORCE: 'geometry_msgs/msg/WrenchStamped',
+    SLIDING_SURFACE: 'geometry_msgs/msg/Vector3Stamped',
+    TRACKING_ERROR: 'geometry_msgs/msg/Vector3Stamped',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+}
+# rosbag2 metadata versions the reader (rosbags) knows: 1 (the first) to 9 (Jazzy)
+BAG_VERSIONS = range(1, 10)
+# a metadata.yaml is a few kB (the run's parameters included); a larger one is no bag's
+MAX_METADATA_BYTES = parameters.MAX_PARAMETER_FILE_BYTES
+
+
+class BagError(ValueError):
+    """A bag that cannot be read, or holds no experiment: the message says why, in one
+    line, naming the bag."""
+
+
+@dataclass
+class BagContents:
+    """The messages of a bag by topic (deserialised), the run's parameters if it holds
+    them, and what was left out of it (``problems``)."""
+
+    topics: dict[str, list]
+    parameters: dict[str, dict[str, Any]] | None
+    problems: list[str]
 
 
 @dataclass
@@ -73,23 +108,126 @@ def _ordered(msg, field_name: str, joint_names: list[str]) -> list[float]:
     return [values[msg.name.index(j)] for j in joint_names]
 
 
+def checked_metadata(bag: Path) -> dict[str, Any]:
+    """The rosbag2_bagfile_information of ``bag``'s metadata.yaml, checked before the reader
+    opens it: a regular file of bounded size, YAML without aliases (parameters.load_yaml),
+    a version the reader knows, and storage files that are regular, non-empty files of the
+    bag folder. BagError naming what is wrong."""
+    path = bag / 'metadata.yaml'
+    try:
+        if not path.is_file():
+            raise BagError(f'{bag} is not a rosbag2 folder (no metadata.yaml)')
+        if path.stat().st_size > MAX_METADATA_BYTES:
+            raise BagError(f'{path}: {path.stat().st_size} bytes, more than a bag\'s metadata '
+                           f'({MAX_METADATA_BYTES})')
+        text = path.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as error:
+        raise BagError(f'{path}: cannot be read: {error}') from None
+    try:
+        document = parameters.load_yaml(text, str(path))
+    except parameters.ParameterError as error:
+        raise BagError(str(error)) from None
+    info = (document or {}).get('rosbag2_bagfile_information') if isinstance(
+        document, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f'{path}: no rosbag2_bagfile_information mapping')
+    version = info.get('version')
+    if not isinstance(version, int) or version not in BAG_VERSIONS:
+        raise BagError(f'{path}: rosbag2 version {parameters.shown(version)}, not one of '
+                       f'{BAG_VERSIONS.start}-{BAG_VERSIONS.stop - 1}')
+    files = info.get('relative_file_paths')
+    if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
+        raise BagError(f'{path}: relative_file_paths names no storage file')
+    for name in files:  # the reader opens each by its file name, in the bag folder
+        try:
+            target = (bag / Path(name).name).resolve(strict=True)
+        except (OSError, RuntimeError) as error:  # missing, or a symlink loop
+            raise BagError(f'{bag}: storage file {parameters.shown(name)} cannot be opened: '
+                           f'{error}') from None
+        if not target.is_file() or target.stat().st_size == 0:
+            raise BagError(f'{bag}: storage file {parameters.shown(name)} is '
+                           + ('empty' if target.is_file() else 'not a regular file'))
+    return info
+
+
+def _run_parameters(info: dict[str, Any], problems: list[str]) -> dict[str, dict] | None:
+    """The run's parameters stored in the bag's custom data (experiment, recorder), node by
+    node; a node whose stored values its definitions refuse is left out (the report then
+    assumes the given or default values for it) and named in ``problems``."""
+    custom = info.get('custom_data')
+    if not isinstance(custom, dict) or not isinstance(custom.get(PARAMETERS_KEY), str):
+        return None
+    try:
+        stored = parameters.load_yaml(custom[PARAMETERS_KEY], PARAMETERS_KEY)
+    except parameters.ParameterError as error:
+        problems.append(f'the run parameters in the bag are unusable ({error}): not used')
+        return None
+    if not isinstance(stored, dict):
+        problems.append(f'the run parameters in the bag ({PARAMETERS_KEY}) are not a mapping '
+                        'of nodes: not used')
+        return None
+    usable = {}
+    for node, values in stored.items():
+        if node not in parameters.NODE_NAMES:
+            continue
+        try:
+            if not isinstance(values, dict):
+                raise parameters.ParameterError('not a mapping of parameters')
+            parameters.check_values(node, values)
+        except parameters.ParameterError as error:
+            problems.append(f'the {node} parameters in the bag are unusable ({error}): not '
+                            'used')
+            continue
+        usable[node] = values
+    return usable
+
+
+def read_bag(bag: Path) -> BagContents:
+    """All messages of a bag by topic (deserialised), its run parameters if recorded, and
+    what was left out: a topic the report reads (TOPIC_TYPES) of another type. BagError for
+    a bag that cannot be read."""
+    bag = Path(bag)
+    info = checked_metadata(bag)
+    problems: list[str] = []
+    run_parameters = _run_parameters(info, problems)
+    topics: dict[str, list] = {}
+    try:
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            wanted = []
+            for connection in reader.connections:
+                expected = next((kind for name, kind in TOPIC_TYPES.items()
+                                 if _named(connection.topic, name)), connection.msgtype)
+                if connection.msgtype == expected:
+                    wanted.append(connection)
+                    topics.setdefault(connection.topic, [])
+                else:
+                    problems.append(f'{connection.topic} holds {connection.msgtype}, not '
+                                    f'{expected}: left out')
+            for connection, _, raw in (reader.messages(connections=wanted) if wanted
+                                       else ()):  # (no connections: the reader reads all)
+                topics[connection.topic].append(reader.deserialize(raw, connection.msgtype))
+    except (AnyReaderError, OSError) as error:
+        raise BagError(f'{bag}: cannot be read: {" ".join(str(error).split())}') from None
+    except Exception as error:  # noqa: BLE001 (a message whose bytes are not its type's)
+        raise BagError(f'{bag}: a message cannot be read ({type(error).__name__}: '
+                       f'{parameters.shown(str(error))})') from None
+    return BagContents(topics, run_parameters, problems)
+
+
 def read_messages(bag: Path) -> tuple[dict[str, list], dict[str, Any] | None]:
     """All messages of a bag by topic (deserialised), and the run parameters if recorded."""
-    topics: dict[str, list] = {}
-    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        for connection, _, raw in reader.messages():
-            topics.setdefault(connection.topic, []).append(
-                reader.deserialize(raw, connection.msgtype))
-    metadata = yaml.safe_load((Path(bag) / 'metadata.yaml').read_text())
-    custom = metadata.get('rosbag2_bagfile_information', {}).get('custom_data') or {}
-    run_parameters = yaml.safe_load(custom[PARAMETERS_KEY]) if PARAMETERS_KEY in custom else None
-    return topics, run_parameters
+    contents = read_bag(bag)
+    return contents.topics, contents.parameters
+
+
+def _named(topic: str, name: str) -> bool:
+    """Whether ``topic`` is ``name`` under some namespace ('/arm1/joint_states')."""
+    return topic.rstrip('/').endswith('/' + name) or topic == name
 
 
 def _topic(topics: dict[str, list], name: str) -> str | None:
     """The bag's topic ``name`` under any namespace (``/ns/joint_states``), None if absent."""
-    return next((topic for topic in topics
-                 if topic.rstrip('/').endswith('/' + name) or topic == name), None)
+    return next((topic for topic in topics if _named(topic, name)), None)
 
 
 def _find(topics: dict[str, list], name: str) -> list | None:
@@ -152,13 +290,15 @@ def read_record(bag: Path) -> ExperimentRecord:
     Joint states that do not name the joints, or repeat a stamp already seen, are left out
     and counted in ``problems``, as are samples missing against the run's parameters and
     what the plant reported (safe torque off, missed periods, intruders)."""
-    topics, run_parameters = read_messages(bag)
+    contents = read_bag(bag)
+    topics, run_parameters = contents.topics, contents.parameters
     states = _find(topics, JOINT_STATES)
     if not states:
-        raise ValueError(f'{bag}: no joint_states topic')
+        raise BagError(f'{bag}: no joint states ({TOPIC_TYPES[JOINT_STATES]} on '
+                       f'{JOINT_STATES})')
     plant_values = (run_parameters or {}).get('plant', {})
     joint_names = plant_values.get('joint_names') or list(states[0].name)
-    problems = []
+    problems = list(contents.problems)
     usable = [m for m in states if _usable(m, joint_names, 'position', 'velocity', 'effort')]
     if len(usable) < len(states):
         problems.append(f'{len(states) - len(usable)} joint state(s) without the joints '
@@ -172,7 +312,7 @@ def read_record(bag: Path) -> ExperimentRecord:
         problems.append(f'{len(usable) - len(states)} joint state(s) repeat a stamp (two '
                         'publishers on one domain?), left out')
     if not states:
-        raise ValueError(f'{bag}: no joint state names the joints {", ".join(joint_names)}')
+        raise BagError(f'{bag}: no joint state names the joints {", ".join(joint_names)}')
     stamps = [_stamp(m) for m in states]
     index = {s: i for i, s in enumerate(stamps)}
     n = len(states)

@@ -28,7 +28,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from scara_smc import parameters
 from scara_smc.experiment.bag import BAG_VERSION
@@ -49,6 +49,9 @@ class Recovery:
     first_ns: int | None = None
     last_ns: int | None = None
     stopped_by: str = ''  # why reading stopped early ('' when the file ended cleanly)
+    # what was left out of the new bag, and why: a channel whose schema or definition
+    # cannot be used, messages of a channel not (yet) defined, unreadable QoS profiles
+    left_out: list[str] = field(default_factory=list)
 
     @property
     def messages(self) -> int:
@@ -101,7 +104,8 @@ def recover(bag: Path, output: Path) -> Recovery:
     result = Recovery(source, output, bytes_total=source.stat().st_size, bytes_readable=0)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    connections: dict[int, object] = {}
+    connections: dict[int, object] = {}  # channel id: the new bag's connection, or None
+    unknown_channels: dict[int, int] = {}  # messages of a channel not defined before them
     typestore = get_typestore(Stores.ROS2_JAZZY)
     writer = Writer(output, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
     values = run_parameters(bag)
@@ -125,9 +129,15 @@ def recover(bag: Path, output: Path) -> Recovery:
                 elif isinstance(record, Channel):
                     channels[record.id] = record
                 elif isinstance(record, Message):
+                    if record.channel_id not in channels:
+                        unknown_channels[record.channel_id] = unknown_channels.get(
+                            record.channel_id, 0) + 1
+                        continue
                     if record.channel_id not in connections:
                         connections[record.channel_id] = _connection(
-                            writer, channels[record.channel_id], schemas, typestore)
+                            writer, channels[record.channel_id], schemas, typestore, result)
+                    if connections[record.channel_id] is None:
+                        continue
                     topic = channels[record.channel_id].topic
                     writer.write(connections[record.channel_id], record.log_time, record.data)
                     result.counts[topic] = result.counts.get(topic, 0) + 1
@@ -138,7 +148,11 @@ def recover(bag: Path, output: Path) -> Recovery:
                     result.bytes_readable = stream.tell()
         for channel_id, channel in channels.items():  # topics that had no message yet
             if channel_id not in connections:
-                connections[channel_id] = _connection(writer, channel, schemas, typestore)
+                connections[channel_id] = _connection(writer, channel, schemas, typestore,
+                                                      result)
+        result.left_out += [f'{count} message(s) of channel {channel_id}, which the file '
+                            'does not define before them' for channel_id, count in
+                            sorted(unknown_channels.items())]
         writer.close()
     except BaseException:
         _remove(output)
@@ -156,29 +170,53 @@ def _remove(output: Path) -> None:
 
 
 def is_complete(bag: Path) -> bool:
-    """True if ``bag`` is a closed bag: a metadata.yaml and an MCAP file whose summary
-    (written last, on close) reads back."""
+    """True if ``bag`` is a closed bag: a metadata.yaml that the reader can use
+    (bag_analysis.read_bag's checks) and an MCAP file whose summary (written last, on
+    close) reads back."""
     from mcap.reader import make_reader
-    if not (Path(bag) / 'metadata.yaml').is_file():
-        return False
+
+    from scara_smc.tools.bag_analysis import BagError, checked_metadata
     try:
+        checked_metadata(Path(bag))
         with mcap_file(bag).open('rb') as stream:
             return make_reader(stream).get_summary() is not None
-    except (RecoveryError, McapError, EOFError, ValueError, KeyError, struct.error, OSError):
+    except (BagError, RecoveryError, McapError, EOFError, ValueError, KeyError, struct.error,
+            OSError):
         return False
 
 
-def _connection(writer: Writer, channel: Channel, schemas: dict[int, Schema], typestore):
+def _connection(writer: Writer, channel: Channel, schemas: dict[int, Schema], typestore,
+                result: Recovery):
+    """The new bag's connection for ``channel``: the one already made for its topic and
+    type (a channel defined twice), or a new one; None, named in ``result.left_out``, when
+    its schema is not in the readable part of the file or its definition cannot be used."""
     schema = schemas.get(channel.schema_id)
     if schema is None:
-        raise RecoveryError(f"topic '{channel.topic}': its schema {channel.schema_id} is not "
-                            'in the readable part of the file')
-    qos = parse_qos(channel.metadata['offered_qos_profiles']) if channel.metadata.get(
-        'offered_qos_profiles') else []
-    return writer.add_connection(channel.topic, schema.name, msgdef=schema.data.decode(),
-                                 rihs01=typestore.hash_rihs01(schema.name)
-                                 if schema.name in typestore.fielddefs else None,
-                                 offered_qos_profiles=qos)
+        result.left_out.append(f"topic '{channel.topic}': its schema {channel.schema_id} is "
+                               'not in the readable part of the file')
+        return None
+    for connection in writer.connections:
+        if connection.topic == channel.topic and connection.msgtype == schema.name:
+            return connection
+    profiles = channel.metadata.get('offered_qos_profiles')
+    try:
+        qos = parse_qos(profiles) if profiles else []
+    except Exception:  # noqa: BLE001 (rosbags raises what the YAML or its fields give)
+        result.left_out.append(f"topic '{channel.topic}': its QoS profiles cannot be read "
+                               '(recorded without them)')
+        qos = []
+    try:
+        msgdef = schema.data.decode()
+        if schema.name not in typestore.fielddefs:  # a type of the user's: its hash from
+            typestore.register(get_types_from_msg(msgdef, schema.name))  # the definition
+        return writer.add_connection(channel.topic, schema.name, msgdef=msgdef,
+                                     rihs01=typestore.hash_rihs01(schema.name),
+                                     offered_qos_profiles=qos)
+    except Exception as error:  # noqa: BLE001 (not UTF-8, or a definition rosbags refuses)
+        result.left_out.append(f"topic '{channel.topic}' ({parameters.shown(schema.name)}): "
+                               f'its message definition cannot be used ({type(error).__name__}'
+                               f': {parameters.shown(str(error))}); its messages are left out')
+        return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -202,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
           f'into {result.output}')
     for topic, count in sorted(result.counts.items()):
         print(f'  {topic}: {count}')
+    for what in result.left_out:
+        print(f'  left out: {what}')
     print(f'  read {result.bytes_readable} of {result.bytes_total} bytes; {lost} bytes after '
           'the last whole message were unreadable'
           + (f' ({result.stopped_by})' if result.stopped_by else ''))

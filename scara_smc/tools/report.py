@@ -25,6 +25,7 @@ import yaml
 from scara_smc import build, claims, parameters
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP
 from scara_smc.tools.bag_analysis import (
+    BagError,
     ExperimentRecord,
     assumed_parameters,
     read_record,
@@ -214,7 +215,10 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     started = time.perf_counter()
     record = read_record(bag)
     values = record_parameters(record, files, overrides)
-    result = record_metrics(record, values).as_dict()
+    try:
+        result = record_metrics(record, values).as_dict()
+    except ValueError as error:  # too few answered samples for any figure
+        raise BagError(f'{bag}: {error}') from None
     result['samples'] = int(len(record.t))
     result['message_counts'] = record.counts
     result['problems'] = record.problems
@@ -286,15 +290,15 @@ def main(argv: list[str] | None = None) -> int:
                         help='playback speed of the animation: 1 real time (default), '
                              '0.25 four times slower')
     args = parser.parse_args(argv)
-    if not (args.bag / 'metadata.yaml').is_file():
-        print(f'report: {args.bag} is not a rosbag2 folder (no metadata.yaml)', file=sys.stderr)
-        return 2
     out = args.output or args.bag.resolve().parent
     try:
         result = write_report(args.bag, out, args.params_file, dict(args.overrides),
                               animation=not args.no_animation,
                               animation_speed=args.animation_speed)
-    except (ValueError, OSError) as error:  # a bag that holds no experiment, a full disk
+    except ValueError as error:  # a bag that cannot be read or holds no experiment
+        print(f'report: {error}', file=sys.stderr)
+        return 2
+    except OSError as error:  # a full disk, an output folder it may not write
         print(f'report: {error}', file=sys.stderr)
         return 1
     if result['loop_failures']:
