@@ -451,13 +451,27 @@ def _parameter_file(path: str, mtime_ns: int, size: int) -> dict[str, dict[str, 
     return sections
 
 
+def section_names_node(section: str, node: str) -> bool:
+    """Whether the parameter file section ``section`` applies to the node whose fully
+    qualified name is ``node`` ('/arm1/controller'), as rcl matches them: a section without
+    a leading '/' lies under the root ('controller' is '/controller'), '*' stands for one
+    name and '**' for any number of names, none included ('/**' is every node,
+    '/**/controller' every controller, '/arm1/**' every node under /arm1)."""
+    pattern = ''
+    for token in section.strip('/').split('/'):
+        pattern += ('(?:/[^/]+)*' if token == '**' else '/[^/]+' if token == '*'
+                    else '/' + re.escape(token))
+    return re.fullmatch(pattern, node) is not None
+
+
 def check_known(files: Iterable[str | Path] = (),
                 overrides: Mapping[str, Any] | None = None) -> None:
     """ParameterError for the first section or name that no node of the graph knows, in the
-    files (sections: /** or a node of the graph) and in ``[node:]name`` overrides."""
+    files (sections: a node of the graph, or ending in a wildcard, '/**', '/arm1/*') and
+    in ``[node:]name`` overrides."""
     for path in files:
         for section, values in read_parameter_file(path).items():
-            if section != '/**' and section.rsplit('/', 1)[-1] not in SECTION_NODES:
+            if section.rsplit('/', 1)[-1] not in (*SECTION_NODES, '*', '**'):
                 raise ParameterError(unknown_section(section, f' of {path}'))
             for name in values:
                 if not is_known(name):
@@ -494,19 +508,23 @@ def check_values(node: str, values: Mapping[str, Any]) -> None:
 
 
 def node_values(node: str, files: Iterable[str | Path] = (),
-                overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                overrides: Mapping[str, Any] | None = None,
+                namespace: str = '') -> dict[str, Any]:
     """Resolve a node's parameters as ROS does: defaults, then each file, then overrides.
 
-    Each file contributes its ``/**`` section and then the node's own section; the package's
-    default file always comes first. ``overrides`` maps ``name`` (every node) or
-    ``node:name`` (one node) to a value. Every value the node declares is checked.
+    Each file contributes, in its order, every section that names the node in ``namespace``
+    ('/arm1'; '' for the root) as rcl matches them (section_names_node: '/**', 'plant',
+    '/**/plant', '/arm1/*'), a later section's value winning; the package's default file
+    always comes first. ``overrides`` maps ``name`` (every node) or ``node:name`` (one node)
+    to a value. Every value the node declares is checked.
     """
     check_known(files, overrides)
     values = default_values(node)
+    full_name = f"{namespace.rstrip('/')}/{node}"
     for path in files:
-        sections = read_parameter_file(path)
-        values.update(sections.get('/**', {}))
-        values.update(sections.get(node, {}))
+        for section, body in read_parameter_file(path).items():
+            if section_names_node(section, full_name):
+                values.update(body)
     for key, value in (overrides or {}).items():
         target, _, name = key.rpartition(':')
         if target in ('', node):
@@ -521,7 +539,9 @@ def node_values(node: str, files: Iterable[str | Path] = (),
 
 
 def graph_values(files: Iterable[str | Path] = (),
-                 overrides: Mapping[str, Any] | None = None) -> dict[str, dict[str, Any]]:
-    """node_values() of every node of the experiment graph, by node name."""
+                 overrides: Mapping[str, Any] | None = None,
+                 namespace: str = '') -> dict[str, dict[str, Any]]:
+    """node_values() of every node of the experiment graph in ``namespace``, by node
+    name."""
     files = tuple(files)
-    return {node: node_values(node, files, overrides) for node in NODE_NAMES}
+    return {node: node_values(node, files, overrides, namespace) for node in NODE_NAMES}

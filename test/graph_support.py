@@ -24,6 +24,18 @@ from scara_smc.install import executable
 BIN = executable('experiment').parent
 
 
+# a tool refusing a short input must not need more than this (the imports of numpy,
+# matplotlib and rclpy take about 0.3-0.6 GiB of address space)
+CHILD_MEMORY_LIMIT_BYTES = 3 << 30
+
+
+def bounded_memory() -> None:
+    """preexec_fn for a tool run on a crafted input: its address space is bounded, so an
+    input that makes it allocate without end fails the test instead of the machine."""
+    import resource
+    resource.setrlimit(resource.RLIMIT_AS, (CHILD_MEMORY_LIMIT_BYTES, CHILD_MEMORY_LIMIT_BYTES))
+
+
 def children_of(pid: int) -> list[int]:
     """Pids of the processes whose parent is ``pid``."""
     found = []

@@ -2,14 +2,13 @@
 refuses the rest in one line naming why (exit 2), with no traceback, within a time and a
 memory bound."""
 import os
-import resource
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from graph_support import BIN
+from graph_support import BIN, bounded_memory
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -19,7 +18,6 @@ from scara_smc.tools.bag_analysis import read_bag
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 JOINT_STATE = 'sensor_msgs/msg/JointState'
-MEMORY_LIMIT_BYTES = 3 << 30  # report imports numpy and matplotlib: about 0.3 GiB
 TIMEOUT_S = 120
 
 
@@ -130,13 +128,10 @@ NO_EXPERIMENT = {
 }
 
 
-def bounded() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT_BYTES, MEMORY_LIMIT_BYTES))
-
-
 def report(bag: Path, out: Path) -> subprocess.CompletedProcess:
     return subprocess.run([str(BIN / 'report'), str(bag), '-o', str(out), '--no-animation'],
-                          capture_output=True, text=True, timeout=TIMEOUT_S, preexec_fn=bounded)
+                          capture_output=True, text=True, timeout=TIMEOUT_S,
+                          preexec_fn=bounded_memory)
 
 
 def assert_refused(proc: subprocess.CompletedProcess, bag: Path, why: str) -> None:

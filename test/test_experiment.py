@@ -460,6 +460,28 @@ def test_the_report_animates_the_run_and_says_what_it_cost(default_run, tmp_path
         'report_timing']
 
 
+def test_a_disk_that_fills_while_the_report_is_written_leaves_the_metrics_and_no_half_file(
+        default_run, tmp_path):
+    """The report's process may write files of at most 20 kB (RLIMIT_FSIZE: a write past it
+    fails as on a full disk): the first figure does not fit. One line, exit 1; metrics.json
+    (written first) is whole; no figure, animation or temporary file is left half written."""
+    import resource
+
+    def small_disk() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails instead (EFBIG)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+    run_dir, _ = default_run
+    proc = subprocess.run([str(BIN / 'report'), str(run_dir / 'bag'), '-o', str(tmp_path)],
+                          capture_output=True, text=True, timeout=120, preexec_fn=small_disk)
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('report: ') and 'too large' in lines[0], \
+        proc.stderr
+    written = json.loads((tmp_path / 'metrics.json').read_text())
+    assert written['samples'] == json.loads((run_dir / 'metrics.json').read_text())['samples']
+    assert sorted(path.name for path in tmp_path.iterdir()) == ['metrics.json']
+
+
 def test_a_run_that_misses_a_loop_criterion_fails_in_one_line_and_says_why(tmp_path):
     """Lock-step, bit for bit the default run, with a tracking bound it cannot meet: exit 1,
     one line naming the figure and the parameter; run.json, metrics.json and report.md say

@@ -1,7 +1,7 @@
 """Parameter definitions and the default parameter file agree; bad values are named."""
 import pytest
 import yaml
-from graph_support import BIN
+from graph_support import BIN, bounded_memory
 
 from scara_smc import parameters
 
@@ -121,6 +121,59 @@ def test_a_section_given_twice_is_merged_as_rcl_merges_it(tmp_path):
     assert {name: rclpy_values[name] for name in expected} == expected
 
 
+WILDCARD_SECTIONS = """\
+/controller:
+  ros__parameters:
+    state_timeout_periods: 61
+    diagnostics_period: 0.5
+/**:
+  ros__parameters:
+    state_timeout_periods: 62
+/**/controller:
+  ros__parameters:
+    diagnostics_period: 0.7
+/arm1/*:
+  ros__parameters:
+    graph_check_period: 0.3
+/*:
+  ros__parameters:
+    graph_check_period: 0.2
+arm1/controller:
+  ros__parameters:
+    state_timeout_periods: 63
+"""
+RCLPY_IN_NAMESPACE = RCLPY_OVERRIDES.replace(
+    "Node('controller', ", "Node('controller', namespace=sys.argv[2], ")
+
+
+@pytest.mark.parametrize('namespace', ['/', '/arm1'])
+def test_wildcard_sections_apply_in_file_order_as_rcl_applies_them(tmp_path, namespace):
+    """'*' (one name), '**' (any number, none included), a section without its leading
+    '/', a later section winning over an earlier one whatever its kind: the tools
+    (node_values) and the node's resolver (command_line_values) give what rclpy gives."""
+    import json
+    import subprocess
+    import sys
+
+    from scara_smc.nodes.runtime import command_line_values
+    path = tmp_path / 'wildcards.yaml'
+    path.write_text(WILDCARD_SECTIONS)
+    rclpy_values = json.loads(subprocess.run(
+        [sys.executable, '-c', RCLPY_IN_NAMESPACE, str(path), namespace],
+        capture_output=True, text=True, timeout=60, check=True).stdout)
+    names = ['state_timeout_periods', 'diagnostics_period', 'graph_check_period']
+    expected = {name: rclpy_values[name] for name in names}
+    assert expected == ({'state_timeout_periods': 62, 'diagnostics_period': 0.7,
+                         'graph_check_period': 0.2} if namespace == '/' else
+                        {'state_timeout_periods': 63, 'diagnostics_period': 0.7,
+                         'graph_check_period': 0.3})  # (what rclpy 7.1 does)
+    tools = parameters.node_values('controller', [path], namespace=namespace.rstrip('/'))
+    node = command_line_values('controller', ['controller', '--ros-args', '--params-file',
+                                              str(path), '-r', f'__ns:={namespace}'])
+    assert {name: tools[name] for name in names} == expected
+    assert {name: node[name] for name in names} == expected
+
+
 def test_readme_parameter_reference_is_current():
     from pathlib import Path
 
@@ -175,7 +228,8 @@ def test_tools_refuse_bad_files_in_one_line(tmp_path, tool, case):
     path = tmp_path / 'p.yaml'
     path.write_bytes(text if isinstance(text, bytes) else text.encode())
     proc = subprocess.run([str(BIN / tool), '--params-file', str(path)],
-                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path,
+                          preexec_fn=bounded_memory)
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr[:2000]
     assert named in lines[0] and hint in lines[0] and 'Traceback' not in proc.stderr

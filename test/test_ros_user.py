@@ -154,6 +154,22 @@ def test_recorder_refuses_an_output_it_cannot_create_in_one_line(tmp_path, outpu
     assert proc.stderr.strip().splitlines()[-1].startswith('recorder: '), proc.stderr
 
 
+@pytest.mark.parametrize('ros_args, reason', [
+    (['-p', 'scheduling.polcy:=fifo'], "unknown parameter 'scheduling.polcy'"),
+    (['-p', 'scheduling.policy:=rr'], "'scheduling.policy'"),
+    (['--params-file', '/no/such/file.yaml'], 'file.yaml'),
+])
+def test_recorder_refuses_a_bad_parameter_in_one_line_before_it_starts(tmp_path, ros_args,
+                                                                        reason):
+    proc = subprocess.run([str(BIN / 'recorder'), '-o', str(tmp_path / 'bag'), '--ros-args',
+                           *ros_args], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('recorder: ') and reason in lines[0], \
+        proc.stderr
+    assert not (tmp_path / 'bag').exists()
+
+
 @pytest.mark.parametrize('after_run', ['hold', 'exit'])
 def test_the_plant_after_the_run_and_the_controller_reports_complete(tmp_path, after_run):
     params = parameter_file(tmp_path / 'p.yaml', {'path': SHORT_PATH, 'required_subscriber': ''},

@@ -129,7 +129,8 @@ class Refused(Exception):
 def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
     """The run's values and its new folder with parameters.yaml, or Refused."""
     try:
-        values = as_run(resolve(args.params_file, dict(args.overrides)), args.namespace)
+        values = as_run(resolve(args.params_file, dict(args.overrides), args.namespace),
+                        args.namespace)
     except (parameters.ParameterError, FileNotFoundError) as error:
         raise Refused(str(error)) from None
     if args.namespace and args.recorder == 'ros2bag' and values['plant']['time_mode'] == \

@@ -24,11 +24,11 @@ class ExperimentError(RuntimeError):
     """The experiment could not run to completion; the text says why."""
 
 
-def resolve(files, overrides) -> dict[str, dict[str, Any]]:
-    """Every node's values and the recorder's, checked (including the builders'
-    cross-parameter checks)."""
-    values = parameters.graph_values(files, overrides)
-    values[RECORDER] = parameters.node_values(RECORDER, files, overrides)
+def resolve(files, overrides, namespace: str = '') -> dict[str, dict[str, Any]]:
+    """Every node's values and the recorder's in ``namespace`` ('/arm1', '' for the
+    root), checked (including the builders' cross-parameter checks)."""
+    values = parameters.graph_values(files, overrides, namespace)
+    values[RECORDER] = parameters.node_values(RECORDER, files, overrides, namespace)
     build.check_graph(values)
     return values
 

@@ -110,8 +110,7 @@ def _resolve_command_line(kind: str, argv: list[str]
     name is a near miss of this node's."""
     args = _ros_arguments(argv)
     name, namespace = _node_name_remaps(args, kind)
-    full_name = f'{namespace}/{name}'.strip('/')
-    own = {full_name, f'**/{name}'} | ({name} if not namespace else set())
+    full_name = '/' + f'{namespace}/{name}'.strip('/')
     values = parameters.default_values(kind)
     declared = parameters.definitions_for(kind)
     known = set(declared) | set(parameters.ROS_PARAMETERS)
@@ -133,11 +132,12 @@ def _resolve_command_line(kind: str, argv: list[str]
             source[('/**', key)] = '-p'
         elif flag == '--params-file':
             for section, body in parameters.read_parameter_file(value).items():
-                if section == '/**':
-                    warnings += [parameters.unknown_name(key, f" under '/**' in {value}")
+                applies = parameters.section_names_node(section, full_name)
+                if applies and section.rsplit('/', 1)[-1] in ('*', '**'):  # shared
+                    warnings += [parameters.unknown_name(key, f" under '{section}' in {value}")
                                  + ': no node of scara_smc uses it'
                                  for key in body if not parameters.is_known(key)]
-                elif section in own:
+                elif applies:
                     for key in body:
                         if not own_name(key):
                             raise ParameterError(parameters.unknown_name(
@@ -151,7 +151,7 @@ def _resolve_command_line(kind: str, argv: list[str]
                 source.update({(section, key): value for key in body})
     winner: dict[str, tuple[str, str]] = {}  # name: (section, where) of the value used
     for section, body in entries.items():
-        if section == '/**' or section in own:
+        if parameters.section_names_node(section, full_name):  # ('-p' values: '/**')
             values.update(body)
             winner.update({key: (section, source[(section, key)]) for key in body})
     result = {key: values[key] for key in declared if key in values}

@@ -45,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         refusal_message,
         schedule_worker_threads,
     )
+    from scara_smc.parameters import ParameterError
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     argv = argv[:len(argv) - len(ros_args)]
@@ -55,6 +56,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--command-interface', choices=['joint_state', 'float64_multi_array'],
                         default='joint_state')
     args = parser.parse_args(argv)
+    # the recording threads below the loop in real time (the recorder section; the files and
+    # -p values of --ros-args apply), as inside experiment; checked before anything starts
+    try:
+        values = {**command_line_values('recorder', ['recorder', *ros_args]),
+                  'time_mode': args.time_mode}
+    except ParameterError as error:
+        print(f'recorder: {error}', file=sys.stderr, flush=True)
+        return 2
     use_localhost_ros()
     use_discovery_profile()
     rclpy.init(args=['recorder', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
@@ -79,10 +88,6 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2
     runner = ObserverRunner([observer])
-    # the recording threads below the loop in real time (the recorder section; the files and
-    # -p values of --ros-args apply), as inside experiment
-    values = {**command_line_values('recorder', ['recorder', *ros_args]),
-              'time_mode': args.time_mode}
     scheduling = schedule_worker_threads('recorder', values)
     if scheduling.refused:
         print(f'recorder: warning: {refusal_message(scheduling)}', file=sys.stderr, flush=True)

@@ -229,6 +229,13 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
                                if 'run' in result else bag_loop_failures(record, values))
     timing = {'read_and_metrics_s': time.perf_counter() - started}
     started = time.perf_counter()
+    verdicts = claims.judge(result, values)
+    result['claims'] = [verdict.as_dict() for verdict in verdicts]
+    timing['claims_s'] = time.perf_counter() - started
+    result['report_timing'] = timing
+    # the small result first: a disk that fills with the figures leaves the metrics
+    write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
+    started = time.perf_counter()
     figures = write_figures(record, values, out)
     timing['figures_s'] = time.perf_counter() - started
     frames = 0
@@ -236,11 +243,6 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
         started = time.perf_counter()
         frames = write_animation(record, values, out / ANIMATION, animation_speed)
         timing['animation_s'] = time.perf_counter() - started
-    started = time.perf_counter()
-    verdicts = claims.judge(result, values)
-    result['claims'] = [verdict.as_dict() for verdict in verdicts]
-    timing['claims_s'] = time.perf_counter() - started
-    result['report_timing'] = timing
     write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
     lines = [f'# Experiment report: {run_name(bag)}', '']
     if result['loop_failures']:
