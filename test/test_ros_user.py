@@ -156,7 +156,7 @@ def test_recorder_refuses_an_output_it_cannot_create_in_one_line(tmp_path, outpu
 
 @pytest.mark.parametrize('ros_args, reason', [
     (['-p', 'scheduling.polcy:=fifo'], "unknown parameter 'scheduling.polcy'"),
-    (['-p', 'scheduling.policy:=rr'], "'scheduling.policy'"),
+    (['-p', 'scheduling.policy:=banana'], "'scheduling.policy'"),
     (['--params-file', '/no/such/file.yaml'], 'file.yaml'),
 ])
 def test_recorder_refuses_a_bad_parameter_in_one_line_before_it_starts(tmp_path, ros_args,
