@@ -23,6 +23,7 @@ from scara_smc.core.dynamics import ArmState, PlantParameters
 from scara_smc.core.encoder import Encoder
 from scara_smc.core.laws import ControlLaw, Controller, LawModel, laws
 from scara_smc.core.trajectory import StraightLinePath, whole_periods
+from scara_smc.node_parameters import ArmValues, PathValues
 from scara_smc.parameters import ParameterError
 from scara_smc.realtime import (
     REAL_TIME_POLICIES,
@@ -43,8 +44,8 @@ def _pair(values: Values, name: str) -> tuple[float, float]:
 
 def arm_parameters(values: Values) -> ArmParameters:
     """ArmParameters from ``arm.*``."""
-    return ArmParameters(values['arm.p1'], values['arm.p2'], values['arm.p3'],
-                         values['arm.link1_length'], values['arm.link2_length'])
+    arm = ArmValues.from_values(values)
+    return ArmParameters(arm.p1, arm.p2, arm.p3, arm.link1_length, arm.link2_length)
 
 
 def robot_description(values: Values) -> str:
@@ -57,9 +58,17 @@ def robot_description(values: Values) -> str:
 
 def path(values: Values) -> StraightLinePath:
     """The straight-line path from ``path.*``."""
-    return StraightLinePath(_pair(values, 'path.start'), _pair(values, 'path.end'),
-                            values['path.ramp_up_duration'], values['path.cruise_duration'],
-                            values['path.ramp_down_duration'], values['path.hold_duration'])
+    path = PathValues.from_values(values)
+    return StraightLinePath((path.start[0], path.start[1]), (path.end[0], path.end[1]),
+                            path.ramp_up_duration, path.cruise_duration,
+                            path.ramp_down_duration, path.hold_duration)
+
+
+def cruise_window(values: Values) -> tuple[float, float]:
+    """(start, end) of the path's constant-velocity stretch, s from the start of the run:
+    after the 1 - cos ramp up, for path.cruise_duration."""
+    path = PathValues.from_values(values)
+    return path.ramp_up_duration, path.ramp_up_duration + path.cruise_duration
 
 
 def sample_count(period: float, duration: float) -> int:

@@ -10,7 +10,9 @@ time mode) the largest tracking error exceeded ``max_tracking_error``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
+
+from scara_smc.node_parameters import LoopCriteriaValues
 
 
 @dataclass(frozen=True)
@@ -23,10 +25,9 @@ class LoopCriteria:
     @classmethod
     def of(cls, plant_values: Mapping[str, Any]) -> LoopCriteria:
         """From the plant's ``loop_criteria.*`` parameters."""
-        return cls(plant_values['loop_criteria.min_in_time_share'],
-                   plant_values['loop_criteria.max_missed_periods'],
-                   plant_values['loop_criteria.max_torque_off_periods'],
-                   plant_values['loop_criteria.max_tracking_error'])
+        criteria = LoopCriteriaValues.from_values(plant_values)
+        return cls(criteria.min_in_time_share, criteria.max_missed_periods,
+                   criteria.max_torque_off_periods, criteria.max_tracking_error)
 
 
 def reported_runaways(statuses: Mapping[str, Mapping[str, Any]]) -> list[str]:
@@ -44,7 +45,7 @@ def _number(values: Mapping[str, Any], key: str) -> float | None:
 
 
 def loop_failures(criteria: LoopCriteria, real_time: bool, plant: Mapping[str, Any],
-                  controller: Mapping[str, Any], runaway: list[str] = ()) -> list[str]:
+                  controller: Mapping[str, Any], runaway: Sequence[str] = ()) -> list[str]:
     """What failed, one phrase each naming the figure and its bound; empty when the loop held.
 
     ``plant`` and ``controller``: their loop statuses' values (strings as on /diagnostics, or

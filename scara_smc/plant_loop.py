@@ -32,6 +32,7 @@ from typing import Any, Mapping
 from scara_smc import build
 from scara_smc.closed_loop import PlantSide
 from scara_smc.core.arm import Vec2
+from scara_smc.node_parameters import PlantNodeParameters
 from scara_smc.realtime import CpuPerPeriod, Histogram, period_ns
 
 # loop counters that count deadlines: real_time only
@@ -127,10 +128,11 @@ class PlantLoop:
         """The loop of a plant's resolved parameter values: the arm, its amplifiers and its
         encoders as simulate and the sweep run them (build.experiment_setup), at time_mode."""
         setup = build.experiment_setup(values)
+        params = PlantNodeParameters.from_values(values)
         period = period_ns(setup.period)
         return cls(PlantSide(setup), period, setup.samples - 1,
-                   values['time_mode'] == 'lock_step', values['command_timeout_periods'],
-                   round(values['late_period_tolerance'] * period))
+                   params.time_mode == 'lock_step', params.command_timeout_periods,
+                   round(params.late_period_tolerance * period))
 
     # --- samples ----------------------------------------------------------------------
 

@@ -86,8 +86,6 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
 def experiment_metrics(result: SimulationResult,
                        cutoff: float = metrics.DEFAULT_HIGH_FREQUENCY_CUTOFF) -> metrics.RunMetrics:
     """Metrics of a run: true-tip tracking error, commanded force and torque."""
-    path_values = result.parameters['trajectory']
-    cruise_start = path_values['path.ramp_up_duration']
-    cruise = (cruise_start, cruise_start + path_values['path.cruise_duration'])
+    cruise = build.cruise_window(result.parameters['trajectory'])
     return metrics.run_metrics(result.t, result.error, result.force, result.torque, cruise,
                                cutoff, result.parameters['plant']['torque_limits'])

@@ -299,7 +299,9 @@ def test_remapped_setpoint_topics_start_and_complete(tmp_path):
             log = graph.log(node)
             assert '/reference/pose' in log and '/reference/twist' in log, log
     finally:
-        assert set(graph.stop(timeout=20).values()) == {0}
+        codes = graph.stop(timeout=20)
+        assert set(codes.values()) == {0}, (codes, {name: graph.log(name)[-3000:]
+                                                    for name, code in codes.items() if code})
 
 
 def test_a_renamed_node_takes_its_private_topics_along(tmp_path):

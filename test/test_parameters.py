@@ -174,6 +174,17 @@ def test_wildcard_sections_apply_in_file_order_as_rcl_applies_them(tmp_path, nam
     assert {name: node[name] for name in names} == expected
 
 
+def test_typed_parameter_classes_are_current_and_read_what_the_nodes_resolve():
+    from scara_smc.node_parameters import PlantNodeParameters
+    from scara_smc.tools import parameter_classes
+    assert parameter_classes.TARGET.read_text() == parameter_classes.source(), (
+        'scara_smc/node_parameters.py is stale: python -m scara_smc.tools.parameter_classes')
+    values = parameters.node_values('plant', overrides={'plant:arm.p1': 3.5})
+    params = PlantNodeParameters.from_values(values)
+    assert params.arm.p1 == 3.5 and params.path.start == tuple(values['path.start'])
+    assert params.loop_criteria.max_missed_periods == values['loop_criteria.max_missed_periods']
+
+
 def test_readme_parameter_reference_is_current():
     from pathlib import Path
 

@@ -43,6 +43,7 @@ from scara_smc.names import (
     TRACKING_ERROR,
     private,
 )
+from scara_smc.node_parameters import ControllerNodeParameters
 from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import (
     ERROR,
@@ -81,16 +82,18 @@ class ControllerNode(ProcessNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(self.default_name, **kwargs)
         values = declare_node_parameters(self, 'controller')
+        params = ControllerNodeParameters.from_values(values)
         self._values = values
         self._law = build.controller(values)
-        self._gain_prefix = values['control_law'] + '.'
-        self._joint_names = list(values['joint_names'])
-        self._lock_step = values['time_mode'] == 'lock_step'
-        apply_time_mode(self, values['time_mode'])
+        self._law_name = params.control_law
+        self._gain_prefix = params.control_law + '.'
+        self._joint_names = list(params.joint_names)
+        self._lock_step = params.time_mode == 'lock_step'
+        apply_time_mode(self, params.time_mode)
 
-        qos = stream_qos(values['time_mode'])
-        interface = values['command_interface']
-        frame = self._frame = values['frame_id']
+        qos = stream_qos(params.time_mode)
+        interface = params.command_interface
+        frame = self._frame = params.frame_id
         # the per-period messages as bytes at their offsets (scara_smc.nodes.wire): the
         # graph's own shapes are read there, any other message is deserialized
         self._state_layout = wire.joint_state(self._joint_names)
@@ -115,16 +118,16 @@ class ControllerNode(ProcessNode):
                                             raw=True)
         twist_sub = self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos,
                                              raw=True)
-        plant = self._plant_name = graph_node_name(self, values['graph_nodes.plant'])
-        trajectory = graph_node_name(self, values['graph_nodes.trajectory'])
+        plant = self._plant_name = graph_node_name(self, params.graph_nodes.plant)
+        trajectory = graph_node_name(self, params.graph_nodes.trajectory)
         self._guard = InputGuard(self, {self._state_sub.topic_name: {plant},
                                         pose_sub.topic_name: {trajectory},
                                         twist_sub.topic_name: {trajectory}})
         self._intruded = False
-        self.create_timer(values['graph_check_period'], self._check_inputs,
+        self.create_timer(params.graph_check_period, self._check_inputs,
                           clock=steady_clock())
         self._gate = MatchGate(self, [self._command_pub, self._force_pub, self._sliding_pub,
-                                      self._error_pub], [values['required_subscriber']])
+                                      self._error_pub], [params.required_subscriber])
         watch_start_parameters(self, 'controller', values, lambda: self._gate.opened,
                                lambda changed: self._gate.require(
                                    [changed['required_subscriber']]))
@@ -144,14 +147,14 @@ class ControllerNode(ProcessNode):
         self._error_max = 0.0  # largest |e| so far, m
         self._cpu = CpuPerPeriod()  # the process's CPU per state answered
         self._events = RateLimitedLog(self.get_logger())
-        self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
+        self.create_timer(params.diagnostics_period, self._publish_diagnostics,
                           clock=steady_clock())
-        self._state_timeout = values['state_timeout_periods'] * values['period']
+        self._state_timeout = params.state_timeout_periods * params.period
         # the run: sample 0 is the first setpoint's stamp, the last follows from path.*
-        self._run_length_ns = build.sample_count(values['period'], build.path(values).duration
-                                                 ) * period_ns(values['period'])
+        self._run_length_ns = build.sample_count(params.period, build.path(values).duration
+                                                 ) * period_ns(params.period)
         self._final_stamp: int | None = None
-        self._period_ns = period_ns(values['period'])
+        self._period_ns = period_ns(params.period)
         self._complete = False
         self._last_state_at: float | None = None
         self._stale = False
@@ -162,7 +165,7 @@ class ControllerNode(ProcessNode):
             self._stale_timer = self.create_timer(self._state_timeout / 2, self._check_input,
                                                   clock=steady_clock())
         self.get_logger().info(
-            f"{values['control_law']} in {values['time_mode']}; joint states from "
+            f"{params.control_law} in {params.time_mode}; joint states from "
             f'{self._state_sub.topic_name}, setpoints from {pose_sub.topic_name} and '
             f'{twist_sub.topic_name}, commands on {self._command_pub.topic_name} '
             f'({interface})')
@@ -386,8 +389,8 @@ class ControllerNode(ProcessNode):
         message = ('intruder: ' + stats['intruders'] + '; not commanding' if self._intruded
                    else self._runaway + '; not commanding' if self._runaway
                    else 'input stale: no joint states' if self._stale
-                   else f"{self._values['control_law']}: complete" if self._complete
-                   else self._values['control_law'])
+                   else f'{self._law_name}: complete' if self._complete
+                   else self._law_name)
         self._diag_pub.publish(diagnostic_array(self, self.get_clock().now().to_msg(), [
             (LOOP_TASK, level, message, stats), scheduling_status(self)]))
 

@@ -58,6 +58,7 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
     private,
 )
+from scara_smc.node_parameters import PlantNodeParameters
 from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import (
     ERROR,
@@ -113,24 +114,25 @@ class PlantNode(ProcessNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(self.default_name, **kwargs)
         values = declare_node_parameters(self, 'plant')
+        params = PlantNodeParameters.from_values(values)
         self._loop = PlantLoop.from_values(values)
         setup = self._loop.side.setup
         self._period = setup.period
         self._period_ns = self._loop.period_ns
-        self._joint_names = list(values['joint_names'])
+        self._joint_names = list(params.joint_names)
         self._lock_step = self._loop.lock_step
-        self._timeout = values['lock_step_timeout']
-        self._settle = values['start_settle_time']
-        self._after_run = values['after_run']
-        self._hold_period = values['hold_publish_period']
+        self._timeout = params.lock_step_timeout
+        self._settle = params.start_settle_time
+        self._after_run = params.after_run
+        self._hold_period = params.hold_publish_period
         self._hold_timer: Timer | None = None
-        self._spin_margin_ns = round(values['deadline_spin_margin'] * 1e9)
+        self._spin_margin_ns = round(params.deadline_spin_margin * 1e9)
         self._evaluation_every = build.evaluation_every(values)
-        self._clock_every = values['clock_period_samples']
-        apply_time_mode(self, values['time_mode'])
+        self._clock_every = params.clock_period_samples
+        apply_time_mode(self, params.time_mode)
         self.exit_code = 0
 
-        qos = stream_qos(values['time_mode'])
+        qos = stream_qos(params.time_mode)
         self._state_pub = self.create_publisher(JointState, JOINT_STATES, qos)
         self._true_pub = self.create_publisher(JointState, private(TRUE_JOINT_STATES), qos)
         self._clock_pub = self.create_publisher(Clock, CLOCK, qos) if self._lock_step else None
@@ -140,10 +142,10 @@ class PlantNode(ProcessNode):
         self._complete_pub = self.create_publisher(UInt64, private(RUN_COMPLETE), LATCHED_QOS)
         self._description_pub.publish(String(data=build.robot_description(values)))
         self._marker_pub = self.create_publisher(MarkerArray, private(PLANT_MARKERS), MARKER_QOS)
-        self._marker_every = values['marker_period_samples']
+        self._marker_every = params.marker_period_samples
         self._arm = setup.plant.arm  # its geometry, for the markers
-        self._frame = values['frame_id']
-        interface = values['command_interface']
+        self._frame = params.frame_id
+        interface = params.command_interface
         # the per-period messages as bytes at their offsets (scara_smc.nodes.wire): the
         # controller's own commands are read there, any other message is deserialized
         self._state_layout = wire.joint_state(self._joint_names)
@@ -167,10 +169,10 @@ class PlantNode(ProcessNode):
         self._progress_sub: Subscription | None = None
         self._steady = steady_clock()
         self._guard = InputGuard(self, {self._command_sub.topic_name: {
-            graph_node_name(self, values['graph_nodes.controller'])}})
-        self._follow_recorder(values['required_subscriber'])
+            graph_node_name(self, params.graph_nodes.controller)}})
+        self._follow_recorder(params.required_subscriber)
         self._intruded = False
-        self.create_timer(values['graph_check_period'], self._check_inputs, clock=self._steady)
+        self.create_timer(params.graph_check_period, self._check_inputs, clock=self._steady)
         # real_time: the clock the runtime paces the process on, while the loop runs
         self.deadline_clock = None
         self._diagnostics_due = False  # real_time: published in the next slack
@@ -182,18 +184,18 @@ class PlantNode(ProcessNode):
         self._last_state: tuple[int, tuple, tuple] | None = None  # (stamp, q, effort) published
         self._start_timer = (self.create_timer(_POLL_INTERVAL, self._check_autostart,
                                                clock=self._steady)
-                             if values['autostart'] else None)
+                             if params.autostart else None)
         self._watchdog = (self.create_timer(_POLL_INTERVAL, self._check_watchdog,
                                             clock=self._steady) if self._lock_step else None)
-        self.create_timer(values['diagnostics_period'], self._on_diagnostics_timer,
+        self.create_timer(params.diagnostics_period, self._on_diagnostics_timer,
                           clock=self._steady)
         watch_start_parameters(self, 'plant', values, lambda: self._started,
                                self._apply_start_parameters)
         self.get_logger().info(
-            f"{values['time_mode']}: {setup.samples} samples of {self._period * 1e3:g} ms; "
+            f"{params.time_mode}: {setup.samples} samples of {self._period * 1e3:g} ms; "
             f"joint states on {self._state_pub.topic_name}, commands on "
             f"{self._command_sub.topic_name} ({interface}); "
-            + ('autostart' if values['autostart'] else 'waiting for ~/start'))
+            + ('autostart' if params.autostart else 'waiting for ~/start'))
 
     # --- starting -----------------------------------------------------------------------
 

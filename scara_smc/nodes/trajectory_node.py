@@ -23,6 +23,7 @@ per period.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
@@ -43,6 +44,7 @@ from scara_smc.names import (
     TRAJECTORY_PATH_MARKERS,
     private,
 )
+from scara_smc.node_parameters import TrajectoryNodeParameters
 from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_status
 from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
@@ -67,15 +69,16 @@ class TrajectoryNode(ProcessNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(self.default_name, **kwargs)
         values = declare_node_parameters(self, 'trajectory')
+        params = TrajectoryNodeParameters.from_values(values)
         self._path = build.path(values)
-        self._period = values['period']
+        self._period = params.period
         self._period_ns = period_ns(self._period)
         self._last_sample = build.sample_count(self._period, self._path.duration)
-        self._lookahead = values['lookahead_samples']
-        self._lock_step = values['time_mode'] == 'lock_step'
-        apply_time_mode(self, values['time_mode'])
+        self._lookahead = params.lookahead_samples
+        self._lock_step = params.time_mode == 'lock_step'
+        apply_time_mode(self, params.time_mode)
 
-        qos = stream_qos(values['time_mode'])
+        qos = stream_qos(params.time_mode)
         self._pose_pub = self.create_publisher(PoseStamped, SETPOINT_POSE, qos)
         self._twist_pub = self.create_publisher(TwistStamped, SETPOINT_TWIST, qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
@@ -84,26 +87,26 @@ class TrajectoryNode(ProcessNode):
         # the path, once: latched like /robot_description, for a viewer that comes late
         self._path_marker_pub = self.create_publisher(
             MarkerArray, private(TRAJECTORY_PATH_MARKERS), LATCHED_QOS)
-        self._marker_every = values['marker_period_samples']
-        self._frame = values['frame_id']
+        self._marker_every = params.marker_period_samples
+        self._frame = params.frame_id
         # published as bytes at the messages' offsets (scara_smc.nodes.wire)
-        self._pose_layout = wire.pose(values['frame_id'])
-        self._twist_layout = wire.twist(values['frame_id'])
+        self._pose_layout = wire.pose(params.frame_id)
+        self._twist_layout = wire.twist(params.frame_id)
         self._next = 0  # next sample to publish
         self._target = -1  # last sample asked for
         # the controller by name: the plant starts once it sees the controller subscribed,
         # which says nothing of whether this node has discovered that reader (a volatile
         # first setpoint sent before would be lost, and the plant would wait for a command)
-        controller = graph_node_name(self, values['graph_nodes.controller'])
+        controller = graph_node_name(self, params.graph_nodes.controller)
         self._gate = MatchGate(self, [self._pose_pub, self._twist_pub],
-                               [values['required_subscriber'], controller],
+                               [params.required_subscriber, controller],
                                optional=[self._marker_pub, self._path_marker_pub])
         watch_start_parameters(self, 'trajectory', values, lambda: self._gate.opened,
                                lambda changed: self._gate.require(
                                    [changed['required_subscriber'], controller]))
         self._origin_ns = 0  # stamp of sample 0, ns (real_time: the wall clock)
-        self._batch = values['setpoint_batch_samples']
-        self._phase_ns = round(values['setpoint_phase'] * self._period_ns)
+        self._batch = params.setpoint_batch_samples
+        self._phase_ns = round(params.setpoint_phase * self._period_ns)
         self._monotonic_origin_ns = 0  # sample 0 on CLOCK_MONOTONIC
         # real_time: the clock the runtime paces the batches on, once t0 is known
         self.deadline_clock = None
@@ -116,16 +119,16 @@ class TrajectoryNode(ProcessNode):
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
             watched = self._first_state.topic_name
         self._guard = InputGuard(self, {watched: {
-            graph_node_name(self, values['graph_nodes.plant'])}})
+            graph_node_name(self, params.graph_nodes.plant)}})
         self._intruded = False
         self._runaway: str | None = None  # the watchdog's report, once it fired
         self._cpu = CpuPerPeriod()  # real_time: the process's CPU per period, per batch
-        self.create_timer(values['graph_check_period'], self._check_inputs,
+        self.create_timer(params.graph_check_period, self._check_inputs,
                           clock=steady_clock())
-        self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
+        self.create_timer(params.diagnostics_period, self._publish_diagnostics,
                           clock=steady_clock())
         self.get_logger().info(
-            f"{values['time_mode']}: {self._last_sample + 1} setpoints on "
+            f"{params.time_mode}: {self._last_sample + 1} setpoints on "
             f'{self._pose_pub.topic_name} and {self._twist_pub.topic_name}, '
             f'{self._lookahead} samples ahead'
             + ('' if self._lock_step else f', in batches of {self._batch}'))
@@ -207,8 +210,8 @@ class TrajectoryNode(ProcessNode):
             self.deadline_clock = None
 
     def _publish_diagnostics(self) -> None:
-        stats = dict(published=self._next, last_sample=self._last_sample,
-                     lookahead_samples=self._lookahead)
+        stats: dict[str, Any] = dict(published=self._next, last_sample=self._last_sample,
+                                     lookahead_samples=self._lookahead)
         done = self._next > self._last_sample
         stats['intruders'] = self._guard.describe()
         stats['runaway'] = self._runaway or ''

@@ -428,9 +428,7 @@ def task_forces(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray
 def record_metrics(record: ExperimentRecord, values: dict[str, dict],
                    cutoff: float = metrics.DEFAULT_HIGH_FREQUENCY_CUTOFF) -> metrics.RunMetrics:
     """Metrics of a recorded run, computed like experiment_metrics() of the simulator."""
-    path_values = values['trajectory']
-    cruise_start = path_values['path.ramp_up_duration']
-    cruise = (cruise_start, cruise_start + path_values['path.cruise_duration'])
+    cruise = build.cruise_window(values['trajectory'])
     answered = ~np.isnan(record.torque).any(axis=1) & ~np.isnan(record.x_desired).any(axis=1)
     error = record.x_desired - tip_positions(record, values)
     force = task_forces(record, values)
