@@ -464,6 +464,41 @@ def section_names_node(section: str, node: str) -> bool:
     return re.fullmatch(pattern, node) is not None
 
 
+class ParameterEntries:
+    """The parameter entries rcl collects from ``--params-file`` sections and ``-p`` values,
+    in the order of the arguments: one entry per section name, in the order each name first
+    appears, a later value in the same section replacing an earlier one (``-p`` values go
+    under ``/**``). rclpy then applies, in that order, every entry whose section names the
+    node (section_names_node). The one resolver of the nodes (runtime.command_line_values)
+    and of the tools (node_values)."""
+
+    def __init__(self) -> None:
+        self.sections: dict[str, dict[str, Any]] = {}
+        self.where: dict[tuple[str, str], str] = {}  # (section, name): the file, or '-p'
+
+    def add(self, section: str, body: Mapping[str, Any], where: str) -> None:
+        self.sections.setdefault(section, {}).update(body)
+        self.where.update({(section, name): where for name in body})
+
+    def add_file(self, path: str | Path) -> dict[str, dict[str, Any]]:
+        """Add every section of the parameter file ``path``; returns them."""
+        sections = read_parameter_file(path)
+        for section, body in sections.items():
+            self.add(section, body, str(path))
+        return sections
+
+    def apply(self, full_name: str, values: dict[str, Any]) -> dict[str, tuple[str, str]]:
+        """Update ``values`` with every entry that names the node ``full_name``
+        ('/arm1/plant'), in rcl's order; for each name set, (section, where) of the value
+        that won."""
+        winner = {}
+        for section, body in self.sections.items():
+            if section_names_node(section, full_name):
+                values.update(body)
+                winner.update({name: (section, self.where[(section, name)]) for name in body})
+        return winner
+
+
 def check_known(files: Iterable[str | Path] = (),
                 overrides: Mapping[str, Any] | None = None) -> None:
     """ParameterError for the first section or name that no node of the graph knows, in the
@@ -512,19 +547,18 @@ def node_values(node: str, files: Iterable[str | Path] = (),
                 namespace: str = '') -> dict[str, Any]:
     """Resolve a node's parameters as ROS does: defaults, then each file, then overrides.
 
-    Each file contributes, in its order, every section that names the node in ``namespace``
-    ('/arm1'; '' for the root) as rcl matches them (section_names_node: '/**', 'plant',
-    '/**/plant', '/arm1/*'), a later section's value winning; the package's default file
-    always comes first. ``overrides`` maps ``name`` (every node) or ``node:name`` (one node)
-    to a value. Every value the node declares is checked.
+    The files' sections that name the node in ``namespace`` ('/arm1'; '' for the root) as
+    rcl matches them ('/**', 'plant', '/**/plant', '/arm1/*') apply in rcl's order
+    (ParameterEntries), after the package's defaults. ``overrides`` (``--set``) come last:
+    they map ``name`` (every node) or ``node:name`` (one node) to a value. Every value the
+    node declares is checked.
     """
     check_known(files, overrides)
     values = default_values(node)
-    full_name = f"{namespace.rstrip('/')}/{node}"
+    entries = ParameterEntries()
     for path in files:
-        for section, body in read_parameter_file(path).items():
-            if section_names_node(section, full_name):
-                values.update(body)
+        entries.add_file(path)
+    entries.apply(f"{namespace.rstrip('/')}/{node}", values)
     for key, value in (overrides or {}).items():
         target, _, name = key.rpartition(':')
         if target in ('', node):

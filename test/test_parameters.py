@@ -174,6 +174,32 @@ def test_wildcard_sections_apply_in_file_order_as_rcl_applies_them(tmp_path, nam
     assert {name: node[name] for name in names} == expected
 
 
+RCLPY_FILES = RCLPY_OVERRIDES.replace(
+    "'--params-file', sys.argv[1]]", "'--params-file', sys.argv[1], '--params-file', sys.argv[2]]")
+
+
+def test_two_files_apply_as_rcl_merges_their_sections(tmp_path):
+    """A section name in a later file joins that name's entry, where it first appeared: the
+    second file's /controller comes before the first file's /**, as in rclpy."""
+    import json
+    import subprocess
+    import sys
+
+    from scara_smc.nodes.runtime import command_line_values
+    first, second = tmp_path / 'first.yaml', tmp_path / 'second.yaml'
+    first.write_text('/controller:\n  ros__parameters:\n    state_timeout_periods: 7\n'
+                     '/**:\n  ros__parameters:\n    state_timeout_periods: 8\n')
+    second.write_text('/controller:\n  ros__parameters:\n    state_timeout_periods: 9\n')
+    rclpy_values = json.loads(subprocess.run(
+        [sys.executable, '-c', RCLPY_FILES, str(first), str(second)],
+        capture_output=True, text=True, timeout=60, check=True).stdout)
+    assert rclpy_values['state_timeout_periods'] == 8
+    tools = parameters.node_values('controller', [first, second])
+    node = command_line_values('controller', ['controller', '--ros-args', '--params-file',
+                                              str(first), '--params-file', str(second)])
+    assert tools['state_timeout_periods'] == node['state_timeout_periods'] == 8
+
+
 def test_typed_parameter_classes_are_current_and_read_what_the_nodes_resolve():
     from scara_smc.node_parameters import PlantNodeParameters
     from scara_smc.tools import parameter_classes

@@ -97,12 +97,9 @@ def _resolve_command_line(kind: str, argv: list[str]
     """Values of ``kind`` as rclpy resolves ``argv``; the ``-p`` values that another entry
     overrides: name -> (the -p value, the value used, where it comes from); and warnings.
 
-    rcl collects the ``--params-file`` sections and the ``-p`` values (which go under
-    ``/**``) in the order of the arguments, one entry per section name, in the order each
-    name first appears (a later value of the same section replaces an earlier one); rclpy
-    then applies every entry that names the node in that order. So a ``-p`` after a file
-    whose node section came first wins, and one before it loses (rclcpp ranks node sections
-    above ``/**`` instead, ros2/rclcpp#953).
+    The values come in rcl's order (parameters.ParameterEntries, as for the tools): a ``-p``
+    after a file whose node section came first wins, and one before it loses (rclcpp ranks
+    node sections above ``/**`` instead, ros2/rclcpp#953).
 
     A name the node does not know, in ``-p`` or in a section naming the node, is a
     ParameterError; under ``/**`` (which a file shared with other packages' nodes may
@@ -117,8 +114,7 @@ def _resolve_command_line(kind: str, argv: list[str]
 
     def own_name(key: str) -> bool:
         return key in known or key.startswith(parameters.ROS_PARAMETER_PREFIXES)
-    entries: dict[str, dict[str, Any]] = {}  # section: values, in first-appearance order
-    source: dict[tuple[str, str], str] = {}  # (section, name): the file, or '-p'
+    entries = parameters.ParameterEntries()
     cli, warnings = {}, []
     for flag, value in zip(args, args[1:] + ['']):
         if flag in ('-p', '--param'):
@@ -127,11 +123,10 @@ def _resolve_command_line(kind: str, argv: list[str]
                 raise ParameterError(f"-p {value}: expected name:=value")
             if not own_name(key):
                 raise ParameterError(parameters.unknown_name(key, f' (-p) for {kind}', kind))
-            cli[key] = entries.setdefault('/**', {})[key] = parameters.load_yaml(
-                raw, f'-p {value}')
-            source[('/**', key)] = '-p'
+            cli[key] = parameters.load_yaml(raw, f'-p {value}')
+            entries.add('/**', {key: cli[key]}, '-p')
         elif flag == '--params-file':
-            for section, body in parameters.read_parameter_file(value).items():
+            for section, body in entries.add_file(value).items():
                 applies = parameters.section_names_node(section, full_name)
                 if applies and section.rsplit('/', 1)[-1] in ('*', '**'):  # shared
                     warnings += [parameters.unknown_name(key, f" under '{section}' in {value}")
@@ -147,13 +142,7 @@ def _resolve_command_line(kind: str, argv: list[str]
                       and parameters.closest(tail, [name])):
                     warnings.append(f"section '{section}' of {value} does not name this node "
                                     f"('{full_name}'): is it a typo?")
-                entries.setdefault(section, {}).update(body)
-                source.update({(section, key): value for key in body})
-    winner: dict[str, tuple[str, str]] = {}  # name: (section, where) of the value used
-    for section, body in entries.items():
-        if parameters.section_names_node(section, full_name):  # ('-p' values: '/**')
-            values.update(body)
-            winner.update({key: (section, source[(section, key)]) for key in body})
+    winner = entries.apply(full_name, values)  # name: (section, where) of the value used
     result = {key: values[key] for key in declared if key in values}
     parameters.check_values(kind, result)
     shadowed = {key: (cli[key], values[key], f"section '{winner[key][0]}' of {winner[key][1]}")
