@@ -19,7 +19,7 @@ setup(
     install_requires=['setuptools'],
     # colcon test runs pytest only for a package that declares it (else unittest: 0 tests)
     extras_require={'test': ['pytest'],
-                    # sweep --workers / --scheduler (scara_smc.distributed)
+                    # sweep --workers / --scheduler (scara_smc.sim.distributed)
                     'distributed': ['dask[distributed]']},
     zip_safe=True,
     maintainer='scara_smc maintainers',

@@ -10,10 +10,10 @@ import argparse
 import platform
 import time
 
-from scara_smc import build, parameters
 from scara_smc.core import dynamics
 from scara_smc.core.dynamics import ArmState
-from scara_smc.simulate import simulate
+from scara_smc.params import build, parameters
+from scara_smc.sim.simulate import simulate
 
 
 def best_of(repeat: int, function, count: int) -> float:
@@ -69,7 +69,7 @@ def main() -> None:
           '(target >= 20)')
     import numpy as np
 
-    from scara_smc.sweep import sweep
+    from scara_smc.sim.sweep import sweep
     runs = 1000
     gains = np.linspace(0.5, 2.0, runs)[:, None] * np.array(law.gains.update_gain)
     started = time.perf_counter()

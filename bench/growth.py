@@ -17,8 +17,8 @@ from pathlib import Path
 
 import benchlib
 
-from scara_smc import parameters
-from scara_smc.simulate import simulate
+from scara_smc.params import parameters
+from scara_smc.sim.simulate import simulate
 
 
 def substeps() -> None:

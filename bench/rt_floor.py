@@ -23,8 +23,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from scara_smc import build, realtime  # noqa: E402
 from scara_smc.nodes.ros_env import use_localhost_ros  # noqa: E402
+from scara_smc.params import build  # noqa: E402
+from scara_smc.rt import realtime
 
 PERIOD_NS = 1_000_000
 SPIN_MARGIN_NS = 150_000

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
-from scara_smc import parameters
-from scara_smc.distributed import chunk_runner, local_client
-from scara_smc.sweep import sweep, sweep_runs
+from scara_smc.params import parameters
+from scara_smc.sim.distributed import chunk_runner, local_client
+from scara_smc.sim.sweep import sweep, sweep_runs
 
 
 def main() -> None:

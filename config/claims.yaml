@@ -1,4 +1,4 @@
-# The bounds by which `report` judges the paper's claims on a run (scara_smc.claims).
+# The bounds by which `report` judges the paper's claims on a run (scara_smc.sim.claims).
 # The paper states its claims in words (Sec. IV and V); these are the package's reading of
 # them, written down once so that a verdict can be checked and argued with.
 smooth_control:

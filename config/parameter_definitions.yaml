@@ -11,7 +11,7 @@
 # fields (scara_smc/core/laws/gains.py), in the same terms, and added to these; a law of
 # another package may give them a default, which this file's parameters do not.
 # The values live in scara_smc.yaml. Rules that tie several parameters together are small
-# functions in scara_smc/rules.py. Each node builds its ROS ParameterDescriptors and its
+# functions in scara_smc/params/rules.py. Each node builds its ROS ParameterDescriptors and its
 # checks from this file, and so do the ROS-free tools.
 
 joint_names:

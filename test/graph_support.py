@@ -67,8 +67,8 @@ def real_time_observer_runner(observer):
     (SCHED_FIFO below the loop, the ``recorder`` section): the loop's real-time processes
     must not starve the test's own observer on a loaded machine. The main thread, and so
     every process the test starts, keeps normal scheduling."""
-    from scara_smc import parameters
     from scara_smc.nodes.runtime import schedule_worker_threads
+    from scara_smc.params import parameters
     runner = ObserverRunner([observer])
     schedule_worker_threads('recorder', parameters.node_values(
         'recorder', overrides={'time_mode': 'real_time'}))
@@ -185,8 +185,8 @@ def runaway_text(observer) -> str:
     """What a runaway watchdog of the graph reported on /diagnostics ('' if none): on a host
     too slow for the 1 ms loop the real-time processes are demoted and say so, which is the
     bounded outcome a real-time test accepts there instead of a loop that runs."""
-    from scara_smc.loop_verdict import reported_runaways
     from scara_smc.names import LOOP_STATUSES
+    from scara_smc.rt.loop_verdict import reported_runaways
     found = reported_runaways({status: observer.latest_status(status) or {}
                                for status in LOOP_STATUSES})
     return found[0] if found else ''

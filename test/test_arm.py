@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from scara_smc import build, parameters
 from scara_smc.core import arm as model
+from scara_smc.params import build, parameters
 
 
 @pytest.fixture(scope='module')

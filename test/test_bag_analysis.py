@@ -37,7 +37,7 @@ def test_no_setpoints_give_nan():
 
 
 def test_run_problems_name_what_the_plant_and_the_controller_reported():
-    from scara_smc import parameters
+    from scara_smc.params import parameters
     from scara_smc.tools.bag_analysis import _run_problems
     values = parameters.graph_values()
     assert _run_problems(values, 2501, {}, {}) == []

@@ -1,10 +1,11 @@
-"""The paper's claims judged on a run (scara_smc.claims), from simulated runs."""
+"""The paper's claims judged on a run (scara_smc.sim.claims), from simulated runs."""
 import copy
 
 import pytest
 
-from scara_smc import claims, parameters
-from scara_smc.simulate import experiment_metrics, simulate
+from scara_smc.params import parameters
+from scara_smc.sim import claims
+from scara_smc.sim.simulate import experiment_metrics, simulate
 
 
 def _run(law: str | None = None):

@@ -3,9 +3,9 @@ import dataclasses
 
 import pytest
 
-from scara_smc import build, parameters
 from scara_smc.core import arm as model
 from scara_smc.core.laws.terms import sliding_surface
+from scara_smc.params import build, parameters
 
 
 @pytest.fixture()

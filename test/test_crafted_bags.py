@@ -12,8 +12,8 @@ from graph_support import BIN, bounded_memory
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from scara_smc import parameters
 from scara_smc.names import PARAMETERS_KEY
+from scara_smc.params import parameters
 from scara_smc.tools.bag_analysis import read_bag
 
 STORE = get_typestore(Stores.ROS2_JAZZY)

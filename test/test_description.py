@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scara_smc import build, parameters
 from scara_smc.core.arm import forward_kinematics, mass_matrix
 from scara_smc.core.description import link_inertias, link_points, lumped_parameters
+from scara_smc.params import build, parameters
 
 ROOT = Path(__file__).resolve().parent.parent
 VALUES = parameters.node_values('plant')

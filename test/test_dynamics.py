@@ -4,10 +4,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from scara_smc import build, parameters
 from scara_smc.core import arm as model
 from scara_smc.core import dynamics
 from scara_smc.core.dynamics import ArmState
+from scara_smc.params import build, parameters
 
 
 @pytest.fixture(scope='module')

@@ -18,11 +18,11 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from scara_smc import parameters
 from scara_smc.experiment import cli, plan, processes, recording
 from scara_smc.experiment.run import Progress
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.simulate import experiment_metrics, simulate
+from scara_smc.params import parameters
+from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.tools.bag_analysis import (
     assumed_parameters,
     read_record,
@@ -415,7 +415,7 @@ def test_the_bag_draws_the_arm_without_tf(default_run):
     """robot_description once, the arm's markers and the desired point on every
     marker_period_samples-th sample, the path once (latched): what a viewer needs from the
     bag."""
-    from scara_smc import build
+    from scara_smc.params import build
     run_dir, _ = default_run
     values = parameters.graph_values()
     every = values['plant']['marker_period_samples']

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 from graph_support import SEPARATE, joint_arrays, parameter_file, run_experiment, xy
 
-from scara_smc import build, parameters
 from scara_smc.nodes.messages import to_ns
-from scara_smc.simulate import experiment_metrics, simulate
+from scara_smc.params import build, parameters
+from scara_smc.sim.simulate import experiment_metrics, simulate
 
 pytestmark = pytest.mark.usefixtures('ros_context')  # rclpy for the whole module
 

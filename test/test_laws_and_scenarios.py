@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from graph_support import BIN
 
-from scara_smc import build, parameters
 from scara_smc.core import arm as model
-from scara_smc.simulate import experiment_metrics, simulate
+from scara_smc.params import build, parameters
+from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.tools import compare
 
 

@@ -25,7 +25,6 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
-from scara_smc import build, parameters
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.experiment.observer import (
     ExperimentObserver,
@@ -37,6 +36,7 @@ from scara_smc.experiment.observer import (
 )
 from scara_smc.nodes.messages import to_ns, to_time
 from scara_smc.nodes.qos import stream_qos
+from scara_smc.params import build, parameters
 
 ROOT = Path(__file__).resolve().parent.parent
 

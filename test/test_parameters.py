@@ -3,7 +3,7 @@ import pytest
 import yaml
 from graph_support import BIN, bounded_memory
 
-from scara_smc import parameters
+from scara_smc.params import parameters
 
 
 def test_every_value_of_the_default_file_is_defined_for_its_node():
@@ -201,10 +201,10 @@ def test_two_files_apply_as_rcl_merges_their_sections(tmp_path):
 
 
 def test_typed_parameter_classes_are_current_and_read_what_the_nodes_resolve():
-    from scara_smc.node_parameters import PlantNodeParameters
+    from scara_smc.params.node_parameters import PlantNodeParameters
     from scara_smc.tools import parameter_classes
     assert parameter_classes.TARGET.read_text() == parameter_classes.source(), (
-        'scara_smc/node_parameters.py is stale: python -m scara_smc.tools.parameter_classes')
+        'scara_smc/params/node_parameters.py is stale: python -m scara_smc.tools.parameter_classes')
     values = parameters.node_values('plant', overrides={'plant:arm.p1': 3.5})
     params = PlantNodeParameters.from_values(values)
     assert params.arm.p1 == 3.5 and params.path.start == tuple(values['path.start'])
@@ -286,7 +286,7 @@ def test_a_file_that_is_not_a_regular_file_is_refused_without_reading_it(tmp_pat
 
 
 def test_a_cpu_range_beyond_any_machine_is_refused_before_it_is_expanded():
-    from scara_smc.realtime import parse_cpu_list
+    from scara_smc.rt.realtime import parse_cpu_list
     with pytest.raises(ValueError, match='CPU numbers go up to'):
         parse_cpu_list('0-99999999999')
     assert parse_cpu_list('0-1,3') == (0, 1, 3)
@@ -322,7 +322,7 @@ def test_an_unwritable_run_folder_is_one_line(tmp_path):
 
 
 def test_every_rule_reads_defined_parameters_and_names_one_of_them():
-    from scara_smc.rules import RULES
+    from scara_smc.params.rules import RULES
     known = parameters.definitions()
     for rule in RULES:
         assert rule.parameter in rule.reads, rule

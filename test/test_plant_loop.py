@@ -1,9 +1,9 @@
 """The plant's loop without ROS: the node graph's timing, driven as the plant node drives it."""
 import pytest
 
-from scara_smc import build, parameters
-from scara_smc.plant_loop import Command, PlantLoop
-from scara_smc.simulate import simulate
+from scara_smc.params import build, parameters
+from scara_smc.rt.plant_loop import Command, PlantLoop
+from scara_smc.sim.simulate import simulate
 
 
 def make_loop(lock_step: bool, **overrides) -> tuple[PlantLoop, dict]:

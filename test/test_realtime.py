@@ -23,10 +23,11 @@ from graph_support import (
     runaway_text,
 )
 
-from scara_smc import build, parameters, realtime
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.nodes.runtime import command_line_values
-from scara_smc.runaway import ProcessThreads
+from scara_smc.params import build, parameters
+from scara_smc.rt import realtime
+from scara_smc.rt.runaway import ProcessThreads
 
 CAN_SET_FIFO = True
 try:

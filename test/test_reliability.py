@@ -18,8 +18,8 @@ from graph_support import (
     runaway_text,
 )
 
-from scara_smc import build, parameters
 from scara_smc.nodes.ros_env import without_domain_id
+from scara_smc.params import build, parameters
 from scara_smc.tools import bag_analysis
 
 ENV = without_domain_id()

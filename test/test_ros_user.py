@@ -15,10 +15,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from scara_smc import build, parameters
 from scara_smc.experiment.observer import ObserverRunner, set_node_parameters, wait_until
 from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES, SETPOINT_POSE, SETPOINT_TWIST
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
+from scara_smc.params import build, parameters
 from scara_smc.tools.bag_analysis import read_messages, read_record
 
 SHORT_PATH = {'ramp_up_duration': 0.2, 'cruise_duration': 0.2, 'ramp_down_duration': 0.2,

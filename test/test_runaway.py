@@ -12,7 +12,7 @@ import pytest
 from graph_support import BIN
 
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.runaway import RealTimeMeter, RunawayBudget, ThreadSample
+from scara_smc.rt.runaway import RealTimeMeter, RunawayBudget, ThreadSample
 
 try:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from scara_smc import build, parameters
-from scara_smc.simulate import experiment_metrics, simulate
+from scara_smc.params import build, parameters
+from scara_smc.sim.simulate import experiment_metrics, simulate
 
 
 @pytest.fixture(scope='module')

@@ -13,7 +13,6 @@ from graph_support import SEPARATE, GraphProcesses, parameter_file
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from scara_smc import build, parameters
 from scara_smc.experiment.observer import (
     ExperimentObserver,
     ObserverRunner,
@@ -28,6 +27,7 @@ from scara_smc.nodes.qos import (
     RECORDER_PROGRESS_EVERY,
     stream_qos,
 )
+from scara_smc.params import build, parameters
 
 # more samples than a writer's history holds, so that a reader that never acknowledges
 # would fill it

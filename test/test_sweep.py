@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from scara_smc import build, parameters
-from scara_smc.simulate import experiment_metrics, simulate
-from scara_smc.sweep import pareto_front, sweep, sweep_runs
+from scara_smc.params import build, parameters
+from scara_smc.sim.simulate import experiment_metrics, simulate
+from scara_smc.sim.sweep import pareto_front, sweep, sweep_runs
 
 
 @pytest.mark.parametrize('law', list(build.LAWS))

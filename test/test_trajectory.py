@@ -5,8 +5,8 @@ import re
 import numpy as np
 import pytest
 
-from scara_smc import build, parameters
 from scara_smc.core.trajectory import StraightLinePath, line_reach_problem, point_reach_problem
+from scara_smc.params import build, parameters
 
 
 @pytest.fixture(scope='module')

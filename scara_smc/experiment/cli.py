@@ -31,7 +31,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from scara_smc import parameters
 from scara_smc.experiment.external import ParameterMismatch
 from scara_smc.experiment.plan import (
     NODE_EXECUTABLES,
@@ -50,6 +49,7 @@ from scara_smc.nodes.ros_env import (
     use_discovery_profile,
     use_localhost_ros,
 )
+from scara_smc.params import parameters
 from scara_smc.tools.cli import add_parameter_arguments, at_least
 from scara_smc.tools.files import write_text_atomically
 
@@ -160,8 +160,8 @@ def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
 
 
 def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any]) -> list[str]:
-    """What failed in the run's loop (scara_smc.loop_verdict); empty when it held."""
-    from scara_smc.loop_verdict import LoopCriteria, loop_failures
+    """What failed in the run's loop (scara_smc.rt.loop_verdict); empty when it held."""
+    from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures
     return loop_failures(LoopCriteria.of(values['plant']), facts['time_mode'] == 'real_time',
                          facts['plant_loop'], facts['controller_loop'], facts['runaway'])
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from scara_smc import parameters
 from scara_smc.experiment.plan import ExperimentError, RunPlan, discovery_settings
 from scara_smc.experiment.processes import Supervisor
 from scara_smc.experiment.recording import Recording
+from scara_smc.params import parameters
 
 
 class ParameterMismatch(ExperimentError):

@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from scara_smc import build, parameters
+from scara_smc.params import build, parameters
 
 NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
 RECORDER = 'recorder'  # its parameter section (scheduling of the recording threads)

@@ -108,7 +108,7 @@ class GraphChildren:
 
     def __init__(self, plan: RunPlan, recording: Recording) -> None:
         from scara_smc.nodes.runtime import SUPERVISOR_ENV
-        from scara_smc.runaway import REPORT_DIR_ENV
+        from scara_smc.rt.runaway import REPORT_DIR_ENV
         self.recording = recording
         self.codes: dict[str, int] = {}
         env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid()),
@@ -171,8 +171,8 @@ def runaway_reports(run_dir: Path, observer=None) -> list[str]:
     """What the runaway watchdogs of the run's processes reported: their files in the run
     folder (written even when the process itself is wedged), else the nodes' /diagnostics
     (nodes started elsewhere; with an ``observer``), one line each naming the process."""
-    from scara_smc.loop_verdict import reported_runaways
-    from scara_smc.runaway import describe
+    from scara_smc.rt.loop_verdict import reported_runaways
+    from scara_smc.rt.runaway import describe
     found = []
     for path in sorted(run_dir.glob('runaway-*.json')):
         try:

@@ -117,7 +117,7 @@ class Recording:
 def node_scheduling(recording: Recording) -> dict[str, Any]:
     """What each node's process reported it got from the kernel (its scheduling status on
     /diagnostics): a SchedulingOutcome, or the status's values if it reported none."""
-    from scara_smc.realtime import SchedulingOutcome
+    from scara_smc.rt.realtime import SchedulingOutcome
     outcomes = {}
     for node in NODE_EXECUTABLES:
         reported = status_values(recording.observer.latest_status(scheduling_status_name(node)))
@@ -128,7 +128,7 @@ def node_scheduling(recording: Recording) -> dict[str, Any]:
 def record_scheduling(recording: Recording, outcomes: dict[str, Any]) -> dict[str, dict]:
     """What each process got from the kernel (``outcomes``, node_scheduling, and this
     process's recorder threads), into the bag's custom data."""
-    from scara_smc.realtime import SchedulingOutcome
+    from scara_smc.rt.realtime import SchedulingOutcome
     # typed as the recorder's own entry (booleans, integers), not the statuses' text
     scheduling = {node: outcome.as_dict() if isinstance(outcome, SchedulingOutcome) else outcome
                   for node, outcome in outcomes.items()}
@@ -142,7 +142,7 @@ def warn_scheduling(outcomes: dict[str, Any]) -> None:
     (``outcomes``, node_scheduling): the nodes say it in their own logs only (the
     recorder's is said on the console when it starts)."""
     from scara_smc.nodes.runtime import refusal_message
-    from scara_smc.realtime import SchedulingOutcome
+    from scara_smc.rt.realtime import SchedulingOutcome
     for node, outcome in outcomes.items():
         if not isinstance(outcome, SchedulingOutcome):
             continue

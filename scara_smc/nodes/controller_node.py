@@ -29,7 +29,6 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from scara_smc import build
 from scara_smc.core.setpoints import SetpointBuffer
 from scara_smc.names import (
     COMMAND_TOPICS,
@@ -43,7 +42,6 @@ from scara_smc.names import (
     TRACKING_ERROR,
     private,
 )
-from scara_smc.node_parameters import ControllerNodeParameters
 from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import (
     ERROR,
@@ -71,7 +69,9 @@ from scara_smc.nodes.ros_parameters import (
     watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.realtime import CpuPerPeriod, period_ns
+from scara_smc.params import build
+from scara_smc.params.node_parameters import ControllerNodeParameters
+from scara_smc.rt.realtime import CpuPerPeriod, period_ns
 
 
 class ControllerNode(ProcessNode):

@@ -20,7 +20,7 @@ Services
   ~/start (std_srvs/Trigger)                          start the experiment (autostart: false)
 
 Which command drives the arm, when it is integrated, safe torque off and the counters are
-scara_smc.plant_loop's PlantLoop (no ROS); this node turns messages into its calls and
+scara_smc.rt.plant_loop's PlantLoop (no ROS); this node turns messages into its calls and
 publishes what they return. Real time: the periods run on absolute deadlines k T of
 CLOCK_MONOTONIC from sample 0 (realtime.DeadlineClock, paced by the runtime), stamped
 t0 + k T on the wall clock. At a deadline the node publishes the joint state first; the
@@ -41,7 +41,6 @@ from std_msgs.msg import Float64MultiArray, String, UInt64
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from scara_smc import build
 from scara_smc.core.description import link_points
 from scara_smc.names import (
     CLOCK,
@@ -58,7 +57,6 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
     private,
 )
-from scara_smc.node_parameters import PlantNodeParameters
 from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import (
     ERROR,
@@ -98,8 +96,10 @@ from scara_smc.nodes.ros_parameters import (
     watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.plant_loop import Command, PlantLoop
-from scara_smc.realtime import DeadlineClock
+from scara_smc.params import build
+from scara_smc.params.node_parameters import PlantNodeParameters
+from scara_smc.rt.plant_loop import Command, PlantLoop
+from scara_smc.rt.realtime import DeadlineClock
 
 # How often the plant looks at the graph while waiting to start, and at the lock-step
 # watchdog, in seconds of wall time.

@@ -5,7 +5,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from scara_smc.realtime import DeadlineClock, SchedulingOutcome
+from scara_smc.rt.realtime import DeadlineClock, SchedulingOutcome
 
 
 class ProcessNode(Node):

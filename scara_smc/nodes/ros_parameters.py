@@ -15,9 +15,9 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from scara_smc import parameters
 from scara_smc.nodes.process_node import ProcessNode
-from scara_smc.parameters import ParameterDefinition, ParameterError
+from scara_smc.params import parameters
+from scara_smc.params.parameters import ParameterDefinition, ParameterError
 
 _ROS_TYPES = {
     'double': ParameterType.PARAMETER_DOUBLE, 'int': ParameterType.PARAMETER_INTEGER,

@@ -6,7 +6,7 @@ Order of a node process (``run_nodes``):
    ``--params-file`` wildcards, ``-p``, then the node's own sections) and apply its
    ``scheduling.*`` request: memory lock, idle polling and CPUs for the process, the policy
    tried on this thread (a refusal is known before anything starts) and set back to normal,
-   and fork the runaway watchdog (scara_smc.runaway).
+   and fork the runaway watchdog (scara_smc.rt.runaway).
 2. ``rclpy.init``, create the nodes (they declare and check their parameters) at normal
    priority, then apply the policy and priority (of the values as declared) to every thread
    of the process, Fast DDS's included (``scheduling.threads: loop``: this one only); the
@@ -35,13 +35,14 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from scara_smc import build, parameters, realtime
 from scara_smc.names import CLOCK
 from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.nodes.ros_env import remove_stale_shm_segments, use_discovery_profile
-from scara_smc.parameters import ParameterError
-from scara_smc.runaway import RunawayWatchdog
-from scara_smc.runaway import describe as describe_runaway
+from scara_smc.params import build, parameters
+from scara_smc.params.parameters import ParameterError
+from scara_smc.rt import realtime
+from scara_smc.rt.runaway import RunawayWatchdog
+from scara_smc.rt.runaway import describe as describe_runaway
 
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
@@ -336,7 +337,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
 
 def start_watchdog(kind: str, values: dict[str, Any], request: realtime.SchedulingRequest
                    ) -> RunawayWatchdog | None:
-    """The process's runaway watchdog (scara_smc.runaway) when ``request`` is real-time."""
+    """The process's runaway watchdog (scara_smc.rt.runaway) when ``request`` is real-time."""
     if not request.real_time:
         return None
     try:

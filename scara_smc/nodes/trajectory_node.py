@@ -32,7 +32,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from scara_smc import build
 from scara_smc.names import (
     CLOCK,
     DIAGNOSTICS,
@@ -44,7 +43,6 @@ from scara_smc.names import (
     TRAJECTORY_PATH_MARKERS,
     private,
 )
-from scara_smc.node_parameters import TrajectoryNodeParameters
 from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_status
 from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
@@ -58,7 +56,9 @@ from scara_smc.nodes.ros_parameters import (
     watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
-from scara_smc.realtime import CpuPerPeriod, DeadlineClock, period_ns
+from scara_smc.params import build
+from scara_smc.params.node_parameters import TrajectoryNodeParameters
+from scara_smc.rt.realtime import CpuPerPeriod, DeadlineClock, period_ns
 
 
 class TrajectoryNode(ProcessNode):

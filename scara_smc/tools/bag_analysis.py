@@ -11,7 +11,6 @@ import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import Stores, get_typestore
 
-from scara_smc import build, parameters
 from scara_smc.core import metrics
 from scara_smc.core.arm import forward_kinematics, jacobian, solve2, transpose2
 from scara_smc.names import (
@@ -29,6 +28,7 @@ from scara_smc.names import (
     TRACKING_ERROR,
     TRUE_JOINT_STATES,
 )
+from scara_smc.params import build, parameters
 
 # the message type of each topic the report reads (under any namespace)
 TOPIC_TYPES = {

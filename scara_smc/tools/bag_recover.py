@@ -30,9 +30,9 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from scara_smc import parameters
 from scara_smc.experiment.bag import BAG_VERSION
 from scara_smc.names import PARAMETERS_KEY
+from scara_smc.params import parameters
 
 RUN_PARAMETERS_FILE = 'parameters.yaml'  # written by experiment beside bag/
 

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Any, Callable
 
-from scara_smc import parameters
+from scara_smc.params import parameters
 
 
 def parse_override(text: str) -> tuple[str, Any]:

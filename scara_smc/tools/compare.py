@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from scara_smc import build, parameters
 from scara_smc.install import executable
 from scara_smc.nodes.ros_env import without_domain_id
+from scara_smc.params import build, parameters
 from scara_smc.tools.cli import add_parameter_arguments, name_list
 from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
 
@@ -48,7 +48,7 @@ def scenarios() -> dict[str, dict[str, Any]]:
 
 
 def simulate_case(law: str, scenario: str, overrides: dict[str, Any], files) -> Case:
-    from scara_smc.simulate import experiment_metrics, simulate
+    from scara_smc.sim.simulate import experiment_metrics, simulate
     result = simulate(parameters.graph_values(files, {**overrides, 'control_law': law}))
     return Case(law, scenario, result.t, np.hypot(*result.error.T), result.torque,
                 experiment_metrics(result).as_dict())

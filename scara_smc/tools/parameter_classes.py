@@ -1,4 +1,4 @@
-"""Write scara_smc/node_parameters.py: a frozen dataclass per node of the package (and per
+"""Write scara_smc/params/node_parameters.py: a frozen dataclass per node of the package (and per
 group of its parameters) from config/parameter_definitions.yaml, so that code reads
 ``params.arm.p1`` (checked by mypy) instead of ``values['arm.p1']`` (found at run time).
 
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import yaml
 
-from scara_smc import parameters
+from scara_smc.params import parameters
 
-TARGET = Path(__file__).resolve().parent.parent / 'node_parameters.py'
+TARGET = Path(__file__).resolve().parent.parent / 'params' / 'node_parameters.py'
 PYTHON_TYPES = {'double': 'float', 'int': 'int', 'bool': 'bool', 'string': 'str',
                 'double_array': 'tuple[float, ...]', 'string_array': 'tuple[str, ...]',
                 'int_array': 'tuple[int, ...]'}

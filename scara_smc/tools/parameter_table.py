@@ -1,7 +1,7 @@
 """Print the parameter reference (markdown) from parameter_definitions.yaml and the defaults."""
 from __future__ import annotations
 
-from scara_smc import parameters
+from scara_smc.params import parameters
 
 
 def table() -> str:

@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         refusal_message,
         schedule_worker_threads,
     )
-    from scara_smc.parameters import ParameterError
+    from scara_smc.params.parameters import ParameterError
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     argv = argv[:len(argv) - len(ros_args)]
@@ -138,7 +138,7 @@ def read_graph_parameters(observer: Node, into: dict[str, dict],
     with why."""
     from scara_smc.experiment.observer import GraphTimeout, node_parameters
     from scara_smc.nodes.graph import graph_node_name
-    from scara_smc.parameters import NODE_NAMES, definitions_for
+    from scara_smc.params.parameters import NODE_NAMES, definitions_for
     unread = {}
     for kind in NODE_NAMES:
         if kind in into:

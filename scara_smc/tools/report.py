@@ -22,8 +22,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from scara_smc import build, claims, parameters
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP
+from scara_smc.params import build, parameters
+from scara_smc.sim import claims
 from scara_smc.tools.bag_analysis import (
     BagError,
     ExperimentRecord,
@@ -189,7 +190,7 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
 
 def bag_loop_failures(record, values) -> list[str]:
     """loop_criteria.* against the plant's and the controller's last statuses in the bag."""
-    from scara_smc.loop_verdict import LoopCriteria, loop_failures, reported_runaways
+    from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures, reported_runaways
     runaway = reported_runaways({PLANT_LOOP: record.plant_loop,
                                  CONTROLLER_LOOP: record.controller_loop})
     # a bag of an older run may predate loop_criteria: the package's values then
@@ -258,7 +259,7 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     lines += ['', "## The paper's claims", '', *claims.table_lines(verdicts), '',
               'The references (sign_smc, the perturbed plants) are simulations with this '
               "run's parameters; the bounds are the package's reading of the paper's words "
-              '(scara_smc/claims.py).']
+              '(scara_smc/sim/claims.py).']
     lines += ['', '## Figures', '']
     if frames:
         lines += [f'![The run, animated ({animation_speed:g}x real time, {frames} frames)]'

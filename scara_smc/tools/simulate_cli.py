@@ -6,8 +6,8 @@ import json
 import sys
 import time
 
-from scara_smc import parameters
-from scara_smc.simulate import experiment_metrics, simulate
+from scara_smc.params import parameters
+from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.tools.cli import add_parameter_arguments
 
 

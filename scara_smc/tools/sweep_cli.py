@@ -1,6 +1,6 @@
 """``sweep``: tracking error against chattering over a grid of gains, with the Pareto front.
 
-ROS-free: every run of the grid is stepped together in numpy arrays (scara_smc.sweep). The
+ROS-free: every run of the grid is stepped together in numpy arrays (scara_smc.sim.sweep). The
 grid multiplies the configured gains of any law (both axes alike) by the given factors; by
 default every gain but force_limit is swept (chattering_free_smc: c, d and k), --gains names
 others. Factor 1 everywhere is the configured (for chattering_free_smc: the paper's) gain set.
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from scara_smc import build, parameters
-from scara_smc.distributed import DEFAULT_CHUNK_RUNS
-from scara_smc.robustness import QUANTILES, draw, parse_variation, quantiles, study
-from scara_smc.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
+from scara_smc.params import build, parameters
+from scara_smc.sim.distributed import DEFAULT_CHUNK_RUNS
+from scara_smc.sim.robustness import QUANTILES, draw, parse_variation, quantiles, study
+from scara_smc.sim.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
 from scara_smc.tools.cli import add_parameter_arguments, at_least, name_list
 from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
 
@@ -117,7 +117,7 @@ def _client(args):
     if args.workers is None and args.scheduler is None:
         return None
     try:
-        from scara_smc import distributed
+        from scara_smc.sim import distributed
     except ImportError:
         raise ValueError('--workers/--scheduler need dask[distributed] (pip install '
                          '"scara_smc[distributed]")') from None
@@ -189,7 +189,7 @@ def _runner(client, args):
     """(chunk_runs, run_chunks) for sweep_runs: on the cluster, or here in one chunk."""
     if client is None:
         return None, None
-    from scara_smc.distributed import chunk_runner
+    from scara_smc.sim.distributed import chunk_runner
     return args.chunk_runs or DEFAULT_CHUNK_RUNS, chunk_runner(client)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from scara_smc import build, parameters
+from scara_smc.params import build, parameters
 from scara_smc.tools.cli import add_parameter_arguments
 
 

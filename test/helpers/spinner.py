@@ -6,7 +6,7 @@ import os
 import sys
 import time
 
-from scara_smc.runaway import RunawayBudget, RunawayWatchdog
+from scara_smc.rt.runaway import RunawayBudget, RunawayWatchdog
 
 cpu, seconds, window = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
 os.sched_setaffinity(0, {cpu})

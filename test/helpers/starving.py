@@ -8,7 +8,7 @@ import os
 import sys
 import time
 
-from scara_smc.runaway import RunawayBudget, RunawayWatchdog
+from scara_smc.rt.runaway import RunawayBudget, RunawayWatchdog
 
 seconds = float(sys.argv[1])
 cpus = sorted(os.sched_getaffinity(0))

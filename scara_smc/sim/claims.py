@@ -12,7 +12,7 @@
    ``robustness.payload_mass`` at the tip and on one with ``robustness.friction_scale`` x the
    Coulomb friction (the law is not told), keep max |e| <= ``robustness.max_error``.
 
-The references are simulations (scara_smc.simulate, ROS-free, about 0.1 s each), so a
+The references are simulations (scara_smc.sim.simulate, ROS-free, about 0.1 s each), so a
 real-time run is compared with the lock-step model of the same parameters.
 """
 from __future__ import annotations
@@ -56,7 +56,7 @@ def _with(values: Mapping[str, Mapping[str, Any]], node: str, **changes) -> dict
 
 
 def _simulated(values) -> dict[str, Any]:
-    from scara_smc.simulate import experiment_metrics, simulate
+    from scara_smc.sim.simulate import experiment_metrics, simulate
     return experiment_metrics(simulate(values)).as_dict()
 
 

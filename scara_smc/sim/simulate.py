@@ -1,7 +1,7 @@
 """ROS-free closed-loop run of the experiment, built from the same core objects as the nodes.
 
 Timing at sample k (t_k = k T), exactly as the node graph runs in lock-step: the plant's half
-of the loop is scara_smc.closed_loop.PlantSide (encoders read at q(t_k), the torque held and
+of the loop is scara_smc.sim.closed_loop.PlantSide (encoders read at q(t_k), the torque held and
 integrated over [t_k, t_k+1)), the plant node's too; in between, the law computes F(k) and
 tau(k) from the reading and the setpoint x_d(t_k), x_d'(t_k).
 
@@ -15,10 +15,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from scara_smc import build
-from scara_smc.closed_loop import PlantSide
 from scara_smc.core import metrics
 from scara_smc.core.arm import forward_kinematics
+from scara_smc.params import build
+from scara_smc.sim.closed_loop import PlantSide
 
 
 @dataclass
@@ -54,7 +54,7 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     """Run the experiment from resolved parameter values of each node.
 
     ``values`` maps 'plant', 'trajectory' and 'controller' to their parameter values, as
-    scara_smc.parameters.graph_values() returns them.
+    scara_smc.params.parameters.graph_values() returns them.
     """
     setup = build.experiment_setup(values['plant'])
     plant_side, count = PlantSide(setup), setup.samples

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from scara_smc.node_parameters import LoopCriteriaValues
+from scara_smc.params.node_parameters import LoopCriteriaValues
 
 
 @dataclass(frozen=True)

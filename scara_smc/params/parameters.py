@@ -527,13 +527,15 @@ def check_known(files: Iterable[str | Path] = (),
 
 def check_values(node: str, values: Mapping[str, Any]) -> None:
     """ParameterError for the first value of ``node`` its definition refuses, then for the
-    first rule of scara_smc.rules that the values break (the rules whose parameters the node
+    first rule of scara_smc.params.rules that the values break (the rules whose parameters the node
     declares). The one check of parameter values, for the nodes and the ROS-free tools."""
     declared = definitions_for(node)
     for name, value in values.items():
         if name in declared:
             declared[name].check(value)
-    from scara_smc.rules import RULES  # noqa: PLC0415 (the rules use the core, this does not)
+    from scara_smc.params.rules import (
+        RULES,  # noqa: PLC0415 (the rules use the core, this does not)
+    )
     for rule in RULES:
         if (rule.nodes is None or node in rule.nodes) and all(n in values for n in rule.reads):
             problem = rule.check(values)

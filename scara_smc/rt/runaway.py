@@ -466,11 +466,11 @@ class RunawayWatchdog:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Watch one running process from outside: ``python -m scara_smc.runaway PID
+    """Watch one running process from outside: ``python -m scara_smc.rt.runaway PID
     [SHARE] [WINDOW_S]`` (for processes started without the built-in watchdog)."""
     args = sys.argv[1:] if argv is None else argv
     if not args or not args[0].isdigit():
-        print('usage: python -m scara_smc.runaway PID [SHARE_CPUS] [WINDOW_S]', file=sys.stderr)
+        print('usage: python -m scara_smc.rt.runaway PID [SHARE_CPUS] [WINDOW_S]', file=sys.stderr)
         return 2
     pid = int(args[0])
     window = float(args[2]) if len(args) > 2 else 0.2

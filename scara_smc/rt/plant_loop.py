@@ -29,11 +29,11 @@ import dataclasses
 import enum
 from typing import Any, Mapping
 
-from scara_smc import build
-from scara_smc.closed_loop import PlantSide
 from scara_smc.core.arm import Vec2
-from scara_smc.node_parameters import PlantNodeParameters
-from scara_smc.realtime import CpuPerPeriod, Histogram, period_ns
+from scara_smc.params import build
+from scara_smc.params.node_parameters import PlantNodeParameters
+from scara_smc.rt.realtime import CpuPerPeriod, Histogram, period_ns
+from scara_smc.sim.closed_loop import PlantSide
 
 # loop counters that count deadlines: real_time only
 DEADLINE_COUNTS = ('late_periods', 'missed_periods', 'answered_in_time', 'late_commands')

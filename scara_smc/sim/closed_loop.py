@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from scara_smc.build import ExperimentSetup
 from scara_smc.core import dynamics
 from scara_smc.core.arithmetic import ARRAY, SCALAR
 from scara_smc.core.arm import Vec2
 from scara_smc.core.dynamics import ArmState
 from scara_smc.core.encoder import JointEncoders
+from scara_smc.params.build import ExperimentSetup
 
 
 class PlantSide:

@@ -1,5 +1,5 @@
 """Sweeps on a Dask cluster: the runs in chunks, each chunk stepped together in arrays on a
-worker (scara_smc.sweep.sweep), the results put back in run order.
+worker (scara_smc.sim.sweep.sweep), the results put back in run order.
 
 ``sweep --workers N`` starts a local cluster (N worker processes on 127.0.0.1);
 ``sweep --scheduler tcp://HOST:PORT`` uses a running one (``dask scheduler`` and
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Iterator
 
-from scara_smc.sweep import SweepResult, sweep
+from scara_smc.sim.sweep import SweepResult, sweep
 
 # runs per chunk: a chunk's time is mostly the per-sample Python of a step until it holds a
 # few thousand runs (here: 100 runs 3 s, 400 runs 2.9 s, 2000 runs 6.5 s), so chunks must

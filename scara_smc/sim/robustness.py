@@ -13,8 +13,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from scara_smc import parameters
-from scara_smc.sweep import VARIABLE_PLANT_PARAMETERS, SweepResult, sweep_runs
+from scara_smc.params import parameters
+from scara_smc.sim.sweep import VARIABLE_PLANT_PARAMETERS, SweepResult, sweep_runs
 
 INTEGER_PARAMETERS = ('encoder_counts_per_revolution', 'measurement_delay_samples')
 QUANTILES = (0.5, 0.9, 1.0)

@@ -3,7 +3,7 @@
 The one place where parameter names meet the ROS-free core: the nodes, the simulator and the
 sweep all call these builders, so a value means the same thing everywhere. The values are
 checked before they get here (parameters.check_values: the definitions, then
-scara_smc.rules); the builders only build. What only the machine can refuse (a scheduling
+scara_smc.params.rules); the builders only build. What only the machine can refuse (a scheduling
 request) is a ParameterError naming the parameter.
 """
 from __future__ import annotations
@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
-from scara_smc import parameters
 from scara_smc.core.arm import (
     ArmParameters,
     inverse_kinematics,
@@ -23,9 +22,10 @@ from scara_smc.core.dynamics import ArmState, PlantParameters
 from scara_smc.core.encoder import Encoder
 from scara_smc.core.laws import ControlLaw, Controller, LawModel, laws
 from scara_smc.core.trajectory import StraightLinePath, whole_periods
-from scara_smc.node_parameters import ArmValues, PathValues
-from scara_smc.parameters import ParameterError
-from scara_smc.realtime import (
+from scara_smc.params import parameters
+from scara_smc.params.node_parameters import ArmValues, PathValues
+from scara_smc.params.parameters import ParameterError
+from scara_smc.rt.realtime import (
     REAL_TIME_POLICIES,
     RequestError,
     SchedulingRequest,
@@ -33,7 +33,7 @@ from scara_smc.realtime import (
     check_request,
     parse_cpu_list,
 )
-from scara_smc.runaway import RunawayBudget
+from scara_smc.rt.runaway import RunawayBudget
 
 Values = Mapping[str, Any]
 

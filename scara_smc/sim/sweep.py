@@ -13,11 +13,11 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from scara_smc import build
-from scara_smc.closed_loop import PlantSide
 from scara_smc.core.arithmetic import ARRAY
 from scara_smc.core.arm import forward_kinematics_from_trig
 from scara_smc.core.laws import LawInputs
+from scara_smc.params import build
+from scara_smc.sim.closed_loop import PlantSide
 
 # plant-side parameters a sweep may vary per run (robustness studies); pairs take one value
 # for both joints or axes, or a (runs, 2) array
@@ -122,7 +122,7 @@ def sweep_runs(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping
     """sweep() over runs that may differ in a ONE_VALUE_PER_CHUNK parameter, in chunks.
 
     ``run_chunks(calls)`` runs a list of sweep() keyword arguments and yields (index, result)
-    as each finishes (scara_smc.distributed runs them on a Dask cluster); by default they run
+    as each finishes (scara_smc.sim.distributed runs them on a Dask cluster); by default they run
     here, one after the other. ``progress(done, total)`` counts runs.
     """
     runs = run_count(gains, plant)
