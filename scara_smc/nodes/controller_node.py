@@ -91,33 +91,8 @@ class ControllerNode(ProcessNode):
         self._lock_step = params.time_mode == 'lock_step'
         apply_time_mode(self, params.time_mode)
 
-        qos = stream_qos(params.time_mode)
-        interface = params.command_interface
-        frame = self._frame = params.frame_id
-        # the per-period messages as bytes at their offsets (scara_smc.nodes.wire): the
-        # graph's own shapes are read there, any other message is deserialized
-        self._state_layout = wire.joint_state(self._joint_names)
-        self._pose_layout, self._twist_layout = wire.pose(frame), wire.twist(frame)
-        self._force_layout = wire.planar_force(frame)
-        self._vector_layout = wire.planar_vector(frame)
-        if interface == 'joint_state':
-            self._command_pub = self.create_publisher(JointState, COMMAND_TOPICS[interface], qos)
-            self._command_layout = wire.joint_command(self._joint_names)
-        else:
-            self._command_pub = self.create_publisher(Float64MultiArray,
-                                                      COMMAND_TOPICS[interface], qos)
-            self._command_layout = wire.array_command(len(self._joint_names))
+        pose_sub, twist_sub = self._create_endpoints(params)
         self._evaluation_every = build.evaluation_every(values)
-        self._force_pub = self.create_publisher(WrenchStamped, private(FORCE), qos)
-        self._sliding_pub = self.create_publisher(Vector3Stamped, private(SLIDING_SURFACE), qos)
-        self._error_pub = self.create_publisher(Vector3Stamped, private(TRACKING_ERROR), qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        self._state_sub = self.create_subscription(JointState, JOINT_STATES,
-                                                   self._on_joint_state, qos, raw=True)
-        pose_sub = self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos,
-                                            raw=True)
-        twist_sub = self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos,
-                                             raw=True)
         plant = self._plant_name = graph_node_name(self, params.graph_nodes.plant)
         trajectory = graph_node_name(self, params.graph_nodes.trajectory)
         self._guard = InputGuard(self, {self._state_sub.topic_name: {plant},
@@ -168,7 +143,38 @@ class ControllerNode(ProcessNode):
             f"{params.control_law} in {params.time_mode}; joint states from "
             f'{self._state_sub.topic_name}, setpoints from {pose_sub.topic_name} and '
             f'{twist_sub.topic_name}, commands on {self._command_pub.topic_name} '
-            f'({interface})')
+            f'({params.command_interface})')
+
+    def _create_endpoints(self, params: ControllerNodeParameters):
+        """The per-period publishers and subscriptions, with the layouts their messages are
+        written and read with; returns the setpoint subscriptions."""
+        qos = stream_qos(params.time_mode)
+        interface = params.command_interface
+        frame = self._frame = params.frame_id
+        # the per-period messages as bytes at their offsets (scara_smc.nodes.wire): the
+        # graph's own shapes are read there, any other message is deserialized
+        self._state_layout = wire.joint_state(self._joint_names)
+        self._pose_layout, self._twist_layout = wire.pose(frame), wire.twist(frame)
+        self._force_layout = wire.planar_force(frame)
+        self._vector_layout = wire.planar_vector(frame)
+        if interface == 'joint_state':
+            self._command_pub = self.create_publisher(JointState, COMMAND_TOPICS[interface], qos)
+            self._command_layout = wire.joint_command(self._joint_names)
+        else:
+            self._command_pub = self.create_publisher(Float64MultiArray,
+                                                      COMMAND_TOPICS[interface], qos)
+            self._command_layout = wire.array_command(len(self._joint_names))
+        self._force_pub = self.create_publisher(WrenchStamped, private(FORCE), qos)
+        self._sliding_pub = self.create_publisher(Vector3Stamped, private(SLIDING_SURFACE), qos)
+        self._error_pub = self.create_publisher(Vector3Stamped, private(TRACKING_ERROR), qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self._state_sub = self.create_subscription(JointState, JOINT_STATES,
+                                                   self._on_joint_state, qos, raw=True)
+        pose_sub = self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos,
+                                            raw=True)
+        twist_sub = self.create_subscription(TwistStamped, SETPOINT_TWIST, self._on_twist, qos,
+                                             raw=True)
+        return pose_sub, twist_sub
 
     # --- gains --------------------------------------------------------------------------
 

@@ -46,16 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         schedule_worker_threads,
     )
     from scara_smc.params.parameters import ParameterError
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
-    argv = argv[:len(argv) - len(ros_args)]
-    parser = argparse.ArgumentParser(prog='recorder', description=' '.join(main.__doc__.split()))
-    parser.add_argument('-o', '--output', required=True, type=new_folder,
-                        help='bag folder to create (it must not exist)')
-    parser.add_argument('--time-mode', choices=['lock_step', 'real_time'], default='lock_step')
-    parser.add_argument('--command-interface', choices=['joint_state', 'float64_multi_array'],
-                        default='joint_state')
-    args = parser.parse_args(argv)
+    args, ros_args = _arguments(list(sys.argv[1:] if argv is None else argv))
     # the recording threads below the loop in real time (the recorder section; the files and
     # -p values of --ros-args apply), as inside experiment; checked before anything starts
     try:
@@ -100,24 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         read_graph_parameters(observer, graph_parameters, PARAMETER_TIMEOUT)
         stop.wait()
     finally:
-        # what the nodes say they published and is still on its way (a loaded host) comes in
-        # before the bag closes
-        deadline = time.monotonic() + IN_FLIGHT_TIMEOUT
-        while (missing_messages(observer.published_counts(), recorder.counts)
-               and time.monotonic() < deadline):
-            time.sleep(0.02)
-        unread = read_graph_parameters(observer, graph_parameters,
-                                       PARAMETER_TIMEOUT / 4)  # those not read at the start
-        for kind, problem in unread.items():
-            print(f'recorder: warning: the parameters of {kind} are not in the bag ({problem}); '
-                  'report assumes the package defaults for it', file=sys.stderr, flush=True)
-        recorder.set_custom_data(PARAMETERS_KEY, yaml.safe_dump(graph_parameters,
-                                                                sort_keys=True))
-        runner.stop()
-        recorder.close()
-        print(f'recorder: {sum(recorder.counts.values())} messages in {args.output}', flush=True)
-        for line in losses(observer.published_counts(), recorder.counts):
-            print(f'recorder: warning: {line}', file=sys.stderr, flush=True)
+        _close(observer, runner, recorder, graph_parameters, args.output)
         if lock_step and first_stamp_ns and first_stamp_ns[0] > 0:
             print(f'recorder: warning: the bag starts at t = {first_stamp_ns[0] * 1e-9:.3f} s: '
                   'the plant started before this recorder was connected; for a bag from '
@@ -126,6 +100,38 @@ def main(argv: list[str] | None = None) -> int:
         observer.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _arguments(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
+    """The recorder's own arguments and the ROS arguments (from ``--ros-args`` on)."""
+    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
+    parser = argparse.ArgumentParser(prog='recorder', description=' '.join(main.__doc__.split()))
+    parser.add_argument('-o', '--output', required=True, type=new_folder,
+                        help='bag folder to create (it must not exist)')
+    parser.add_argument('--time-mode', choices=['lock_step', 'real_time'], default='lock_step')
+    parser.add_argument('--command-interface', choices=['joint_state', 'float64_multi_array'],
+                        default='joint_state')
+    return parser.parse_args(argv[:len(argv) - len(ros_args)]), ros_args
+
+
+def _close(observer, runner, recorder: BagRecorder, graph_parameters: dict[str, dict],
+           output) -> None:
+    """Take what the nodes say they published and is still on its way (a loaded host), the
+    parameters not read at the start, then close the bag and say what it misses."""
+    deadline = time.monotonic() + IN_FLIGHT_TIMEOUT
+    while (missing_messages(observer.published_counts(), recorder.counts)
+           and time.monotonic() < deadline):
+        time.sleep(0.02)
+    unread = read_graph_parameters(observer, graph_parameters, PARAMETER_TIMEOUT / 4)
+    for kind, problem in unread.items():
+        print(f'recorder: warning: the parameters of {kind} are not in the bag ({problem}); '
+              'report assumes the package defaults for it', file=sys.stderr, flush=True)
+    recorder.set_custom_data(PARAMETERS_KEY, yaml.safe_dump(graph_parameters, sort_keys=True))
+    runner.stop()
+    recorder.close()
+    print(f'recorder: {sum(recorder.counts.values())} messages in {output}', flush=True)
+    for line in losses(observer.published_counts(), recorder.counts):
+        print(f'recorder: warning: {line}', file=sys.stderr, flush=True)
 PARAMETER_TIMEOUT = 4.0  # s to wait for a node's parameter service
 IN_FLIGHT_TIMEOUT = 2.0  # s, at most, to take what was published before the stop
 
