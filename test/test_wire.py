@@ -21,7 +21,8 @@ from scara_smc.nodes.qos import stream_qos
 JOINTS = ['base_joint', 'elbow_joint']
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 any_float = st.floats(width=64)
-ROS_TEXT = st.characters(blacklist_characters='\x00')  # a ROS string ends at a NUL
+ROS_TEXT = st.characters(blacklist_characters='\x00',  # a ROS string ends at a NUL
+                         blacklist_categories=('Cs',))  # and is UTF-8: no lone surrogate
 stamps = st.integers(min_value=0, max_value=2 ** 31 * 1_000_000_000 - 1)
 PLANAR = {'pose': lambda m: m.pose.position, 'twist': lambda m: m.twist.linear,
           'planar_force': lambda m: m.wrench.force, 'planar_vector': lambda m: m.vector}
