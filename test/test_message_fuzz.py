@@ -147,7 +147,8 @@ def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
     assert controller._stats['samples'] == sent
 
 
-def test_controller_rejects_a_joint_state_ahead_of_the_schedule(nodes):
+def test_lock_step_controller_takes_a_joint_state_ahead_of_the_schedule_for_a_second_commander(
+        nodes):
     _, controller = nodes
     controller._gate._open = True
     ahead = next_sample_stamp(controller) + 3_000_000  # three samples further on
@@ -155,10 +156,14 @@ def test_controller_rejects_a_joint_state_ahead_of_the_schedule(nodes):
     controller._setpoints.add_velocity(ahead, (0.0, 0.0))
     msg = JointState(name=JOINTS, position=[1.7, 1.6], velocity=[0.0, 0.0])
     msg.header.stamp = to_time(ahead)
-    sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
+    sent = controller._stats['samples']
     controller._on_joint_state(wire.serialized(msg))
-    assert controller._stats['rejected_states'] == rejected + 1
+    # lock-step: one plant publishes a sample only once the one before it is answered, so
+    # another node answers it: the controller stops commanding and reports a second writer
+    assert controller._intruded and controller._guard.suspected
     assert controller._stats['samples'] == sent and controller._previous_stamp < ahead
+    controller._intruded = False  # (the module's other tests use the same node)
+    controller._guard._suspected.clear()
 
 
 def test_lock_step_plant_names_commands_for_other_samples_when_it_gives_up(nodes, monkeypatch):

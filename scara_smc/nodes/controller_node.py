@@ -97,7 +97,10 @@ class ControllerNode(ProcessNode):
         trajectory = graph_node_name(self, params.graph_nodes.trajectory)
         self._guard = InputGuard(self, {self._state_sub.topic_name: {plant},
                                         pose_sub.topic_name: {trajectory},
-                                        twist_sub.topic_name: {trajectory}})
+                                        twist_sub.topic_name: {trajectory},
+                                        # another commander of the plant: this node's only
+                                        self._command_pub.topic_name: {
+                                            self.get_fully_qualified_name()}})
         self._intruded = False
         self.create_timer(params.graph_check_period, self._check_inputs,
                           clock=steady_clock())
@@ -270,6 +273,19 @@ class ControllerNode(ProcessNode):
         self._guard.second_writer(topic, evidence)
         return True
 
+    def _second_commander(self, stamp_ns: int) -> None:
+        """lock_step: a joint state beyond the sample after the last one answered. One plant
+        publishes sample k + 1 only once this controller has answered sample k, so another
+        node answers the plant (maybe under this controller's name). Nothing more is
+        commanded; the graph check names the writers of the commands."""
+        self._intruded = True
+        last = self._previous_stamp
+        answered = 'none yet' if last is None else f't = {last * 1e-9:.3f} s'
+        self._guard.second_writer(self._command_pub.topic_name,
+                                  f'a joint state for t = {stamp_ns * 1e-9:.3f} s came before '
+                                  f'this controller answered the one before it (answered: '
+                                  f'{answered})')
+
     def on_runaway(self, text: str) -> None:
         """The process's watchdog demoted its real-time threads (called by the runtime):
         command nothing more (the plant goes to safe torque off), report it."""
@@ -307,6 +323,9 @@ class ControllerNode(ProcessNode):
             self._reject('rejected_states', 'joint state', error)
             return
         if self._lock_step:
+            if stamp > self._latest_plausible_stamp():  # another node answered the plant
+                self._second_commander(stamp)
+                return
             setpoint = self._setpoints.exact(stamp)
             if setpoint is None:
                 self._stats['waited_for_setpoint'] += 1
