@@ -1,21 +1,23 @@
 # Definitions of every scara_smc parameter, declared once, in generate_parameter_library's
-# terms: type (double, int, bool, string, double_array, int_array, string_array), description,
-# read_only (false: may be set while the node runs) and validation with that library's
-# validators (gt<>, gt_eq<>, lt_eq<>, bounds<>, fixed_size<>, element_bounds<>,
-# lower_element_bounds<>, upper_element_bounds<>, one_of<>) plus one of this package,
-# scara_smc::element_gt (every element > its argument). Nested keys are the dotted names.
-# Three keys are this package's own: nodes (which nodes declare the parameter), unit, and
+# terms: type (double, int, bool, string, double_array, int_array, string_array),
+# default_value, description, read_only (false: may be set while the node runs) and validation
+# with that library's validators (gt<>, gt_eq<>, lt_eq<>, bounds<>, fixed_size<>,
+# element_bounds<>, lower_element_bounds<>, upper_element_bounds<>, one_of<>) plus one of this
+# package, scara_smc::element_gt (every element > its argument). Nested keys are the dotted
+# names. Four keys are this package's own: nodes (which nodes declare the parameter),
+# node_defaults (the default of the nodes it names, instead of default_value), unit, and
 # run_control (true: how the run is driven, watched and scheduled on its host, not what the
 # experiment is; experiment --external compares a node started elsewhere on every other one).
 # The gains of each control law (<law>.*) are declared by the law itself, on its Gains
-# fields (scara_smc/core/laws/gains.py), in the same terms, and added to these; a law of
-# another package may give them a default, which this file's parameters do not.
-# The values live in scara_smc.yaml. Rules that tie several parameters together are small
-# functions in scara_smc/params/rules.py. Each node builds its ROS ParameterDescriptors and its
-# checks from this file, and so do the ROS-free tools.
-
+# fields (scara_smc/core/laws/gains.py), in the same terms, and added to these; the sections
+# at the end give the package's laws their values (a law of another package gives its own).
+# config/scara_smc.yaml is these defaults as a ROS parameter file, written from this file by
+# `python -m scara_smc.tools.parameter_file`. Rules that tie several parameters together are
+# small functions in scara_smc/params/rules.py. Each node builds its ROS ParameterDescriptors,
+# its defaults and its checks from this file, and so do the ROS-free tools.
 joint_names:
   type: string_array
+  default_value: [base_joint, elbow_joint]
   nodes: [plant, controller]
   read_only: true
   validation:
@@ -23,6 +25,7 @@ joint_names:
   description: Names of the base and elbow joints, in that order.
 period:
   type: double
+  default_value: 0.001                  # T, s: the DSP's servo period
   nodes: [plant, trajectory, controller]
   unit: s
   read_only: true
@@ -32,6 +35,7 @@ period:
   description: Servo sample period T.
 time_mode:
   type: string
+  default_value: lock_step              # lock_step (simulated /clock) | real_time (wall clock)
   nodes: [plant, trajectory, controller, recorder]
   read_only: true
   validation:
@@ -41,6 +45,7 @@ time_mode:
     command answering the last state has arrived. real_time: wall-clock periods.
 command_interface:
   type: string
+  default_value: joint_state            # joint_state | float64_multi_array (ros2_control)
   nodes: [plant, controller]
   read_only: true
   validation:
@@ -52,6 +57,7 @@ command_interface:
     JointGroupEffortController takes it.
 frame_id:
   type: string
+  default_value: base_link
   nodes: [plant, trajectory, controller]
   read_only: true
   description: >-
@@ -59,6 +65,7 @@ frame_id:
     link of the plant's robot_description.
 marker_period_samples:
   type: int
+  default_value: 40                     # ~/markers on every n-th sample (25 Hz); 0: none
   nodes: [plant, trajectory]
   read_only: true
   validation:
@@ -70,6 +77,7 @@ marker_period_samples:
     builds them after the joint state is out.
 required_subscriber:
   type: string
+  default_value: ''                     # node that must be subscribed before sample 0
   nodes: [plant, trajectory, controller]
   run_control: true
   read_only: false
@@ -84,6 +92,7 @@ required_subscriber:
 graph_nodes:
   plant:
     type: string
+    default_value: plant                # (relative to the node's namespace, or absolute)
     nodes: [plant, trajectory, controller]
     read_only: true
     description: >-
@@ -92,16 +101,19 @@ graph_nodes:
       nodes go safe, say so on /diagnostics, and experiment fails the run.
   trajectory:
     type: string
+    default_value: trajectory
     nodes: [plant, trajectory, controller]
     read_only: true
     description: The trajectory generator's node name, the only publisher of setpoints.
   controller:
     type: string
+    default_value: controller
     nodes: [plant, trajectory, controller]
     read_only: true
     description: The controller's node name, the only publisher of commands.
 graph_check_period:
   type: double
+  default_value: 0.1                    # s between looks for other publishers on the inputs
   nodes: [plant, trajectory, controller]
   run_control: true
   unit: s
@@ -114,6 +126,7 @@ graph_check_period:
     At least 10 ms: a shorter one is a timer that keeps a (real-time) thread busy.
 diagnostics_period:
   type: double
+  default_value: 1.0                    # s of wall time between /diagnostics
   nodes: [plant, trajectory, controller]
   run_control: true
   unit: s
@@ -127,6 +140,7 @@ diagnostics_period:
 evaluation_period_samples:
   lock_step:
     type: int
+    default_value: 1                    # the complete bag
     nodes: [plant, controller]
     unit: samples
     read_only: true
@@ -140,6 +154,7 @@ evaluation_period_samples:
       publications fewer.
   real_time:
     type: int
+    default_value: 10                   # a publication costs as much as the law's period
     nodes: [plant, controller]
     unit: samples
     read_only: true
@@ -154,6 +169,7 @@ evaluation_period_samples:
 arm:
   p1:
     type: double
+    default_value: 3.1877               # kg m^2, eq. (38)
     nodes: [plant, controller]
     unit: kg m^2
     read_only: true
@@ -163,6 +179,7 @@ arm:
     description: Inertia parameter p1 of M(q), eq. (38).
   p2:
     type: double
+    default_value: 0.1168               # kg m^2
     nodes: [plant, controller]
     unit: kg m^2
     read_only: true
@@ -172,6 +189,7 @@ arm:
     description: Inertia parameter p2 of M(q), eq. (38).
   p3:
     type: double
+    default_value: 0.163                # kg m^2
     nodes: [plant, controller]
     unit: kg m^2
     read_only: true
@@ -180,6 +198,7 @@ arm:
     description: Inertia parameter p3 of M(q), eq. (38).
   link1_length:
     type: double
+    default_value: 0.359                # L1, m (not legible in the paper; see MODEL)
     nodes: [plant, trajectory, controller]
     unit: m
     read_only: true
@@ -189,6 +208,7 @@ arm:
     description: Length L1 of link 1 (base to elbow).
   link2_length:
     type: double
+    default_value: 0.24                 # L2, m
     nodes: [plant, trajectory, controller]
     unit: m
     read_only: true
@@ -200,6 +220,7 @@ arm:
 path:
   start:
     type: double_array
+    default_value: [-0.3, 0.3]          # m, base_link frame
     nodes: [plant, trajectory, controller]
     unit: m
     read_only: true
@@ -209,6 +230,7 @@ path:
     description: Start point (x, y) of the straight-line path in base_link.
   end:
     type: double_array
+    default_value: [0.3, 0.4]           # m
     nodes: [plant, trajectory, controller]
     unit: m
     read_only: true
@@ -218,6 +240,7 @@ path:
     description: End point (x, y) of the straight-line path in base_link.
   ramp_up_duration:
     type: double
+    default_value: 0.5                  # s
     nodes: [plant, trajectory, controller]
     unit: s
     read_only: true
@@ -227,6 +250,7 @@ path:
     description: Duration of the 1 - cos acceleration ramp.
   cruise_duration:
     type: double
+    default_value: 1.0                  # s
     nodes: [plant, trajectory, controller]
     unit: s
     read_only: true
@@ -235,6 +259,7 @@ path:
     description: Duration of the constant-speed segment.
   ramp_down_duration:
     type: double
+    default_value: 0.5                  # s
     nodes: [plant, trajectory, controller]
     unit: s
     read_only: true
@@ -244,6 +269,7 @@ path:
     description: Duration of the 1 - cos deceleration ramp.
   hold_duration:
     type: double
+    default_value: 0.5                  # s; the experiment lasts the sum: 2.5 s
     nodes: [plant, trajectory, controller]
     unit: s
     read_only: true
@@ -252,6 +278,7 @@ path:
     description: Time the tip holds the end point; the experiment lasts ramps + cruise + hold.
   workspace_margin:
     type: double
+    default_value: 0.02                 # m kept from the singular boundary of the workspace
     nodes: [plant, trajectory, controller]
     unit: m
     read_only: true
@@ -262,6 +289,7 @@ path:
       r <= L1 + L2, where the arm is singular.
 coulomb_friction:
   type: double_array
+  default_value: [3.0, 1.67]            # f1, f2, N m (Table 1, best reading)
   nodes: [plant]
   unit: N m
   read_only: true
@@ -271,6 +299,7 @@ coulomb_friction:
   description: Coulomb friction torques f1, f2 of the base and elbow joints.
 torque_limits:
   type: double_array
+  default_value: [245.0, 39.2]          # amplifier saturation, N m (Table 1)
   nodes: [plant]
   unit: N m
   read_only: true
@@ -281,6 +310,7 @@ torque_limits:
   description: Amplifier saturation of the base and elbow torques.
 encoder_counts_per_revolution:
   type: int
+  default_value: 153600
   nodes: [plant]
   read_only: true
   validation:
@@ -288,6 +318,7 @@ encoder_counts_per_revolution:
   description: Encoder counts per joint revolution; the position quantum is 2 pi / N rad.
 integration_substeps:
   type: int
+  default_value: 4                      # RK4 sub-steps per period
   nodes: [plant]
   read_only: true
   validation:
@@ -295,6 +326,7 @@ integration_substeps:
   description: RK4 sub-steps per period (friction reversals are resolved to one sub-step).
 initial_pose:
   type: string
+  default_value: from_path              # from_path (IK of path.start) | joint_positions
   nodes: [plant]
   read_only: true
   validation:
@@ -304,6 +336,7 @@ initial_pose:
     joint_positions: start at rest at initial_joint_positions.
 elbow_sign:
   type: int
+  default_value: 1                      # IK branch: +1 for q2 > 0, -1 for q2 < 0
   nodes: [plant]
   read_only: true
   validation:
@@ -311,6 +344,7 @@ elbow_sign:
   description: Inverse-kinematics branch, the sign of q2.
 initial_joint_positions:
   type: double_array
+  default_value: [0.0, 1.5707963267948966]  # rad, used with joint_positions
   nodes: [plant]
   unit: rad
   read_only: true
@@ -320,6 +354,7 @@ initial_joint_positions:
   description: Initial joint angles when initial_pose is joint_positions.
 tip_disturbance_force:
   type: double_array
+  default_value: [0.0, 0.0]             # N, external force on the tip, base_link frame
   nodes: [plant]
   unit: N
   read_only: true
@@ -331,6 +366,7 @@ tip_disturbance_force:
     controller is not told.
 tip_disturbance_profile:
   type: string
+  default_value: constant               # constant | step | sinusoid
   nodes: [plant]
   read_only: true
   validation:
@@ -340,6 +376,7 @@ tip_disturbance_profile:
     amplitude x sin(2 pi f (t - tip_disturbance_start)) from then on.
 tip_disturbance_start:
   type: double
+  default_value: 0.0                    # s
   nodes: [plant]
   unit: s
   read_only: true
@@ -348,6 +385,7 @@ tip_disturbance_start:
   description: Onset of a step or sinusoidal tip force.
 tip_disturbance_frequency:
   type: double
+  default_value: 0.0                    # Hz (sinusoid)
   nodes: [plant]
   unit: Hz
   read_only: true
@@ -356,6 +394,7 @@ tip_disturbance_frequency:
   description: Frequency f of a sinusoidal tip force.
 payload_mass:
   type: double
+  default_value: 0.0                    # kg at the tip
   nodes: [plant]
   unit: kg
   read_only: true
@@ -366,6 +405,7 @@ payload_mass:
     controller keeps its nominal model.
 friction_scale:
   type: double
+  default_value: 1.0                    # x coulomb_friction
   nodes: [plant]
   read_only: true
   validation:
@@ -373,6 +413,7 @@ friction_scale:
   description: The plant's Coulomb friction is coulomb_friction times this.
 measurement_delay_samples:
   type: int
+  default_value: 0                      # joint states this many samples late
   nodes: [plant]
   read_only: true
   validation:
@@ -382,6 +423,7 @@ measurement_delay_samples:
     transport delay).
 autostart:
   type: bool
+  default_value: true                   # start once connected (false: wait for ~/start)
   nodes: [plant]
   run_control: true
   read_only: false
@@ -391,6 +433,7 @@ autostart:
     plant starts (experiment sets it to false on a plant started elsewhere).
 after_run:
   type: string
+  default_value: idle                   # idle | hold (final state every hold_publish_period) | exit
   nodes: [plant]
   run_control: true
   read_only: true
@@ -403,6 +446,7 @@ after_run:
     process ends with code 0 once its subscribers have what it published.
 hold_publish_period:
   type: double
+  default_value: 0.1                    # s
   nodes: [plant]
   run_control: true
   unit: s
@@ -415,6 +459,7 @@ hold_publish_period:
     shorter one is a timer that keeps a (real-time) thread busy.
 start_settle_time:
   type: double
+  default_value: 0.5                    # s after the graph is connected
   nodes: [plant]
   run_control: true
   unit: s
@@ -424,6 +469,7 @@ start_settle_time:
   description: With autostart, wall time to wait after the graph is connected before sample 0.
 lock_step_timeout:
   type: double
+  default_value: 5.0                    # s of wall time for a command before aborting
   nodes: [plant]
   unit: s
   read_only: true
@@ -435,6 +481,7 @@ lock_step_timeout:
     experiment is aborted with an error (exit code 1) instead of waiting forever.
 command_timeout_periods:
   type: int
+  default_value: 5                      # real_time: safe torque off after 5 periods silent
   nodes: [plant]
   read_only: true
   validation:
@@ -445,6 +492,7 @@ command_timeout_periods:
     the host that delays plant and controller alike does not trip it.
 state_timeout_periods:
   type: int
+  default_value: 5                      # real_time: input stale after 5 periods silent
   nodes: [controller]
   read_only: true
   validation:
@@ -456,6 +504,7 @@ state_timeout_periods:
 loop_criteria:
   min_in_time_share:
     type: double
+    default_value: 0.95                 # real_time: commands before the next deadline
     nodes: [plant]
     read_only: true
     validation:
@@ -466,6 +515,7 @@ loop_criteria:
       The floor of two rclpy processes on these 2-core hosts keeps 93-99 % (bench/rt_floor.py).
   max_missed_periods:
     type: int
+    default_value: 0                    # real_time
     nodes: [plant]
     read_only: true
     validation:
@@ -475,6 +525,7 @@ loop_criteria:
       passed) fail the run's loop.
   max_torque_off_periods:
     type: int
+    default_value: 0                    # real_time
     nodes: [plant]
     read_only: true
     validation:
@@ -484,6 +535,7 @@ loop_criteria:
       command_timeout_periods, an intruder, a runaway) fail the run's loop.
   max_tracking_error:
     type: double
+    default_value: 0.02                 # m, largest |x_d - x| (the paper's law: about 5 mm)
     nodes: [plant]
     unit: m
     read_only: true
@@ -494,6 +546,7 @@ loop_criteria:
       above this fails the run. The paper's law keeps about 5 mm on the default path.
 late_period_tolerance:
   type: double
+  default_value: 0.5                    # real_time: late if woken > 0.5 T after a deadline
   nodes: [plant]
   read_only: true
   validation:
@@ -505,6 +558,7 @@ late_period_tolerance:
 scheduling:
   policy:
     type: string
+    default_value: auto                 # top priority); controller and trajectory go below it
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     read_only: true
@@ -521,6 +575,8 @@ scheduling:
       runs on with what it has, unless scheduling.required.
   priority:
     type: int
+    default_value: 80
+    node_defaults: {controller: 75, recorder: 10, trajectory: 70}
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     read_only: true
@@ -531,6 +587,8 @@ scheduling:
       on PREEMPT_RT, 99 for watchdogs). Ignored under other.
   cpus:
     type: string
+    default_value: auto
+    node_defaults: {recorder: ''}
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     read_only: true
@@ -542,6 +600,8 @@ scheduling:
       one's work is on); left alone under other or with a single CPU.
   lock_memory:
     type: string
+    default_value: auto
+    node_defaults: {recorder: unlocked}
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     read_only: true
@@ -552,6 +612,8 @@ scheduling:
       a period; auto: locked under fifo or rr, else unlocked.
   cpu_idle:
     type: string
+    default_value: auto
+    node_defaults: {recorder: default}
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     read_only: true
@@ -565,6 +627,7 @@ scheduling:
       alone. auto: poll under fifo or rr.
   cpu_time_limit:
     type: double
+    default_value: 0.0                  # s without blocking before SIGXCPU; 0: no limit
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     unit: s
@@ -581,6 +644,7 @@ scheduling:
       between messages) reached 1 s and 5 s without blocking.
   threads:
     type: string
+    default_value: process              # process (DDS threads too) | loop (the loop's thread)
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     read_only: true
@@ -594,6 +658,8 @@ scheduling:
       DDS threads included (and those they start later).
   runaway_budget:
     type: double
+    default_value: 0.9                  # CPUs the real-time threads may use together ...
+    node_defaults: {recorder: 1.5}
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     unit: CPUs
@@ -609,6 +675,7 @@ scheduling:
       library uses all of one.
   runaway_window:
     type: double
+    default_value: 0.2                  # ... over this many s, or the watchdog demotes them
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     unit: s
@@ -620,6 +687,7 @@ scheduling:
       so a runaway holds a CPU for at most about 1.1 windows.
   runaway_starvation:
     type: double
+    default_value: 0.25                 # s a normal process may wait for a CPU, at most
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     unit: s
@@ -634,6 +702,7 @@ scheduling:
       none alone exceeds the budget. 0: off.
   runaway_startup_window:
     type: double
+    default_value: 10.0                 # s: the window until the loop runs (start-up is busy)
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     unit: s
@@ -646,6 +715,7 @@ scheduling:
       process that stays at the budget for this long before its loop runs is demoted too.
   required:
     type: bool
+    default_value: false
     nodes: [plant, trajectory, controller, recorder]
     run_control: true
     read_only: true
@@ -654,6 +724,7 @@ scheduling:
       with exit code 2 instead of a warning.
 deadline_spin_margin:
   type: double
+  default_value: 0.00015                # real_time: s polled before each deadline
   nodes: [plant]
   unit: s
   read_only: true
@@ -666,6 +737,7 @@ deadline_spin_margin:
     bounded by this margin.
 clock_period_samples:
   type: int
+  default_value: 1                      # lock_step: /clock on every n-th sample
   nodes: [plant, trajectory]
   unit: samples
   read_only: true
@@ -678,6 +750,7 @@ clock_period_samples:
     in steps of n periods; the message stamps are exact.
 setpoint_batch_samples:
   type: int
+  default_value: 5                      # real_time: setpoints go out every 5 periods
   nodes: [trajectory]
   unit: samples
   read_only: true
@@ -689,6 +762,7 @@ setpoint_batch_samples:
     this.
 setpoint_phase:
   type: double
+  default_value: 0.5                    # real_time: half a period after the plant's deadline
   nodes: [trajectory]
   unit: periods
   read_only: true
@@ -700,6 +774,7 @@ setpoint_phase:
     command has come back, the next state is not due).
 lookahead_samples:
   type: int
+  default_value: 50                     # setpoints published ahead of the clock
   nodes: [trajectory]
   read_only: true
   validation:
@@ -709,6 +784,7 @@ lookahead_samples:
     the setpoint of the state it receives and no per-step hop is added.
 control_law:
   type: string
+  default_value: chattering_free_smc
   nodes: [controller]
   read_only: true
   description: >-
@@ -717,6 +793,7 @@ control_law:
     Its gains are the parameters named <control_law>.*.
 nominal_configuration:
   type: double_array
+  default_value: [0.0, 1.5707963267948966]  # rad: Mn = diag of Lambda here (eq. 57)
   nodes: [controller]
   unit: rad
   read_only: true
@@ -726,3 +803,29 @@ nominal_configuration:
   description: >-
     Joint angles where the nominal inertia Mn is the diagonal of the task-space inertia (eq.
     57); the paper uses (0, pi/2). Must not be singular.
+
+# The values of each law's gains. The law declares them (type, unit, bounds, meaning) on
+# its Gains fields (scara_smc/core/laws/gains.py); here they get their values only.
+chattering_free_smc:                    # eq. (60)
+  sliding_slope: {default_value: [100.0, 80.0]}   # c11, c22, 1/s
+  lyapunov_rate: {default_value: [1.5, 15.0]}     # d11, d22, 1/s
+  update_gain: {default_value: [0.05, 0.065]}     # k11, k22
+  force_limit: {default_value: [150.0, 150.0]}    # N, bound of sat[.] on Fx, Fy
+sign_smc:                               # conventional SMC on the same surface (chatters)
+  sliding_slope: {default_value: [100.0, 80.0]}   # 1/s
+  switching_gain: {default_value: [40.0, 40.0]}   # eta, N
+  force_limit: {default_value: [150.0, 150.0]}    # N
+boundary_layer_smc:                     # the same with sat(sigma / phi)
+  sliding_slope: {default_value: [100.0, 80.0]}   # 1/s
+  switching_gain: {default_value: [40.0, 40.0]}   # eta, N
+  boundary_layer: {default_value: [0.05, 0.05]}   # phi, m/s
+  force_limit: {default_value: [150.0, 150.0]}    # N
+cartesian_pd:
+  stiffness: {default_value: [5000.0, 20000.0]}   # Kp, N/m
+  damping: {default_value: [150.0, 600.0]}        # Kd, N s/m
+  force_limit: {default_value: [150.0, 150.0]}    # N
+computed_torque:                        # operational-space, with its own model of the arm
+  stiffness: {default_value: [900.0, 900.0]}      # Kp, 1/s^2 (30 rad/s)
+  damping: {default_value: [60.0, 60.0]}          # Kd, 1/s
+  model_inertia_scale: {default_value: 1.0}       # 1 = the nominal arm's p1, p2, p3
+  force_limit: {default_value: [150.0, 150.0]}    # N

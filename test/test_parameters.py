@@ -17,6 +17,68 @@ def test_every_value_of_the_default_file_is_defined_for_its_node():
                 assert section in defined[name].nodes, f'{name} is not declared by {section}'
 
 
+def test_the_parameter_file_is_the_definitions_defaults_and_current():
+    from scara_smc.tools import parameter_file
+    installed = parameters.share_path(parameters.DEFAULT_PARAMETER_FILE)
+    assert installed.read_text() == parameter_file.text(), (
+        'config/scara_smc.yaml is stale: python -m scara_smc.tools.parameter_file')
+    sections = parameters.read_parameter_file(installed)
+    for node in (*parameters.NODE_NAMES, 'recorder'):
+        declared = parameters.definitions_for(node)
+        from_file = {**sections['/**'], **sections.get(node, {})}
+        assert {k: v for k, v in from_file.items() if k in declared} == \
+            parameters.default_values(node), node
+    # a node's own default: the trajectory's and the recorder's scheduling
+    assert parameters.default_values('trajectory')['scheduling.priority'] < \
+        parameters.default_values('plant')['scheduling.priority']
+    assert sections['recorder']['scheduling.priority'] == \
+        parameters.definitions()['scheduling.priority'].default_for('recorder')
+
+
+def _definition(**entry):
+    base = dict(name='demo', type='double', nodes=('plant',), description='A demo.',
+                validation=(('gt<>', (0.0,)),))
+    return parameters.ParameterDefinition(**{**base, **entry})
+
+
+@pytest.mark.parametrize('entry, named', [
+    ({'default_value': -1.0}, 'default -1.0: -1.0 is not > 0'),
+    ({'default_value': 'fast'}, 'expected float'),
+    ({'default_value': 1.0, 'node_defaults': {'plant': 0.0}}, 'default 0.0'),
+    ({'default_value': 1.0, 'node_defaults': {'controller': 2.0}},
+     'node_defaults names controller, which does not declare it'),
+])
+def test_a_definition_with_a_bad_default_is_refused_naming_it(entry, named):
+    with pytest.raises(ValueError) as error:
+        _definition(**entry)
+    assert 'demo' in str(error.value) and named in str(error.value), str(error.value)
+    assert _definition(default_value=1.0, node_defaults={'plant': 2.0}).default_for('plant') \
+        == 2.0
+
+
+@pytest.mark.parametrize('section, named', [
+    ({'update_gian': {'default_value': [0.05, 0.065]}}, 'update_gian: not a gain of the law'),
+    ({'update_gain': {'default_value': [0.05, 0.065], 'unit': 'm'}},
+     'update_gain: give only default_value'),
+    ({'update_gain': [0.05, 0.065]}, 'update_gain: give only default_value'),
+])
+def test_a_law_section_of_the_definitions_gives_only_values(section, named):
+    from scara_smc.core.laws import laws
+    from scara_smc.core.laws.gains import gain_definitions
+    declared = gain_definitions('chattering_free_smc', laws()['chattering_free_smc'].Gains)
+    with pytest.raises(ValueError) as error:
+        parameters._law_values('chattering_free_smc', section, declared)
+    assert f'chattering_free_smc.{named}' in str(error.value), str(error.value)
+
+
+def test_every_gain_of_every_law_has_its_value_in_the_definitions():
+    from scara_smc.core.laws import laws
+    for law_name in laws():
+        gains = {n: d for n, d in parameters.definitions().items()
+                 if n.startswith(law_name + '.')}
+        assert gains and all(d.default_value is not None for d in gains.values()), law_name
+
+
 def test_every_node_resolves_every_declared_parameter():
     values = parameters.graph_values()
     for node in parameters.NODE_NAMES:

@@ -55,7 +55,7 @@ def plain(value: Any) -> Any:
 def declare_node_parameters(node: ProcessNode, kind: str) -> dict[str, Any]:
     """Declare the parameters of node ``kind`` from the definitions and return their values.
 
-    Defaults: parameters.default_values (the definitions', then config/scara_smc.yaml's);
+    Defaults: parameters.default_values (the definitions' default_value and node_defaults);
     --params-file and -p overrides apply on top, as usual in ROS. Every value is checked
     against its definition before it is used (ParameterError names the first bad one); then
     each parameter gets its typed, ranged, descriptor (read_only as defined).
@@ -64,8 +64,8 @@ def declare_node_parameters(node: ProcessNode, kind: str) -> dict[str, Any]:
     declared = parameters.definitions_for(kind)
     for name, definition in declared.items():
         if name not in defaults:
-            raise ParameterError(f"parameter '{name}': no default (in its definition or the "
-                                 "package's parameter file)")
+            raise ParameterError(f"parameter '{name}': no default_value in its definition "
+                                 '(give one, or a value in a parameter file)')
         node.declare_parameter(name, defaults[name], _descriptor(definition, dynamic=True))
     values = {name: plain(node.get_parameter(name).value) for name in declared}
     parameters.check_values(kind, values)
@@ -126,15 +126,10 @@ def watch_start_parameters(node: Node, kind: str, values: dict[str, Any],
 def apply_time_mode(node: Node, time_mode: str) -> None:
     """lock_step runs every node on simulated time from /clock; real_time on the wall clock.
 
-    A ``use_sim_time`` given on the command line or in a file that says otherwise is not
-    applied, and the node says so."""
+    ``use_sim_time`` follows time_mode and cannot be changed; one given on the command line
+    or in a file that says otherwise is not applied (the process says so when it starts:
+    runtime.command_line_warnings)."""
     sim_time = time_mode == 'lock_step'
-    given = node._parameter_overrides.get('use_sim_time')  # rclpy keeps no other record
-    if given is not None and given.value != sim_time:
-        source = "the plant's /clock" if sim_time else 'the wall clock'
-        node.get_logger().warning(
-            f'use_sim_time:={str(given.value).lower()} is not applied: time_mode {time_mode} '
-            f'runs on {source} (use_sim_time {str(sim_time).lower()})')
     node.set_parameters([Parameter('use_sim_time', value=sim_time)])
 
     def refuse(changes):

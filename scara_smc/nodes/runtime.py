@@ -144,12 +144,25 @@ def _resolve_command_line(kind: str, argv: list[str]
                     warnings.append(f"section '{section}' of {value} does not name this node "
                                     f"('{full_name}'): is it a typo?")
     winner = entries.apply(full_name, values)  # name: (section, where) of the value used
+    if 'use_sim_time' in values and 'time_mode' in values:
+        warnings += _time_mode_conflict(values['time_mode'], values['use_sim_time'])
     result = {key: values[key] for key in declared if key in values}
     parameters.check_values(kind, result)
     shadowed = {key: (cli[key], values[key], f"section '{winner[key][0]}' of {winner[key][1]}")
                 for key in cli if key in declared and winner[key][1] != '-p'
                 and values[key] != cli[key]}
     return result, shadowed, warnings
+
+
+def _time_mode_conflict(time_mode: str, use_sim_time: Any) -> list[str]:
+    """The warning for a ``use_sim_time`` that time_mode overrides (ros_parameters.
+    apply_time_mode sets it from time_mode), or none."""
+    sim_time = time_mode == 'lock_step'
+    if use_sim_time == sim_time:
+        return []
+    source = "the plant's /clock" if sim_time else 'the wall clock'
+    return [f'use_sim_time:={str(use_sim_time).lower()} is not applied: time_mode {time_mode} '
+            f'runs on {source} (use_sim_time {str(sim_time).lower()})']
 
 
 def namespaced_clock(kind: str, argv: list[str]) -> list[str]:

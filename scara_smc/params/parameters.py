@@ -1,9 +1,10 @@
 """Parameter definitions, validation and ROS parameter files, without ROS.
 
-``config/parameter_definitions.yaml`` declares every parameter once (type, unit, bounds, the
-nodes that use it, whether it is read-only); ``config/scara_smc.yaml`` holds the values in ROS
-parameter-file form. The nodes build their ParameterDescriptors from these definitions, and
-the ROS-free simulator reads the same files, so both see the same values and the same checks.
+``config/parameter_definitions.yaml`` declares every parameter once (type, default, unit,
+bounds, the nodes that use it, whether it is read-only); ``config/scara_smc.yaml`` is those
+defaults in ROS parameter-file form, written from the definitions (tools.parameter_file). The
+nodes build their defaults and ParameterDescriptors from the definitions, and the ROS-free
+tools read the same ones, so both see the same values and the same checks.
 """
 from __future__ import annotations
 
@@ -227,8 +228,10 @@ class ParameterDefinition:
     read_only: false for the parameters that may change while a node runs.
     run_control: how a run is driven, watched and scheduled on its host (autostart,
     scheduling.*), not what the experiment is: not compared on nodes started elsewhere.
-    default: the value when no parameter file gives one (None: the package's
-    config/scara_smc.yaml must, as for every parameter of this package's own).
+    default_value: the value when no parameter file gives one (None only for a law of
+    another package that gives none: a value must then come from a file).
+    node_defaults: node -> its default instead of ``default_value`` (e.g. the trajectory's
+    lower scheduling.priority).
     """
 
     name: str
@@ -239,7 +242,8 @@ class ParameterDefinition:
     read_only: bool = False
     run_control: bool = False
     validation: tuple[tuple[str, tuple], ...] = ()
-    default: Any = None
+    default_value: Any = None
+    node_defaults: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         known = {*_SCALAR_VALIDATORS, *_ELEMENT_VALIDATORS, 'fixed_size<>'}
@@ -247,6 +251,18 @@ class ParameterDefinition:
             if validator not in known:
                 raise ValueError(f'{DEFINITIONS_FILE}: {self.name}: unknown validator '
                                  f'{validator!r}')
+        for node in self.node_defaults:
+            if node not in self.nodes:
+                raise ValueError(f'{DEFINITIONS_FILE}: {self.name}: node_defaults names '
+                                 f"{node}, which does not declare it ({', '.join(self.nodes)})")
+        for default in (self.default_value, *self.node_defaults.values()):
+            if default is not None and (problem := self._problem(default)):
+                raise ValueError(f'{DEFINITIONS_FILE}: {self.name}: default {shown(default)}: '
+                                 f'{problem}')
+
+    def default_for(self, node: str) -> Any:
+        """The default of ``node``: its node_defaults entry, else default_value."""
+        return self.node_defaults.get(node, self.default_value)
 
     @property
     def element_type(self) -> builtins.type:
@@ -350,18 +366,32 @@ def definitions() -> dict[str, ParameterDefinition]:
     from scara_smc.core.laws import laws  # noqa: PLC0415 (the laws use the core, this does not)
     from scara_smc.core.laws.gains import gain_definitions  # noqa: PLC0415
     raw = yaml.safe_load(share_path(DEFINITIONS_FILE).read_text())
-    found = dict(_definitions(raw, ''))
-    for law_name, law in laws().items():
-        if law_name in raw:
-            raise ValueError(f'{DEFINITIONS_FILE}: {law_name}: the law declares its own gains '
-                             '(its Gains fields); remove the section')
-        tree = {law_name: {name: {**entry, 'nodes': ['controller']}
-                           for name, entry in gain_definitions(law_name, law.Gains).items()}}
+    found_laws = laws()
+    found = dict(_definitions({k: v for k, v in raw.items() if k not in found_laws}, ''))
+    for law_name, law in found_laws.items():
+        declared = gain_definitions(law_name, law.Gains)
+        values = _law_values(law_name, raw.get(law_name) or {}, declared)
+        tree = {law_name: {name: {**entry, **values.get(name, {}), 'nodes': ['controller']}
+                           for name, entry in declared.items()}}
         found.update(_definitions(tree, ''))
     law_choice = found['control_law']
     found['control_law'] = dataclasses.replace(
         law_choice, validation=(*law_choice.validation, ('one_of<>', (list(laws()),))))
     return found
+
+
+def _law_values(law_name: str, section: Mapping[str, Any],
+                declared: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """The values a law's section of the definitions gives its gains: only ``default_value``
+    (the law declares everything else); ValueError naming a gain the law does not have."""
+    for name, entry in section.items():
+        if name not in declared:
+            raise ValueError(f"{DEFINITIONS_FILE}: {law_name}.{name}: not a gain of the law "
+                             f"(its gains: {', '.join(declared)})")
+        if not isinstance(entry, Mapping) or set(entry) != {'default_value'}:
+            raise ValueError(f'{DEFINITIONS_FILE}: {law_name}.{name}: give only default_value '
+                             '(the law declares the rest, on its Gains fields)')
+    return dict(section)
 
 
 def _definitions(tree: Mapping[str, Any], prefix: str):
@@ -383,12 +413,9 @@ def definitions_for(node: str) -> dict[str, ParameterDefinition]:
 
 
 def default_values(node: str) -> dict[str, Any]:
-    """A node's values before any file of the user's: the definitions' defaults, then the
-    ``/**`` and ``node`` sections of the package's config/scara_smc.yaml."""
-    sections = read_parameter_file(share_path(DEFAULT_PARAMETER_FILE))
-    defaults = {name: d.default for name, d in definitions_for(node).items()
-                if d.default is not None}
-    return {**defaults, **sections.get('/**', {}), **sections.get(node, {})}
+    """A node's values before any file of the user's: its definitions' defaults."""
+    return {name: copy.deepcopy(default) for name, d in definitions_for(node).items()
+            if (default := d.default_for(node)) is not None}
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:

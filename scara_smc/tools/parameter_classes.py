@@ -11,8 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
+from scara_smc.core.laws import laws
 from scara_smc.params import parameters
 
 TARGET = Path(__file__).resolve().parent.parent / 'params' / 'node_parameters.py'
@@ -28,10 +27,10 @@ def _camel(parts) -> str:
 def _tree(node: str) -> dict:
     """The node's definitions of parameter_definitions.yaml as nested groups: {part: {...} or
     ParameterDefinition}."""
-    raw = yaml.safe_load(parameters.share_path(parameters.DEFINITIONS_FILE).read_text())
     tree: dict = {}
-    for name, definition in parameters._definitions(raw, ''):  # noqa: SLF001 (one module)
-        if node not in definition.nodes:
+    law_names = set(laws())  # a law's gains are read through the law's own Gains
+    for name, definition in parameters.definitions().items():
+        if node not in definition.nodes or name.split('.')[0] in law_names:
             continue
         *groups, leaf = name.split('.')
         branch = tree

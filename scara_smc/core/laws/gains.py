@@ -4,8 +4,9 @@ Each field of a law's ``Gains`` dataclass is made with ``per_axis_gain`` or ``sc
 the field carries its parameter definition (type, unit, bounds, description) in the form of
 ``config/parameter_definitions.yaml``, as generate_parameter_library's entries, and the
 parameter is ``<law>.<field>`` on the controller. A law shipped outside this package also
-gives each gain its ``default``; the package's own laws take their values from
-``config/scara_smc.yaml`` (the paper's values).
+gives each gain its ``default`` (the entry's ``default_value``); the package's own laws take
+theirs from their section at the end of ``config/parameter_definitions.yaml`` (the paper's
+values).
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ def per_axis_gain(description: str, unit: str = '', upper: float = 1e5,
         'validation': {'fixed_size<>': [2], 'scara_smc::element_gt': [0.0],
                        'upper_element_bounds<>': [upper]}}
     if default is not None:
-        definition['default'] = [float(v) for v in default]
+        definition['default_value'] = [float(v) for v in default]
     return dataclasses.field(metadata={PARAMETER: definition})
 
 
@@ -34,7 +35,7 @@ def scalar_gain(description: str, unit: str = '', upper: float = 1e5,
         'type': 'double', 'unit': unit, 'description': description,
         'validation': {'gt<>': [0.0], 'lt_eq<>': [upper]}}
     if default is not None:
-        definition['default'] = float(default)
+        definition['default_value'] = float(default)
     return dataclasses.field(metadata={PARAMETER: definition})
 
 
