@@ -160,16 +160,16 @@ def test_lock_step_controller_takes_a_joint_state_ahead_of_the_schedule_for_a_se
     controller._on_joint_state(wire.serialized(msg))
     # lock-step: one plant publishes a sample only once the one before it is answered, so
     # another node answers it: the controller stops commanding and reports a second writer
-    assert controller._intruded and controller._guard.suspected
+    assert controller.intruded and controller.guard.suspected
     assert controller._stats['samples'] == sent and controller._previous_stamp < ahead
-    controller._intruded = False  # (the module's other tests use the same node)
-    controller._guard._suspected.clear()
+    controller.intruded = False  # (the module's other tests use the same node)
+    controller.guard._suspected.clear()
 
 
 def test_lock_step_plant_names_commands_for_other_samples_when_it_gives_up(nodes, monkeypatch):
     plant, _ = nodes
     aborted = []
-    monkeypatch.setattr(plant, '_abort', aborted.append)
+    monkeypatch.setattr(plant, 'abort', aborted.append)
     loop = plant._loop
     monkeypatch.setattr(loop, 'sample', 5)
     monkeypatch.setattr(loop, 'awaiting_stamp', 5_000_000)

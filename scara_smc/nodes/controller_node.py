@@ -23,7 +23,6 @@ import math
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -32,7 +31,6 @@ from std_msgs.msg import Float64MultiArray
 from scara_smc.core.setpoints import SetpointBuffer
 from scara_smc.names import (
     COMMAND_TOPICS,
-    DIAGNOSTICS,
     FORCE,
     JOINT_STATES,
     LOOP_TASK,
@@ -48,10 +46,8 @@ from scara_smc.nodes.diagnostics import (
     OK,
     WARN,
     RateLimitedLog,
-    diagnostic_array,
-    scheduling_status,
 )
-from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
+from scara_smc.nodes.graph import MatchGate, graph_node_name
 from scara_smc.nodes.messages import (
     MessageError,
     checked_setpoint,
@@ -59,12 +55,9 @@ from scara_smc.nodes.messages import (
     ordered_joint_values,
     to_ns,
 )
-from scara_smc.nodes.process_node import ProcessNode
-from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
+from scara_smc.nodes.process_node import ProcessNode, Status
 from scara_smc.nodes.ros_parameters import (
-    apply_time_mode,
     check_parameter_changes,
-    declare_node_parameters,
     plain,
     watch_start_parameters,
 )
@@ -75,35 +68,32 @@ from scara_smc.rt.realtime import CpuPerPeriod, period_ns
 
 
 class ControllerNode(ProcessNode):
-    """Runs the control law on every joint state and publishes the effort command."""
+    """Runs the control law on every joint state and publishes the effort command
+    (lifecycle: see scara_smc.nodes.process_node; it activates itself once configured, and
+    while inactive it commands nothing)."""
 
-    default_name = 'controller'
+    kind = default_name = 'controller'
+    parameter_class = ControllerNodeParameters
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__(self.default_name, **kwargs)
-        values = declare_node_parameters(self, 'controller')
+    def configure(self, values: dict) -> None:
         params = ControllerNodeParameters.from_values(values)
         self._values = values
         self._law = build.controller(values)
         self._law_name = params.control_law
         self._gain_prefix = params.control_law + '.'
         self._joint_names = list(params.joint_names)
-        self._lock_step = params.time_mode == 'lock_step'
-        apply_time_mode(self, params.time_mode)
+        self._active = False
 
         pose_sub, twist_sub = self._create_endpoints(params)
         self._evaluation_every = build.evaluation_every(values)
         plant = self._plant_name = graph_node_name(self, params.graph_nodes.plant)
         trajectory = graph_node_name(self, params.graph_nodes.trajectory)
-        self._guard = InputGuard(self, {self._state_sub.topic_name: {plant},
-                                        pose_sub.topic_name: {trajectory},
-                                        twist_sub.topic_name: {trajectory},
-                                        # another commander of the plant: this node's only
-                                        self._command_pub.topic_name: {
-                                            self.get_fully_qualified_name()}})
-        self._intruded = False
-        self.create_timer(params.graph_check_period, self._check_inputs,
-                          clock=steady_clock())
+        for topic, writer in ((self._state_sub.topic_name, plant),
+                              (pose_sub.topic_name, trajectory),
+                              (twist_sub.topic_name, trajectory),
+                              # another commander of the plant: this node's only
+                              (self._command_pub.topic_name, self.get_fully_qualified_name())):
+            self.guard.expect(topic, {writer})
         self._gate = MatchGate(self, [self._command_pub, self._force_pub, self._sliding_pub,
                                       self._error_pub], [params.required_subscriber])
         watch_start_parameters(self, 'controller', values, lambda: self._gate.opened,
@@ -119,14 +109,12 @@ class ControllerNode(ProcessNode):
         self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
                            held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
                            rejected_setpoints=0, states_after_run=0, intruder_events=0,
-                           ignored_states=0)
-        self._runaway: str | None = None  # the watchdog's report, once it fired
+                           ignored_states=0, inactive_states=0)
         self._compute_s: list[float] = []  # s per sample answered, since the last report
         self._error_max = 0.0  # largest |e| so far, m
         self._cpu = CpuPerPeriod()  # the process's CPU per state answered
         self._events = RateLimitedLog(self.get_logger())
-        self.create_timer(params.diagnostics_period, self._publish_diagnostics,
-                          clock=steady_clock())
+        self.add_diagnostic_task(LOOP_TASK, self._loop_status)
         self._state_timeout = params.state_timeout_periods * params.period
         # the run: sample 0 is the first setpoint's stamp, the last follows from path.*
         self._run_length_ns = build.sample_count(params.period, build.path(values).duration
@@ -137,21 +125,30 @@ class ControllerNode(ProcessNode):
         self._last_state_at: float | None = None
         self._stale = False
         self._stale_timer = None
-        if not self._lock_step:
+        if not self.lock_step:
             # checked twice per timeout, not every period: a 1 kHz Python timer costs about
             # a tenth of a core on its own (bench/loop_costs.py); reported within 1.5 timeouts
             self._stale_timer = self.create_timer(self._state_timeout / 2, self._check_input,
-                                                  clock=steady_clock())
+                                                  clock=self.steady)
         self.get_logger().info(
             f"{params.control_law} in {params.time_mode}; joint states from "
             f'{self._state_sub.topic_name}, setpoints from {pose_sub.topic_name} and '
             f'{twist_sub.topic_name}, commands on {self._command_pub.topic_name} '
             f'({params.command_interface})')
 
+    def activate(self) -> str | None:
+        self._active = True
+        return None
+
+    def deactivate(self) -> None:
+        """Command nothing more until activated again (the plant goes to safe torque off
+        in real time, and waits in lock-step)."""
+        self._active = False
+
     def _create_endpoints(self, params: ControllerNodeParameters):
         """The per-period publishers and subscriptions, with the layouts their messages are
         written and read with; returns the setpoint subscriptions."""
-        qos = stream_qos(params.time_mode)
+        qos = self.stream_qos
         interface = params.command_interface
         frame = self._frame = params.frame_id
         # the per-period messages as bytes at their offsets (scara_smc.nodes.wire): the
@@ -170,7 +167,6 @@ class ControllerNode(ProcessNode):
         self._force_pub = self.create_publisher(WrenchStamped, private(FORCE), qos)
         self._sliding_pub = self.create_publisher(Vector3Stamped, private(SLIDING_SURFACE), qos)
         self._error_pub = self.create_publisher(Vector3Stamped, private(TRACKING_ERROR), qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._state_sub = self.create_subscription(JointState, JOINT_STATES,
                                                    self._on_joint_state, qos, raw=True)
         pose_sub = self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos,
@@ -245,15 +241,11 @@ class ControllerNode(ProcessNode):
                          f'{self._state_timeout * 1e3:.0f} ms: input stale, not commanding')
             self._stale = True
             self._stats['stale_events'] += 1
-            self._publish_diagnostics()
+            self.publish_diagnostics()
 
-    def _check_inputs(self) -> None:
-        new = self._guard.check()
-        if new:
-            self._intruded = True
-            self._stats['intruder_events'] += 1
-            self.get_logger().error(f'intruder: {self._guard.describe(new)}; not commanding')
-            self._publish_diagnostics()
+    def respond_to_intruder(self) -> str:
+        self._stats['intruder_events'] += 1
+        return 'not commanding'
 
     def _second_plant(self, stamp_ns: int) -> bool:
         """Whether a joint state stamped at or before the last one answered comes from a
@@ -264,13 +256,13 @@ class ControllerNode(ProcessNode):
         topic = self._state_sub.topic_name
         if stamp_ns == self._previous_stamp:
             evidence = f'two joint states stamped {stamp_ns} ns'
-        elif self._guard.writers(topic).get(self._plant_name, 0) > 1:
+        elif self.guard.writers(topic).get(self._plant_name, 0) > 1:
             evidence = (f'a joint state stamped {stamp_ns} ns, before the last one answered '
                         f'({self._previous_stamp} ns)')
         else:
             return False
-        self._intruded = True
-        self._guard.second_writer(topic, evidence)
+        self.intruded = True
+        self.guard.second_writer(topic, evidence)
         return True
 
     def _second_commander(self, stamp_ns: int) -> None:
@@ -278,19 +270,16 @@ class ControllerNode(ProcessNode):
         publishes sample k + 1 only once this controller has answered sample k, so another
         node answers the plant (maybe under this controller's name). Nothing more is
         commanded; the graph check names the writers of the commands."""
-        self._intruded = True
+        self.intruded = True
         last = self._previous_stamp
         answered = 'none yet' if last is None else f't = {last * 1e-9:.3f} s'
-        self._guard.second_writer(self._command_pub.topic_name,
+        self.guard.second_writer(self._command_pub.topic_name,
                                   f'a joint state for t = {stamp_ns * 1e-9:.3f} s came before '
                                   f'this controller answered the one before it (answered: '
                                   f'{answered})')
 
-    def on_runaway(self, text: str) -> None:
-        """The process's watchdog demoted its real-time threads (called by the runtime):
-        command nothing more (the plant goes to safe torque off), report it."""
-        self._runaway = text
-        self._publish_diagnostics()
+    def respond_to_runaway(self) -> str:
+        return 'not commanding'  # the plant goes to safe torque off
 
     def _read_state(self, raw: bytes) -> tuple[int, tuple, tuple]:
         """(stamp ns, q, qd) of a joint state in joint_names order; MessageError if
@@ -304,8 +293,11 @@ class ControllerNode(ProcessNode):
                 ordered_joint_values(msg.name, msg.velocity, self._joint_names, 'velocity'))
 
     def _on_joint_state(self, raw: bytes) -> None:
-        if self._intruded or self._runaway:  # untrusted inputs, or lost real time
+        if self.intruded or self.runaway:  # untrusted inputs, or lost real time
             self._stats['ignored_states'] += 1
+            return
+        if not self._active:  # deactivated
+            self._stats['inactive_states'] += 1
             return
         if self._complete:  # the plant holding its final state after the run
             self._stats['states_after_run'] += 1
@@ -322,7 +314,7 @@ class ControllerNode(ProcessNode):
         except MessageError as error:
             self._reject('rejected_states', 'joint state', error)
             return
-        if self._lock_step:
+        if self.lock_step:
             if stamp > self._latest_plausible_stamp():  # another node answered the plant
                 self._second_commander(stamp)
                 return
@@ -357,7 +349,7 @@ class ControllerNode(ProcessNode):
             self._reject('rejected_states', 'joint state', error)
             return
         elapsed = None  # lock_step: exactly the period
-        if not self._lock_step and self._previous_stamp is not None:
+        if not self.lock_step and self._previous_stamp is not None:
             elapsed = (stamp_ns - self._previous_stamp) * 1e-9
         self._previous_stamp = stamp_ns
         out = self._law.update(q, qd, setpoint.position, setpoint.velocity, elapsed)
@@ -377,13 +369,13 @@ class ControllerNode(ProcessNode):
                 self._stale_timer.cancel()
             self.get_logger().info(f"experiment complete: {self._stats['samples']} samples "
                                    'answered')
-            self._publish_diagnostics()
+            self.publish_diagnostics()
 
     def _latest_plausible_stamp(self) -> int:
         """The newest stamp a joint state may have, ns: lock-step, the sample after the last
         one answered (the plant publishes one sample at a time); real time, the wall clock
         plus state_timeout (the plant's clock is this machine's)."""
-        if self._lock_step:
+        if self.lock_step:
             return (self._period_ns if self._previous_stamp is None
                     else self._previous_stamp + self._period_ns)
         return time.time_ns() + round(self._state_timeout * 1e9)
@@ -393,7 +385,7 @@ class ControllerNode(ProcessNode):
         self._sliding_pub.publish(self._vector_layout.encode(stamp_ns, *out.sliding))
         self._error_pub.publish(self._vector_layout.encode(stamp_ns, *out.error))
 
-    def _publish_diagnostics(self) -> None:
+    def _loop_status(self) -> Status:
         self._events.flush()
         stats: dict[str, Any] = dict(self._stats)
         if self._compute_s:
@@ -406,18 +398,13 @@ class ControllerNode(ProcessNode):
         stats.update(self._cpu.figures())
         stats['input_stale'] = self._stale
         stats['finished'] = self._complete
-        stats['intruders'] = self._guard.describe()
-        stats['runaway'] = self._runaway or ''
         rejected = stats['rejected_states'] or stats['rejected_setpoints']
-        level = (ERROR if self._stale or self._intruded or self._runaway
-                 else WARN if rejected else OK)
-        message = ('intruder: ' + stats['intruders'] + '; not commanding' if self._intruded
-                   else self._runaway + '; not commanding' if self._runaway
-                   else 'input stale: no joint states' if self._stale
+        level = ERROR if self._stale else WARN if rejected else OK
+        message = ('input stale: no joint states' if self._stale
                    else f'{self._law_name}: complete' if self._complete
+                   else f'{self._law_name}: inactive' if not self._active
                    else self._law_name)
-        self._diag_pub.publish(diagnostic_array(self, self.get_clock().now().to_msg(), [
-            (LOOP_TASK, level, message, stats), scheduling_status(self)]))
+        return level, message, stats
 
 
 def main(args=None) -> int:

@@ -18,6 +18,8 @@ Subscribes
   effort_controller/commands (std_msgs/Float64MultiArray)   command_interface: float64_multi_array
 Services
   ~/start (std_srvs/Trigger)                          start the experiment (autostart: false)
+  ~/change_state, ~/get_state, ...                    lifecycle (scara_smc.nodes.process_node):
+                                                      activate starts the experiment
 
 Which command drives the arm, when it is integrated, safe torque off and the counters are
 scara_smc.rt.plant_loop's PlantLoop (no ROS); this node turns messages into its calls and
@@ -31,10 +33,8 @@ from __future__ import annotations
 import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
-from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String, UInt64
@@ -45,7 +45,6 @@ from scara_smc.core.description import link_points
 from scara_smc.names import (
     CLOCK,
     COMMAND_TOPICS,
-    DIAGNOSTICS,
     JOINT_STATES,
     LOOP_TASK,
     PLANT_MARKERS,
@@ -59,19 +58,14 @@ from scara_smc.names import (
 )
 from scara_smc.nodes import wire
 from scara_smc.nodes.diagnostics import (
-    ERROR,
     OK,
     WARN,
     RateLimitedLog,
-    diagnostic_array,
-    scheduling_status,
 )
 from scara_smc.nodes.graph import (
-    InputGuard,
     MatchGate,
     endpoint_node_names,
     graph_node_name,
-    steady_clock,
 )
 from scara_smc.nodes.markers import arm_markers
 from scara_smc.nodes.messages import (
@@ -81,18 +75,14 @@ from scara_smc.nodes.messages import (
     to_ns,
     to_time,
 )
-from scara_smc.nodes.process_node import ProcessNode
+from scara_smc.nodes.process_node import ProcessNode, Status
 from scara_smc.nodes.qos import (
-    DIAGNOSTICS_QOS,
     LATCHED_QOS,
     MARKER_QOS,
     PROGRESS_QOS,
     RECORDER_MAX_LAG,
-    stream_qos,
 )
 from scara_smc.nodes.ros_parameters import (
-    apply_time_mode,
-    declare_node_parameters,
     watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
@@ -107,44 +97,74 @@ _POLL_INTERVAL = 0.02
 
 
 class PlantNode(ProcessNode):
-    """The arm integrated period by period under the last torque command."""
+    """The arm integrated period by period under the last torque command (lifecycle: see
+    scara_smc.nodes.process_node; activate starts the run, deactivate is safe torque off
+    for the rest of it)."""
 
-    default_name = 'plant'
+    kind = default_name = 'plant'
+    parameter_class = PlantNodeParameters
+    activates_itself = False  # autostart, ~/start or a lifecycle manager activate it
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__(self.default_name, **kwargs)
-        values = declare_node_parameters(self, 'plant')
+    def configure(self, values: dict) -> None:
         params = PlantNodeParameters.from_values(values)
         self._loop = PlantLoop.from_values(values)
         setup = self._loop.side.setup
         self._period = setup.period
         self._period_ns = self._loop.period_ns
         self._joint_names = list(params.joint_names)
-        self._lock_step = self._loop.lock_step
         self._timeout = params.lock_step_timeout
         self._settle = params.start_settle_time
         self._after_run = params.after_run
         self._hold_period = params.hold_publish_period
-        self._hold_timer: Timer | None = None
         self._spin_margin_ns = round(params.deadline_spin_margin * 1e9)
         self._evaluation_every = build.evaluation_every(values)
         self._clock_every = params.clock_period_samples
-        apply_time_mode(self, params.time_mode)
-        self.exit_code = 0
-
-        qos = stream_qos(params.time_mode)
-        self._state_pub = self.create_publisher(JointState, JOINT_STATES, qos)
-        self._true_pub = self.create_publisher(JointState, private(TRUE_JOINT_STATES), qos)
-        self._clock_pub = self.create_publisher(Clock, CLOCK, qos) if self._lock_step else None
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        # as robot_state_publisher offers it, so that one on a full install needs no setup
-        self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION, LATCHED_QOS)
-        self._complete_pub = self.create_publisher(UInt64, private(RUN_COMPLETE), LATCHED_QOS)
-        self._description_pub.publish(String(data=build.robot_description(values)))
-        self._marker_pub = self.create_publisher(MarkerArray, private(PLANT_MARKERS), MARKER_QOS)
         self._marker_every = params.marker_period_samples
         self._arm = setup.plant.arm  # its geometry, for the markers
         self._frame = params.frame_id
+        self._create_endpoints(params, build.robot_description(values))
+        self._gate = MatchGate(self, [p for p in (self._state_pub, self._true_pub,
+                                                  self._clock_pub) if p],
+                               optional=[self._marker_pub])
+        # lock_step: the recorder's count of joint states received, if it reports one
+        self._recorded: int | None = None
+        self._recorder_wait_since: float | None = None
+        self._progress_sub: Subscription | None = None
+        self.guard.expect(self._command_sub.topic_name,
+                          {graph_node_name(self, params.graph_nodes.controller)})
+        self._follow_recorder(params.required_subscriber)
+        self._diagnostics_due = False  # real_time: published in the next slack
+        self._diagnostics_waited = False
+        self._started = False
+        self._ready_since: float | None = None
+        self._events = RateLimitedLog(self.get_logger())
+        self._last_state: tuple[int, tuple, tuple] | None = None  # (stamp, q, effort) published
+        self._start_timer = (self.create_timer(_POLL_INTERVAL, self._check_autostart,
+                                               clock=self.steady)
+                             if params.autostart else None)
+        if self.lock_step:
+            self.create_timer(_POLL_INTERVAL, self._check_watchdog, clock=self.steady)
+        watch_start_parameters(self, 'plant', values, lambda: self._started,
+                               self._apply_start_parameters)
+        self.add_diagnostic_task(LOOP_TASK, self._loop_status)
+        self.get_logger().info(
+            f"{params.time_mode}: {setup.samples} samples of {self._period * 1e3:g} ms; "
+            f"joint states on {self._state_pub.topic_name}, commands on "
+            f"{self._command_sub.topic_name} ({params.command_interface}); "
+            + ('autostart' if params.autostart else 'waiting for ~/start or activate'))
+
+    def _create_endpoints(self, params: PlantNodeParameters, description: str) -> None:
+        """The publishers, the command subscription and ~/start, with the layouts the
+        per-period messages are written and read with."""
+        qos = self.stream_qos
+        self._state_pub = self.create_publisher(JointState, JOINT_STATES, qos)
+        self._true_pub = self.create_publisher(JointState, private(TRUE_JOINT_STATES), qos)
+        self._clock_pub = self.create_publisher(Clock, CLOCK, qos) if self.lock_step else None
+        # as robot_state_publisher offers it, so that one on a full install needs no setup
+        self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION, LATCHED_QOS)
+        self._complete_pub = self.create_publisher(UInt64, private(RUN_COMPLETE), LATCHED_QOS)
+        self._description_pub.publish(String(data=description))
+        self._marker_pub = self.create_publisher(MarkerArray, private(PLANT_MARKERS), MARKER_QOS)
         interface = params.command_interface
         # the per-period messages as bytes at their offsets (scara_smc.nodes.wire): the
         # controller's own commands are read there, any other message is deserialized
@@ -161,41 +181,6 @@ class PlantNode(ProcessNode):
                 Float64MultiArray, COMMAND_TOPICS[interface], self._on_array_command, qos,
                 raw=True)
         self.create_service(Trigger, '~/start', self._on_start_request)
-        writers = [p for p in (self._state_pub, self._true_pub, self._clock_pub) if p]
-        self._gate = MatchGate(self, writers, optional=[self._marker_pub])
-        # lock_step: the recorder's count of joint states received, if it reports one
-        self._recorded: int | None = None
-        self._recorder_wait_since: float | None = None
-        self._progress_sub: Subscription | None = None
-        self._steady = steady_clock()
-        self._guard = InputGuard(self, {self._command_sub.topic_name: {
-            graph_node_name(self, params.graph_nodes.controller)}})
-        self._follow_recorder(params.required_subscriber)
-        self._intruded = False
-        self.create_timer(params.graph_check_period, self._check_inputs, clock=self._steady)
-        # real_time: the clock the runtime paces the process on, while the loop runs
-        self.deadline_clock = None
-        self._diagnostics_due = False  # real_time: published in the next slack
-        self._diagnostics_waited = False
-        self._started = False
-        self._ready_since: float | None = None
-        self._runaway: str | None = None  # the watchdog's report, once it fired
-        self._events = RateLimitedLog(self.get_logger())
-        self._last_state: tuple[int, tuple, tuple] | None = None  # (stamp, q, effort) published
-        self._start_timer = (self.create_timer(_POLL_INTERVAL, self._check_autostart,
-                                               clock=self._steady)
-                             if params.autostart else None)
-        self._watchdog = (self.create_timer(_POLL_INTERVAL, self._check_watchdog,
-                                            clock=self._steady) if self._lock_step else None)
-        self.create_timer(params.diagnostics_period, self._on_diagnostics_timer,
-                          clock=self._steady)
-        watch_start_parameters(self, 'plant', values, lambda: self._started,
-                               self._apply_start_parameters)
-        self.get_logger().info(
-            f"{params.time_mode}: {setup.samples} samples of {self._period * 1e3:g} ms; "
-            f"joint states on {self._state_pub.topic_name}, commands on "
-            f"{self._command_sub.topic_name} ({interface}); "
-            + ('autostart' if params.autostart else 'waiting for ~/start'))
 
     # --- starting -----------------------------------------------------------------------
 
@@ -205,15 +190,15 @@ class PlantNode(ProcessNode):
         behind; that topic is its alone (InputGuard)."""
         self._gate.require([recorder])
         if self._progress_sub is not None:
-            self._guard.expected.pop(self._progress_sub.topic_name, None)
+            self.guard.expected.pop(self._progress_sub.topic_name, None)
             self.destroy_subscription(self._progress_sub)
             self._progress_sub = None
         self._recorded = None
-        if self._lock_step and recorder:
+        if self.lock_step and recorder:
             progress = self._progress_sub = self.create_subscription(
                 UInt64, f'{recorder}/{RECORDER_PROGRESS}', self._on_recorder_progress,
                 PROGRESS_QOS)
-            self._guard.expect(progress.topic_name, {recorder})
+            self.guard.expect(progress.topic_name, {recorder})
 
     def _apply_start_parameters(self, changed: dict) -> None:
         """autostart or required_subscriber set before the start (watch_start_parameters)."""
@@ -221,7 +206,7 @@ class PlantNode(ProcessNode):
             self._follow_recorder(changed['required_subscriber'])
         if changed.get('autostart') and self._start_timer is None:
             self._start_timer = self.create_timer(_POLL_INTERVAL, self._check_autostart,
-                                                  clock=self._steady)
+                                                  clock=self.steady)
         elif changed.get('autostart') is False and self._start_timer is not None:
             self._start_timer.cancel()
             self.destroy_timer(self._start_timer)
@@ -232,8 +217,8 @@ class PlantNode(ProcessNode):
         commands) subscribed to the joint states and to both setpoint topics, and a publisher
         of each setpoint topic, all by their resolved (remapped) names. Another subscriber
         of those topics (a recorder) does not stand in for the controller."""
-        if self._intruded:
-            return ['no intruder: ' + self._guard.describe()]
+        if self.intruded:
+            return ['no intruder: ' + self.guard.describe()]
         command_topic = self._command_sub.topic_name
         controllers = endpoint_node_names(self.get_publishers_info_by_topic(command_topic))
         if not controllers:
@@ -264,33 +249,57 @@ class PlantNode(ProcessNode):
             self._ready_since = now
         if now - self._ready_since >= self._settle and self._start_timer is not None:
             self._start_timer.cancel()
-            self._begin()
+            self.try_activate()
 
     def _on_start_request(self, request, response):
+        """~/start: activate, for users without a lifecycle manager."""
         if self._loop.finished:
-            response.success = False
-            response.message = (f'the run is complete ({self._loop.sample + 1} samples); '
-                                'start the plant again for another run')
-        elif self._started:
+            response.success, response.message = False, self._complete_text()
+        elif self.lifecycle_state == 'active':
             response.success, response.message = False, 'already started'
-        elif missing := self.missing_links():
-            response.success = False
-            response.message = 'not connected yet: waiting for ' + ', '.join(missing)
+        elif refusal := self.try_activate():
+            response.success, response.message = False, refusal
         else:
-            if self._start_timer is not None:
-                self._start_timer.cancel()
-            self._begin()
             response.success, response.message = True, 'started'
         return response
 
-    def _begin(self) -> None:
+    def _complete_text(self) -> str:
+        return (f'the run is complete ({self._loop.sample + 1} samples); cleanup and configure '
+                'the plant (or start it again) for another run')
+
+    def activate(self) -> str | None:
+        """Start the run, if it can start."""
+        if self._loop.finished:
+            return self._complete_text()
+        if self._started:
+            return 'already started'
+        if missing := self.missing_links():
+            return 'not connected yet: waiting for ' + ', '.join(missing)
+        if self._start_timer is not None:
+            self._start_timer.cancel()
         self._started = True
         self._events.forget('waiting')
         self._gate.when_open(self._first_sample)
+        return None
+
+    def deactivate(self) -> None:
+        """Safe torque off for the rest of the run: no command is taken any more; in real
+        time the joint states go on until the run's end, in lock-step the run stops."""
+        loop = self._loop
+        under_way = loop.sample >= 0 and not loop.finished
+        loop.refuse_commands()
+        loop.safe_torque_off()
+        if self.lock_step and not loop.finished:
+            loop.finish()
+        if under_way:
+            self.get_logger().warning('deactivated during the run: safe torque off for the '
+                                      'rest of it')
 
     def _first_sample(self) -> None:
+        if self._loop.finished:  # deactivated (lock-step) before the gate opened
+            return
         self.get_logger().info('starting the experiment')
-        if self._lock_step:
+        if self.lock_step:
             self._publish_sample(0)
             return
         clock = DeadlineClock(self._period_ns, self._spin_margin_ns)
@@ -325,11 +334,11 @@ class PlantNode(ProcessNode):
         samples = self._loop.sample + 1
         self.get_logger().info(f'experiment complete: {samples} samples; after_run '
                                f'{self._after_run}')
-        self._publish_diagnostics()
+        self.publish_diagnostics()
         self._complete_pub.publish(UInt64(data=samples))
         if self._after_run == 'hold':
             self._hold_timer = self.create_timer(self._hold_period, self._hold_final_state,
-                                                 clock=self._steady)
+                                                 clock=self.steady)
         elif self._after_run == 'exit':
             rclpy.try_shutdown(context=self.context)  # the runtime flushes, then exits 0
 
@@ -404,12 +413,12 @@ class PlantNode(ProcessNode):
             self._second_commander(stamp)
         elif outcome is Command.LAST:
             self._finish()
-        elif outcome is Command.TAKEN and self._lock_step:
+        elif outcome is Command.TAKEN and self.lock_step:
             self._next_lock_step_sample()
         if was_off and not loop.torque_off:
             self._events('info', 'torque_on', 'commands are back: torque on')
         if outcome is Command.TAKEN and self._diagnostics_due:  # the slack of this period
-            self._publish_diagnostics()
+            self.publish_diagnostics()
 
     # --- intruders ----------------------------------------------------------------------
 
@@ -420,37 +429,27 @@ class PlantNode(ProcessNode):
         loop = self._loop
         loop.refuse_commands()
         t = (stamp - loop.stamp_ns(0)) * 1e-9
-        self._guard.second_writer(self._command_sub.topic_name,
+        self.guard.second_writer(self._command_sub.topic_name,
                                   f'a command for t = {t:.3f} s, a sample already answered')
 
-    def _check_inputs(self) -> None:
-        new = self._guard.check()
-        if not new:
-            return
-        self._intruded = True
+    def respond_to_intruder(self) -> str:
         loop = self._loop
         loop.counters.intruder_events += 1
         loop.refuse_commands()  # real time: safe torque off for the rest of the run
-        message = 'intruder: ' + self._guard.describe(new)
-        if self._lock_step and loop.sample >= 0 and not loop.finished:
-            self._abort(message + '; the run is stopped')
-            return
-        self.get_logger().error(message + ('; safe torque off, commands ignored'
-                                           if loop.sample >= 0 else '; not starting'))
-        self._publish_diagnostics()
+        return 'safe torque off, commands ignored' if loop.sample >= 0 else 'not starting'
 
-    def on_runaway(self, text: str) -> None:
-        """The process's watchdog demoted its real-time threads (called by the runtime):
-        safe torque off for the rest of the run (lock-step: the run is stopped)."""
-        self._runaway = text
+    def respond_to_runaway(self) -> str:
         loop = self._loop
         loop.counters.runaway_events += 1
         loop.refuse_commands()
-        if self._lock_step and loop.sample >= 0 and not loop.finished:
-            self._abort(text + '; the run is stopped')
-            return
-        loop.safe_torque_off()
-        self._publish_diagnostics()
+        if not self.must_stop_the_run():
+            loop.safe_torque_off()
+        return 'safe torque off'
+
+    def must_stop_the_run(self) -> bool:
+        """lock_step: a run under way stops (a run in real time goes on in safe torque
+        off)."""
+        return self.lock_step and self._loop.sample >= 0 and not self._loop.finished
 
     def _recorder_behind(self) -> bool:
         """lock_step: the recorder reports more than RECORDER_MAX_LAG joint states fewer
@@ -494,7 +493,7 @@ class PlantNode(ProcessNode):
         self._publish_sample(index)
         if self._diagnostics_due:  # due since the last period and no slack came: now
             if self._diagnostics_waited:
-                self._publish_diagnostics()
+                self.publish_diagnostics()
             self._diagnostics_waited = True
 
     # --- watchdog and diagnostics -------------------------------------------------------
@@ -506,7 +505,7 @@ class PlantNode(ProcessNode):
         if self._recorder_wait_since is not None:
             if time.monotonic() - self._recorder_wait_since > self._timeout:
                 progress = self._progress_sub.topic_name if self._progress_sub else 'progress'
-                self._abort(f'the recorder {progress} reports '
+                self.abort(f'the recorder {progress} reports '
                             f'{self._recorded} of {loop.read_count} joint states and has not '
                             f'caught up within lock_step_timeout = {self._timeout:g} s')
             return
@@ -523,48 +522,39 @@ class PlantNode(ProcessNode):
             else:
                 cause = ('is the controller running and publishing on '
                          f'{self._command_sub.topic_name}?')
-            self._abort(f'no command for sample {loop.sample} (t = {t:.3f}'
+            self.abort(f'no command for sample {loop.sample} (t = {t:.3f}'
                         f' s) within lock_step_timeout = {self._timeout:g} s: {cause}')
 
-    def _abort(self, message: str) -> None:
-        self.get_logger().error(message)
-        self._publish_diagnostics(ERROR, message)
-        self.exit_code = 1
+    def abort(self, message: str) -> None:
         self._loop.finish()
-        rclpy.try_shutdown(context=self.context)
+        super().abort(message)
 
     def loop_statistics(self) -> dict:
         """Counters and timing of the loop so far (PlantLoop.statistics)."""
         return self._loop.statistics()
 
-    def _on_diagnostics_timer(self) -> None:
+    def on_diagnostics_timer(self) -> None:
         """Publish now unless the real-time loop runs: then in its next slack."""
         if self.deadline_clock is None:
             self._events.flush()
-            self._publish_diagnostics()
+            self.publish_diagnostics()
         else:
             self._diagnostics_due = True
 
-    def _publish_diagnostics(self, level: int | None = None, message: str = '') -> None:
+    def publish_diagnostics(self, level: int | None = None, message: str = '') -> None:
         self._diagnostics_due = self._diagnostics_waited = False
+        super().publish_diagnostics(level, message)
+
+    def _loop_status(self) -> Status:
         stats = self.loop_statistics()
-        if level is None and self._intruded:
-            level, message = ERROR, 'intruder: ' + self._guard.describe()
-        elif level is None and self._runaway:
-            level, message = ERROR, self._runaway + '; safe torque off'
         loop = self._loop
-        if level is None:
-            level = WARN if (stats['rejected_commands'] or stats.get('late_periods')
-                             or loop.torque_off) else OK
-            message = ('complete' if loop.finished else 'waiting to start'
-                       if loop.sample < 0 else 'safe torque off: no commands'
-                       if loop.torque_off else 'running')
+        level = WARN if (stats['rejected_commands'] or stats.get('late_periods')
+                         or loop.torque_off) else OK
+        message = ('complete' if loop.finished else 'waiting to start'
+                   if loop.sample < 0 else 'safe torque off: no commands'
+                   if loop.torque_off else 'running')
         stats['torque_off'] = loop.torque_off
-        stats['intruders'] = self._guard.describe()
-        stats['runaway'] = self._runaway or ''
-        stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(diagnostic_array(
-            self, stamp, [(LOOP_TASK, level, message, stats), scheduling_status(self)]))
+        return level, message, stats
 
 
 def main(args=None) -> int:

@@ -1,31 +1,306 @@
-"""What a node of this package is to the process that runs it (scara_smc.nodes.runtime)."""
+"""The base of this package's nodes: a managed (lifecycle) node over the core.
+
+In the shape of rclpy's lifecycle nodes, as ros2_control's controllers are:
+
+- constructed: the node declares its parameters from the definitions and checks them
+  (a bad value is a ParameterError: the process prints one line and exits 2), follows
+  time_mode with use_sim_time, then **configures** itself at once;
+- **configure** builds the node from its parameters (``configure``: the core objects, the
+  publishers, subscriptions, timers and services of the run);
+- **activate** starts the run (``activate``): the plant when the graph is connected (by
+  itself with ``autostart``, on ``~/start``, or by ``ros2 lifecycle set /plant activate``);
+  the trajectory and the controller activate themselves once configured;
+- **deactivate** stops acting (``deactivate``): the plant goes to safe torque off for the
+  rest of the run, the controller stops commanding, the trajectory stops publishing;
+- **cleanup** destroys what configure built (another configure builds a new run in the same
+  process), **shutdown** ends the process.
+
+The base owns what every node has: the parameters, the time mode and stream QoS, the
+/diagnostics publisher and its tasks (diagnostic_updater's shape: each task returns a
+status, published together with the process's scheduling), and the input guard with the
+response to an intruder or to the process's runaway watchdog, written once here; a node
+says what it does then (``respond_to_intruder``, ``respond_to_runaway``).
+
+Read by the runtime (scara_smc.nodes.runtime): ``parameter_values`` (the checked values),
+``scheduling`` (set by the runtime: what the process got from the kernel),
+``deadline_clock`` (while it runs, it paces the process: the runtime calls
+``on_deadline(now_ns)`` at each deadline), ``exit_code`` (the process's, once the node stops
+it) and ``on_runaway(text)``.
+"""
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable, Protocol
 
-from rclpy.node import Node
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
+from scara_smc.names import DIAGNOSTICS
+from scara_smc.nodes.diagnostics import ERROR, diagnostic_array, scheduling_status
+from scara_smc.nodes.graph import InputGuard, steady_clock
+from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
+from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
 from scara_smc.rt.realtime import DeadlineClock, SchedulingOutcome
 
+# (level, message, key-values) of a diagnostic task
+Status = tuple[int, str, dict[str, Any]]
 
-class ProcessNode(Node):
-    """A node as run_nodes runs it.
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
-    Set on it: ``parameter_values`` (its checked values, by declare_node_parameters) and
-    ``scheduling`` (what the process got from the kernel, by run_nodes). Read from it:
-    ``deadline_clock`` (while it runs, it paces the process: run_nodes calls
-    ``on_deadline(now_ns)`` at each deadline), ``exit_code`` (the process's, once the node
-    stops it), and ``on_runaway(text)`` is called when the process's watchdog fired.
-    """
 
+class CommonParameters(Protocol):
+    """What the base reads of every node's typed parameters (params.node_parameters)."""
+
+    time_mode: str
+    graph_check_period: float
+    diagnostics_period: float
+
+
+class ProcessNode(LifecycleNode):
+    """A node of the graph (see the module docstring). Subclasses set ``kind`` (its
+    parameters' node in the definitions), ``default_name``, ``parameter_class`` and
+    ``activates_itself``, and implement ``configure``, ``activate`` and ``deactivate``."""
+
+    kind = ''
+    default_name = ''
+    parameter_class: Any = None  # its typed parameters (params.node_parameters)
+    activates_itself = True  # False: the node waits in inactive for its activate
     parameter_values: dict[str, Any]
     scheduling: SchedulingOutcome | None = None
     deadline_clock: DeadlineClock | None = None
     exit_code: int = 0
 
+    def __init__(self, **kwargs) -> None:
+        self._configuring = False
+        self._parameter_callbacks: list[tuple[Callable, Callable]] = []  # configure's
+        super().__init__(self.default_name, **kwargs)
+        values = self.parameter_values = declare_node_parameters(self, self.kind)
+        common: CommonParameters = self.parameter_class.from_values(values)
+        self.time_mode = common.time_mode
+        self.lock_step = self.time_mode == 'lock_step'
+        apply_time_mode(self, self.time_mode)
+        self.stream_qos = stream_qos(self.time_mode)
+        self.steady = steady_clock()  # wall-time timers, whatever time_mode says
+        self.lifecycle_state = 'unconfigured'
+        self.guard = InputGuard(self, {})
+        self.intruded = False  # an intruder was found: the node stops acting on its inputs
+        self.runaway: str | None = None  # the watchdog's report, once it fired
+        self._tasks: list[tuple[str, Callable[[], Status]]] = []
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
+                                                      DIAGNOSTICS_QOS)
+        self.create_timer(common.graph_check_period, self._check_inputs, clock=self.steady)
+        self.create_timer(common.diagnostics_period, self.on_diagnostics_timer,
+                          clock=self.steady)
+        self._refuse_invalid_transitions()
+        self._own = self._entities()  # what lives as long as the node; the rest is the run's
+        self._configure_error: Exception | None = None
+        self.activation_refusal = ''  # why the last activate failed
+        self.trigger_configure()
+        if self._configure_error is not None:
+            raise self._configure_error
+        if self.activates_itself:
+            self.try_activate()
+
+    # --- what a node implements ---------------------------------------------------------
+
+    def configure(self, values: dict[str, Any]) -> None:
+        """Build the run from the checked parameter ``values``."""
+
+    def activate(self) -> str | None:
+        """Start acting; why not (the transition fails), or None."""
+        return None
+
+    def deactivate(self) -> None:
+        """Stop acting (the plant: safe torque off)."""
+
+    def respond_to_intruder(self) -> str:
+        """An intruder was found (``intruded`` is set): act on it; what the node does now
+        ('not commanding')."""
+        return ''
+
+    def respond_to_runaway(self) -> str:
+        """The process's watchdog demoted its real-time threads (``runaway`` is set): act on
+        it; what the node does now."""
+        return ''
+
+    def must_stop_the_run(self) -> bool:
+        """Whether an intruder or a runaway stops the run (the process exits 1)."""
+        return False
+
     def on_deadline(self, now_ns: int) -> None:
         """The deadline of ``deadline_clock`` has come (``now_ns``: monotonic, ns)."""
 
+    # --- lifecycle ----------------------------------------------------------------------
+
+    def _refuse_invalid_transitions(self) -> None:
+        """~/change_state answers success false to a transition the current state does
+        not have (rclpy 7.1 raises instead, out of the executor: the process would die of a
+        `ros2 lifecycle set /plant activate` sent twice)."""
+        service = next(s for s in self.services if s.srv_name.endswith('/change_state'))
+        change_state = service.callback
+
+        def checked(request, response):
+            try:
+                return change_state(request, response)
+            except Exception as error:  # noqa: BLE001 (rclpy's RCLError: not a valid transition)
+                self.get_logger().warning(f'transition {request.transition.id} '
+                                          f'{request.transition.label!r} refused in state '
+                                          f'{self.lifecycle_state}: {error}')
+                response.success = False
+                return response
+        service.callback = checked
+
+    def try_activate(self) -> str | None:
+        """Activate now (from inactive); why not, or None."""
+        if self.lifecycle_state != 'inactive':
+            return f'the node is {self.lifecycle_state}'
+        return None if self.trigger_activate() == SUCCESS else self.activation_refusal
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.guard = InputGuard(self, {})
+        self.intruded = False
+        self._configuring = True
+        try:
+            self.configure(self.parameter_values)
+        except Exception as error:  # noqa: BLE001 (rclpy would swallow it: raised by __init__)
+            self._configure_error = error
+            self._destroy_run()
+            return FAILURE
+        finally:
+            self._configuring = False
+        self.lifecycle_state = 'inactive'
+        return SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        refusal = self.activate()
+        if refusal:
+            self.get_logger().warning(f'not activated: {refusal}')
+            self.activation_refusal = refusal
+            return FAILURE
+        self.lifecycle_state = 'active'
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.deactivate()
+        self.lifecycle_state = 'inactive'
+        self.get_logger().info('deactivated')
+        self.publish_diagnostics()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._destroy_run()
+        self.lifecycle_state = 'unconfigured'
+        self.get_logger().info('cleaned up: configure builds a new run')
+        return SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.lifecycle_state == 'active':
+            self.deactivate()
+        self.lifecycle_state = 'finalized'
+        rclpy.try_shutdown(context=self.context)  # the runtime flushes, then exits
+        return SUCCESS
+
+    def add_on_set_parameters_callback(self, callback):
+        """(rclpy's, and remembered: a callback added by configure goes with cleanup)"""
+        if self._configuring:
+            self._parameter_callbacks.append((self.remove_on_set_parameters_callback, callback))
+        return super().add_on_set_parameters_callback(callback)
+
+    def add_post_set_parameters_callback(self, callback):
+        """(rclpy's, and remembered: a callback added by configure goes with cleanup)"""
+        if self._configuring:
+            self._parameter_callbacks.append((self.remove_post_set_parameters_callback,
+                                              callback))
+        return super().add_post_set_parameters_callback(callback)
+
+    def _entities(self) -> set:
+        return {*self.publishers, *self.subscriptions, *self.timers, *self.services,
+                *self.clients}
+
+    def _destroy_run(self) -> None:
+        """Destroy what was made since construction: the run's endpoints, timers, services
+        and parameter callbacks, its diagnostic tasks and its deadline clock."""
+        self.deadline_clock = None
+        self._tasks.clear()
+        for remove, callback in self._parameter_callbacks:
+            remove(callback)
+        self._parameter_callbacks.clear()
+        for entity in self._entities() - self._own:
+            for destroy in (self.destroy_publisher, self.destroy_subscription,
+                            self.destroy_timer, self.destroy_service, self.destroy_client):
+                if destroy(entity):
+                    break
+
+    # --- diagnostics --------------------------------------------------------------------
+
+    def add_diagnostic_task(self, task: str, status: Callable[[], Status]) -> None:
+        """A status on /diagnostics (diagnostic_updater's task): the first one added is the
+        node's own, which also reports intruders and a runaway."""
+        self._tasks.append((task, status))
+
+    def on_diagnostics_timer(self) -> None:
+        """diagnostics_period has passed: publish (a node may defer it to its slack)."""
+        self.publish_diagnostics()
+
+    def publish_diagnostics(self, level: int | None = None, message: str = '') -> None:
+        """Every task's status, the first with ``level`` and ``message`` if given (else
+        ERROR while an intruder or a runaway stands), and the scheduling."""
+        statuses = []
+        for index, (task, status) in enumerate(self._tasks):
+            task_level, task_message, values = status()
+            if index == 0:
+                values['intruders'] = self.guard.describe()
+                values['runaway'] = self.runaway or ''
+                values['lifecycle'] = self.lifecycle_state
+                if level is not None:
+                    task_level, task_message = level, message
+                elif self.intruded:
+                    task_level, task_message = ERROR, self._with_response(
+                        'intruder: ' + self.guard.describe(), self._intruder_response)
+                elif self.runaway:
+                    task_level, task_message = ERROR, self._with_response(
+                        self.runaway, self._runaway_response)
+            statuses.append((task, task_level, task_message, values))
+        statuses.append(scheduling_status(self))
+        self._diagnostics_pub.publish(diagnostic_array(self, self.get_clock().now().to_msg(),
+                                                       statuses))
+
+    @staticmethod
+    def _with_response(text: str, response: str) -> str:
+        return f'{text}; {response}' if response else text
+
+    # --- intruders and runaway: the response, once ---------------------------------------
+
+    _intruder_response = ''
+    _runaway_response = ''
+
+    def _check_inputs(self) -> None:
+        """graph_check_period: a writer on an input that is not the graph's own node."""
+        new = self.guard.check()
+        if not new:
+            return
+        self.intruded = True
+        self._intruder_response = self.respond_to_intruder()
+        text = 'intruder: ' + self.guard.describe(new)
+        if self.must_stop_the_run():
+            self.abort(text + '; the run is stopped')
+            return
+        self.get_logger().error(self._with_response(text, self._intruder_response))
+        self.publish_diagnostics()
+
     def on_runaway(self, text: str) -> None:
-        """The process's runaway watchdog demoted its real-time threads (``text`` says
-        which and why)."""
+        """The process's runaway watchdog demoted its real-time threads (called by the
+        runtime, which logs ``text``: which threads and why)."""
+        self.runaway = text
+        self._runaway_response = self.respond_to_runaway()
+        if self.must_stop_the_run():
+            self.abort(text + '; the run is stopped')
+            return
+        self.publish_diagnostics()
+
+    def abort(self, message: str) -> None:
+        """Stop the process with exit code 1, ``message`` logged and on /diagnostics."""
+        self.get_logger().error(message)
+        self.publish_diagnostics(ERROR, message)
+        self.exit_code = 1
+        rclpy.try_shutdown(context=self.context)

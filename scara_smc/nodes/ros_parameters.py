@@ -15,7 +15,6 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.params import parameters
 from scara_smc.params.parameters import ParameterDefinition, ParameterError
 
@@ -52,7 +51,7 @@ def plain(value: Any) -> Any:
     return list(value) if isinstance(value, (array.array, tuple)) else value
 
 
-def declare_node_parameters(node: ProcessNode, kind: str) -> dict[str, Any]:
+def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
     """Declare the parameters of node ``kind`` from the definitions and return their values.
 
     Defaults: parameters.default_values (the definitions' default_value and node_defaults);
@@ -71,7 +70,6 @@ def declare_node_parameters(node: ProcessNode, kind: str) -> dict[str, Any]:
     parameters.check_values(kind, values)
     for name, definition in declared.items():
         node.set_descriptor(name, _descriptor(definition, dynamic=False))
-    node.parameter_values = values  # what the process runtime checks its scheduling against
     return values
 
 

@@ -25,7 +25,6 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -34,7 +33,6 @@ from visualization_msgs.msg import MarkerArray
 
 from scara_smc.names import (
     CLOCK,
-    DIAGNOSTICS,
     JOINT_STATES,
     SETPOINT_POSE,
     SETPOINT_TWIST,
@@ -44,15 +42,13 @@ from scara_smc.names import (
     private,
 )
 from scara_smc.nodes import wire
-from scara_smc.nodes.diagnostics import ERROR, OK, diagnostic_array, scheduling_status
-from scara_smc.nodes.graph import InputGuard, MatchGate, graph_node_name, steady_clock
+from scara_smc.nodes.diagnostics import OK
+from scara_smc.nodes.graph import MatchGate, graph_node_name
 from scara_smc.nodes.markers import desired_point_markers, path_markers
 from scara_smc.nodes.messages import to_ns, to_time
-from scara_smc.nodes.process_node import ProcessNode
-from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
+from scara_smc.nodes.process_node import ProcessNode, Status
+from scara_smc.nodes.qos import LATCHED_QOS, MARKER_QOS
 from scara_smc.nodes.ros_parameters import (
-    apply_time_mode,
-    declare_node_parameters,
     watch_start_parameters,
 )
 from scara_smc.nodes.runtime import run_nodes
@@ -62,26 +58,25 @@ from scara_smc.rt.realtime import CpuPerPeriod, DeadlineClock, period_ns
 
 
 class TrajectoryNode(ProcessNode):
-    """Publishes the path's position and velocity references sample by sample."""
+    """Publishes the path's position and velocity references sample by sample (lifecycle:
+    see scara_smc.nodes.process_node; it activates itself once configured, and while
+    inactive it publishes nothing)."""
 
-    default_name = 'trajectory'
+    kind = default_name = 'trajectory'
+    parameter_class = TrajectoryNodeParameters
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__(self.default_name, **kwargs)
-        values = declare_node_parameters(self, 'trajectory')
+    def configure(self, values: dict) -> None:
         params = TrajectoryNodeParameters.from_values(values)
         self._path = build.path(values)
         self._period = params.period
         self._period_ns = period_ns(self._period)
         self._last_sample = build.sample_count(self._period, self._path.duration)
         self._lookahead = params.lookahead_samples
-        self._lock_step = params.time_mode == 'lock_step'
-        apply_time_mode(self, params.time_mode)
+        self._active = False
 
-        qos = stream_qos(params.time_mode)
+        qos = self.stream_qos
         self._pose_pub = self.create_publisher(PoseStamped, SETPOINT_POSE, qos)
         self._twist_pub = self.create_publisher(TwistStamped, SETPOINT_TWIST, qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, private(TRAJECTORY_MARKERS),
                                                  MARKER_QOS)
         # the path, once: latched like /robot_description, for a viewer that comes late
@@ -110,7 +105,7 @@ class TrajectoryNode(ProcessNode):
         self._monotonic_origin_ns = 0  # sample 0 on CLOCK_MONOTONIC
         # real_time: the clock the runtime paces the batches on, once t0 is known
         self.deadline_clock = None
-        if self._lock_step:
+        if self.lock_step:
             clock_sub = self.create_subscription(Clock, CLOCK, self._on_clock, qos)
             watched = clock_sub.topic_name
         else:
@@ -118,34 +113,31 @@ class TrajectoryNode(ProcessNode):
                 JointState, JOINT_STATES, self._on_first_state,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
             watched = self._first_state.topic_name
-        self._guard = InputGuard(self, {watched: {
-            graph_node_name(self, params.graph_nodes.plant)}})
-        self._intruded = False
-        self._runaway: str | None = None  # the watchdog's report, once it fired
+        self.guard.expect(watched, {graph_node_name(self, params.graph_nodes.plant)})
         self._cpu = CpuPerPeriod()  # real_time: the process's CPU per period, per batch
-        self.create_timer(params.graph_check_period, self._check_inputs,
-                          clock=steady_clock())
-        self.create_timer(params.diagnostics_period, self._publish_diagnostics,
-                          clock=steady_clock())
+        self.add_diagnostic_task(SETPOINTS_TASK, self._setpoints_status)
         self.get_logger().info(
             f"{params.time_mode}: {self._last_sample + 1} setpoints on "
             f'{self._pose_pub.topic_name} and {self._twist_pub.topic_name}, '
             f'{self._lookahead} samples ahead'
-            + ('' if self._lock_step else f', in batches of {self._batch}'))
+            + ('' if self.lock_step else f', in batches of {self._batch}'))
 
-    def _check_inputs(self) -> None:
-        new = self._guard.check()
-        if new:
-            self._intruded = True
-            self.deadline_clock = None
-            self.get_logger().error(f'intruder: {self._guard.describe(new)}; no more setpoints')
-            self._publish_diagnostics()
+    def activate(self) -> str | None:
+        self._active = True
+        if self._target >= 0:  # what was asked for while inactive
+            self._gate.when_open(self._publish_pending)
+        return None
 
-    def on_runaway(self, text: str) -> None:
-        """The process's watchdog demoted its real-time threads (called by the runtime):
-        report it (the setpoints go on, at normal priority)."""
-        self._runaway = text
-        self._publish_diagnostics()
+    def deactivate(self) -> None:
+        """Publish nothing until activated again."""
+        self._active = False
+
+    def respond_to_intruder(self) -> str:
+        self.deadline_clock = None
+        return 'no more setpoints'
+
+    def respond_to_runaway(self) -> str:
+        return ''  # the setpoints go on, at normal priority
 
     def publish_through(self, sample: int) -> None:
         """Publish every sample up to ``sample`` (bounded by the end of the experiment).
@@ -153,10 +145,11 @@ class TrajectoryNode(ProcessNode):
         Nothing goes out before every subscriber is matched (MatchGate): in lock-step the
         controller simply waits for its first setpoint meanwhile.
         """
-        if self._intruded:  # the clock may be forged: publish nothing more
+        if self.intruded:  # the clock may be forged: publish nothing more
             return
         self._target = max(self._target, sample)
-        self._gate.when_open(self._publish_pending)
+        if self._active:
+            self._gate.when_open(self._publish_pending)
 
     def _publish_pending(self) -> None:
         last = min(self._target, self._last_sample)
@@ -175,7 +168,7 @@ class TrajectoryNode(ProcessNode):
             self._twist_pub.publish(self._twist_layout.encode(stamp_ns, *setpoint.velocity))
             self._next += 1
         if finishing:  # the last setpoint is out: say so now, not at the next period
-            self._publish_diagnostics()
+            self.publish_diagnostics()
 
     def _path_points(self) -> list:
         """The path drawn: its position every marker period."""
@@ -209,19 +202,12 @@ class TrajectoryNode(ProcessNode):
         if self._next > self._last_sample:
             self.deadline_clock = None
 
-    def _publish_diagnostics(self) -> None:
+    def _setpoints_status(self) -> Status:
         stats: dict[str, Any] = dict(published=self._next, last_sample=self._last_sample,
                                      lookahead_samples=self._lookahead)
-        done = self._next > self._last_sample
-        stats['intruders'] = self._guard.describe()
-        stats['runaway'] = self._runaway or ''
         stats.update(self._cpu.figures())
-        level, message = ((ERROR, 'intruder: ' + stats['intruders'] + '; no more setpoints')
-                          if self._intruded else (ERROR, self._runaway) if self._runaway
-                          else (OK, 'complete' if done else 'running'))
-        self._diag_pub.publish(diagnostic_array(self, self.get_clock().now().to_msg(), [
-            (SETPOINTS_TASK, level, message, stats),
-            scheduling_status(self)]))
+        done = self._next > self._last_sample
+        return OK, 'complete' if done else 'running' if self._active else 'inactive', stats
 
 
 def main(args=None) -> int:

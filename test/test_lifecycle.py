@@ -1,0 +1,157 @@
+"""The nodes as managed (lifecycle) nodes, driven through the lifecycle_msgs services as
+`ros2 lifecycle set` and a lifecycle manager call them: their states, a refused transition,
+and a second run in the same processes through deactivate, cleanup, configure, activate."""
+import time
+
+import pytest
+from graph_support import SEPARATE, GraphProcesses, parameter_file
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from scara_smc.experiment.observer import GraphTimeout, ObserverRunner, wait_until
+from scara_smc.names import COMMAND_TOPICS, JOINT_STATES
+from scara_smc.nodes.qos import stream_qos
+from scara_smc.params import build, parameters
+
+SHORT_PATH = {'ramp_up_duration': 0.1, 'cruise_duration': 0.1, 'ramp_down_duration': 0.1,
+              'hold_duration': 0.05}
+SAMPLES = build.sample_count(0.001, build.path(parameters.node_values('trajectory', overrides={
+    f'path.{k}': v for k, v in SHORT_PATH.items()})).duration) + 1
+
+pytestmark = pytest.mark.usefixtures('ros_context')
+
+
+class Manager(Node):
+    """Calls the nodes' lifecycle services and counts the loop's messages."""
+
+    def __init__(self, time_mode: str = 'lock_step') -> None:
+        super().__init__('lifecycle_test_manager')
+        self.states = self.commands = 0
+        self.stamps: list[int] = []
+        self.efforts: list[tuple] = []
+        self._clients_by_name: dict = {}
+        qos = stream_qos(time_mode)
+        self.create_subscription(JointState, JOINT_STATES, self._on_state, qos)
+        self.create_subscription(JointState, COMMAND_TOPICS['joint_state'], self._on_command,
+                                 qos)
+
+    def _on_state(self, msg) -> None:
+        self.states += 1
+        self.stamps.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+        self.efforts.append(tuple(msg.effort))
+
+    def _on_command(self, msg) -> None:
+        self.commands += 1
+
+    def _call(self, service_type, name: str, request):
+        """One answered call. A client is kept per service, and a call whose response is
+        lost is made again: Fast DDS may send a response before it has matched the new
+        client's response reader ('failed to send response'), and the transitions asked
+        for here are refused, not repeated, when they were taken."""
+        if name not in self._clients_by_name:
+            self._clients_by_name[name] = self.create_client(service_type, name)
+        client = self._clients_by_name[name]
+        wait_until(client.service_is_ready, 30.0, lambda: f'no {name}')
+        for _ in range(5):
+            future = client.call_async(request)
+            try:
+                wait_until(future.done, 4.0, lambda: f'{name} unanswered')
+                return future.result()
+            except GraphTimeout:
+                client.remove_pending_request(future)
+        raise GraphTimeout(f'{name} unanswered after 5 calls')
+
+    def state(self, node: str) -> str:
+        return self._call(GetState, f'/{node}/get_state', GetState.Request()).current_state.label
+
+    def change(self, node: str, transition: int) -> bool:
+        request = ChangeState.Request(transition=Transition(id=transition))
+        return self._call(ChangeState, f'/{node}/change_state', request).success
+
+
+def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_path):
+    params = parameter_file(tmp_path / 'p.yaml', {'path': SHORT_PATH, 'required_subscriber': ''},
+                            plant={'autostart': False})
+    manager = Manager()
+    runner = ObserverRunner([manager])
+    graph = GraphProcesses(SEPARATE, params, tmp_path)
+    try:
+        wait_until(lambda: manager.count_publishers(COMMAND_TOPICS['joint_state']) >= 1, 30.0,
+                   lambda: 'no controller', alive=graph.check_alive)
+        # configured by themselves; the plant waits for its activation (autostart false)
+        assert {n: manager.state(n) for n in SEPARATE} == {
+            'plant': 'inactive', 'trajectory': 'active', 'controller': 'active'}
+        assert manager.states == 0
+
+        def run_once(runs: int) -> None:
+            wait_until(lambda: manager.change('plant', Transition.TRANSITION_ACTIVATE), 20.0,
+                       lambda: graph.log('plant')[-2000:], alive=graph.check_alive)
+            wait_until(lambda: graph.log('plant').count('experiment complete') == runs, 60.0,
+                       lambda: f'{manager.states} states, {manager.commands} commands\n'
+                       + graph.log('plant')[-2000:], alive=graph.check_alive)
+            assert manager.state('plant') == 'active'
+            assert not manager.change('plant', Transition.TRANSITION_ACTIVATE)  # not valid
+
+        run_once(1)
+        wait_until(lambda: manager.commands >= SAMPLES, 10.0, lambda: str(manager.commands))
+        assert manager.states == SAMPLES
+        # another run: every node back to unconfigured, then configured and activated anew
+        for node in SEPARATE:
+            assert manager.change(node, Transition.TRANSITION_DEACTIVATE), node
+            assert manager.change(node, Transition.TRANSITION_CLEANUP), node
+            assert manager.state(node) == 'unconfigured'
+        for node in SEPARATE:
+            assert manager.change(node, Transition.TRANSITION_CONFIGURE), graph.log(node)
+        for node in ('controller', 'trajectory'):
+            assert manager.state(node) == 'inactive'
+            assert manager.change(node, Transition.TRANSITION_ACTIVATE), node
+        run_once(2)
+        wait_until(lambda: manager.commands >= 2 * SAMPLES, 10.0, lambda: str(manager.commands))
+        assert manager.states == 2 * SAMPLES
+        assert manager.stamps[SAMPLES] == manager.stamps[0]  # the second run from sample 0
+        assert 'intruder' not in ''.join(graph.log(n) for n in SEPARATE)
+        codes = graph.stop()
+        assert codes == {n: 0 for n in SEPARATE}, codes
+    finally:
+        graph.stop()
+        runner.stop()
+        manager.destroy_node()
+
+
+def test_deactivating_the_plant_in_real_time_is_safe_torque_off_for_the_rest_of_the_run(
+        tmp_path):
+    params = parameter_file(tmp_path / 'p.yaml', {
+        'path': {**SHORT_PATH, 'hold_duration': 2.0}, 'required_subscriber': '',
+        'time_mode': 'real_time', 'scheduling': {'policy': 'other'}},
+        plant={'autostart': False})
+    manager = Manager(time_mode='real_time')
+    runner = ObserverRunner([manager])
+    graph = GraphProcesses(SEPARATE, params, tmp_path)
+    try:
+        wait_until(lambda: manager.count_publishers(COMMAND_TOPICS['joint_state']) >= 1, 30.0,
+                   lambda: 'no controller', alive=graph.check_alive)
+        wait_until(lambda: manager.change('plant', Transition.TRANSITION_ACTIVATE), 20.0,
+                   lambda: graph.log('plant')[-2000:], alive=graph.check_alive)
+        wait_until(lambda: manager.commands >= 200, 30.0, lambda: str(manager.commands),
+                   alive=graph.check_alive)
+        assert manager.change('plant', Transition.TRANSITION_DEACTIVATE)
+        # (real time: a state's stamp is the wall clock; one stamped a period after the
+        # answer carries the torque of a period that began after the deactivation)
+        deactivated_ns = time.time_ns() + 2_000_000
+
+        def after() -> list:
+            return [effort for stamp, effort in zip(manager.stamps, manager.efforts)
+                    if stamp > deactivated_ns]
+        # the joint states go on, with no torque applied
+        wait_until(lambda: len(after()) >= 300, 30.0,
+                   lambda: f'{len(after())} states after deactivate', alive=graph.check_alive)
+        assert all(effort == (0.0, 0.0) for effort in after()), after()[:5]
+        assert any(effort != (0.0, 0.0) for effort in manager.efforts[:200])
+        assert manager.state('plant') == 'inactive'
+        assert 'deactivated during the run: safe torque off' in graph.log('plant')
+    finally:
+        graph.stop()
+        runner.stop()
+        manager.destroy_node()
