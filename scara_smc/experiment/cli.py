@@ -50,6 +50,7 @@ from scara_smc.nodes.ros_env import (
     use_localhost_ros,
 )
 from scara_smc.params import parameters
+from scara_smc.params.node_parameters import PlantNodeParameters
 from scara_smc.tools.cli import add_parameter_arguments, at_least
 from scara_smc.tools.files import write_text_atomically
 
@@ -133,8 +134,8 @@ def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
                         args.namespace)
     except (parameters.ParameterError, FileNotFoundError) as error:
         raise Refused(str(error)) from None
-    if args.namespace and args.recorder == 'ros2bag' and values['plant']['time_mode'] == \
-            'lock_step':
+    if args.namespace and args.recorder == 'ros2bag' and PlantNodeParameters.from_values(
+            values['plant']).time_mode == 'lock_step':
         raise Refused("--recorder ros2bag and --namespace exclude each other in lock-step (ros2 "
                       "bag record --use-sim-time reads /clock; the plant's clock is "
                       f'{args.namespace}/clock): use --recorder builtin')

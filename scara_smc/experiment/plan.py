@@ -12,6 +12,7 @@ from typing import Any
 import yaml
 
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import PlantNodeParameters
 
 NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
 RECORDER = 'recorder'  # its parameter section (scheduling of the recording threads)
@@ -125,13 +126,13 @@ class RunPlan:
     def of(cls, args, values: dict[str, dict[str, Any]], run_dir: Path) -> RunPlan:
         _, samples, streams = run_shape(values)
         use_ros2 = args.launcher == 'ros2' or (args.launcher == 'auto' and ros2_available())
-        lock_step = values['plant']['time_mode'] == 'lock_step'
+        lock_step = PlantNodeParameters.from_values(values['plant']).time_mode == 'lock_step'
         # ros2 bag record --use-sim-time takes /clock; in a namespace the plant's is not that
         use_ros2_bag, recorder_text = choose_recorder(
             args.recorder, use_ros2 and not (args.namespace and lock_step))
         external = tuple(args.external)
         return cls(values, run_dir, samples, streams,
-                   values['plant']['time_mode'] == 'lock_step', use_ros2, use_ros2_bag,
+                   lock_step, use_ros2, use_ros2_bag,
                    recorder_text,
                    (COMPOSED_EXECUTABLE,) if args.composed else
                    tuple(n for n in NODE_EXECUTABLES if n not in external), external,
@@ -143,7 +144,7 @@ class RunPlan:
 
     @property
     def time_mode(self) -> str:
-        return self.values['plant']['time_mode']
+        return PlantNodeParameters.from_values(self.values['plant']).time_mode
 
     @property
     def bag_path(self) -> Path:
@@ -168,11 +169,12 @@ LARGE_BAG_BYTES = 1 << 30
 def run_shape(values: dict[str, dict[str, Any]]) -> tuple[float, int, list]:
     """The run's duration (s), its number of samples and the streams its bag holds."""
     from scara_smc.experiment.observer import recorded_streams
-    plant = values['plant']
+    plant = PlantNodeParameters.from_values(values['plant'])
     duration = build.path(values['trajectory']).duration
-    streams = recorded_streams(plant['command_interface'], plant['time_mode'] == 'lock_step',
-                               build.evaluation_every(plant), plant['clock_period_samples'])
-    return duration, build.sample_count(plant['period'], duration) + 1, streams
+    streams = recorded_streams(plant.command_interface, plant.time_mode == 'lock_step',
+                               build.evaluation_every(values['plant']),
+                               plant.clock_period_samples)
+    return duration, build.sample_count(plant.period, duration) + 1, streams
 
 
 def size_check(values: dict[str, dict[str, Any]], run_dir: Path, timeout: float
@@ -181,20 +183,20 @@ def size_check(values: dict[str, dict[str, Any]], run_dir: Path, timeout: float
     longer than ``timeout``), and a note for a large bag or a lock-step run that --timeout
     may end."""
     from scara_smc.experiment.bag import estimated_bag_bytes
-    plant = values['plant']
+    plant = PlantNodeParameters.from_values(values['plant'])
     duration, samples, streams = run_shape(values)
-    size = estimated_bag_bytes(streams, samples, len(plant['joint_names']))
+    size = estimated_bag_bytes(streams, samples, len(plant.joint_names))
     existing = next(p for p in (run_dir, *run_dir.parents) if p.exists())
     free = shutil.disk_usage(existing).free
     what = f'{duration:g} s of experiment ({samples} samples), a bag of about {size / 1e9:.2g} GB'
     if size > free:
         return f'{what}: more than the {free / 1e9:.2g} GB free in {existing}', None
-    if plant['time_mode'] == 'real_time' and duration > timeout:
+    if plant.time_mode == 'real_time' and duration > timeout:
         return f'{what}, in real time: longer than --timeout {timeout:g} s', None
     notes = []
     if size > LARGE_BAG_BYTES:
         notes.append(f'{what} ({free / 1e9:.2g} GB free)')
-    if plant['time_mode'] == 'lock_step' and duration > timeout / 2:
+    if plant.time_mode == 'lock_step' and duration > timeout / 2:
         notes.append(f'lock-step runs at about real time here: --timeout {timeout:g} s may end '
                      f'this {duration:g} s run first')
     return None, '; '.join(notes) or None

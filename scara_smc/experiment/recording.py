@@ -19,6 +19,7 @@ from scara_smc.experiment.plan import (
     RunPlan,
 )
 from scara_smc.names import PARAMETERS_KEY, scheduling_status_name
+from scara_smc.params.node_parameters import RecorderNodeParameters
 
 SCHEDULING_KEY = 'scara_smc.scheduling'  # custom_data entry: what each process got
 
@@ -74,7 +75,7 @@ class Recording:
                                                       report_dir=str(plan.run_dir))
             if self.scheduling.refused:
                 message = f'{RECORDER}: {refusal_message(self.scheduling)}'
-                if plan.values[RECORDER]['scheduling.required']:
+                if RecorderNodeParameters.from_values(plan.values[RECORDER]).scheduling.required:
                     raise ExperimentError(message)
                 print(f'experiment: warning: {message}', file=sys.stderr, flush=True)
         except BaseException:

@@ -24,6 +24,7 @@ from typing import Any, Mapping
 import yaml
 
 from scara_smc.install import share_path
+from scara_smc.params.node_parameters import ControllerNodeParameters, PlantNodeParameters
 
 CLAIMS_FILE = 'claims.yaml'
 REFERENCE_LAW = 'sign_smc'
@@ -65,7 +66,7 @@ def judge(run: Mapping[str, Any], values: Mapping[str, Mapping[str, Any]],
     """The verdicts on the run whose metrics are ``run`` (RunMetrics.as_dict()) and whose
     parameters are ``values`` (per node)."""
     limits = limits or bounds()
-    law = values['controller']['control_law']
+    law = ControllerNodeParameters.from_values(values['controller']).control_law
     verdicts = []
 
     smooth = limits['smooth_control']
@@ -93,10 +94,10 @@ def judge(run: Mapping[str, Any], values: Mapping[str, Mapping[str, Any]],
         rms <= tracking['max_rms_error'] and worst <= tracking['max_error']))
 
     robust = limits['robustness']
-    plant = values['plant']
-    payload = _simulated(_with(values, 'plant', payload_mass=plant['payload_mass']
+    plant = PlantNodeParameters.from_values(values['plant'])
+    payload = _simulated(_with(values, 'plant', payload_mass=plant.payload_mass
                                + robust['payload_mass']))['tracking_error_m']['max']
-    friction = _simulated(_with(values, 'plant', friction_scale=plant['friction_scale']
+    friction = _simulated(_with(values, 'plant', friction_scale=plant.friction_scale
                                 * robust['friction_scale']))['tracking_error_m']['max']
     verdicts.append(Verdict(
         'robustness: a plant the law is not told about (simulated)',

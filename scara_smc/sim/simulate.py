@@ -18,6 +18,7 @@ import numpy as np
 from scara_smc.core import metrics
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.params import build
+from scara_smc.params.node_parameters import PlantNodeParameters
 from scara_smc.sim.closed_loop import PlantSide
 
 
@@ -88,4 +89,5 @@ def experiment_metrics(result: SimulationResult,
     """Metrics of a run: true-tip tracking error, commanded force and torque."""
     cruise = build.cruise_window(result.parameters['trajectory'])
     return metrics.run_metrics(result.t, result.error, result.force, result.torque, cruise,
-                               cutoff, result.parameters['plant']['torque_limits'])
+                               cutoff, PlantNodeParameters.from_values(
+                                   result.parameters['plant']).torque_limits)

@@ -29,6 +29,7 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
 )
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import PlantNodeParameters
 
 # the message type of each topic the report reads (under any namespace)
 TOPIC_TYPES = {
@@ -367,7 +368,8 @@ def _run_problems(run_parameters, samples: int, plant: dict[str, str],
     reported at the end (any parameter service client may change the gains)."""
     problems = []
     if run_parameters and run_parameters.get('plant') and run_parameters.get('trajectory'):
-        expected = build.sample_count(run_parameters['plant']['period'], build.path(
+        period = PlantNodeParameters.from_values(run_parameters['plant']).period
+        expected = build.sample_count(period, build.path(
             run_parameters['trajectory']).duration) + 1
         if samples != expected:
             problems.append(f'{samples} of the run\'s {expected} samples recorded')
@@ -437,4 +439,5 @@ def record_metrics(record: ExperimentRecord, values: dict[str, dict],
         raise ValueError(f'{int(keep.sum())} of {len(keep)} samples have a command and a '
                          'setpoint: no metrics (the controller answered almost nothing)')
     return metrics.run_metrics(record.t[keep], error[keep], force[keep], record.torque[keep],
-                               cruise, cutoff, values['plant']['torque_limits'])
+                               cruise, cutoff,
+                               PlantNodeParameters.from_values(values['plant']).torque_limits)

@@ -24,6 +24,7 @@ import yaml
 
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import PlantNodeParameters
 from scara_smc.sim import claims
 from scara_smc.tools.bag_analysis import (
     BagError,
@@ -196,7 +197,8 @@ def bag_loop_failures(record, values) -> list[str]:
     # a bag of an older run may predate loop_criteria: the package's values then
     plant = {**parameters.graph_values()['plant'], **values['plant']}
     return loop_failures(LoopCriteria.of(plant),
-                         values['plant']['time_mode'] == 'real_time', record.plant_loop,
+                         PlantNodeParameters.from_values(plant).time_mode == 'real_time',
+                         record.plant_loop,
                          record.controller_loop, runaway)
 
 
