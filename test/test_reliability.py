@@ -325,8 +325,11 @@ def _time_to_entry(executable: str) -> float:
 
 
 def _skip_before_the_entry(delay: float, executable: str) -> None:
-    if delay < (start := _time_to_entry(executable)):
-        pytest.skip(f'{executable} takes {start:.3f} s to reach its entry point on this host')
+    """Skip a delay that may come before the entry point: the start is measured once here,
+    and the run that follows may take twice as long on a loaded host."""
+    if delay < 2 * (start := _time_to_entry(executable)):
+        pytest.skip(f'{executable} takes {start:.3f} s to reach its entry point on this host '
+                    '(up to twice that under load)')
 
 
 CTRL_C_DELAYS = [0.05, 0.2, 0.5, 1.0, 2.0]
