@@ -32,6 +32,7 @@ def main() -> None:
     parser.add_argument('--figure', type=Path, help='also draw the figures as a bar chart (PNG)')
     args = parser.parse_args()
     print(f'machine: {benchlib.machine()}')
+    print(benchlib.core_speed())
     floor = floors(3.0)
     runs = Path(tempfile.mkdtemp(prefix='bench_lockstep_'))
     period = 1e-3
@@ -60,6 +61,7 @@ def main() -> None:
         figures[title] = (best['separate'], best['composed'])
         print(f"  bag: {best['separate_bag'] / 1e6:.2f} MB for 2.5 s of experiment "
               f"({best['separate_bag'] / 2.5 / 1e6:.2f} MB per second of experiment)")
+    print(benchlib.core_speed())
     if args.figure:
         draw(args.figure, figures, floor, benchlib.machine())
 
