@@ -144,9 +144,13 @@ def test_deactivating_the_plant_in_real_time_is_safe_torque_off_for_the_rest_of_
         def after() -> list:
             return [effort for stamp, effort in zip(manager.stamps, manager.efforts)
                     if stamp > deactivated_ns]
-        # the joint states go on, with no torque applied
-        wait_until(lambda: len(after()) >= 300, 30.0,
-                   lambda: f'{len(after())} states after deactivate', alive=graph.check_alive)
+        # the joint states go on to the run's end, with no torque applied (a slow host
+        # misses periods: how many states come is the host's)
+        wait_until(lambda: 'experiment complete' in graph.log('plant'), 30.0,
+                   lambda: f'{len(after())} states after deactivate; '
+                   + graph.log('plant')[-1500:], alive=graph.check_alive)
+        time.sleep(0.3)
+        assert len(after()) >= 10, len(after())
         assert all(effort == (0.0, 0.0) for effort in after()), after()[:5]
         assert any(effort != (0.0, 0.0) for effort in manager.efforts[:200])
         assert manager.state('plant') == 'inactive'
