@@ -4,15 +4,21 @@ and a second run in the same processes through deactivate, cleanup, configure, a
 import time
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from graph_support import SEPARATE, GraphProcesses, parameter_file
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from scara_smc.experiment.observer import GraphTimeout, ObserverRunner, wait_until
-from scara_smc.names import COMMAND_TOPICS, JOINT_STATES
-from scara_smc.nodes.qos import stream_qos
+from scara_smc.experiment.observer import (
+    GraphTimeout,
+    ObserverRunner,
+    set_node_parameters,
+    wait_until,
+)
+from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES
+from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
 from scara_smc.params import build, parameters
 
 SHORT_PATH = {'ramp_up_duration': 0.1, 'cruise_duration': 0.1, 'ramp_down_duration': 0.1,
@@ -31,11 +37,18 @@ class Manager(Node):
         self.states = self.commands = 0
         self.stamps: list[int] = []
         self.efforts: list[tuple] = []
+        self.status: dict[str, dict[str, str]] = {}  # the newest key-values of each status
         self._clients_by_name: dict = {}
         qos = stream_qos(time_mode)
         self.create_subscription(JointState, JOINT_STATES, self._on_state, qos)
         self.create_subscription(JointState, COMMAND_TOPICS['joint_state'], self._on_command,
                                  qos)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            self.status[status.name] = {kv.key: kv.value for kv in status.values}
 
     def _on_state(self, msg) -> None:
         self.states += 1
@@ -102,6 +115,9 @@ def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_pat
             assert manager.change(node, Transition.TRANSITION_DEACTIVATE), node
             assert manager.change(node, Transition.TRANSITION_CLEANUP), node
             assert manager.state(node) == 'unconfigured'
+        # a gain set while unconfigured is what the next configure builds the law with
+        gain = 'chattering_free_smc.update_gain'
+        assert not set_node_parameters(manager, '/controller', {gain: [0.06, 0.07]}, 20.0)
         for node in SEPARATE:
             assert manager.change(node, Transition.TRANSITION_CONFIGURE), graph.log(node)
         for node in ('controller', 'trajectory'):
@@ -112,6 +128,8 @@ def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_pat
         assert manager.states == 2 * SAMPLES
         assert manager.stamps[SAMPLES] == manager.stamps[0]  # the second run from sample 0
         assert 'intruder' not in ''.join(graph.log(n) for n in SEPARATE)
+        wait_until(lambda: manager.status.get('controller: loop', {}).get(gain) == '[0.06, 0.07]',
+                   10.0, lambda: str(manager.status.get('controller: loop')))
         codes = graph.stop()
         assert codes == {n: 0 for n in SEPARATE}, codes
     finally:

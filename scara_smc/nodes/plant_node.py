@@ -248,8 +248,7 @@ class PlantNode(ProcessNode):
         if self._ready_since is None:
             self._ready_since = now
         if now - self._ready_since >= self._settle and self._start_timer is not None:
-            self._start_timer.cancel()
-            self.try_activate()
+            self.try_activate()  # (activate cancels the timer)
 
     def _on_start_request(self, request, response):
         """~/start: activate, for users without a lifecycle manager."""

@@ -39,7 +39,11 @@ from scara_smc.names import DIAGNOSTICS
 from scara_smc.nodes.diagnostics import ERROR, diagnostic_array, scheduling_status
 from scara_smc.nodes.graph import InputGuard, steady_clock
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
-from scara_smc.nodes.ros_parameters import apply_time_mode, declare_node_parameters
+from scara_smc.nodes.ros_parameters import (
+    apply_time_mode,
+    declare_node_parameters,
+    node_parameter_values,
+)
 from scara_smc.rt.realtime import DeadlineClock, SchedulingOutcome
 
 # (level, message, key-values) of a diagnostic task
@@ -65,7 +69,9 @@ class ProcessNode(LifecycleNode):
     default_name = ''
     parameter_class: Any = None  # its typed parameters (params.node_parameters)
     activates_itself = True  # False: the node waits in inactive for its activate
-    parameter_values: dict[str, Any]
+    parameter_values: dict[str, Any]  # those the run was configured with
+    guard: InputGuard  # the run's: who may publish on its inputs
+    intruded = False  # an intruder was found in this run: the node stops acting on its inputs
     scheduling: SchedulingOutcome | None = None
     deadline_clock: DeadlineClock | None = None
     exit_code: int = 0
@@ -82,8 +88,6 @@ class ProcessNode(LifecycleNode):
         self.stream_qos = stream_qos(self.time_mode)
         self.steady = steady_clock()  # wall-time timers, whatever time_mode says
         self.lifecycle_state = 'unconfigured'
-        self.guard = InputGuard(self, {})
-        self.intruded = False  # an intruder was found: the node stops acting on its inputs
         self.runaway: str | None = None  # the watchdog's report, once it fired
         self._tasks: list[tuple[str, Callable[[], Status]]] = []
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
@@ -94,6 +98,7 @@ class ProcessNode(LifecycleNode):
         self._refuse_invalid_transitions()
         self._own = self._entities()  # what lives as long as the node; the rest is the run's
         self._configure_error: Exception | None = None
+        self._configured_once = False  # a later configure reads the parameters again
         self.activation_refusal = ''  # why the last activate failed
         self.trigger_configure()
         if self._configure_error is not None:
@@ -161,13 +166,19 @@ class ProcessNode(LifecycleNode):
         self.intruded = False
         self._configuring = True
         try:
+            if self._configured_once:  # after a cleanup: the parameters as they are now
+                self.parameter_values = node_parameter_values(self, self.kind)
             self.configure(self.parameter_values)
-        except Exception as error:  # noqa: BLE001 (rclpy would swallow it: raised by __init__)
-            self._configure_error = error
+        except Exception as error:  # noqa: BLE001 (rclpy would swallow it)
+            if self._configured_once:
+                self.get_logger().error(f'not configured: {error}')
+            else:  # raised by __init__
+                self._configure_error = error
             self._destroy_run()
             return FAILURE
         finally:
             self._configuring = False
+        self._configured_once = True
         self.lifecycle_state = 'inactive'
         return SUCCESS
 

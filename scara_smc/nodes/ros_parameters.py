@@ -66,10 +66,18 @@ def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
             raise ParameterError(f"parameter '{name}': no default_value in its definition "
                                  '(give one, or a value in a parameter file)')
         node.declare_parameter(name, defaults[name], _descriptor(definition, dynamic=True))
-    values = {name: plain(node.get_parameter(name).value) for name in declared}
-    parameters.check_values(kind, values)
+    values = node_parameter_values(node, kind)
     for name, definition in declared.items():
         node.set_descriptor(name, _descriptor(definition, dynamic=False))
+    return values
+
+
+def node_parameter_values(node: Node, kind: str) -> dict[str, Any]:
+    """The current values of the declared parameters of node ``kind``, checked
+    (parameters.check_values: ParameterError names the first bad one)."""
+    values = {name: plain(node.get_parameter(name).value)
+              for name in parameters.definitions_for(kind)}
+    parameters.check_values(kind, values)
     return values
 
 
