@@ -296,7 +296,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     except (ParameterError, FileNotFoundError) as error:
         _log(kind).error(str(error))
         return 2
-    if outcome.refused and values.get('scheduling.required'):
+    if outcome.refused and request.required:
         _log(kind).error(refusal_message(outcome))
         return 2
     # forked while this process has no library threads (before rclpy.init)
@@ -317,7 +317,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
             request, [0] if request.loop_thread_only else realtime.thread_ids())
         if watchdog is None:
             watchdog = start_watchdog(kind, declared, request)
-        if outcome.refused and nodes[0].parameter_class.from_values(declared).scheduling.required:
+        if outcome.refused and request.required:
             raise ParameterError(refusal_message(outcome))
     except ParameterError as error:
         name = getattr(factory, 'default_name', 'scara_smc')

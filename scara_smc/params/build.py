@@ -212,7 +212,8 @@ def scheduling_request(values: Values, node: str) -> SchedulingRequest:
         lock_memory=lock == 'locked' or (lock == 'auto' and real_time),
         idle_poll=idle == 'poll' or (idle == 'auto' and real_time),
         cpu_time_limit_s=values['scheduling.cpu_time_limit'],
-        loop_thread_only=values['scheduling.threads'] == 'loop')
+        loop_thread_only=values['scheduling.threads'] == 'loop',
+        required=values['scheduling.required'])
     try:
         check_request(request)
     except RequestError as error:

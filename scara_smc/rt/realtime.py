@@ -67,7 +67,8 @@ class SchedulingRequest:
     time a thread may use without blocking before the kernel stops the process
     (RLIMIT_RTTIME: SIGXCPU, then SIGKILL a second later; 0: no limit); loop_thread_only:
     the policy and priority go to the loop's thread alone, applied after the libraries have
-    started their threads (which keep normal scheduling), not to the whole process.
+    started their threads (which keep normal scheduling), not to the whole process;
+    required: a refused request stops the process instead of a warning.
     """
 
     policy: str = 'other'
@@ -77,6 +78,7 @@ class SchedulingRequest:
     idle_poll: bool = False
     cpu_time_limit_s: float = 0.0
     loop_thread_only: bool = False
+    required: bool = False
 
     @property
     def real_time(self) -> bool:
