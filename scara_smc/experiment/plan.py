@@ -147,6 +147,11 @@ class RunPlan:
         return PlantNodeParameters.from_values(self.values['plant']).time_mode
 
     @property
+    def period(self) -> float:
+        """The servo period T, s."""
+        return PlantNodeParameters.from_values(self.values['plant']).period
+
+    @property
     def bag_path(self) -> Path:
         return self.run_dir / 'bag'
 

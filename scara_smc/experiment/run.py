@@ -20,7 +20,6 @@ from scara_smc.experiment.recording import (
     warn_scheduling,
 )
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP, TRAJECTORY_SETPOINTS
-from scara_smc.params.node_parameters import PlantNodeParameters
 
 # Wall-clock limits, s: discovery of the whole graph, and the settle time after it.
 CONNECT_TIMEOUT = 30.0
@@ -103,8 +102,7 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
     observer = recording.observer
     state_topic = plan.streams[0].topic
     started = time.monotonic()
-    period = PlantNodeParameters.from_values(plan.values['plant']).period
-    progress = Progress(plan.samples, period, quiet)
+    progress = Progress(plan.samples, plan.period, quiet)
 
     def finished() -> bool:
         progress.show(observer.count(state_topic))
@@ -161,8 +159,7 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
     recorded = dict(recording.recorder.counts) if recording.recorder else None
     return {'samples': plan.samples, 'wall_time_s': wall, 'published_counts': published,
             'missing_messages': missing,
-            'real_time_factor': (plan.samples - 1)
-            * PlantNodeParameters.from_values(values['plant']).period / wall,
+            'real_time_factor': (plan.samples - 1) * plan.period / wall,
             'exit_codes': children.codes, 'time_mode': plan.time_mode,
             'recorder': plan.recorder_text, 'recorded_counts': recorded,
             'plant_loop': status_values(plant_status),

@@ -24,6 +24,8 @@ from scara_smc.names import JOINT_STATES, PARAMETERS_KEY
 from scara_smc.tools.cli import new_folder
 
 RECORDER_NODE = 'scara_smc_recorder'
+PARAMETER_TIMEOUT = 4.0  # s to wait for a node's parameter service
+IN_FLIGHT_TIMEOUT = 2.0  # s, at most, to take what was published before the stop
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,8 +134,6 @@ def _close(observer, runner, recorder: BagRecorder, graph_parameters: dict[str, 
     print(f'recorder: {sum(recorder.counts.values())} messages in {output}', flush=True)
     for line in losses(observer.published_counts(), recorder.counts):
         print(f'recorder: warning: {line}', file=sys.stderr, flush=True)
-PARAMETER_TIMEOUT = 4.0  # s to wait for a node's parameter service
-IN_FLIGHT_TIMEOUT = 2.0  # s, at most, to take what was published before the stop
 
 
 def read_graph_parameters(observer: Node, into: dict[str, dict],
