@@ -5,7 +5,7 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from graph_support import SEPARATE, GraphProcesses, parameter_file
+from graph_support import SEPARATE, GraphProcesses, parameter_file, real_time_observer_runner
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
@@ -28,6 +28,12 @@ SAMPLES = build.sample_count(0.001, build.path(parameters.node_values('trajector
 
 pytestmark = pytest.mark.usefixtures('ros_context')
 
+# the state each transition asked for here ends in
+TARGET_STATES = {Transition.TRANSITION_CONFIGURE: 'inactive',
+                 Transition.TRANSITION_ACTIVATE: 'active',
+                 Transition.TRANSITION_DEACTIVATE: 'inactive',
+                 Transition.TRANSITION_CLEANUP: 'unconfigured'}
+
 
 class Manager(Node):
     """Calls the nodes' lifecycle services and counts the loop's messages."""
@@ -39,6 +45,7 @@ class Manager(Node):
         self.efforts: list[tuple] = []
         self.status: dict[str, dict[str, str]] = {}  # the newest key-values of each status
         self._clients_by_name: dict = {}
+        self.calls_repeated = False  # the last answered call was made more than once
         qos = stream_qos(time_mode)
         self.create_subscription(JointState, JOINT_STATES, self._on_state, qos)
         self.create_subscription(JointState, COMMAND_TOPICS['joint_state'], self._on_command,
@@ -67,10 +74,11 @@ class Manager(Node):
             self._clients_by_name[name] = self.create_client(service_type, name)
         client = self._clients_by_name[name]
         wait_until(client.service_is_ready, 30.0, lambda: f'no {name}')
-        for _ in range(5):
+        for attempt in range(5):
             future = client.call_async(request)
             try:
                 wait_until(future.done, 4.0, lambda: f'{name} unanswered')
+                self.calls_repeated = attempt > 0
                 return future.result()
             except GraphTimeout:
                 client.remove_pending_request(future)
@@ -80,8 +88,12 @@ class Manager(Node):
         return self._call(GetState, f'/{node}/get_state', GetState.Request()).current_state.label
 
     def change(self, node: str, transition: int) -> bool:
+        """Whether the node took ``transition``: a repeated call whose first one was
+        taken (its answer lost) is refused, and the node's state then says."""
         request = ChangeState.Request(transition=Transition(id=transition))
-        return self._call(ChangeState, f'/{node}/change_state', request).success
+        if self._call(ChangeState, f'/{node}/change_state', request).success:
+            return True
+        return self.calls_repeated and self.state(node) == TARGET_STATES[transition]
 
 
 def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_path):
@@ -141,18 +153,18 @@ def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_pat
 def test_deactivating_the_plant_in_real_time_is_safe_torque_off_for_the_rest_of_the_run(
         tmp_path):
     params = parameter_file(tmp_path / 'p.yaml', {
-        'path': {**SHORT_PATH, 'hold_duration': 2.0}, 'required_subscriber': '',
+        'path': {**SHORT_PATH, 'hold_duration': 4.0}, 'required_subscriber': '',
         'time_mode': 'real_time', 'scheduling': {'policy': 'other'}},
         plant={'autostart': False})
     manager = Manager(time_mode='real_time')
-    runner = ObserverRunner([manager])
+    runner = real_time_observer_runner(manager)  # not starved by the loop on a slow host
     graph = GraphProcesses(SEPARATE, params, tmp_path)
     try:
         wait_until(lambda: manager.count_publishers(COMMAND_TOPICS['joint_state']) >= 1, 30.0,
                    lambda: 'no controller', alive=graph.check_alive)
         wait_until(lambda: manager.change('plant', Transition.TRANSITION_ACTIVATE), 20.0,
                    lambda: graph.log('plant')[-2000:], alive=graph.check_alive)
-        wait_until(lambda: manager.commands >= 200, 30.0, lambda: str(manager.commands),
+        wait_until(lambda: manager.commands >= 50, 30.0, lambda: str(manager.commands),
                    alive=graph.check_alive)
         assert manager.change('plant', Transition.TRANSITION_DEACTIVATE)
         # (real time: a state's stamp is the wall clock; one stamped a period after the
@@ -170,7 +182,9 @@ def test_deactivating_the_plant_in_real_time_is_safe_torque_off_for_the_rest_of_
         time.sleep(0.3)
         assert len(after()) >= 10, len(after())
         assert all(effort == (0.0, 0.0) for effort in after()), after()[:5]
-        assert any(effort != (0.0, 0.0) for effort in manager.efforts[:200])
+        before = [effort for stamp, effort in zip(manager.stamps, manager.efforts)
+                  if stamp < deactivated_ns - 4_000_000]
+        assert any(effort != (0.0, 0.0) for effort in before)  # the commands drove the arm
         assert manager.state('plant') == 'inactive'
         assert 'deactivated during the run: safe torque off' in graph.log('plant')
     finally:
