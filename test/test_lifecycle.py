@@ -152,8 +152,10 @@ def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_pat
 
 def test_deactivating_the_plant_in_real_time_is_safe_torque_off_for_the_rest_of_the_run(
         tmp_path):
+    # a hold far longer than the test needs: on a slow host, the deactivation must come
+    # while the run still goes on (the test ends the processes once it has judged)
     params = parameter_file(tmp_path / 'p.yaml', {
-        'path': {**SHORT_PATH, 'hold_duration': 4.0}, 'required_subscriber': '',
+        'path': {**SHORT_PATH, 'hold_duration': 60.0}, 'required_subscriber': '',
         'time_mode': 'real_time', 'scheduling': {'policy': 'other'}},
         plant={'autostart': False})
     manager = Manager(time_mode='real_time')
@@ -174,19 +176,19 @@ def test_deactivating_the_plant_in_real_time_is_safe_torque_off_for_the_rest_of_
         def after() -> list:
             return [effort for stamp, effort in zip(manager.stamps, manager.efforts)
                     if stamp > deactivated_ns]
-        # the joint states go on to the run's end, with no torque applied (a slow host
-        # misses periods: how many states come is the host's)
-        wait_until(lambda: 'experiment complete' in graph.log('plant'), 30.0,
+        # the joint states go on, with no torque applied (a slow host misses periods and
+        # a loaded observer misses states: how many come, and when, is the host's)
+        wait_until(lambda: len(after()) >= 10, 30.0,
                    lambda: f'{len(after())} states after deactivate; '
                    + graph.log('plant')[-1500:], alive=graph.check_alive)
-        time.sleep(0.3)
-        assert len(after()) >= 10, len(after())
         assert all(effort == (0.0, 0.0) for effort in after()), after()[:5]
         before = [effort for stamp, effort in zip(manager.stamps, manager.efforts)
                   if stamp < deactivated_ns - 4_000_000]
         assert any(effort != (0.0, 0.0) for effort in before)  # the commands drove the arm
         assert manager.state('plant') == 'inactive'
-        assert 'deactivated during the run: safe torque off' in graph.log('plant')
+        log = graph.log('plant')
+        assert 'deactivated during the run: safe torque off' in log
+        assert 'experiment complete' not in log, log[-1500:]  # still within the run
     finally:
         graph.stop()
         runner.stop()

@@ -8,6 +8,7 @@ import random
 import re
 import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -36,6 +37,9 @@ try:
 except PermissionError:
     CAN_SET_FIFO = False
 needs_fifo = pytest.mark.skipif(not CAN_SET_FIFO, reason='no CAP_SYS_NICE or rtprio limit')
+
+# helper programs, each a process of its own
+HELPERS = Path(__file__).resolve().parent / 'helpers'
 
 
 # --- the ROS-free pieces ------------------------------------------------------------------
@@ -304,4 +308,36 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
         graph.stop()
         runner.stop()
         observer.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_a_loop_whose_work_leaves_no_time_to_wait_still_answers_its_services():
+    """A node whose every period overruns (no period leaves time to sleep before the next
+    deadline: a host too slow for the period) still has its services answered: the spin
+    loop gives the executor its turn after each such period."""
+    import rclpy
+    from rclpy.node import Node
+
+    from scara_smc.experiment.observer import GraphTimeout, ObserverRunner, node_parameters
+    loop = subprocess.Popen([sys.executable, str(HELPERS / 'overrunning_loop.py'), '60'],
+                            stdout=subprocess.PIPE, text=True)
+    rclpy.init()
+    caller = Node('overrun_caller')
+    runner = ObserverRunner([caller])
+    try:
+        assert loop.stdout.readline().strip() == 'ready'
+        answer = None
+        for _ in range(6):  # a lost response (a new client not yet matched) is asked again
+            try:
+                answer = node_parameters(caller, '/overrunning_loop', ['periods_run'], 5.0)
+                break
+            except GraphTimeout:
+                assert loop.poll() is None, loop.returncode
+        assert answer == {'periods_run': 0}, 'no answer while the loop overran'
+        assert loop.poll() is None  # answered while overrunning, not after the loop ended
+    finally:
+        loop.kill()
+        loop.wait()
+        runner.stop()
+        caller.destroy_node()
         rclpy.try_shutdown()

@@ -101,7 +101,10 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
                    lambda: f'incomplete: {observer.counts}', alive=graph.check_alive)
         for stream in observer.streams:
             assert observer.count(stream.topic) == stream.expected(samples), stream.topic
-        assert counter.count == samples  # a reader that keeps up loses nothing either
+        # a reader that keeps up loses nothing either (its last sample may still be on its way)
+        wait_until(lambda: counter.count >= samples, 30.0,
+                   lambda: f'bystander has {counter.count} of {samples}')
+        assert counter.count == samples
         log = graph.log('plant')
         assert f'experiment complete: {samples} samples' in log
         assert 'Failed to publish' not in log and 'Traceback' not in log

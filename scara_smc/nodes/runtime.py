@@ -44,6 +44,10 @@ from scara_smc.rt import realtime
 from scara_smc.rt.runaway import RunawayWatchdog
 from scara_smc.rt.runaway import describe as describe_runaway
 
+# Events handled after a period that left no time to wait in: more than arrive per period
+# (one command answers each published sample; services and parameter events are rare), so
+# that a backlog drains even on a host too slow for any slack.
+_EVENTS_PER_FULL_PERIOD = 2
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
 # At exit, longest wait for subscribers to acknowledge the last messages, s; shorter when
@@ -388,7 +392,10 @@ def _spin(nodes: list[ProcessNode], stop: threading.Event,
     if watchdog is not None:
         watchdog.arm()  # the loop runs from here: the budget holds over its short window
 
+    handled = [False]  # whether the executor has had a turn since the last deadline
+
     def sleep(seconds: float) -> None:
+        handled[0] = True
         executor.spin_once(timeout_sec=seconds)
 
     try:
@@ -406,6 +413,13 @@ def _spin(nodes: list[ProcessNode], stop: threading.Event,
                 now = clock.wait(sleep)
                 if owner.deadline_clock is not None:  # not finished meanwhile
                     owner.on_deadline(now)
+                if not handled[0]:
+                    # the work left no time before the next guard band (a slow host): the
+                    # executor still gets its turn, so that commands are read and services
+                    # and parameters answered however late the loop runs
+                    for _ in range(_EVENTS_PER_FULL_PERIOD):
+                        executor.spin_once(timeout_sec=0.0)
+                handled[0] = False
             if time.monotonic() - checked > _SPIN_TIMEOUT:  # not on every period
                 checked = time.monotonic()
                 running = rclpy.ok(context=executor.context)
