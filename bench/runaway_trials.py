@@ -11,7 +11,7 @@ it was kept waiting beyond that (its p99 and max); 5 s after the trial, every pr
 with a real-time thread is listed (and killed). Also printed: how each run ended and what
 the watchdogs reported.
 
-Run: .venv/bin/python bench/runaway_trials.py [--trials 20] [--slow-host FACTOR]
+Run: .venv/bin/python bench/runaway_trials.py [--trials 20] [--slow-host FACTOR] [--set N=V]
 Targets: 0 real-time threads left, no probe wait above 100 ms, probe p99 <= 10 ms.
 """
 from __future__ import annotations
@@ -79,12 +79,12 @@ def child_named(parent: int, name: str) -> int | None:
     return None
 
 
-def trial(action: str, runs: Path, index: int, stop_s: float) -> dict:
+def trial(action: str, runs: Path, index: int, stop_s: float, extra: list[str]) -> dict:
     name = f'{index:02d}-{action}'
     proc = subprocess.Popen([str(benchlib.BIN / 'experiment'), '--runs-dir', str(runs),
                              '--name', name, '--quiet', '--no-report', '--set',
                              'time_mode=real_time', '--set', 'path.hold_duration=6.0',
-                             '--timeout', '30'], stdout=subprocess.PIPE,
+                             '--timeout', '30', *extra], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=without_domain_id())
     time.sleep(6.0)  # start-up, then the loop runs for a while
     target = proc.pid if action == 'stop-recorder' else child_named(
@@ -130,17 +130,22 @@ def main() -> None:
     parser.add_argument('--trials', type=int, default=len(ACTIONS) * 2)
     parser.add_argument('--stop', type=float, default=5.0, help='SIGSTOP length, s')
     parser.add_argument('--slow-host', type=float, default=1.0, metavar='FACTOR')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='a parameter of every trial (experiment --set)')
     args = parser.parse_args()
+    extra = [word for value in args.set for word in ('--set', value)]
     runs = Path(tempfile.mkdtemp(prefix='bench_runaway_'))
     print(f'machine: {benchlib.machine()}'
-          + (f'; slow-host emulation x{args.slow_host:g}' if args.slow_host > 1 else ''))
+          + (f'; slow-host emulation x{args.slow_host:g}' if args.slow_host > 1 else '')
+          + ''.join(f'; --set {value}' for value in args.set))
     with SlowHost(args.slow_host) as host:
         SPINNERS.update(host.pids)
         print(benchlib.core_speed(), flush=True)
         left_total = 0
         for index in range(args.trials):
             action = ACTIONS[index % len(ACTIONS)]
-            r, p99, worst = probed(lambda a=action, i=index: trial(a, runs, i, args.stop), 28.0)
+            r, p99, worst = probed(lambda a=action, i=index: trial(a, runs, i, args.stop, extra),
+                                   28.0)
             left_total += len(r['left'])
             missed = '' if r['hit'] else '(no target) '
             print(f"{r['name']:22s} {missed}exit {r['exit']}  probe p99 {p99 * 1e3:6.1f} ms max "
