@@ -14,7 +14,9 @@ Order of a node process (``run_nodes``):
 3. Spin one EventsExecutor. Nodes with a running ``deadline_clock`` (the real-time plant,
    the trajectory's batches) pace the loop, the nearest deadline first: the executor
    handles messages while the clock sleeps towards the next deadline, the clock alone is
-   watched in the last ``spin_margin``, then the node's ``on_deadline`` runs.
+   watched in the last ``spin_margin``, then the node's ``on_deadline`` runs. A period whose
+   work left no time to sleep in (a host too slow for it) is followed by a turn of the
+   executor all the same, so that services are answered and commands read.
 """
 from __future__ import annotations
 
