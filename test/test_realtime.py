@@ -329,11 +329,11 @@ def test_a_loop_whose_work_leaves_no_time_to_wait_still_answers_its_services():
         answer = None
         for _ in range(6):  # a lost response (a new client not yet matched) is asked again
             try:
-                answer = node_parameters(caller, '/overrunning_loop', ['periods_run'], 5.0)
+                answer = node_parameters(caller, '/overrunning_loop', ['period_ns'], 5.0)
                 break
             except GraphTimeout:
                 assert loop.poll() is None, loop.returncode
-        assert answer == {'periods_run': 0}, 'no answer while the loop overran'
+        assert answer == {'period_ns': 1_000_000}, 'no answer while the loop overran'
         assert loop.poll() is None  # answered while overrunning, not after the loop ended
     finally:
         loop.kill()

@@ -394,10 +394,7 @@ def _spin(nodes: list[ProcessNode], stop: threading.Event,
     if watchdog is not None:
         watchdog.arm()  # the loop runs from here: the budget holds over its short window
 
-    handled = [False]  # whether the executor has had a turn since the last deadline
-
     def sleep(seconds: float) -> None:
-        handled[0] = True
         executor.spin_once(timeout_sec=seconds)
 
     try:
@@ -412,16 +409,16 @@ def _spin(nodes: list[ProcessNode], stop: threading.Event,
                 executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
             else:
                 clock, owner = min(clocks, key=lambda pair: pair[0].deadline_ns())
+                slack = time.monotonic_ns() < clock.guard_ns()  # the wait will sleep in it
                 now = clock.wait(sleep)
                 if owner.deadline_clock is not None:  # not finished meanwhile
                     owner.on_deadline(now)
-                if not handled[0]:
+                if not slack:
                     # the work left no time before the next guard band (a slow host): the
                     # executor still gets its turn, so that commands are read and services
                     # and parameters answered however late the loop runs
                     for _ in range(_EVENTS_PER_FULL_PERIOD):
                         executor.spin_once(timeout_sec=0.0)
-                handled[0] = False
             if time.monotonic() - checked > _SPIN_TIMEOUT:  # not on every period
                 checked = time.monotonic()
                 running = rclpy.ok(context=executor.context)

@@ -324,10 +324,15 @@ class DeadlineClock:
         self.index += 1
         return due, skipped
 
+    def guard_ns(self) -> int:
+        """Start of the guard band before the current deadline, ns: ``wait`` sleeps only
+        when called before it."""
+        return self.deadline_ns() - self.spin_margin_ns
+
     def wait(self, sleep: Callable[[float], None]) -> int:
         """Block until the current deadline; return the wake-up time, ns (monotonic)."""
         deadline = self.deadline_ns()
-        guard = deadline - self.spin_margin_ns
+        guard = self.guard_ns()
         now = time.monotonic_ns()
         while now < guard:
             sleep((guard - now) * 1e-9)

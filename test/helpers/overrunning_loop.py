@@ -21,15 +21,13 @@ class OverrunningLoop(Node):
 
     def __init__(self) -> None:
         super().__init__('overrunning_loop')
-        self.declare_parameter('periods_run', 0)
-        self.periods = 0
+        self.declare_parameter('period_ns', PERIOD_NS)
         self.end = time.monotonic() + seconds
         self.deadline_clock = DeadlineClock(PERIOD_NS, spin_margin_ns=0)
         self.deadline_clock.start()
 
     def on_deadline(self, now_ns: int) -> None:
         self.deadline_clock.advance(now_ns)
-        self.periods += 1
         work_end = time.monotonic_ns() + 3 * PERIOD_NS // 2
         while time.monotonic_ns() < work_end:
             pass
