@@ -27,6 +27,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <!-- sweeps: the arms' dynamics compiled (without it they step in numpy arrays) -->
+  <exec_depend>python3-numba</exec_depend>
   <!-- experiment records with ros2 bag when it is installed, else with its own recorder -->
   <exec_depend>ros2bag</exec_depend>
   <exec_depend>rosbag2_storage_mcap</exec_depend>

@@ -19,6 +19,8 @@ setup(
     install_requires=['setuptools'],
     # colcon test runs pytest only for a package that declares it (else unittest: 0 tests)
     extras_require={'test': ['pytest'],
+                    # sweeps with compiled dynamics (scara_smc.sim.compiled)
+                    'compiled': ['numba'],
                     # sweep --workers / --scheduler (scara_smc.sim.distributed)
                     'distributed': ['dask[distributed]']},
     zip_safe=True,

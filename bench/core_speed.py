@@ -73,11 +73,18 @@ def main() -> None:
     runs = 1000
     gains = np.linspace(0.5, 2.0, runs)[:, None] * np.array(law.gains.update_gain)
     started = time.perf_counter()
-    sweep(values, 'chattering_free_smc', {'update_gain': gains})
+    sweep(values, 'chattering_free_smc', {'update_gain': gains}, compiled=False)
     elapsed = time.perf_counter() - started
     print(f'sweep: {runs} runs of the {duration:g} s experiment in {elapsed:.1f} s = '
-          f'{runs / elapsed:.0f} runs/s (target: 1000 runs <= 60 s)')
-
+          f'{runs / elapsed:.0f} runs/s in numpy arrays (target: 1000 runs <= 60 s)')
+    from scara_smc.sim import compiled
+    if compiled.available():
+        warm = compiled.warm_up()
+        started = time.perf_counter()
+        sweep(values, 'chattering_free_smc', {'update_gain': gains}, compiled=True)
+        elapsed = time.perf_counter() - started
+        print(f'sweep, compiled dynamics: {runs} runs in {elapsed:.1f} s = '
+              f'{runs / elapsed:.0f} runs/s (compiled or loaded beforehand in {warm:.1f} s)')
 
 if __name__ == '__main__':
     main()

@@ -12,12 +12,19 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from scara_smc.params import build, parameters
+from scara_smc.sim import compiled
 from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.sim.sweep import pareto_front, sweep, sweep_runs
 
+# the arms' dynamics compiled (when numba is installed) and in numpy arrays
+DYNAMICS = [pytest.param(True, id='compiled', marks=pytest.mark.skipif(
+    not compiled.available(), reason='numba is not installed')),
+    pytest.param(False, id='numpy')]
 
+
+@pytest.mark.parametrize('dynamics_compiled', DYNAMICS)
 @pytest.mark.parametrize('law', list(build.LAWS))
-def test_a_swept_run_is_the_simulators_run(law):
+def test_a_swept_run_is_the_simulators_run(law, dynamics_compiled):
     values = parameters.graph_values(overrides={'control_law': law})
     reference = experiment_metrics(simulate(values))
     # the law's first per-axis gain other than the saturation, doubled in the second run
@@ -25,7 +32,8 @@ def test_a_swept_run_is_the_simulators_run(law):
                  if gain.name != 'force_limit'
                  and parameters.definitions()[f'{law}.{gain.name}'].is_array)
     base = np.array(values['controller'][f'{law}.{other}'])
-    result = sweep(values, law, {other: np.vstack([base, 2 * base, base])})
+    result = sweep(values, law, {other: np.vstack([base, 2 * base, base])},
+                   compiled=dynamics_compiled)
     assert result.rms_error[0] == pytest.approx(reference.tracking.rms, rel=1e-9)
     assert result.max_error[0] == pytest.approx(reference.tracking.max, rel=1e-9)
     assert result.torque_variation[0] == pytest.approx(sum(reference.torque_variation_rate),
@@ -61,12 +69,13 @@ def test_sweep_command_writes_the_grid_and_the_front(tmp_path):
     assert 'runs/s' in proc.stdout
 
 
-def test_plants_varied_per_run_are_the_simulators_plants():
+@pytest.mark.parametrize('dynamics_compiled', DYNAMICS)
+def test_plants_varied_per_run_are_the_simulators_plants(dynamics_compiled):
     values = parameters.graph_values()
     plant = {'payload_mass': np.array([0.0, 1.5]), 'friction_scale': np.array([1.0, 0.5]),
              'encoder_counts_per_revolution': np.array([153600, 40000]),
              'tip_disturbance_force': np.array([0.0, 5.0])}
-    result = sweep(values, 'chattering_free_smc', {}, plant=plant)
+    result = sweep(values, 'chattering_free_smc', {}, plant=plant, compiled=dynamics_compiled)
     for i in range(2):
         overrides = {'payload_mass': 1.5 * i, 'friction_scale': 1.0 - 0.5 * i,
                      'encoder_counts_per_revolution': [153600, 40000][i],

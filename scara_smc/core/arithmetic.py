@@ -4,7 +4,9 @@ The plant (dynamics) and the control laws are written once as arithmetic on thei
 take one of these two namespaces for what arithmetic cannot do (comparisons that choose,
 clipping, trigonometry). SCALAR uses plain floats: for one arm in the 1 ms loop it is an
 order of magnitude faster than numpy. ARRAY applies numpy element-wise: one element per arm
-of a sweep, all stepped together.
+of a sweep, all stepped together. SCALAR's operations are plain functions, so a sweep can
+also compile the same code for one arm on floats (scara_smc.sim.numba_kernel) and loop over
+its runs.
 """
 from __future__ import annotations
 
@@ -15,6 +17,8 @@ import numpy as np
 
 class ScalarArithmetic:
     """Plain-float operations (the servo loop: one arm, no numpy overhead)."""
+
+    one_arm = True  # every value is one float: a choice between values may branch
 
     cos = staticmethod(math.cos)
     sin = staticmethod(math.sin)
@@ -44,6 +48,8 @@ class ScalarArithmetic:
 
 class ArrayArithmetic:
     """Element-wise numpy operations (many arms stepped together, one per array element)."""
+
+    one_arm = False
 
     cos = staticmethod(np.cos)
     sin = staticmethod(np.sin)

@@ -127,7 +127,7 @@ def _modes(ops, plant: PlantParameters, tau1, tau2, q1, q2, v1, v2):
     """Friction mode of each joint (floats or arrays of arms), see the module docstring:
     sliding joints keep the sign of their velocity; joints at rest take the consistent mode
     of the complementarity problem; a frictionless joint at rest slides."""
-    if ops is SCALAR and v1 != 0.0 and v2 != 0.0:  # the common case of the servo loop
+    if ops.one_arm and v1 != 0.0 and v2 != 0.0:  # the common case of the servo loop
         return ops.sign(v1), ops.sign(v2)
     f1, f2 = plant.coulomb_friction
     mode1, mode2 = ops.sign(v1), ops.sign(v2)
@@ -184,6 +184,18 @@ def _rk4(ops, plant, tau1, tau2, q1, q2, v1, v2, h):
     return new_q1, new_q2, new_v1, new_v2
 
 
+def advance_joints(ops, plant: PlantParameters, torque1, torque2, q1, q2, v1, v2,
+                   duration):
+    """``step`` on the joints' values: (q1, q2, v1, v2, tau1, tau2) after ``duration`` s."""
+    lim1, lim2 = plant.torque_limits
+    tau1 = ops.clip(torque1, -lim1, lim1)
+    tau2 = ops.clip(torque2, -lim2, lim2)
+    h = duration / plant.substeps
+    for _ in range(plant.substeps):
+        q1, q2, v1, v2 = _rk4(ops, plant, tau1, tau2, q1, q2, v1, v2, h)
+    return q1, q2, v1, v2, tau1, tau2
+
+
 def step(plant: PlantParameters, state: ArmState, torque_command: Vec2, duration: float,
          ops=SCALAR) -> tuple[ArmState, Vec2]:
     """Advance the arm by ``duration`` seconds under a held, saturated torque command.
@@ -192,11 +204,7 @@ def step(plant: PlantParameters, state: ArmState, torque_command: Vec2, duration
     ``ops``: SCALAR for one arm (floats), ARRAY for many stepped together (every angle,
     velocity and torque an array with one element per arm).
     """
-    lim1, lim2 = plant.torque_limits
-    tau1 = ops.clip(torque_command[0], -lim1, lim1)
-    tau2 = ops.clip(torque_command[1], -lim2, lim2)
     (q1, q2), (v1, v2) = state.q, state.qd
-    h = duration / plant.substeps
-    for _ in range(plant.substeps):
-        q1, q2, v1, v2 = _rk4(ops, plant, tau1, tau2, q1, q2, v1, v2, h)
+    q1, q2, v1, v2, tau1, tau2 = advance_joints(ops, plant, torque_command[0],
+                                                torque_command[1], q1, q2, v1, v2, duration)
     return ArmState((q1, q2), (v1, v2)), (tau1, tau2)

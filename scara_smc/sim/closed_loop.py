@@ -10,9 +10,12 @@ At sample k (t_k = k T), as the DSP servo system ran it:
    [t_k, t_k+1), and the arm is integrated to q(t_k+1) (core.dynamics.step, RK4 sub-steps).
 
 One arm (floats, SCALAR) or many stepped together (``runs`` arrays of one element per arm,
-ARRAY; the sweep). The ROS-free timing is the node graph's in lock-step.
+ARRAY or compiled; the sweep). The ROS-free timing is the node graph's in lock-step.
 """
 from __future__ import annotations
+
+import functools
+from typing import Any, Callable
 
 import numpy as np
 
@@ -22,15 +25,26 @@ from scara_smc.core.arm import Vec2
 from scara_smc.core.dynamics import ArmState
 from scara_smc.core.encoder import JointEncoders
 from scara_smc.params.build import ExperimentSetup
+from scara_smc.sim import compiled as compiled_plant
 
 
 class PlantSide:
     """The arm, its amplifiers and its encoders from an ExperimentSetup, at sample
     ``sample`` (the index of the sample time ``state`` belongs to)."""
 
-    def __init__(self, setup: ExperimentSetup, runs: int | None = None) -> None:
+    def __init__(self, setup: ExperimentSetup, runs: int | None = None,
+                 compiled: bool | None = None) -> None:
+        """``runs``: None for one arm on floats, else that many arms in arrays, stepped by
+        compiled code (scara_smc.sim.compiled) when ``compiled`` (None: when numba is
+        installed), else by numpy (ARRAY)."""
         self.setup = setup
         self.ops = SCALAR if runs is None else ARRAY
+        self._step: Callable[..., tuple[ArmState, Any]] = functools.partial(dynamics.step,
+                                                                            ops=self.ops)
+        if runs is not None and (compiled or (compiled is None and compiled_plant.available())):
+            if not compiled_plant.available():
+                raise ValueError('compiled=True needs numba (pip install numba)')
+            self._step = compiled_plant.CompiledDynamics(runs).step
         start = setup.initial_state
         if runs is not None:  # many arms, all at rest at the initial pose
             start = ArmState((np.full(runs, start.q[0]), np.full(runs, start.q[1])),
@@ -52,7 +66,6 @@ class PlantSide:
         torque applied after saturation."""
         plant = self.setup.disturbance.acting_on(self.setup.plant,
                                                  self.sample * self.setup.period)
-        self.state, self.applied = dynamics.step(plant, self.state, torque, self.setup.period,
-                                                 self.ops)
+        self.state, self.applied = self._step(plant, self.state, torque, self.setup.period)
         self.sample += 1
         return self.applied

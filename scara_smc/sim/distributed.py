@@ -8,6 +8,7 @@ the same computation wherever it runs, so the results equal the in-process sweep
 """
 from __future__ import annotations
 
+import os
 from typing import Any, Iterator
 
 from scara_smc.sim.sweep import SweepResult, sweep
@@ -24,10 +25,13 @@ def run_chunk(call: dict[str, Any]) -> SweepResult:
 
 
 def local_client(workers: int):
-    """A Dask client of a new cluster of ``workers`` processes on loopback, one thread each."""
+    """A Dask client of a new cluster of ``workers`` processes on loopback, one thread each;
+    the compiled dynamics of each share this machine's CPUs out between them."""
     from dask.distributed import Client, LocalCluster
+    cpus_each = max(1, (os.cpu_count() or 1) // workers)
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host='127.0.0.1', dashboard_address=None)
+                           host='127.0.0.1', dashboard_address=None,
+                           env={'NUMBA_NUM_THREADS': str(cpus_each)})
     return Client(cluster)
 
 

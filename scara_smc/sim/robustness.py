@@ -74,8 +74,10 @@ def draw(variations: list[Variation], samples: int, seed: int,
 def study(values: Mapping[str, Mapping[str, Any]], laws: list[str],
           plants: Mapping[str, np.ndarray], chunk_runs: int | None = None,
           run_chunks: Callable | None = None,
-          progress: Callable[[int, int], None] | None = None) -> dict[str, SweepResult]:
-    """Every law in ``laws`` against every plant of ``plants``, by law."""
+          progress: Callable[[int, int], None] | None = None,
+          compiled: bool | None = None) -> dict[str, SweepResult]:
+    """Every law in ``laws`` against every plant of ``plants``, by law (``compiled``: as
+    sweep.sweep)."""
     runs = len(next(iter(plants.values())))
     done: dict[str, int] = {}
 
@@ -85,8 +87,8 @@ def study(values: Mapping[str, Mapping[str, Any]], laws: list[str],
             if progress is not None:
                 progress(sum(done.values()), runs * len(laws))
         return report
-    return {law: sweep_runs(values, law, {}, plants, chunk_runs, run_chunks, counted(law))
-            for law in laws}
+    return {law: sweep_runs(values, law, {}, plants, chunk_runs, run_chunks, counted(law),
+                            compiled) for law in laws}
 
 
 def quantiles(results: Mapping[str, SweepResult]) -> dict[str, dict[str, list[float]]]:

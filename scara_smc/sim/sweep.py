@@ -1,10 +1,12 @@
-"""Gain sweeps: many closed-loop runs of the experiment stepped together in numpy arrays.
+"""Gain sweeps: many closed-loop runs of the experiment stepped together.
 
 Every run shares the plant, path and encoder of the parameter values and has its own gains.
 The plant's half of the loop (closed_loop.PlantSide: encoders, amplifiers, dynamics) and the
-law (its ``step``) run with ARRAY arithmetic the code the one-run simulator runs on floats, so
-a run of the sweep is the run simulate() makes with those gains (up to the last bit of
-numpy's trigonometry). Every law of core.laws can be swept.
+law (its ``step``) run with ARRAY arithmetic the code the one-run simulator runs on floats;
+the arms' dynamics, most of the cost, run compiled from the same functions, one run on
+floats at a time (scara_smc.sim.compiled), when numba is installed. A run of the sweep is the
+run simulate() makes with those gains (up to the last bit of numpy's trigonometry in the
+law). Every law of core.laws can be swept.
 """
 from __future__ import annotations
 
@@ -118,17 +120,18 @@ def _rows(table: Mapping[str, Any], index: np.ndarray) -> dict[str, np.ndarray]:
 def sweep_runs(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str, Any],
                plant: Mapping[str, Any] | None = None, chunk_runs: int | None = None,
                run_chunks: Callable | None = None,
-               progress: Callable[[int, int], None] | None = None) -> SweepResult:
+               progress: Callable[[int, int], None] | None = None,
+               compiled: bool | None = None) -> SweepResult:
     """sweep() over runs that may differ in a ONE_VALUE_PER_CHUNK parameter, in chunks.
 
     ``run_chunks(calls)`` runs a list of sweep() keyword arguments and yields (index, result)
     as each finishes (scara_smc.sim.distributed runs them on a Dask cluster); by default they run
-    here, one after the other. ``progress(done, total)`` counts runs.
+    here, one after the other. ``progress(done, total)`` counts runs; ``compiled`` as sweep().
     """
     runs = run_count(gains, plant)
     chunks = split_runs(runs, plant, chunk_runs)
     calls = [dict(values=values, law=law, gains=_rows(gains, index),
-                  plant=_rows(plant or {}, index)) for index in chunks]
+                  plant=_rows(plant or {}, index), compiled=compiled) for index in chunks]
     run_chunks = run_chunks or (lambda calls: ((i, sweep(**c)) for i, c in enumerate(calls)))
     parts: dict[int, SweepResult] = {}
     for i, part in run_chunks(calls):
@@ -167,7 +170,8 @@ def _as_gains(gains_type, arrays: Mapping[str, np.ndarray]):
 
 def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str, Any],
           progress: Callable[[int, int], None] | None = None,
-          plant: Mapping[str, Any] | None = None) -> SweepResult:
+          plant: Mapping[str, Any] | None = None,
+          compiled: bool | None = None) -> SweepResult:
     """Run the experiment once per row of ``gains`` (and of ``plant``).
 
     ``gains`` maps gain names of ``law`` (e.g. 'update_gain') to arrays of shape (runs, 2)
@@ -186,7 +190,7 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
     setup = build.experiment_setup(
         {**values['plant'], **plant_arrays(values['plant'], varied, runs)})
     plant, period, samples = setup.plant, setup.period, setup.samples
-    plant_side = PlantSide(setup, runs)
+    plant_side = PlantSide(setup, runs, compiled)
     state = control.initial_state()
     previous_torque = None
     squared, worst, variation = np.zeros(runs), np.zeros(runs), np.zeros(runs)

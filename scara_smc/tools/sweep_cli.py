@@ -1,9 +1,10 @@
 """``sweep``: tracking error against chattering over a grid of gains, with the Pareto front.
 
-ROS-free: every run of the grid is stepped together in numpy arrays (scara_smc.sim.sweep). The
-grid multiplies the configured gains of any law (both axes alike) by the given factors; by
-default every gain but force_limit is swept (chattering_free_smc: c, d and k), --gains names
-others. Factor 1 everywhere is the configured (for chattering_free_smc: the paper's) gain set.
+ROS-free: every run of the grid is stepped together (scara_smc.sim.sweep), the arms'
+dynamics compiled when numba is installed (--dynamics). The grid multiplies the configured
+gains of any law (both axes alike) by the given factors; by default every gain but
+force_limit is swept (chattering_free_smc: c, d and k), --gains names others. Factor 1
+everywhere is the configured (for chattering_free_smc: the paper's) gain set.
 
 Writes sweep.csv (one row per run) and pareto.png (RMS error against torque variation, the
 non-dominated runs joined, the configured gains marked) into --output.
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from scara_smc.params import build, parameters
+from scara_smc.sim import compiled as compiled_plant
 from scara_smc.sim.distributed import DEFAULT_CHUNK_RUNS
 from scara_smc.sim.robustness import QUANTILES, draw, parse_variation, quantiles, study
 from scara_smc.sim.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
@@ -107,9 +109,33 @@ def _arguments(argv):
     cluster.add_argument('--chunk-runs', type=at_least(1), default=None,
                          help='runs per chunk on a cluster (default '
                               f'{DEFAULT_CHUNK_RUNS})')
+    parser.add_argument('--dynamics', choices=('compiled', 'numpy'), default=None,
+                        help="the arms' dynamics compiled by numba from the core's source, or "
+                             'in numpy arrays (default: compiled when numba is installed)')
     parser.add_argument('-o', '--output', type=Path, default=Path('runs/sweep'))
     parser.add_argument('--no-progress', action='store_true')
     return parser.parse_args(argv)
+
+
+def _compiled(dynamics: str | None) -> bool:
+    """Whether the runs step compiled dynamics (--dynamics); ValueError when it asks for
+    compiled dynamics and numba is not installed."""
+    if dynamics == 'compiled' and not compiled_plant.available():
+        raise ValueError('--dynamics compiled needs numba (pip install numba)')
+    return dynamics == 'compiled' or (dynamics is None and compiled_plant.available())
+
+
+def _prepare(compiled: bool, client) -> str:
+    """Compile (or load) the dynamics before the clock starts; what ran, for the summary."""
+    if not compiled:
+        return 'numpy dynamics'
+    if client is None:
+        seconds = compiled_plant.warm_up()
+        if seconds > 2.0:
+            print(f"sweep: compiled the arms' dynamics in {seconds:.1f} s (kept for the next "
+                  'sweeps)', file=sys.stderr)
+    return 'compiled dynamics'
+
 
 
 def _client(args):
@@ -159,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
             problem = check_grid(args.law, base, names, args.factors)
             if problem:
                 raise ValueError(problem)
+        args.compiled = _compiled(args.dynamics)
         args.output.mkdir(parents=True, exist_ok=True)  # before the runs, not after them
         client = _client(args)
     except OSError as error:
@@ -217,14 +244,15 @@ def _gain_grid(args, values, base, names, client) -> int:
     gains = {name: np.multiply.outer(grid[:, i], np.array(getattr(base, name)))
              for i, name in enumerate(names)}
     chunk_runs, run_chunks = _runner(client, args)
+    dynamics = _prepare(args.compiled, client)
     bar, progress = _progress_bar(args.no_progress, 'sample' if client is None else 'run',
                                   f'{len(grid)} runs')
     started = time.perf_counter()
     if client is None:
-        result = sweep(values, args.law, gains, progress)
+        result = sweep(values, args.law, gains, progress, compiled=args.compiled)
     else:
         result = sweep_runs(values, args.law, gains, chunk_runs=chunk_runs,
-                            run_chunks=run_chunks, progress=progress)
+                            run_chunks=run_chunks, progress=progress, compiled=args.compiled)
     elapsed = time.perf_counter() - started
     bar.close()
 
@@ -243,7 +271,7 @@ def _gain_grid(args, values, base, names, client) -> int:
     write_figure(args.output / 'pareto.png', costs, front, finite, args.law)
     duration = build.path(values['trajectory']).duration
     print(f'sweep: {len(grid)} runs of the {duration:g} s experiment in {elapsed:.1f} s '
-          f'({len(grid) / elapsed:.0f} runs/s) {_where(args, client)}')
+          f'({len(grid) / elapsed:.0f} runs/s) {_where(args, client)}, {dynamics}')
     print(f'  configured gains: RMS error {result.rms_error[0] * 1e3:.3f} mm, torque variation '
           f'{result.torque_variation[0]:.0f} N m/s, '
           + ('on the Pareto front' if front[0] else 'dominated by '
@@ -257,10 +285,11 @@ def _robustness(args, values, variations, laws, client) -> int:
     plants = draw(variations, args.samples, args.seed, args.grid)
     runs = len(next(iter(plants.values())))
     chunk_runs, run_chunks = _runner(client, args)
+    dynamics = _prepare(args.compiled, client)
     bar, progress = _progress_bar(args.no_progress, 'run',
                                   f'{len(laws)} laws x {runs} plants')
     started = time.perf_counter()
-    results = study(values, laws, plants, chunk_runs, run_chunks, progress)
+    results = study(values, laws, plants, chunk_runs, run_chunks, progress, args.compiled)
     elapsed = time.perf_counter() - started
     bar.close()
     with replaced_atomically(args.output / 'robustness.csv', newline='') as stream:
@@ -279,7 +308,8 @@ def _robustness(args, values, variations, laws, client) -> int:
          'laws': summary}, indent=2) + '\n')
     write_robustness_figure(args.output / 'robustness.png', results, variations)
     print(f'sweep: {len(laws)} laws x {runs} plants in {elapsed:.1f} s '
-          f'({len(laws) * runs / elapsed:.0f} runs/s) {_where(args, client)}; varied: '
+          f'({len(laws) * runs / elapsed:.0f} runs/s) {_where(args, client)}, {dynamics}; '
+          'varied: '
           + ', '.join(f'{v.name} {v.low:g}..{v.high:g}' for v in variations))
     print(f"  {'law':<22} RMS error mm: median   p90    max    torque variation N m/s: median")
     for law, q in summary.items():
