@@ -12,6 +12,7 @@ import yaml
 
 from scara_smc.experiment.observer import (
     ExperimentObserver,
+    GraphTimeout,
     ObserverRunner,
     experiment_streams,
     start_experiment,
@@ -198,3 +199,17 @@ def commands_or_runaway(observer, count: int, timeout: float, alive=None) -> str
     wait_until(lambda: observer.count('joint_commands') > count or bool(runaway_text(observer)),
                timeout, lambda: 'no commands', alive=alive)
     return runaway_text(observer)
+
+
+def answered(ask, attempts: int, what: str, after_lost=None):
+    """``ask()``'s answer, asking again when it times out (GraphTimeout): Fast DDS may send a
+    service's response before it has matched a new client's response reader ('failed to
+    send response'), and that response is lost. ``after_lost()`` runs after each lost one
+    (clean up, check the server is alive). GraphTimeout naming ``what`` after ``attempts``."""
+    for attempt in range(attempts):
+        try:
+            return ask(attempt)
+        except GraphTimeout:
+            if after_lost is not None:
+                after_lost()
+    raise GraphTimeout(f'{what} unanswered after {attempts} calls')

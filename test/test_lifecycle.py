@@ -5,14 +5,19 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from graph_support import SEPARATE, GraphProcesses, parameter_file, real_time_observer_runner
+from graph_support import (
+    SEPARATE,
+    GraphProcesses,
+    answered,
+    parameter_file,
+    real_time_observer_runner,
+)
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from scara_smc.experiment.observer import (
-    GraphTimeout,
     ObserverRunner,
     set_node_parameters,
     wait_until,
@@ -74,15 +79,14 @@ class Manager(Node):
             self._clients_by_name[name] = self.create_client(service_type, name)
         client = self._clients_by_name[name]
         wait_until(client.service_is_ready, 30.0, lambda: f'no {name}')
-        for attempt in range(5):
-            future = client.call_async(request)
-            try:
-                wait_until(future.done, 4.0, lambda: f'{name} unanswered')
-                self.calls_repeated = attempt > 0
-                return future.result()
-            except GraphTimeout:
-                client.remove_pending_request(future)
-        raise GraphTimeout(f'{name} unanswered after 5 calls')
+        pending = []
+
+        def ask(attempt):
+            pending[:] = [client.call_async(request)]
+            wait_until(pending[0].done, 4.0, lambda: f'{name} unanswered')
+            self.calls_repeated = attempt > 0
+            return pending[0].result()
+        return answered(ask, 5, name, lambda: client.remove_pending_request(pending[0]))
 
     def state(self, node: str) -> str:
         return self._call(GetState, f'/{node}/get_state', GetState.Request()).current_state.label

@@ -18,6 +18,7 @@ import yaml
 from graph_support import (
     BIN,
     GraphProcesses,
+    answered,
     commands_or_runaway,
     parameter_file,
     real_time_observer_runner,
@@ -318,7 +319,7 @@ def test_a_loop_whose_work_leaves_no_time_to_wait_still_answers_its_services():
     import rclpy
     from rclpy.node import Node
 
-    from scara_smc.experiment.observer import GraphTimeout, ObserverRunner, node_parameters
+    from scara_smc.experiment.observer import ObserverRunner, node_parameters
     loop = subprocess.Popen([sys.executable, str(HELPERS / 'overrunning_loop.py'), '60'],
                             stdout=subprocess.PIPE, text=True)
     rclpy.init()
@@ -326,13 +327,11 @@ def test_a_loop_whose_work_leaves_no_time_to_wait_still_answers_its_services():
     runner = ObserverRunner([caller])
     try:
         assert loop.stdout.readline().strip() == 'ready'
-        answer = None
-        for _ in range(6):  # a lost response (a new client not yet matched) is asked again
-            try:
-                answer = node_parameters(caller, '/overrunning_loop', ['period_ns'], 5.0)
-                break
-            except GraphTimeout:
-                assert loop.poll() is None, loop.returncode
+        def still_running():
+            assert loop.poll() is None, f'the loop exited ({loop.returncode})'
+        answer = answered(
+            lambda _: node_parameters(caller, '/overrunning_loop', ['period_ns'], 5.0), 6,
+            'a parameter of the overrunning loop', still_running)
         assert answer == {'period_ns': 1_000_000}, 'no answer while the loop overran'
         assert loop.poll() is None  # answered while overrunning, not after the loop ended
     finally:
