@@ -147,6 +147,35 @@ def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
     assert controller._stats['samples'] == sent
 
 
+def test_lock_step_controller_never_keeps_an_answered_samples_state_in_place_of_the_next(nodes):
+    """A joint state of a sample already answered (a second plant's, late) is rejected: it
+    does not take the place of the next sample's state, which waits for its setpoint."""
+    _, controller = nodes
+    controller._gate._open = True
+    answered = next_sample_stamp(controller)
+    waiting = answered + 1_000_000
+
+    def state(stamp):
+        msg = JointState(name=JOINTS, position=[1.7, 1.6], velocity=[0.0, 0.0])
+        msg.header.stamp = to_time(stamp)
+        return wire.serialized(msg)
+
+    def setpoint(stamp):
+        controller._setpoints.add_position(stamp, (-0.3, 0.3))
+        controller._setpoints.add_velocity(stamp, (0.0, 0.0))
+        controller._serve_pending()
+
+    setpoint(answered)
+    controller._on_joint_state(state(answered))
+    controller._on_joint_state(state(waiting))  # before its setpoint: it waits
+    sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
+    controller._on_joint_state(state(answered - 1_000_000))  # its setpoints are gone
+    assert controller._stats['rejected_states'] == rejected + 1
+    setpoint(waiting)
+    assert controller._stats['samples'] == sent + 1  # the waiting state was answered
+    assert controller._previous_stamp == waiting
+
+
 def test_lock_step_controller_takes_a_joint_state_ahead_of_the_schedule_for_a_second_commander(
         nodes):
     _, controller = nodes

@@ -265,6 +265,17 @@ class ControllerNode(ProcessNode):
         self.guard.second_writer(topic, evidence)
         return True
 
+    def _answered_already(self, stamp_ns: int) -> bool:
+        """Whether a joint state is stamped at or before the last one answered: then it is a
+        second plant's (_second_plant), or it is rejected and counted. Either way it is not
+        answered, nor kept waiting for a setpoint (those of answered samples are gone)."""
+        if self._previous_stamp is None or stamp_ns > self._previous_stamp:
+            return False
+        if not self._second_plant(stamp_ns):
+            self._reject('rejected_states', 'joint state', MessageError(
+                f"stamp {stamp_ns} ns is not after the last state's {self._previous_stamp} ns"))
+        return True
+
     def _second_commander(self, stamp_ns: int) -> None:
         """lock_step: a joint state beyond the sample after the last one answered. One plant
         publishes sample k + 1 only once this controller has answered sample k, so another
@@ -318,6 +329,8 @@ class ControllerNode(ProcessNode):
             if stamp > self._latest_plausible_stamp():  # another node answered the plant
                 self._second_commander(stamp)
                 return
+            if self._answered_already(stamp):  # never parked in place of the next sample
+                return
             setpoint = self._setpoints.exact(stamp)
             if setpoint is None:
                 self._stats['waited_for_setpoint'] += 1
@@ -336,12 +349,9 @@ class ControllerNode(ProcessNode):
 
     def _control(self, stamp_ns: int, q: tuple, qd: tuple, setpoint) -> None:
         started = time.perf_counter()
+        if self._answered_already(stamp_ns):
+            return
         try:
-            if self._previous_stamp is not None and stamp_ns <= self._previous_stamp:
-                if self._second_plant(stamp_ns):
-                    return
-                raise MessageError(f'stamp {stamp_ns} ns is not after the last state\'s '
-                                   f'{self._previous_stamp} ns')
             if stamp_ns > self._latest_plausible_stamp():
                 raise MessageError(f'stamp {stamp_ns} ns is ahead of the schedule (at most '
                                    f'{self._latest_plausible_stamp()} ns)')
