@@ -332,7 +332,10 @@ def test_two_arms_in_namespaces_of_their_own_share_a_domain_in_lock_step(tmp_pat
                        alive=graph.check_alive)
         for graph in graphs.values():
             assert 'intruder' not in graph.log('trajectory') + graph.log('plant')
-            assert 'answered' in graph.log('controller')
+            # the controller logs its last sample just after sending its command, which the
+            # plant's line may precede
+            wait_until(lambda g=graph: 'samples answered' in g.log('controller'), 10.0,
+                       lambda g=graph: g.log('controller'))
         wanted = {f'{arm}/{node}: {task}': f'/{arm}/{node}' for arm in graphs
                   for node, task in (('plant', 'loop'), ('controller', 'loop'),
                                      ('trajectory', 'setpoints'), ('plant', 'scheduling'))}
