@@ -41,9 +41,7 @@ class PlantSide:
         self.ops = SCALAR if runs is None else ARRAY
         self._step: Callable[..., tuple[ArmState, Any]] = functools.partial(dynamics.step,
                                                                             ops=self.ops)
-        if runs is not None and (compiled or (compiled is None and compiled_plant.available())):
-            if not compiled_plant.available():
-                raise ValueError('compiled=True needs numba (pip install numba)')
+        if runs is not None and compiled_plant.resolve(compiled):
             self._step = compiled_plant.CompiledDynamics(runs).step
         start = setup.initial_state
         if runs is not None:  # many arms, all at rest at the initial pose

@@ -30,6 +30,17 @@ def available() -> bool:
     return importlib.util.find_spec('numba') is not None
 
 
+def resolve(compiled: bool | None, asked_as: str = 'compiled=True') -> bool:
+    """Whether to step compiled dynamics: ``compiled``, or when numba is installed if None.
+    ValueError naming ``asked_as`` (how the caller's user asked for them) when they were
+    asked for and numba is not installed."""
+    if compiled is None:
+        return available()
+    if compiled and not available():
+        raise ValueError(f'{asked_as} needs numba (pip install numba)')
+    return compiled
+
+
 class CompiledDynamics:
     """dynamics.step for ``runs`` arms at once, each run on floats in compiled code.
 

@@ -120,9 +120,8 @@ def _arguments(argv):
 def _compiled(dynamics: str | None) -> bool:
     """Whether the runs step compiled dynamics (--dynamics); ValueError when it asks for
     compiled dynamics and numba is not installed."""
-    if dynamics == 'compiled' and not compiled_plant.available():
-        raise ValueError('--dynamics compiled needs numba (pip install numba)')
-    return dynamics == 'compiled' or (dynamics is None and compiled_plant.available())
+    choice = None if dynamics is None else dynamics == 'compiled'
+    return compiled_plant.resolve(choice, '--dynamics compiled')
 
 
 def _prepare(compiled: bool, client) -> str:
@@ -135,7 +134,6 @@ def _prepare(compiled: bool, client) -> str:
             print(f"sweep: compiled the arms' dynamics in {seconds:.1f} s (kept for the next "
                   'sweeps)', file=sys.stderr)
     return 'compiled dynamics'
-
 
 
 def _client(args):
