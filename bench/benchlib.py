@@ -35,6 +35,18 @@ def children_of(pid: int) -> list[int]:
     return found
 
 
+def child_named(parent: int, name: str) -> int | None:
+    """The child of ``parent`` running the executable ``name`` (python .../bin/NAME ...)."""
+    for pid in children_of(parent):
+        try:
+            words = Path(f'/proc/{pid}/cmdline').read_bytes().decode(errors='replace').split('\0')
+        except OSError:
+            continue
+        if any(Path(word).name == name for word in words[:2]):
+            return pid
+    return None
+
+
 def process_name(pid: int) -> str:
     argv = (Path('/proc') / str(pid) / 'cmdline').read_bytes().decode().split('\0')
     script = argv[1] if Path(argv[0]).name.startswith('python') and len(argv) > 1 else argv[0]

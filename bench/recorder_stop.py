@@ -2,7 +2,8 @@
 real-time run, before, during and after a SIGSTOP of the experiment process (its recorder).
 
 Each line: seconds since the first sample, phase, and every plant thread that used more than
-5 % of a CPU in the last 0.5 s ("F": still SCHED_FIFO). With --dump, a `py-spy dump --native`
+5 % of a CPU in the last 0.5 s, by the scheduler's run time as the runaway watchdog reads it
+("F": still real-time). With --dump, a `py-spy dump --native`
 of the plant taken --dump-at seconds into the stop is written to the run folder (py-spy on
 PATH, or --py-spy PATH). Then how the run ended.
 
@@ -22,32 +23,9 @@ from pathlib import Path
 import benchlib
 
 from scara_smc.nodes.ros_env import without_domain_id
+from scara_smc.rt.runaway import ProcessThreads
 
 SAMPLE_S = 0.5
-SCHED_FIFO = 1
-
-
-def plant_of(experiment: int) -> int | None:
-    for pid in benchlib.children_of(experiment):
-        if benchlib.process_name(pid) == 'plant':
-            return pid
-    return None
-
-
-def thread_times(pid: int) -> dict[str, tuple[str, float, bool]]:
-    """tid -> (name, CPU seconds, SCHED_FIFO) of every thread of ``pid``."""
-    tick = os.sysconf('SC_CLK_TCK')
-    found = {}
-    for task in Path(f'/proc/{pid}/task').iterdir():
-        try:
-            stat = (task / 'stat').read_text()
-        except OSError:
-            continue
-        name = stat[stat.index('(') + 1:stat.rindex(')')]
-        fields = stat[stat.rindex(')') + 2:].split()
-        found[task.name] = (name, (int(fields[11]) + int(fields[12])) / tick,
-                            int(fields[38]) == SCHED_FIFO)
-    return found
 
 
 def main() -> None:
@@ -70,24 +48,25 @@ def main() -> None:
                             text=True, env=without_domain_id())
     try:
         time.sleep(5.0)  # start-up, then the loop runs for a while
-        plant = plant_of(proc.pid)
+        plant = benchlib.child_named(proc.pid, 'plant')
         if plant is None:
             raise SystemExit('no plant process found')
+        threads = ProcessThreads(plant)  # the run time the runaway watchdog reads
         started = time.monotonic()
-        previous = thread_times(plant)
+        previous = {t.tid: t.cpu_ns for t in threads.sample()}
 
         def sample(phase: str) -> None:
             nonlocal previous
             try:
-                now = thread_times(plant)
+                now = threads.sample()
             except OSError:
                 print(f'{time.monotonic() - started:5.1f} {phase:8s} (the plant has exited)')
                 return
-            busy = [f"{name}:{(cpu - previous.get(tid, (name, cpu, fifo))[1]) / SAMPLE_S:.2f}"
-                    + ('F' if fifo else '')
-                    for tid, (name, cpu, fifo) in sorted(now.items())
-                    if cpu - previous.get(tid, (name, cpu, fifo))[1] > 0.05 * SAMPLE_S]
-            previous = now
+            busy = [f'{threads.name(t.tid)}:{share:.2f}' + ('F' if t.real_time else '')
+                    for t in sorted(now, key=lambda t: t.tid)
+                    if (share := (t.cpu_ns - previous.get(t.tid, t.cpu_ns)) * 1e-9 / SAMPLE_S)
+                    > 0.05]
+            previous = {t.tid: t.cpu_ns for t in now}
             print(f'{time.monotonic() - started:5.1f} {phase:8s} ' + ' '.join(busy), flush=True)
 
         for _ in range(4):

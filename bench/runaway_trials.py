@@ -67,18 +67,6 @@ def real_time_processes() -> dict[int, str]:
 SPINNERS: set[int] = set()
 
 
-def child_named(parent: int, name: str) -> int | None:
-    """The child of ``parent`` running the executable ``name`` (python .../bin/NAME ...)."""
-    for pid in benchlib.children_of(parent):
-        try:
-            words = Path(f'/proc/{pid}/cmdline').read_bytes().decode(errors='replace').split('\0')
-        except OSError:
-            continue
-        if any(Path(word).name == name for word in words[:2]):
-            return pid
-    return None
-
-
 def trial(action: str, runs: Path, index: int, stop_s: float, extra: list[str]) -> dict:
     name = f'{index:02d}-{action}'
     proc = subprocess.Popen([str(benchlib.BIN / 'experiment'), '--runs-dir', str(runs),
@@ -87,7 +75,7 @@ def trial(action: str, runs: Path, index: int, stop_s: float, extra: list[str]) 
                              '--timeout', '30', *extra], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=without_domain_id())
     time.sleep(6.0)  # start-up, then the loop runs for a while
-    target = proc.pid if action == 'stop-recorder' else child_named(
+    target = proc.pid if action == 'stop-recorder' else benchlib.child_named(
         proc.pid, action.split('-')[1])
     if target is not None:
         if action == 'stop-recorder':
