@@ -43,6 +43,15 @@ def share_path(filename: str) -> Path:
     raise FileNotFoundError(f'{filename} not found in ' + ', '.join(map(str, candidates)))
 
 
+def package_yaml(filename: str):
+    """A YAML file of the package's ``config/`` (see share_path), parsed by libyaml when
+    PyYAML was built with it (about 15x faster than the pure-Python parser; these files come
+    with the package, so the parameter files' stricter loader is not needed)."""
+    import yaml  # noqa: PLC0415 (not needed to find files)
+    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+    return yaml.load(share_path(filename).read_text(), Loader=loader)  # noqa: S506 (safe)
+
+
 def _runnable(path: Path) -> bool:
     return path.is_file() and os.access(path, os.X_OK)
 

@@ -53,3 +53,29 @@ def test_a_bound_tighter_than_the_run_fails_its_claim_only(section, bound, claim
     limits[section][bound] = 1e-6
     holds = _holds(claims.judge(run, values, limits))
     assert holds.pop(claim) is False and all(holds.values())
+
+
+def test_the_reference_job_in_its_own_process_gives_the_in_process_references():
+    values = parameters.graph_values()
+    values['plant']['friction_scale'] = 0.5
+    with claims.ReferenceJob(values) as job:
+        assert job.answers(values)
+        other = copy.deepcopy(values)
+        other['controller']['control_law'] = 'sign_smc'
+        assert not job.answers(other)
+        assert job.result() == claims.references(values)  # floats survive JSON exactly
+
+
+def test_a_failed_reference_job_says_why():
+    values = parameters.graph_values()
+    values['controller']['control_law'] = 'no_such_law'
+    with claims.ReferenceJob(values) as job, pytest.raises(RuntimeError) as failure:
+        job.result()
+    assert str(failure.value).startswith('the reference simulations failed: ')
+    assert 'no_such_law' in str(failure.value)  # the process's last words
+
+
+def test_a_closed_reference_job_leaves_no_process():
+    job = claims.ReferenceJob(parameters.graph_values())
+    job.close()
+    assert job._process.poll() is not None

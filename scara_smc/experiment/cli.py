@@ -22,6 +22,7 @@ node with other values), 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import os
@@ -167,8 +168,9 @@ def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any]) -> li
                          facts['plant_loop'], facts['controller_loop'], facts['runaway'])
 
 
-def _report(args, run_dir: Path, facts: dict[str, Any], values) -> int:
-    """run.json, the warnings of the run, then the report; the exit code."""
+def _report(args, run_dir: Path, facts: dict[str, Any], values, references=None) -> int:
+    """run.json, the warnings of the run, then the report (``references``: the claims'
+    ReferenceJob, if started); the exit code."""
     failures = facts['loop_failures'] = loop_verdict(values, facts)
     write_text_atomically(run_dir / 'run.json', json.dumps(facts, indent=2) + '\n')
     if facts['missing_messages']:
@@ -193,7 +195,7 @@ def _report(args, run_dir: Path, facts: dict[str, Any], values) -> int:
     from scara_smc.tools.report import summary_lines, write_report
     try:
         result = write_report(run_dir / 'bag', run_dir, extra={'run': facts},
-                              animation=not args.no_animation)
+                              animation=not args.no_animation, references=references)
     except ValueError as error:  # a bag that holds no run to measure
         print(f'experiment: no report: {error}', file=sys.stderr)
         if verdict:
@@ -222,8 +224,23 @@ def _main(argv: list[str] | None) -> int:
     use_localhost_ros(os.environ)
     use_discovery_profile(os.environ)
     remove_stale_shm_segments()
+    with contextlib.ExitStack() as jobs:
+        return _run_and_report(args, values, run_dir, jobs)
+
+
+def _run_and_report(args, values, run_dir: Path, jobs: contextlib.ExitStack) -> int:
+    """The run, then its report; the exit code. The claims' reference simulations start in
+    a process of their own when the loop has ended, beside the nodes' stop and the bag's
+    close (``jobs`` ends that process when the report does not take it)."""
+    references = []
+
+    def loop_ended() -> None:
+        if not args.no_report:
+            from scara_smc.sim.claims import ReferenceJob
+            references.append(jobs.enter_context(ReferenceJob(values)))
+
     try:
-        facts = run(args, values, run_dir)
+        facts = run(args, values, run_dir, loop_ended)
     except ParameterMismatch as error:
         print(f'\nexperiment: {error}', file=sys.stderr)
         return 2
@@ -239,7 +256,7 @@ def _main(argv: list[str] | None) -> int:
         write_failure(run_dir, str(error))
         return 1
     try:
-        return _report(args, run_dir, facts, values)
+        return _report(args, run_dir, facts, values, references[0] if references else None)
     except Interrupted as why:
         print(f'\nexperiment: interrupted ({why}) while writing the report; the run and its '
               f'bag are complete: report {run_dir / "bag"} -o {run_dir} writes it again',

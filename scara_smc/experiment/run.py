@@ -5,7 +5,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from scara_smc.experiment.external import await_external
 from scara_smc.experiment.plan import ExperimentError, RunPlan, discovery_settings
@@ -123,8 +123,10 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
     return wall
 
 
-def run(args, values, run_dir: Path) -> dict[str, Any]:
-    """Run the graph, record the bag; return run facts (samples, wall time, exit codes)."""
+def run(args, values, run_dir: Path, loop_ended: Callable[[], None] | None = None
+        ) -> dict[str, Any]:
+    """Run the graph, record the bag; return run facts (samples, wall time, exit codes).
+    ``loop_ended`` is called once the loop is complete, before the nodes are stopped."""
     from scara_smc.names import CLOCK
     plan = RunPlan.of(args, values, run_dir)
     with Recording(plan) as recording:
@@ -145,6 +147,8 @@ def run(args, values, run_dir: Path) -> dict[str, Any]:
             if not args.quiet:
                 print('experiment: started', file=sys.stderr, flush=True)
             wall = wait_for_completion(plan, recording, alive, args.timeout, args.quiet)
+            if loop_ended is not None:
+                loop_ended()
             plant_status = recording.observer.latest_status(PLANT_LOOP) or {}
             controller_status = recording.observer.latest_status(CONTROLLER_LOOP) or {}
             trajectory_status = recording.observer.latest_status(TRAJECTORY_SETPOINTS) or {}

@@ -22,7 +22,11 @@ from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
-from scara_smc.install import PACKAGE, share_path  # noqa: F401 (parameters.share_path)
+from scara_smc.install import (  # noqa: F401 (parameters.share_path)
+    PACKAGE,
+    package_yaml,
+    share_path,
+)
 
 NODE_NAMES = ('plant', 'trajectory', 'controller')
 DEFAULT_PARAMETER_FILE = 'scara_smc.yaml'
@@ -365,7 +369,7 @@ def definitions() -> dict[str, ParameterDefinition]:
     laws found."""
     from scara_smc.core.laws import laws  # noqa: PLC0415 (the laws use the core, this does not)
     from scara_smc.core.laws.gains import gain_definitions  # noqa: PLC0415
-    raw = yaml.safe_load(share_path(DEFINITIONS_FILE).read_text())
+    raw = package_yaml(DEFINITIONS_FILE)
     found_laws = laws()
     found = dict(_definitions({k: v for k, v in raw.items() if k not in found_laws}, ''))
     for law_name, law in found_laws.items():

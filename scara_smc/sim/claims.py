@@ -17,14 +17,17 @@ real-time run is compared with the lock-step model of the same parameters.
 """
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import IO, Any, Mapping
 
-import yaml
-
-from scara_smc.install import share_path
+from scara_smc.install import package_yaml
 from scara_smc.params.node_parameters import ControllerNodeParameters, PlantNodeParameters
+from scara_smc.params.parameters import NODE_NAMES
 
 CLAIMS_FILE = 'claims.yaml'
 REFERENCE_LAW = 'sign_smc'
@@ -47,7 +50,7 @@ class Verdict:
 @lru_cache(maxsize=None)
 def bounds() -> dict[str, dict[str, float]]:
     """config/claims.yaml."""
-    return yaml.safe_load(share_path(CLAIMS_FILE).read_text())
+    return package_yaml(CLAIMS_FILE)
 
 
 def _with(values: Mapping[str, Mapping[str, Any]], node: str, **changes) -> dict:
@@ -61,16 +64,102 @@ def _simulated(values) -> dict[str, Any]:
     return experiment_metrics(simulate(values)).as_dict()
 
 
-def judge(run: Mapping[str, Any], values: Mapping[str, Mapping[str, Any]],
-          limits: Mapping[str, Mapping[str, float]] | None = None) -> list[Verdict]:
-    """The verdicts on the run whose metrics are ``run`` (RunMetrics.as_dict()) and whose
-    parameters are ``values`` (per node)."""
+def reference_values(values: Mapping[str, Mapping[str, Any]],
+                     limits: Mapping[str, Mapping[str, float]]) -> dict[str, dict]:
+    """The parameters of the three reference simulations, by name: the sign-function law on
+    the run's plant ('sign_smc'), and the run's law on a plant with more payload ('payload')
+    or more Coulomb friction ('friction')."""
+    robust = limits['robustness']
+    plant = PlantNodeParameters.from_values(values['plant'])
+    return {
+        REFERENCE_LAW: _with(values, 'controller', control_law=REFERENCE_LAW),
+        'payload': _with(values, 'plant',
+                         payload_mass=plant.payload_mass + robust['payload_mass']),
+        'friction': _with(values, 'plant',
+                          friction_scale=plant.friction_scale * robust['friction_scale']),
+    }
+
+
+def references(values: Mapping[str, Mapping[str, Any]],
+               limits: Mapping[str, Mapping[str, float]] | None = None) -> dict[str, dict]:
+    """The metrics (ExperimentMetrics.as_dict()) of each reference simulation, by name."""
     limits = limits or bounds()
+    return {name: _simulated(run_values)
+            for name, run_values in reference_values(values, limits).items()}
+
+
+def _question(values: Mapping[str, Mapping[str, Any]],
+              limits: Mapping[str, Mapping[str, float]] | None) -> str:
+    """What a ReferenceJob is asked (JSON): the values of the simulated nodes, the limits."""
+    return json.dumps({'values': {node: values[node] for node in NODE_NAMES},
+                       'limits': limits or bounds()}, sort_keys=True)
+
+
+class ReferenceJob:
+    """``references(values, limits)`` computed in a process of its own, started at once, so
+    the report reads its bag and draws its figures meanwhile (about 1 s of simulations);
+    ``result()`` waits for it. The process is in a session of its own, so a Ctrl-C at the
+    terminal reaches only the tool that started it, which ends it (``close``)."""
+
+    def __init__(self, values: Mapping[str, Mapping[str, Any]],
+                 limits: Mapping[str, Mapping[str, float]] | None = None) -> None:
+        self.question = _question(values, limits)
+        self._errors = tempfile.TemporaryFile(mode='w+')  # read only when the process failed
+        self._process = subprocess.Popen(
+            [sys.executable, '-m', __name__], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            stderr=self._errors, start_new_session=True, text=True)
+        question, answers = self._process.stdin, self._process.stdout
+        assert question is not None and answers is not None  # pipes
+        self._answers: IO[str] = answers
+        with question:  # a few kB: the pipe takes it without waiting
+            question.write(self.question)
+        self._answer: dict[str, dict] | None = None
+
+    def answers(self, values: Mapping[str, Mapping[str, Any]],
+                limits: Mapping[str, Mapping[str, float]] | None = None) -> bool:
+        """Whether this job was asked for these values and limits."""
+        return self.question == _question(values, limits)
+
+    def result(self) -> dict[str, dict]:
+        """The references; RuntimeError with the process's last words when it failed."""
+        if self._answer is None:
+            out = self._answers.read()
+            if self._process.wait() != 0:
+                self._errors.seek(0)
+                last = (self._errors.read().strip().splitlines()
+                        or [f'exit {self._process.returncode}'])[-1]
+                raise RuntimeError(f'the reference simulations failed: {last}')
+            self._answer = json.loads(out)
+        return self._answer
+
+    def close(self) -> None:
+        """End the process if it still runs (the result is not wanted)."""
+        if self._process.poll() is None:
+            self._process.kill()
+        self._process.wait()
+        self._answers.close()
+        self._errors.close()
+
+    def __enter__(self) -> ReferenceJob:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+
+def judge(run: Mapping[str, Any], values: Mapping[str, Mapping[str, Any]],
+          limits: Mapping[str, Mapping[str, float]] | None = None,
+          simulated: Mapping[str, Mapping[str, Any]] | None = None) -> list[Verdict]:
+    """The verdicts on the run whose metrics are ``run`` (RunMetrics.as_dict()) and whose
+    parameters are ``values`` (per node); ``simulated``: references(values, limits), computed
+    here when not given."""
+    limits = limits or bounds()
+    simulated = simulated if simulated is not None else references(values, limits)
     law = ControllerNodeParameters.from_values(values['controller']).control_law
     verdicts = []
 
     smooth = limits['smooth_control']
-    reference = _simulated(_with(values, 'controller', control_law=REFERENCE_LAW))
+    reference = simulated[REFERENCE_LAW]
     ours = sum(run['torque_smoothed_variation_Nm_per_s'])
     theirs = sum(reference['torque_smoothed_variation_Nm_per_s'])
     ratio = ours / theirs if theirs > 0 else float('inf')
@@ -94,11 +183,8 @@ def judge(run: Mapping[str, Any], values: Mapping[str, Mapping[str, Any]],
         rms <= tracking['max_rms_error'] and worst <= tracking['max_error']))
 
     robust = limits['robustness']
-    plant = PlantNodeParameters.from_values(values['plant'])
-    payload = _simulated(_with(values, 'plant', payload_mass=plant.payload_mass
-                               + robust['payload_mass']))['tracking_error_m']['max']
-    friction = _simulated(_with(values, 'plant', friction_scale=plant.friction_scale
-                                * robust['friction_scale']))['tracking_error_m']['max']
+    payload = simulated['payload']['tracking_error_m']['max']
+    friction = simulated['friction']['tracking_error_m']['max']
     verdicts.append(Verdict(
         'robustness: a plant the law is not told about (simulated)',
         f'max tip error {payload * 1e3:.2f} mm with {robust["payload_mass"]:g} kg more payload, '
@@ -114,3 +200,13 @@ def table_lines(verdicts: list[Verdict]) -> list[str]:
     lines += [f'| {v.claim} | {v.evidence} | {v.bound} | '
               f'{"holds" if v.holds else "**does not hold**"} |' for v in verdicts]
     return lines
+
+
+def _answer() -> None:
+    """The ReferenceJob's process: the question (JSON) on stdin, the references on stdout."""
+    question = json.load(sys.stdin)
+    json.dump(references(question['values'], question['limits']), sys.stdout)
+
+
+if __name__ == '__main__':
+    _answer()

@@ -44,7 +44,7 @@ class Case:
 
 def scenarios() -> dict[str, dict[str, Any]]:
     """The scenarios of config/scenarios.yaml, by name."""
-    return yaml.safe_load(parameters.share_path(SCENARIO_FILE).read_text())
+    return parameters.package_yaml(SCENARIO_FILE)
 
 
 def simulate_case(law: str, scenario: str, overrides: dict[str, Any], files) -> Case:

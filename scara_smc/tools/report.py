@@ -14,6 +14,7 @@ Figures (PNG), in the paper's order:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -210,9 +211,13 @@ def run_name(bag: Path) -> str:
 
 def write_report(bag: Path, out: Path, files=(), overrides=None,
                  extra: dict[str, Any] | None = None, animation: bool = True,
-                 animation_speed: float = 1.0) -> dict[str, Any]:
+                 animation_speed: float = 1.0,
+                 references: claims.ReferenceJob | None = None) -> dict[str, Any]:
     """Figures, the animation (unless ``animation`` is false), metrics.json and report.md for
-    ``bag`` in ``out``; returns the metrics (with the time each part took)."""
+    ``bag`` in ``out``; returns the metrics (with the time each part took). ``references``:
+    the claims' reference simulations already started for the run's values (as
+    ``experiment`` does when the loop ends); started here, beside the figures, otherwise or
+    when the bag's values are not the ones it was started for."""
     import time
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -231,21 +236,24 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     result['loop_failures'] = (result['run'].get('loop_failures', [])
                                if 'run' in result else bag_loop_failures(record, values))
     timing = {'read_and_metrics_s': time.perf_counter() - started}
-    started = time.perf_counter()
-    verdicts = claims.judge(result, values)
-    result['claims'] = [verdict.as_dict() for verdict in verdicts]
-    timing['claims_s'] = time.perf_counter() - started
     result['report_timing'] = timing
-    # the small result first: a disk that fills with the figures leaves the metrics
-    write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
-    started = time.perf_counter()
-    figures = write_figures(record, values, out)
-    timing['figures_s'] = time.perf_counter() - started
-    frames = 0
-    if animation:
+    with contextlib.ExitStack() as stack:
+        if references is None or not references.answers(values):
+            references = stack.enter_context(claims.ReferenceJob(values))
+        # the small result first: a disk that fills with the figures leaves the metrics
+        write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
         started = time.perf_counter()
-        frames = write_animation(record, values, out / ANIMATION, animation_speed)
-        timing['animation_s'] = time.perf_counter() - started
+        figures = write_figures(record, values, out)
+        timing['figures_s'] = time.perf_counter() - started
+        frames = 0
+        if animation:
+            started = time.perf_counter()
+            frames = write_animation(record, values, out / ANIMATION, animation_speed)
+            timing['animation_s'] = time.perf_counter() - started
+        started = time.perf_counter()
+        verdicts = claims.judge(result, values, simulated=references.result())
+        timing['claims_wait_s'] = time.perf_counter() - started
+    result['claims'] = [verdict.as_dict() for verdict in verdicts]
     write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
     lines = [f'# Experiment report: {run_name(bag)}', '']
     if result['loop_failures']:
