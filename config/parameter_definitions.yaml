@@ -490,6 +490,21 @@ command_timeout_periods:
     real_time: with no valid command for this many of its periods the plant applies zero torque
     (safe torque off) until commands return. Counted in the plant's own periods, so a stall of
     the host that delays plant and controller alike does not trip it.
+catch_up_share:
+  type: double
+  default_value: 0.1                    # real_time: of each period, for a stall's backlog
+  nodes: [plant, trajectory]
+  read_only: true
+  validation:
+    bounds<>: [0.0, 1.0]
+  description: >-
+    real_time: after a stall (the host, or a publish that blocked), each period spends at most
+    this share of itself (but at least two steps: its own and one of the backlog, so the
+    backlog always shrinks) working off the periods it fell behind:
+    the plant integrates them, the trajectory publishes their setpoints; the rest follows in
+    the next periods. So catching up never holds a CPU at real-time priority (2 s behind at
+    1 ms is 2000 steps), whatever the host's speed, and nothing is skipped: the plant's
+    samples lag the clock meanwhile (counted as catch_up_periods).
 state_timeout_periods:
   type: int
   default_value: 5                      # real_time: input stale after 5 periods silent

@@ -9,7 +9,8 @@ from scara_smc.sim.simulate import simulate
 def make_loop(lock_step: bool, **overrides) -> tuple[PlantLoop, dict]:
     values = parameters.graph_values(overrides={
         'time_mode': 'lock_step' if lock_step else 'real_time', **overrides})
-    return PlantLoop.from_values(values['plant']), values
+    # the tests' deadlines are at made-up instants: a step takes no time on their clock
+    return PlantLoop.from_values(values['plant'], clock_ns=lambda: 0), values
 
 
 def test_lock_step_loop_driven_by_the_law_is_the_simulators_run():
@@ -55,6 +56,66 @@ def test_real_time_loop_holds_torque_over_missed_periods_and_turns_it_off_withou
     assert not loop.torque_off and loop.held_command == (0.5, 0.5)
     statistics = loop.statistics()
     assert statistics['missed_periods'] == 3 and statistics['torque_off_events'] == 1
+
+
+class StepTimedClock:
+    """CLOCK_MONOTONIC as a loop sees it when each of its integration steps takes
+    ``step_ns``: the last deadline's wake-up plus the steps since."""
+
+    def __init__(self, step_ns: int) -> None:
+        self.step_ns, self.woken_ns, self.loop, self.sample_at_wake = step_ns, 0, None, 0
+
+    def wake(self, loop, now_ns: int) -> None:
+        self.loop, self.woken_ns, self.sample_at_wake = loop, now_ns, loop.side.sample
+
+    def __call__(self) -> int:
+        return self.woken_ns + self.step_ns * (self.loop.side.sample - self.sample_at_wake)
+
+
+@pytest.mark.parametrize('step_ns, per_period', [
+    (25_000, 4),  # 0.1 of a 1 ms period is 4 steps of 25 us
+    (1_000_000, 2),  # a step slower than the share: still one of the backlog besides its own
+])
+def test_after_a_stall_the_real_time_loop_works_off_the_backlog_a_share_of_each_period(
+        step_ns, per_period):
+    overrides = {'command_timeout_periods': 100000, 'catch_up_share': 0.1}  # torque held
+    values = parameters.graph_values(overrides={'time_mode': 'real_time', **overrides})
+    clock = StepTimedClock(step_ns)
+    bounded = PlantLoop.from_values(values['plant'], clock_ns=clock)
+    at_once = PlantLoop.from_values(
+        dict(values['plant'], catch_up_share=1.0), clock_ns=lambda: 0)  # steps take no time
+    period = bounded.period_ns
+    for loop in (bounded, at_once):
+        loop.start_deadlines(origin_stamp_ns=5_000_000_000, now_ns=0)
+        loop.read_sample(0, now_s=0.0)
+        assert loop.on_command((2.0, -1.0), loop.stamp_ns(0), now_s=0.0) is Command.TAKEN
+
+    def deadline(loop, k, missed=0):
+        clock.wake(loop, k * period)  # woken at the deadline
+        return loop.on_deadline(k * period, late_ns=missed * period, index=k, missed=missed)
+
+    # 100 periods stalled: the arm is integrated to the clock in one go when steps take no
+    # time; else a share of each period at a time, the published samples lagging the clock
+    assert deadline(at_once, 100, missed=99) == 100
+    read = [deadline(bounded, 100, missed=99)]
+    k = 100
+    while read[-1] != k:
+        bounded.read_sample(read[-1], now_s=0.0)
+        at_once.read_sample(k, now_s=0.0)
+        k += 1
+        read.append(deadline(bounded, k))
+        deadline(at_once, k)
+    # each period integrates per_period periods: its own and per_period - 1 of the backlog
+    assert read[0] == 1 + per_period
+    assert all(b - a == per_period for a, b in zip(read[:-2], read[1:-1]))
+    assert len(read) - 1 <= (100 - read[0]) / (per_period - 1) + 1  # the backlog shrank
+    assert bounded.counters.catch_up_periods == len(read) - 1
+    assert bounded.counters.missed_periods == at_once.counters.missed_periods == 99
+    assert at_once.counters.catch_up_periods == 0
+    # nothing skipped: the same periods under the same torque, the same arm
+    assert bounded.side.sample == at_once.side.sample == k
+    assert tuple(bounded.side.state.q) == tuple(at_once.side.state.q)
+    assert tuple(bounded.side.state.qd) == tuple(at_once.side.state.qd)
 
 
 def test_real_time_loop_refuses_a_command_for_a_sample_not_yet_published():

@@ -111,6 +111,7 @@ class GraphChildren:
         from scara_smc.rt.runaway import REPORT_DIR_ENV
         self.recording = recording
         self.codes: dict[str, int] = {}
+        self.all_answered = False  # set once every sample of every stream is recorded
         env = dict(os.environ, **{SUPERVISOR_ENV: str(os.getpid()),
                                   REPORT_DIR_ENV: str(plan.run_dir)})
         plan.logs.mkdir()
@@ -137,7 +138,10 @@ class GraphChildren:
             child.check()
 
     def stop(self, failing: bool) -> None:
-        self.codes = stop_children(self.children, self.recording.drain,
+        # the drain between the plant and the rest is for the answers still on their way; a
+        # lock-step run that completed has every sample of every stream in the recorder
+        drain = None if self.all_answered and not failing else self.recording.drain
+        self.codes = stop_children(self.children, drain,
                                    ABORT_STOP_TIMEOUT if failing else STOP_TIMEOUT)
 
     def __enter__(self) -> GraphChildren:

@@ -147,6 +147,7 @@ def run(args, values, run_dir: Path, loop_ended: Callable[[], None] | None = Non
             if not args.quiet:
                 print('experiment: started', file=sys.stderr, flush=True)
             wall = wait_for_completion(plan, recording, alive, args.timeout, args.quiet)
+            children.all_answered = plan.lock_step  # (wait_for_completion checked them)
             if loop_ended is not None:
                 loop_ended()
             plant_status = recording.observer.latest_status(PLANT_LOOP) or {}

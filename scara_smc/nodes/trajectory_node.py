@@ -101,6 +101,10 @@ class TrajectoryNode(ProcessNode):
                                    [changed['required_subscriber'], controller]))
         self._origin_ns = 0  # stamp of sample 0, ns (real_time: the wall clock)
         self._batch = params.setpoint_batch_samples
+        # real_time: of each batch's time, at most this for a stall's backlog (catch_up_share)
+        self._catch_up_ns = round(params.catch_up_share * self._batch * self._period_ns)
+        self._publish_until_ns: int | None = None  # monotonic; None: no bound (lock-step)
+        self._catch_up_batches = 0  # batches that left setpoints due for the next ones
         self._phase_ns = round(params.setpoint_phase * self._period_ns)
         self._monotonic_origin_ns = 0  # sample 0 on CLOCK_MONOTONIC
         # real_time: the clock the runtime paces the batches on, once t0 is known
@@ -153,8 +157,13 @@ class TrajectoryNode(ProcessNode):
 
     def _publish_pending(self) -> None:
         last = min(self._target, self._last_sample)
-        finishing = self._next <= self._last_sample <= last
+        first = self._next
         while self._next <= last:
+            # past the batch's own and one of a backlog (so a backlog always shrinks)
+            if (self._publish_until_ns is not None and self._next > first + self._batch
+                    and time.monotonic_ns() >= self._publish_until_ns):
+                self._catch_up_batches += 1  # the rest at the next batch
+                break
             k = self._next
             setpoint = self._path.sample(build.sample_time(k, self._period))
             stamp_ns = self._origin_ns + k * self._period_ns
@@ -167,7 +176,7 @@ class TrajectoryNode(ProcessNode):
             self._pose_pub.publish(self._pose_layout.encode(stamp_ns, *setpoint.position))
             self._twist_pub.publish(self._twist_layout.encode(stamp_ns, *setpoint.velocity))
             self._next += 1
-        if finishing:  # the last setpoint is out: say so now, not at the next period
+        if first <= self._last_sample < self._next:  # the last setpoint is out: say so now
             self.publish_diagnostics()
 
     def _path_points(self) -> list:
@@ -197,14 +206,19 @@ class TrajectoryNode(ProcessNode):
             return
         _, skipped = self.deadline_clock.advance(now_ns)
         self._cpu.mark((skipped + 1) * self._batch)
-        self.publish_through((now_ns - self._monotonic_origin_ns) // self._period_ns
-                             + self._lookahead)
+        self._publish_until_ns = now_ns + self._catch_up_ns  # a backlog: over several batches
+        try:
+            self.publish_through((now_ns - self._monotonic_origin_ns) // self._period_ns
+                                 + self._lookahead)
+        finally:
+            self._publish_until_ns = None
         if self._next > self._last_sample:
             self.deadline_clock = None
 
     def _setpoints_status(self) -> Status:
         stats: dict[str, Any] = dict(published=self._next, last_sample=self._last_sample,
-                                     lookahead_samples=self._lookahead)
+                                     lookahead_samples=self._lookahead,
+                                     catch_up_batches=self._catch_up_batches)
         stats.update(self._cpu.figures())
         done = self._next > self._last_sample
         return OK, 'complete' if done else 'running' if self._active else 'inactive', stats

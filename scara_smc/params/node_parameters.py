@@ -244,6 +244,8 @@ class PlantNodeParameters:
     lock_step_timeout: float
     # real_time: with no valid command for this many of its periods the plant applies zero torqu...
     command_timeout_periods: int
+    # real_time: after a stall (the host, or a publish that blocked), each period spends at most...
+    catch_up_share: float
     loop_criteria: LoopCriteriaValues
     # real_time: a period counts as late when the plant wakes more than this fraction of a perio...
     late_period_tolerance: float
@@ -290,6 +292,7 @@ class PlantNodeParameters:
             start_settle_time=values['start_settle_time'],
             lock_step_timeout=values['lock_step_timeout'],
             command_timeout_periods=values['command_timeout_periods'],
+            catch_up_share=values['catch_up_share'],
             loop_criteria=LoopCriteriaValues.from_values(values),
             late_period_tolerance=values['late_period_tolerance'],
             scheduling=SchedulingValues.from_values(values),
@@ -337,6 +340,8 @@ class TrajectoryNodeParameters:
     diagnostics_period: float
     arm: TrajectoryArmValues
     path: PathValues
+    # real_time: after a stall (the host, or a publish that blocked), each period spends at most...
+    catch_up_share: float
     scheduling: SchedulingValues
     # lock_step: /clock is published on every n-th sample (1 = every sample). Nodes take their t...
     clock_period_samples: int
@@ -361,6 +366,7 @@ class TrajectoryNodeParameters:
             diagnostics_period=values['diagnostics_period'],
             arm=TrajectoryArmValues.from_values(values),
             path=PathValues.from_values(values),
+            catch_up_share=values['catch_up_share'],
             scheduling=SchedulingValues.from_values(values),
             clock_period_samples=values['clock_period_samples'],
             setpoint_batch_samples=values['setpoint_batch_samples'],

@@ -18,8 +18,10 @@ no published sample's (later than the newest, or between two samples' stamps) is
 (FUTURE). The command answering the newest sample is
 integrated at once, so that at the next deadline the plant only reads the encoders.
 ``on_deadline`` integrates whatever the commands did not, under the held torque, over every
-period that passed (the real arm does not wait), and returns the sample to publish (the
-latest deadline passed: missed_periods counts the gaps). No command for
+period that passed (the real arm does not wait), for at most ``catch_up_share`` of each
+period (after a stall the samples lag the clock until the backlog is worked off, so no
+period holds the CPU for long), and returns the sample to publish (the latest deadline
+passed, or where the arm is while catching up: missed_periods counts the gaps). No command for
 ``command_timeout_periods`` of the plant's own periods is safe torque off (zero torque)
 until commands come back.
 """
@@ -27,7 +29,8 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-from typing import Any, Mapping
+import time
+from typing import Any, Callable, Mapping
 
 from scara_smc.core.arm import Vec2
 from scara_smc.params import build
@@ -36,7 +39,8 @@ from scara_smc.rt.realtime import CpuPerPeriod, Histogram, period_ns
 from scara_smc.sim.closed_loop import PlantSide
 
 # loop counters that count deadlines: real_time only
-DEADLINE_COUNTS = ('late_periods', 'missed_periods', 'answered_in_time', 'late_commands')
+DEADLINE_COUNTS = ('late_periods', 'missed_periods', 'catch_up_periods', 'answered_in_time',
+                   'late_commands')
 
 
 @dataclasses.dataclass
@@ -50,6 +54,7 @@ class LoopCounters:
     saturated_samples: int = 0  # periods whose torque the amplifiers saturated
     late_periods: int = 0  # deadlines woken later than late_period_tolerance
     missed_periods: int = 0  # deadlines passed without a sample of their own
+    catch_up_periods: int = 0  # periods whose sample lagged the clock (catch_up_share)
     answered_in_time: int = 0  # samples answered before the next deadline
     late_commands: int = 0  # commands held that answered an older sample
     torque_off_periods: int = 0
@@ -91,13 +96,17 @@ class PlantLoop:
     """
 
     def __init__(self, plant_side: PlantSide, period_ns: int, last_sample: int,
-                 lock_step: bool, command_timeout_periods: int, late_tolerance_ns: int) -> None:
+                 lock_step: bool, command_timeout_periods: int, late_tolerance_ns: int,
+                 catch_up_ns: int | None = None,
+                 clock_ns: Callable[[], int] = time.monotonic_ns) -> None:
         self.side = plant_side
         self.period_ns = period_ns
         self.last_sample = last_sample
         self.lock_step = lock_step
         self.command_timeout_periods = command_timeout_periods
         self.late_tolerance_ns = late_tolerance_ns
+        self.catch_up_ns = catch_up_ns  # real time: per period, for a backlog (None: no bound)
+        self._clock_ns = clock_ns
         self.counters = LoopCounters()
         self.sample = -1  # index of the last sample read; -1 before the start
         self.read_count = 0
@@ -124,15 +133,18 @@ class PlantLoop:
         self.cpu = CpuPerPeriod()
 
     @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> PlantLoop:
+    def from_values(cls, values: Mapping[str, Any],
+                    clock_ns: Callable[[], int] = time.monotonic_ns) -> PlantLoop:
         """The loop of a plant's resolved parameter values: the arm, its amplifiers and its
-        encoders as simulate and the sweep run them (build.experiment_setup), at time_mode."""
+        encoders as simulate and the sweep run them (build.experiment_setup), at time_mode;
+        ``clock_ns``: the monotonic clock a period's catching up is timed on."""
         setup = build.experiment_setup(values)
         params = PlantNodeParameters.from_values(values)
         period = period_ns(setup.period)
         return cls(PlantSide(setup), period, setup.samples - 1,
                    params.time_mode == 'lock_step', params.command_timeout_periods,
-                   round(params.late_period_tolerance * period))
+                   round(params.late_period_tolerance * period),
+                   round(params.catch_up_share * period), clock_ns)
 
     # --- samples ----------------------------------------------------------------------
 
@@ -236,8 +248,19 @@ class PlantLoop:
             self.safe_torque_off()
         if self.torque_off:
             counters.torque_off_periods += 1
-        while self.side.sample < index:  # not integrated on the command's arrival
+        # the periods not integrated yet (on the command's arrival, or missed), for at most
+        # catch_up_ns of this period once two are done (its own and one of a backlog, so a
+        # backlog always shrinks): a stall's backlog is worked off over the next periods,
+        # the samples lagging the clock meanwhile
+        steps = 0
+        while self.side.sample < index:
             self._advance(self.held_command)
+            steps += 1
+            if (self.catch_up_ns is not None and self.side.sample < index and steps >= 2
+                    and self._clock_ns() - now_ns >= self.catch_up_ns):
+                counters.catch_up_periods += 1
+                index = self.side.sample  # this period reads where the arm is
+                break
         if self._last_deadline_ns is not None:
             self.intervals.record((now_ns - self._last_deadline_ns) * 1e-3)
         self._last_deadline_ns = now_ns
