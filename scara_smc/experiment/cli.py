@@ -229,15 +229,18 @@ def _main(argv: list[str] | None) -> int:
 
 
 def _run_and_report(args, values, run_dir: Path, jobs: contextlib.ExitStack) -> int:
-    """The run, then its report; the exit code. The claims' reference simulations start in
-    a process of their own when the loop has ended, beside the nodes' stop and the bag's
-    close (``jobs`` ends that process when the report does not take it)."""
+    """The run, then its report; the exit code. When the loop has ended, the claims'
+    reference simulations start in a process of their own and matplotlib is imported in a
+    thread, beside the nodes' stop and the bag's close (``jobs`` ends that process when the
+    report does not take it)."""
     references = []
 
     def loop_ended() -> None:
         if not args.no_report:
             from scara_smc.sim.claims import ReferenceJob
+            from scara_smc.tools.report import warm_up
             references.append(jobs.enter_context(ReferenceJob(values)))
+            warm_up()
 
     try:
         facts = run(args, values, run_dir, loop_ended)

@@ -17,6 +17,7 @@ import argparse
 import contextlib
 import json
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +48,20 @@ FIGURES = {
     'fig7_joint_torques.png': 'Fig. 7: joint torques',
     'fig8_position_errors.png': 'Fig. 8: position errors',
 }
+
+
+def warm_up() -> threading.Thread:
+    """Import matplotlib (Agg) in a thread of its own and return it: a caller with time to
+    wait (``experiment``, while its nodes stop and the bag closes) does not wait for the
+    import afterwards (0.8 s here). The import releases the interpreter every few ms, so
+    the caller's other threads (the recorder's) keep taking messages meanwhile."""
+    def load() -> None:
+        import matplotlib  # noqa: PLC0415 (the point: later, not at import)
+        matplotlib.use('Agg')
+        import matplotlib.pyplot  # noqa: F401, PLC0415
+    thread = threading.Thread(target=load, name='report-warm-up', daemon=True)
+    thread.start()
+    return thread
 
 
 def _axes(title: str, xlabel: str, ylabel: str):
