@@ -25,7 +25,12 @@ from scara_smc.install import executable
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import build, parameters
 from scara_smc.tools.cli import add_parameter_arguments, name_list
-from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
+from scara_smc.tools.files import (
+    pyplot,
+    replaced_atomically,
+    save_figure_atomically,
+    write_text_atomically,
+)
 
 SCENARIO_FILE = 'scenarios.yaml'
 
@@ -106,9 +111,7 @@ def write_table(cases: list[Case], out: Path, label: str) -> None:
 
 
 def write_overlays(cases: list[Case], out: Path) -> list[Path]:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     written = []
     for scenario in dict.fromkeys(c.scenario for c in cases):
         fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 6.0), dpi=110, sharex=True)

@@ -30,6 +30,15 @@ def write_text_atomically(path: Path, text: str) -> None:
         stream.write(text)
 
 
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (figures to files, no display needed), imported
+    on first use: the tools that draw import it only when they draw."""
+    import matplotlib  # noqa: PLC0415 (heavy: on first use only)
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+    return plt
+
+
 def save_figure_atomically(figure: Any, path: Path) -> None:
     """``figure.savefig(path)``, whole or not at all; the format from the suffix."""
     with replaced_atomically(path, 'wb') as stream:

@@ -39,7 +39,12 @@ from scara_smc.tools.bag_analysis import (
     tip_positions,
 )
 from scara_smc.tools.cli import add_parameter_arguments
-from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
+from scara_smc.tools.files import (
+    pyplot,
+    replaced_atomically,
+    save_figure_atomically,
+    write_text_atomically,
+)
 
 FIGURES = {
     'fig4_path.png': 'Fig. 4: reference and actual path',
@@ -55,19 +60,13 @@ def warm_up() -> threading.Thread:
     wait (``experiment``, while its nodes stop and the bag closes) does not wait for the
     import afterwards (0.8 s here). The import releases the interpreter every few ms, so
     the caller's other threads (the recorder's) keep taking messages meanwhile."""
-    def load() -> None:
-        import matplotlib  # noqa: PLC0415 (the point: later, not at import)
-        matplotlib.use('Agg')
-        import matplotlib.pyplot  # noqa: F401, PLC0415
-    thread = threading.Thread(target=load, name='report-warm-up', daemon=True)
+    thread = threading.Thread(target=pyplot, name='report-warm-up', daemon=True)
     thread.start()
     return thread
 
 
 def _axes(title: str, xlabel: str, ylabel: str):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
     ax.set_title(title)
     ax.set_xlabel(xlabel)
@@ -83,13 +82,13 @@ def _time_plot(path: Path, title: str, t, series: dict[str, np.ndarray], ylabel:
     ax.legend()
     fig.tight_layout()
     save_figure_atomically(fig, path)
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     plt.close(fig)
 
 
 def write_figures(record: ExperimentRecord, values: dict, out: Path) -> list[Path]:
     """The five figures of the paper as PNG files in ``out``."""
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     tip = tip_positions(record, values)
     error = record.x_desired - tip
     fig, ax = _axes(FIGURES['fig4_path.png'], 'x [mm]', 'y [mm]')
@@ -128,9 +127,7 @@ def write_animation(record: ExperimentRecord, values: dict, path: Path, speed: f
     The still parts (axes, desired path, error curve) are drawn once; each frame restores
     that background and draws only the moving artists (the arm, the trace, the time cursor
     and label) before Pillow takes the pixels, so a frame costs a few milliseconds."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from PIL import Image
 
     from scara_smc.core.description import link_points

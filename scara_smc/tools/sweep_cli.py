@@ -32,7 +32,12 @@ from scara_smc.sim.distributed import DEFAULT_CHUNK_RUNS
 from scara_smc.sim.robustness import QUANTILES, draw, parse_variation, quantiles, study
 from scara_smc.sim.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
 from scara_smc.tools.cli import add_parameter_arguments, at_least, name_list
-from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
+from scara_smc.tools.files import (
+    pyplot,
+    replaced_atomically,
+    save_figure_atomically,
+    write_text_atomically,
+)
 
 # not swept unless asked for: the bound of the force, not a gain of the law's dynamics
 UNSWEPT_BY_DEFAULT = ('force_limit',)
@@ -320,9 +325,7 @@ def _robustness(args, values, variations, laws, client) -> int:
 
 def write_robustness_figure(path: Path, results, variations) -> None:
     """RMS error and torque variation per law over the plants, as box plots."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     laws = list(results)
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.4), dpi=110)
     left.boxplot([results[law].rms_error * 1e3 for law in laws], whis=(0, 100))
@@ -343,9 +346,7 @@ def write_robustness_figure(path: Path, results, variations) -> None:
 
 
 def write_figure(path: Path, costs, front, finite, law: str) -> None:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.6), dpi=110)
     ok = costs[finite]
     ax.scatter(ok[:, 1], ok[:, 0] * 1e3, s=6, alpha=0.4, label='grid')
