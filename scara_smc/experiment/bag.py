@@ -71,8 +71,9 @@ def bag_qos(profile) -> Qos:
 class BagRecorder:
     """Writes the raw messages of ``streams`` into a new bag at ``path``.
 
-    Messages that arrive before open_topics() (the publishers are not all known yet) are
-    kept and written once the topics are registered, so nothing is lost.
+    Messages that arrive before open_topics() has registered every topic (the publishers
+    are not all known yet) are kept and written once it has, so nothing is lost. A
+    registration cut short (an interrupt) is completed by the next open_topics() or close().
     """
 
     def __init__(self, path: Path, node: Node, streams: list[Stream],
@@ -96,6 +97,8 @@ class BagRecorder:
         """Register every stream with its publishers' type, hash and QoS."""
         with self._lock:
             for stream in self._streams:
+                if stream.topic in self._connections:
+                    continue
                 name = resolved_names[stream.topic]
                 infos = self._node.get_publishers_info_by_topic(name)
                 msgtype = infos[0].topic_type if infos else _type_name(stream.type)
@@ -119,13 +122,16 @@ class BagRecorder:
         with self._lock:
             if self._closed or self.failure is not None:
                 return
-            if not self._connections:
+            if not self._registered():
                 self._early.append((topic, bytes(data), stamp_ns))
                 return
             try:
                 self._write(topic, data, stamp_ns)
             except OSError as error:
                 self.failure = error
+
+    def _registered(self) -> bool:
+        return len(self._connections) == len(self._streams)
 
     def _write(self, topic: str, data: bytes, stamp_ns: int) -> None:
         self._writer.write(self._connections[topic], stamp_ns, data)
@@ -144,8 +150,9 @@ class BagRecorder:
             self._closed = True
             if self.failure is not None:  # the file ends with the last complete chunk
                 return
-            if not self._connections:
-                self.open_topics({s.topic: s.topic for s in self._streams})
+            if not self._registered():
+                self.open_topics({s.topic: self._node.resolve_topic_name(s.topic)
+                                  for s in self._streams})
             try:
                 self._writer.close()
                 set_ros_distro(self.path)

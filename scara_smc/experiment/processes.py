@@ -2,12 +2,14 @@
 stopped, and what the runaway watchdogs reported."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import time
 from pathlib import Path
+from typing import Iterator
 
 from scara_smc.experiment.plan import ExperimentError, RunPlan
 from scara_smc.experiment.recording import Recording
@@ -25,6 +27,23 @@ class Interrupted(Exception):
 
 def raise_interrupted(signum, frame):
     raise Interrupted(signal.Signals(signum).name)
+
+
+@contextlib.contextmanager
+def interrupts_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held until the block ends, then handled as they would have been:
+    for work on the main thread that must not be cut in half (the bag's topic registration,
+    whose half-registered state another thread would write into)."""
+    held: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, _: held.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if held:
+        signal.raise_signal(held[0])
 
 
 def node_command(executable: str, use_ros2: bool) -> list[str]:

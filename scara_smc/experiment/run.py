@@ -9,7 +9,12 @@ from typing import Any, Callable
 
 from scara_smc.experiment.external import await_external
 from scara_smc.experiment.plan import ExperimentError, RunPlan, discovery_settings
-from scara_smc.experiment.processes import GraphChildren, Supervisor, runaway_reports
+from scara_smc.experiment.processes import (
+    GraphChildren,
+    Supervisor,
+    interrupts_held,
+    runaway_reports,
+)
 from scara_smc.experiment.recording import (
     Recording,
     finish_bag,
@@ -84,8 +89,9 @@ def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) ->
                                     ', '.join(observer.missing_connections(False))),
                    alive=alive)
         if recording.recorder is not None:
-            recording.recorder.open_topics(
-                {s.topic: observer.resolved_topic(s.topic) for s in plan.streams})
+            with interrupts_held():
+                recording.recorder.open_topics(
+                    {s.topic: observer.resolved_topic(s.topic) for s in plan.streams})
         else:
             wait_until(lambda: _ros2_bag_subscribed(observer, plan.streams), CONNECT_TIMEOUT,
                        lambda: 'ros2 bag record did not subscribe to every topic', alive=alive)
