@@ -375,3 +375,48 @@ def test_ctrl_c_of_a_starting_node_or_recorder_is_at_most_one_line(tmp_path, exe
         assert proc.returncode == 0, err
     time.sleep(0.5)
     assert not [pid for pid in children if alive(pid)]
+
+
+def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_timeout(
+        tmp_path):
+    """Every node stopped (SIGSTOP) while the loop runs: nothing reaches the recorder. The
+    run fails within seconds, saying nothing was received, instead of waiting for its
+    --timeout; no node is left behind."""
+    from scara_smc.experiment.run import REAL_TIME_SILENCE_LIMIT
+    timeout = 20 * REAL_TIME_SILENCE_LIMIT
+    proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
+                             'r', '--no-report', '--timeout', str(timeout), '--set',
+                             'time_mode=real_time', '--set', 'path.hold_duration=60.0'],
+                            stderr=subprocess.PIPE, text=True, env=ENV)
+    nodes = []
+    try:
+        lines = []
+        for line in proc.stderr:
+            lines.append(line)
+            if line.startswith('experiment: started'):
+                break
+        assert proc.poll() is None, ''.join(lines)
+        time.sleep(0.5)  # the loop runs
+        nodes = [pid for pid in children_of(proc.pid) if any(
+            f'/{node}' in (Path('/proc') / str(pid) / 'cmdline').read_text()
+            for node in ('plant', 'trajectory', 'controller'))]
+        assert len(nodes) == 3, nodes
+        for pid in nodes:
+            os.kill(pid, signal.SIGSTOP)
+        stopped = time.monotonic()
+        rest = proc.stderr.read()
+        proc.wait(timeout=timeout / 2)
+        took = time.monotonic() - stopped
+    finally:
+        for pid in nodes:
+            try:
+                os.kill(pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1, rest
+    assert f'nothing received for {REAL_TIME_SILENCE_LIMIT:g} s of a real-time run' in rest, rest
+    assert took < timeout / 2
+    assert not [pid for pid in nodes if alive(pid)]

@@ -30,6 +30,11 @@ from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP, TRAJECTORY_SETPOINTS
 CONNECT_TIMEOUT = 30.0
 SETTLE_TIME = 0.3
 
+# s of wall time without a message on any stream while a real-time run goes on: the
+# graph's writers no longer send to this process (seen after this process was stopped for
+# seconds: nothing came again), so the run is stopped instead of waiting for its --timeout
+REAL_TIME_SILENCE_LIMIT = 5.0
+
 PROGRESS_INTERVAL = 0.5
 PROGRESS_RATE_AFTER = 0.5  # s of wall time before the real-time factor is shown
 
@@ -109,11 +114,22 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
     state_topic = plan.streams[0].topic
     started = time.monotonic()
     progress = Progress(plan.samples, plan.period, quiet)
+    heard = [-1, started]  # messages received so far, and when that number last changed
 
     def finished() -> bool:
         progress.show(observer.count(state_topic))
-        return observer.run_complete is not None and (
+        done = observer.run_complete is not None and (
             not plan.lock_step or observer.samples_complete(plan.samples))
+        received, now = observer.received(), time.monotonic()
+        if received != heard[0]:
+            heard[:] = [received, now]
+        elif not done and not plan.lock_step and now - heard[1] > REAL_TIME_SILENCE_LIMIT:
+            raise ExperimentError(
+                f'nothing received for {REAL_TIME_SILENCE_LIMIT:g} s of a real-time run '
+                f'({state_topic} at {observer.count(state_topic)} of {plan.samples} samples): '
+                "the graph's writers no longer send to this process (was it stopped?); the "
+                'run is stopped')
+        return done
 
     try:
         wait_until(finished, timeout, lambda: f'not complete after {timeout:g} s: '
