@@ -26,8 +26,13 @@ from scara_smc.experiment.recording import (
 )
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP, TRAJECTORY_SETPOINTS
 
-# Wall-clock limits, s: discovery of the whole graph, and the settle time after it.
+# Wall-clock limits, s: discovery of the whole graph; the wait before ~/start once every
+# stream has a publisher (none: each node holds its first sample until this process's
+# readers are matched, required_subscriber, and the plant refuses ~/start until its own
+# links are, so the request is repeated until accepted); the wait for the last messages and
+# diagnostics after a real-time run
 CONNECT_TIMEOUT = 30.0
+START_SETTLE_TIME = 0.0
 SETTLE_TIME = 0.3
 
 # s of wall time without a message on any stream while a real-time run goes on: the
@@ -100,7 +105,7 @@ def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) ->
         else:
             wait_until(lambda: _ros2_bag_subscribed(observer, plan.streams), CONNECT_TIMEOUT,
                        lambda: 'ros2 bag record did not subscribe to every topic', alive=alive)
-        start_experiment(observer, CONNECT_TIMEOUT, SETTLE_TIME, alive=alive)
+        start_experiment(observer, CONNECT_TIMEOUT, START_SETTLE_TIME, alive=alive)
     except GraphTimeout as error:
         raise ExperimentError(str(error)) from None
 
