@@ -380,8 +380,8 @@ def test_ctrl_c_of_a_starting_node_or_recorder_is_at_most_one_line(tmp_path, exe
 def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_timeout(
         tmp_path):
     """Every node stopped (SIGSTOP) while the loop runs: nothing reaches the recorder. The
-    run fails within seconds, saying nothing was received, instead of waiting for its
-    --timeout; no node is left behind."""
+    run fails within seconds, naming the streams on which nothing was received, instead of
+    waiting for its --timeout; no node is left behind."""
     from scara_smc.experiment.run import REAL_TIME_SILENCE_LIMIT
     timeout = 20 * REAL_TIME_SILENCE_LIMIT
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
@@ -417,6 +417,7 @@ def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_
             proc.kill()
             proc.wait()
     assert proc.returncode == 1, rest
-    assert f'nothing received for {REAL_TIME_SILENCE_LIMIT:g} s of a real-time run' in rest, rest
+    assert 'nothing received on joint_states, ' in rest, rest
+    assert f'for {REAL_TIME_SILENCE_LIMIT:g} s of a real-time run' in rest, rest
     assert took < timeout / 2
     assert not [pid for pid in nodes if alive(pid)]

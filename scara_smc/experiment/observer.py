@@ -274,11 +274,6 @@ class ExperimentObserver(Node):
         with self._lock:
             return self.counts[topic]
 
-    def received(self) -> int:
-        """Messages received so far, every stream together."""
-        with self._lock:
-            return sum(self.counts.values())
-
     def samples_complete(self, samples: int) -> bool:
         """True once every per-period stream has delivered ``samples`` messages."""
         with self._lock:

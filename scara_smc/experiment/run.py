@@ -35,8 +35,8 @@ CONNECT_TIMEOUT = 30.0
 START_SETTLE_TIME = 0.0
 SETTLE_TIME = 0.3
 
-# s of wall time without a message on any stream while a real-time run goes on: the
-# graph's writers no longer send to this process (seen after this process was stopped for
+# s of wall time without a message on a per-period stream while a real-time run goes on:
+# the graph's writers no longer send to this process (seen after this process was stopped for
 # seconds: nothing came again), so the run is stopped instead of waiting for its --timeout
 REAL_TIME_SILENCE_LIMIT = 5.0
 
@@ -110,6 +110,24 @@ def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) ->
         raise ExperimentError(str(error)) from None
 
 
+class Silence:
+    """The per-period streams on which nothing has arrived for REAL_TIME_SILENCE_LIMIT s."""
+
+    def __init__(self, observer, streams, now: float) -> None:
+        self._observer = observer
+        self._heard = {s.topic: (-1, now) for s in streams if s.per_period}
+
+    def silent(self, now: float) -> list[str]:
+        found = []
+        for topic, (count, since) in self._heard.items():
+            received = self._observer.count(topic)
+            if received != count:
+                self._heard[topic] = (received, now)
+            elif now - since > REAL_TIME_SILENCE_LIMIT:
+                found.append(topic)
+        return found
+
+
 def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
                         timeout: float, quiet: bool) -> float:
     """Show progress until the plant says the run is over (its latched ~/run_complete) and,
@@ -119,21 +137,19 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
     state_topic = plan.streams[0].topic
     started = time.monotonic()
     progress = Progress(plan.samples, plan.period, quiet)
-    heard = [-1, started]  # messages received so far, and when that number last changed
+    silence = Silence(observer, plan.streams, started)
 
     def finished() -> bool:
         progress.show(observer.count(state_topic))
         done = observer.run_complete is not None and (
             not plan.lock_step or observer.samples_complete(plan.samples))
-        received, now = observer.received(), time.monotonic()
-        if received != heard[0]:
-            heard[:] = [received, now]
-        elif not done and not plan.lock_step and now - heard[1] > REAL_TIME_SILENCE_LIMIT:
+        silent = silence.silent(time.monotonic())
+        if silent and not done and not plan.lock_step:
             raise ExperimentError(
-                f'nothing received for {REAL_TIME_SILENCE_LIMIT:g} s of a real-time run '
-                f'({state_topic} at {observer.count(state_topic)} of {plan.samples} samples): '
-                "the graph's writers no longer send to this process (was it stopped?); the "
-                'run is stopped')
+                f"nothing received on {', '.join(silent)} for {REAL_TIME_SILENCE_LIMIT:g} s "
+                f'of a real-time run ({state_topic} at {observer.count(state_topic)} of '
+                f"{plan.samples} samples): the graph's writers no longer send to this "
+                'process (was it stopped?); the run is stopped')
         return done
 
     try:
