@@ -382,6 +382,7 @@ def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_
     """Every node stopped (SIGSTOP) while the loop runs: nothing reaches the recorder. The
     run fails within seconds, naming the streams on which nothing was received, instead of
     waiting for its --timeout; no node is left behind."""
+    from scara_smc.experiment.observer import experiment_streams
     from scara_smc.experiment.run import REAL_TIME_SILENCE_LIMIT
     timeout = 20 * REAL_TIME_SILENCE_LIMIT
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
@@ -417,7 +418,12 @@ def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_
             proc.kill()
             proc.wait()
     assert proc.returncode == 1, rest
-    assert 'nothing received on joint_states, ' in rest, rest
-    assert f'for {REAL_TIME_SILENCE_LIMIT:g} s of a real-time run' in rest, rest
+    # the streams first silent for the limit (those of the node stopped first, or whose
+    # backlog this process took first)
+    silent = rest.split('nothing received on ', 1)[-1].split(
+        f' for {REAL_TIME_SILENCE_LIMIT:g} s of a real-time run', 1)
+    assert len(silent) == 2, rest
+    assert set(silent[0].split(', ')) <= {s.topic for s in experiment_streams(
+        'joint_state', lock_step=False) if s.per_period}, rest
     assert took < timeout / 2
     assert not [pid for pid in nodes if alive(pid)]
