@@ -427,3 +427,33 @@ def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_
         'joint_state', lock_step=False) if s.per_period}, rest
     assert took < timeout / 2
     assert not [pid for pid in nodes if alive(pid)]
+
+
+class _Counts:
+    def __init__(self, topics):
+        self.counts = dict.fromkeys(topics, 0)
+
+    def count(self, topic):
+        return self.counts[topic]
+
+
+def test_silence_names_the_quiet_stream_and_restarts_after_this_process_was_stopped():
+    from scara_smc.experiment.observer import Stream
+    from scara_smc.experiment.run import REAL_TIME_SILENCE_LIMIT, SILENCE_LOOK_GAP, Silence
+    observer = _Counts(['flowing', 'quiet', 'occasional'])
+    streams = [Stream('flowing', object), Stream('quiet', object),
+               Stream('occasional', object, per_period=False)]
+    silence, now, look = Silence(observer, streams, 0.0), 0.0, SILENCE_LOOK_GAP / 20
+    while not (silent := silence.silent(now)) and now < 2 * REAL_TIME_SILENCE_LIMIT:
+        now += look
+        observer.counts['flowing'] += 1
+    assert silent == ['quiet'] and REAL_TIME_SILENCE_LIMIT < now <= REAL_TIME_SILENCE_LIMIT + look
+    # stopped longer than the limit: on resuming, the quiet stream gets the whole limit again
+    silence = Silence(observer, streams, 0.0)
+    assert silence.silent(0.0) == []  # the counts so far, seen
+    resumed = REAL_TIME_SILENCE_LIMIT + 2 * SILENCE_LOOK_GAP
+    assert silence.silent(resumed) == []
+    now = resumed
+    while not (silent := silence.silent(now)) and now < resumed + 2 * REAL_TIME_SILENCE_LIMIT:
+        now += look
+    assert silent == ['flowing', 'quiet'] and now > resumed + REAL_TIME_SILENCE_LIMIT

@@ -39,6 +39,7 @@ SETTLE_TIME = 0.3
 # the graph's writers no longer send to this process (seen after this process was stopped for
 # seconds: nothing came again), so the run is stopped instead of waiting for its --timeout
 REAL_TIME_SILENCE_LIMIT = 5.0
+SILENCE_LOOK_GAP = 1.0  # s between two looks (every 50 ms) that restarts the watch
 
 PROGRESS_INTERVAL = 0.5
 PROGRESS_RATE_AFTER = 0.5  # s of wall time before the real-time factor is shown
@@ -111,13 +112,20 @@ def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) ->
 
 
 class Silence:
-    """The per-period streams on which nothing has arrived for REAL_TIME_SILENCE_LIMIT s."""
+    """The per-period streams on which nothing has arrived for REAL_TIME_SILENCE_LIMIT s of
+    watching. A gap between two looks longer than SILENCE_LOOK_GAP (this process was stopped
+    or starved: its recorder had no chance to take anything either) starts the watch again,
+    so a recorder that resumes gets the whole limit to catch up."""
 
     def __init__(self, observer, streams, now: float) -> None:
         self._observer = observer
         self._heard = {s.topic: (-1, now) for s in streams if s.per_period}
+        self._looked = now
 
     def silent(self, now: float) -> list[str]:
+        if now - self._looked > SILENCE_LOOK_GAP:
+            self._heard = {topic: (count, now) for topic, (count, _) in self._heard.items()}
+        self._looked = now
         found = []
         for topic, (count, since) in self._heard.items():
             received = self._observer.count(topic)
