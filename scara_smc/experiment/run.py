@@ -151,8 +151,7 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
         progress.show(observer.count(state_topic))
         done = observer.run_complete is not None and (
             not plan.lock_step or observer.samples_complete(plan.samples))
-        silent = silence.silent(time.monotonic())
-        if silent and not done and not plan.lock_step:
+        if not done and not plan.lock_step and (silent := silence.silent(time.monotonic())):
             raise ExperimentError(
                 f"nothing received on {', '.join(silent)} for {REAL_TIME_SILENCE_LIMIT:g} s "
                 f'of a real-time run ({state_topic} at {observer.count(state_topic)} of '

@@ -54,7 +54,7 @@ from scara_smc.nodes.ros_parameters import (
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.params import build
 from scara_smc.params.node_parameters import TrajectoryNodeParameters
-from scara_smc.rt.realtime import CpuPerPeriod, DeadlineClock, period_ns
+from scara_smc.rt.realtime import CpuPerPeriod, DeadlineClock, catch_up_spent, period_ns
 
 
 class TrajectoryNode(ProcessNode):
@@ -103,7 +103,8 @@ class TrajectoryNode(ProcessNode):
         self._batch = params.setpoint_batch_samples
         # real_time: of each batch's time, at most this for a stall's backlog (catch_up_share)
         self._catch_up_ns = round(params.catch_up_share * self._batch * self._period_ns)
-        self._publish_until_ns: int | None = None  # monotonic; None: no bound (lock-step)
+        # monotonic, ns: the start of the batch whose catch-up is bounded; None: no bound
+        self._batch_started_ns: int | None = None
         self._catch_up_batches = 0  # batches that left setpoints due for the next ones
         self._phase_ns = round(params.setpoint_phase * self._period_ns)
         self._monotonic_origin_ns = 0  # sample 0 on CLOCK_MONOTONIC
@@ -159,9 +160,8 @@ class TrajectoryNode(ProcessNode):
         last = min(self._target, self._last_sample)
         first = self._next
         while self._next <= last:
-            # past the batch's own and one of a backlog (so a backlog always shrinks)
-            if (self._publish_until_ns is not None and self._next > first + self._batch
-                    and time.monotonic_ns() >= self._publish_until_ns):
+            if self._batch_started_ns is not None and catch_up_spent(
+                    self._next - first, self._batch, self._batch_started_ns, self._catch_up_ns):
                 self._catch_up_batches += 1  # the rest at the next batch
                 break
             k = self._next
@@ -206,12 +206,12 @@ class TrajectoryNode(ProcessNode):
             return
         _, skipped = self.deadline_clock.advance(now_ns)
         self._cpu.mark((skipped + 1) * self._batch)
-        self._publish_until_ns = now_ns + self._catch_up_ns  # a backlog: over several batches
+        self._batch_started_ns = now_ns  # a backlog: over several batches
         try:
             self.publish_through((now_ns - self._monotonic_origin_ns) // self._period_ns
                                  + self._lookahead)
         finally:
-            self._publish_until_ns = None
+            self._batch_started_ns = None
         if self._next > self._last_sample:
             self.deadline_clock = None
 

@@ -35,7 +35,7 @@ from typing import Any, Callable, Mapping
 from scara_smc.core.arm import Vec2
 from scara_smc.params import build
 from scara_smc.params.node_parameters import PlantNodeParameters
-from scara_smc.rt.realtime import CpuPerPeriod, Histogram, period_ns
+from scara_smc.rt.realtime import CpuPerPeriod, Histogram, catch_up_spent, period_ns
 from scara_smc.sim.closed_loop import PlantSide
 
 # loop counters that count deadlines: real_time only
@@ -249,15 +249,14 @@ class PlantLoop:
         if self.torque_off:
             counters.torque_off_periods += 1
         # the periods not integrated yet (on the command's arrival, or missed), for at most
-        # catch_up_ns of this period once two are done (its own and one of a backlog, so a
-        # backlog always shrinks): a stall's backlog is worked off over the next periods,
+        # catch_up_ns of this period: a stall's backlog is worked off over the next periods,
         # the samples lagging the clock meanwhile
         steps = 0
         while self.side.sample < index:
             self._advance(self.held_command)
             steps += 1
-            if (self.catch_up_ns is not None and self.side.sample < index and steps >= 2
-                    and self._clock_ns() - now_ns >= self.catch_up_ns):
+            if self.side.sample < index and catch_up_spent(steps, 1, now_ns, self.catch_up_ns,
+                                                           self._clock_ns):
                 counters.catch_up_periods += 1
                 index = self.side.sample  # this period reads where the arm is
                 break

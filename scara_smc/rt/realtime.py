@@ -342,6 +342,15 @@ class DeadlineClock:
         return now
 
 
+def catch_up_spent(done: int, own: int, started_ns: int, budget_ns: int | None,
+                   clock_ns: Callable[[], int] = time.monotonic_ns) -> bool:
+    """Whether a period that started at ``started_ns`` and has done ``done`` steps must
+    leave the rest of a backlog to the next periods (catch_up_share): once ``budget_ns`` of
+    it has passed, but never before its ``own`` steps and one of the backlog are done, so
+    that a backlog always shrinks however slow the host. ``budget_ns`` None: no bound."""
+    return budget_ns is not None and done > own and clock_ns() - started_ns >= budget_ns
+
+
 # --- bounded statistics ----------------------------------------------------------------------
 
 class Histogram:
