@@ -85,9 +85,12 @@ required_subscriber:
     Fully qualified name of a node (a recorder) that must have subscribed to every per-period
     topic a node publishes before that node sends its first sample; empty for none. The
     experiment tool sets it to its own recorder so that the bag misses no first sample; with the
-    standalone recorder, give /scara_smc_recorder. In lock-step the plant also waits while that
-    recorder reports (on <name>/progress) that it has fallen behind. May be set until the node
-    sends its first sample (experiment sets it on nodes started elsewhere).
+    standalone recorder, give /scara_smc_recorder. The plant's first sample also waits until
+    that recorder says on <name>/progress that its readers count the plant's writers (one that
+    publishes no progress, such as ros2 bag, is given start_settle_time instead), and in
+    lock-step the plant waits while the recorder reports there that it has fallen behind. May
+    be set until the node sends its first sample (experiment sets it on nodes started
+    elsewhere).
 
 graph_nodes:
   plant:
@@ -466,7 +469,10 @@ start_settle_time:
   read_only: true
   validation:
     bounds<>: [0.0, 60.0]
-  description: With autostart, wall time to wait after the graph is connected before sample 0.
+  description: >-
+    With autostart, wall time to wait after the graph is connected before sample 0; also the
+    time a required_subscriber that reports no progress (ros2 bag) is given once the plant's
+    writers have matched it.
 lock_step_timeout:
   type: double
   default_value: 5.0                    # s of wall time for a command before aborting

@@ -378,7 +378,8 @@ def test_experiments_in_namespaces_of_their_own_share_a_domain(tmp_path):
                 proc.kill()
     assert root.returncode == 2 and '--namespace' in root.stderr, root.stderr
     for arm, proc in runs.items():
-        assert proc.returncode == 0, ended[arm][1]
+        assert proc.returncode == 0, (proc.returncode, *ended[arm], sorted(
+            (tmp_path / arm).glob('*')))
         facts = json.loads((tmp_path / arm / 'run.json').read_text())
         assert facts['namespace'] == f'/{arm}' and facts['clock_topic'] == f'/{arm}/clock'
         assert facts['missing_messages'] == {}

@@ -47,13 +47,14 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
     of_node,
 )
-from scara_smc.nodes.graph import InputGuard, Writers, unnamed_endpoints
+from scara_smc.nodes.graph import InputGuard, Writers, steady_clock, unnamed_endpoints
 from scara_smc.nodes.qos import (
     DIAGNOSTICS_QOS,
     LATCHED_QOS,
     MARKER_QOS,
     PROGRESS_QOS,
     RECORDER_PROGRESS_EVERY,
+    RECORDER_READY_INTERVAL,
     recorder_qos,
 )
 from scara_smc.nodes.ros_parameters import apply_time_mode
@@ -150,6 +151,12 @@ class ExperimentObserver(Node):
         self._progress_pub = self.create_publisher(UInt64, f'~/{RECORDER_PROGRESS}',
                                                    PROGRESS_QOS)
         self._progress = UInt64()
+        # until the first joint state: 'ready' (progress 0) once the plant's streams count
+        # their writers, for the plant's first sample (PlantNode._recorder_unready)
+        self._plant_streams = [self._stream_subs[s.topic] for s in streams
+                               if s.per_period and s.publisher == 'plant']
+        self._ready_timer = self.create_timer(RECORDER_READY_INTERVAL, self._say_ready,
+                                              clock=steady_clock())
         self.diagnostics: list[DiagnosticArray] = []
         diagnostics = self.create_subscription(DiagnosticArray, DIAGNOSTICS,
                                                self._on_diagnostics, DIAGNOSTICS_QOS)
@@ -238,6 +245,13 @@ class ExperimentObserver(Node):
             'controller': int(controller['samples']) if 'samples' in controller else None}
         return {s.topic: s.expected(node_counts[s.publisher]) for s in self.streams
                 if s.per_period and node_counts.get(s.publisher) is not None}
+
+    def _say_ready(self) -> None:
+        if any(self.counts[s.topic] for s in self.streams if s.per_period):  # started
+            self._ready_timer.cancel()
+            return
+        if all(sub.get_publisher_count() > 0 for sub in self._plant_streams):
+            self._progress_pub.publish(UInt64(data=0))
 
     def _handler(self, topic: str):
         def handle(msg) -> None:

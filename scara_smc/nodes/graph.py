@@ -187,12 +187,17 @@ class MatchGate:
     the readers the graph already shows. A gate closed for ``report_after`` s logs once what
     it waits for. A reader whose QoS can never match the writer's (a transient-local
     subscriber to a volatile topic) is not waited for: it is named in the log, once.
+    ``holdup``, looked at once the writers have matched, names anything else the first
+    sample waits for ('' for nothing): a match seen from the writer's side is not yet one
+    seen from the reader's, which only the reader can tell (PlantNode waits for its
+    recorder to say so).
     """
 
     def __init__(self, node: Node, publishers: list, required: Iterable[str] = (),
                  poll_interval: float = 0.01, optional: Iterable = (),
-                 report_after: float = 5.0) -> None:
+                 report_after: float = 5.0, holdup: Callable[[], str] | None = None) -> None:
         self._node = node
+        self._holdup = holdup or (lambda: '')
         self._publishers = publishers
         self._optional = list(optional)
         self._required = {name for name in required if name}
@@ -216,7 +221,8 @@ class MatchGate:
     def is_open(self) -> bool:
         if not self._open:
             self._open = (all(self._matched(p) for p in self._publishers)
-                          and all(self._matched(p, required=False) for p in self._optional))
+                          and all(self._matched(p, required=False) for p in self._optional)
+                          and not self._holdup())
         return self._open
 
     def _readers(self, publisher) -> list:
@@ -242,10 +248,14 @@ class MatchGate:
         return publisher.get_subscription_count() >= len(readers)
 
     def waiting_for(self) -> list[str]:
-        """'/controller on /setpoint/pose', ...: the required readers not in the graph yet."""
-        return [f'{name} on {publisher.topic_name}' for publisher in self._publishers
-                for name in sorted(self._required - endpoint_node_names(
-                    self._node.get_subscriptions_info_by_topic(publisher.topic_name)))]
+        """'/controller on /setpoint/pose', ...: the required readers not in the graph yet
+        (or, once the writers have matched, what ``holdup`` names)."""
+        missing = [f'{name} on {publisher.topic_name}' for publisher in self._publishers
+                   for name in sorted(self._required - endpoint_node_names(
+                       self._node.get_subscriptions_info_by_topic(publisher.topic_name)))]
+        if missing or not all(self._matched(p) for p in self._publishers):
+            return missing
+        return [held for held in (self._holdup(),) if held]
 
     def when_open(self, callback: Callable[[], None]) -> None:
         """Call ``callback`` now if the gate is open, else as soon as it opens."""

@@ -125,9 +125,10 @@ class PlantNode(ProcessNode):
         self._create_endpoints(params, build.robot_description(values))
         self._gate = MatchGate(self, [p for p in (self._state_pub, self._true_pub,
                                                   self._clock_pub) if p],
-                               optional=[self._marker_pub])
-        # lock_step: the recorder's count of joint states received, if it reports one
+                               optional=[self._marker_pub], holdup=self._recorder_unready)
+        # the recorder's count of joint states received (0: ready), if it reports one
         self._recorded: int | None = None
+        self._unready_since: float | None = None  # writers matched, the recorder silent
         self._recorder_wait_since: float | None = None
         self._progress_sub: Subscription | None = None
         self.guard.expect(self._command_sub.topic_name,
@@ -186,15 +187,15 @@ class PlantNode(ProcessNode):
 
     def _follow_recorder(self, recorder: str) -> None:
         """Wait for ``recorder`` (required_subscriber, '' for none) before the first sample
-        and, in lock-step, whenever it reports on <recorder>/progress that it has fallen
-        behind; that topic is its alone (InputGuard)."""
+        (_recorder_unready) and, in lock-step, whenever it reports on <recorder>/progress
+        that it has fallen behind; that topic is its alone (InputGuard)."""
         self._gate.require([recorder])
         if self._progress_sub is not None:
             self.guard.expected.pop(self._progress_sub.topic_name, None)
             self.destroy_subscription(self._progress_sub)
             self._progress_sub = None
-        self._recorded = None
-        if self.lock_step and recorder:
+        self._recorded = self._unready_since = None
+        if recorder:
             progress = self._progress_sub = self.create_subscription(
                 UInt64, f'{recorder}/{RECORDER_PROGRESS}', self._on_recorder_progress,
                 PROGRESS_QOS)
@@ -449,6 +450,26 @@ class PlantNode(ProcessNode):
         """lock_step: a run under way stops (a run in real time goes on in safe torque
         off)."""
         return self.lock_step and self._loop.sample >= 0 and not self._loop.finished
+
+    def _recorder_unready(self) -> str:
+        """What the first sample still waits for from the recorder, once the plant's writers
+        have matched its readers ('' for nothing).
+
+        A writer that counts a reader is not yet a reader that counts the writer: a
+        volatile sample written in between never reaches it. So a recorder that reports
+        its progress is waited for until it says (progress 0, RECORDER_READY_INTERVAL)
+        that its readers of the plant's topics count their writers; a recorder that
+        reports none (ros2 bag) is given start_settle_time from the writers' match.
+        """
+        progress = self._progress_sub
+        if progress is None or self._recorded is not None:
+            return ''
+        if progress.get_publisher_count() > 0:
+            return f'{progress.topic_name} (the recorder matched to every writer)'
+        now = time.monotonic()
+        if self._unready_since is None:
+            self._unready_since = now
+        return '' if now - self._unready_since >= self._settle else 'start_settle_time'
 
     def _recorder_behind(self) -> bool:
         """lock_step: the recorder reports more than RECORDER_MAX_LAG joint states fewer

@@ -1,0 +1,107 @@
+"""The plant's first sample waits for its recorder's own side of the match (real rclpy
+nodes in this process): a writer that counts a reader is not yet a reader that counts the
+writer, and a volatile sample written in between never reaches the recorder."""
+import time
+
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt64
+
+from scara_smc.experiment.observer import (
+    ExperimentObserver,
+    ObserverRunner,
+    experiment_streams,
+    wait_until,
+)
+from scara_smc.names import CLOCK, JOINT_STATES, RECORDER_PROGRESS, TRUE_JOINT_STATES
+from scara_smc.nodes.plant_node import PlantNode
+from scara_smc.nodes.qos import PROGRESS_QOS, recorder_qos
+
+RECORDER = 'first_sample_recorder'
+
+
+class ReadersOnly(Node):
+    """A recorder's readers of the plant's topics; with ``progress``, its progress topic
+    too, on which it says nothing until told."""
+
+    def __init__(self, progress: bool) -> None:
+        super().__init__(RECORDER)
+        qos = recorder_qos()
+        self.readers = [self.create_subscription(JointState, JOINT_STATES, lambda m: None, qos),
+                        self.create_subscription(JointState, TRUE_JOINT_STATES,
+                                                 lambda m: None, qos),
+                        self.create_subscription(Clock, CLOCK, lambda m: None, qos)]
+        self.progress = (self.create_publisher(UInt64, f'~/{RECORDER_PROGRESS}', PROGRESS_QOS)
+                         if progress else None)
+
+
+@pytest.fixture
+def plant():
+    rclpy.init()
+    node = PlantNode(parameter_overrides=[Parameter('required_subscriber', value=f'/{RECORDER}'),
+                                          Parameter('autostart', value=False)])
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def writers_matched(plant) -> bool:
+    """Every writer the first sample waits for counts the recorder (no look at holdup)."""
+    return all(plant._gate._matched(p) for p in plant._gate._publishers)
+
+
+def spin_with(plant, recorder):
+    runner = ObserverRunner([plant, recorder])
+    wait_until(lambda: writers_matched(plant), 30.0, lambda: 'the plant never matched')
+    return runner
+
+
+def test_a_recorder_that_reports_progress_holds_the_first_sample_until_it_says_ready(plant):
+    recorder = ReadersOnly(progress=True)
+    runner = spin_with(plant, recorder)
+    try:
+        wait_until(lambda: plant._progress_sub.get_publisher_count() > 0, 30.0,
+                   lambda: 'the progress topic never matched')
+        # matched on the writers' side and long past start_settle_time: still held
+        assert not plant._gate.is_open()  # (the first look starts the settle)
+        time.sleep(plant._settle * 3)
+        assert not plant._gate.is_open()
+        assert any(RECORDER_PROGRESS in held for held in plant._gate.waiting_for()), \
+            plant._gate.waiting_for()
+        wait_until(lambda: (recorder.progress.publish(UInt64(data=0)), plant._gate.is_open())[1],
+                   30.0, lambda: 'the gate never opened after the ready mark')
+    finally:
+        runner.stop()
+        recorder.destroy_node()
+
+
+def test_a_recorder_that_reports_nothing_is_given_the_settle_time(plant):
+    recorder = ReadersOnly(progress=False)
+    runner = spin_with(plant, recorder)
+    try:
+        assert not plant._gate.is_open()  # the first look after the match starts the settle
+        assert plant._gate.waiting_for() == ['start_settle_time']
+        wait_until(plant._gate.is_open, 30.0, lambda: str(plant._gate.waiting_for()))
+    finally:
+        runner.stop()
+        recorder.destroy_node()
+
+
+def test_the_experiment_recorder_says_ready_once_its_readers_count_the_writers(plant):
+    recorder = ExperimentObserver(experiment_streams('joint_state', lock_step=True),
+                                  name=RECORDER, use_sim_time=True)
+    runner = spin_with(plant, recorder)
+    try:
+        wait_until(plant._gate.is_open, 30.0, lambda: str(plant._gate.waiting_for()))
+        assert plant._recorded == 0
+        assert all(recorder._stream_subs[s].get_publisher_count() > 0
+                   for s in (JOINT_STATES, CLOCK))
+    finally:
+        runner.stop()
+        recorder.destroy_node()
