@@ -103,27 +103,29 @@ def stop_children(children: list[Child], drain=None, timeout: float = STOP_TIMEO
                   ) -> dict[str, int]:
     """Stop the first child (the plant, which drives the loop), let ``drain`` take what the
     others still have to deliver, then stop the rest together; each gets ``timeout`` s to
-    exit before SIGKILL."""
+    exit before SIGKILL. Without a ``drain`` (nothing more to come) all stop together."""
     codes = {}
     if not children:
         return codes
     first, rest = children[0], children[1:]
     first.interrupt()
-    codes[first.name] = first.wait(timeout)
     if drain is not None:
+        codes[first.name] = first.wait(timeout)
         drain()
     for child in rest:
         child.interrupt()
     deadline = time.monotonic() + timeout
-    for child in rest:
-        codes[child.name] = child.wait(max(deadline - time.monotonic(), 0.0))
-    return codes
+    for child in children:
+        if child.name not in codes:
+            codes[child.name] = child.wait(max(deadline - time.monotonic(), 0.0))
+    return {child.name: codes[child.name] for child in children}
 
 
 class GraphChildren:
-    """The node processes (and ``ros2 bag record``) of a run. On exit they are stopped, the
-    plant first (see stop_children); after a failure at once, since a dead reader never
-    acknowledges what the nodes would flush."""
+    """The node processes (and ``ros2 bag record``) of a run. On exit they are stopped: the
+    plant first while answers may still be on their way (see stop_children), all together
+    once a lock-step run has every sample of every stream in; after a failure at once, since
+    a dead reader never acknowledges what the nodes would flush."""
 
     def __init__(self, plan: RunPlan, recording: Recording) -> None:
         from scara_smc.nodes.runtime import SUPERVISOR_ENV
