@@ -11,7 +11,8 @@ it was kept waiting beyond that (its p99 and max); 5 s after the trial, every pr
 with a real-time thread is listed (and killed). Also printed: how each run ended and what
 the watchdogs reported.
 
-Run: .venv/bin/python bench/runaway_trials.py [--trials 20] [--slow-host FACTOR] [--set N=V]
+Run: .venv/bin/python bench/runaway_trials.py [--trials 20] [--actions A ...] [--slow-host FACTOR]
+     [--set N=V]
 Targets: 0 real-time threads left, no probe wait above 100 ms, probe p99 <= 10 ms.
 """
 from __future__ import annotations
@@ -117,6 +118,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--trials', type=int, default=len(ACTIONS) * 2)
     parser.add_argument('--stop', type=float, default=5.0, help='SIGSTOP length, s')
+    parser.add_argument('--actions', nargs='+', choices=ACTIONS, default=list(ACTIONS),
+                        help='what the trials do, in turn')
     parser.add_argument('--slow-host', type=float, default=1.0, metavar='FACTOR')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                         help='a parameter of every trial (experiment --set)')
@@ -131,7 +134,7 @@ def main() -> None:
         print(benchlib.core_speed(), flush=True)
         left_total = 0
         for index in range(args.trials):
-            action = ACTIONS[index % len(ACTIONS)]
+            action = args.actions[index % len(args.actions)]
             r, p99, worst = probed(lambda a=action, i=index: trial(a, runs, i, args.stop, extra),
                                    28.0)
             left_total += len(r['left'])
