@@ -176,3 +176,25 @@ def test_run_parameters_the_definitions_refuse_are_not_used_and_named(tmp_path, 
     assert not (contents.parameters or {}).get('plant')
     assert len(contents.problems) == 1 and why in contents.problems[0], contents.problems
     assert len(contents.topics['/joint_states']) == 100  # the messages are read all the same
+
+
+@pytest.mark.parametrize('enabled', [True, False])
+def test_reading_a_bag_leaves_the_garbage_collector_as_it_found_it(tmp_path, enabled):
+    """The collector is paused while the messages are built, and given back as it was, also
+    when the bag is refused."""
+    import gc
+
+    from scara_smc.tools.bag_analysis import BagError, read_record
+    good = write_bag(tmp_path / 'good')
+    damaged = write_bag(tmp_path / 'damaged')
+    storage_file(damaged).write_bytes(b'not an mcap file')
+    was = gc.isenabled()
+    (gc.enable if enabled else gc.disable)()
+    try:
+        assert len(read_bag(good).topics['/joint_states']) == 100
+        assert gc.isenabled() == enabled
+        with pytest.raises(BagError):
+            read_record(damaged)
+        assert gc.isenabled() == enabled
+    finally:
+        (gc.enable if was else gc.disable)()

@@ -3,6 +3,8 @@ its metrics with the same functions as the simulator. ROS-free: the bag is read 
 ``rosbags`` with the message definitions stored in the bag itself."""
 from __future__ import annotations
 
+import contextlib
+import gc
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -183,6 +185,20 @@ def _run_parameters(info: dict[str, Any], problems: list[str]) -> dict[str, dict
     return usable
 
 
+@contextlib.contextmanager
+def collector_paused():
+    """No cyclic garbage collection inside: building objects that all stay alive only makes
+    the collector scan them again and again (a 2.5 s bag: 23000 messages, a fifth of the
+    read)."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def read_bag(bag: Path) -> BagContents:
     """All messages of a bag by topic (deserialised), its run parameters if recorded, and
     what was left out: a topic the report reads (TOPIC_TYPES) of another type. BagError for
@@ -204,9 +220,11 @@ def read_bag(bag: Path) -> BagContents:
                 else:
                     problems.append(f'{connection.topic} holds {connection.msgtype}, not '
                                     f'{expected}: left out')
-            for connection, _, raw in (reader.messages(connections=wanted) if wanted
-                                       else ()):  # (no connections: the reader reads all)
-                topics[connection.topic].append(reader.deserialize(raw, connection.msgtype))
+            with collector_paused():  # tens of thousands of small objects, all kept
+                for connection, _, raw in (reader.messages(connections=wanted) if wanted
+                                           else ()):  # (no connections: it would read all)
+                    topics[connection.topic].append(reader.deserialize(raw,
+                                                                       connection.msgtype))
     except (AnyReaderError, OSError) as error:
         raise BagError(f'{bag}: cannot be read: {" ".join(str(error).split())}') from None
     except Exception as error:  # noqa: BLE001 (a message whose bytes are not its type's)
@@ -285,6 +303,7 @@ def _last_status(diagnostics: list | None, name: str, namespace: str = '') -> di
     return {}
 
 
+@collector_paused()
 def read_record(bag: Path) -> ExperimentRecord:
     """The experiment's time series from a bag; the joint states define the samples.
 
