@@ -151,8 +151,8 @@ class ExperimentObserver(Node):
         self._progress_pub = self.create_publisher(UInt64, f'~/{RECORDER_PROGRESS}',
                                                    PROGRESS_QOS)
         self._progress = UInt64()
-        # until the first joint state: 'ready' (progress 0) once the plant's streams count
-        # their writers, for the plant's first sample (PlantNode._recorder_unready)
+        # until the first per-period message: 'ready' (progress 0) once the plant's streams
+        # count their writers, for the plant's first sample (PlantNode._recorder_unready)
         self._plant_streams = [self._stream_subs[s.topic] for s in streams
                                if s.per_period and s.publisher == 'plant']
         self._ready_timer = self.create_timer(RECORDER_READY_INTERVAL, self._say_ready,

@@ -12,8 +12,9 @@ LOCK_STEP_HISTORY_DEPTH = 5000
 # recorder reports every RECORDER_PROGRESS_EVERY joint states.
 RECORDER_MAX_LAG = 1000
 RECORDER_PROGRESS_EVERY = 100
-# Until its first joint state, a recorder says every RECORDER_READY_INTERVAL s (progress 0)
-# that its readers of the plant's topics count their writers (the plant's first sample waits).
+# Until its first per-period message, a recorder says every RECORDER_READY_INTERVAL s
+# (progress 0) that its readers of the plant's topics count their writers (the plant's first
+# sample waits for it).
 RECORDER_READY_INTERVAL = 0.01
 
 
