@@ -11,12 +11,20 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from graph_support import BIN, SEPARATE, GraphProcesses, parameter_file
 from rclpy.node import Node
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from scara_smc.experiment.observer import ObserverRunner, set_node_parameters, wait_until
-from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES, SETPOINT_POSE, SETPOINT_TWIST
+from scara_smc.names import (
+    CLOCK,
+    COMMAND_TOPICS,
+    DIAGNOSTICS,
+    JOINT_STATES,
+    SETPOINT_POSE,
+    SETPOINT_TWIST,
+)
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 from scara_smc.params import build, parameters
 from scara_smc.tools.bag_analysis import read_messages, read_record
@@ -263,7 +271,7 @@ class FakeGraph(Node):
         qos = stream_qos('lock_step')
         types = {JOINT_STATES: JointState, COMMAND_TOPICS['joint_state']:
                  JointState, SETPOINT_POSE: PoseStamped,
-                 SETPOINT_TWIST: TwistStamped}
+                 SETPOINT_TWIST: TwistStamped, CLOCK: Clock}
         self.pubs = [self.create_publisher(types[t], t, qos) for t in publish]
         self.subs = [self.create_subscription(types[t], t, lambda m: None, qos)
                      for t in subscribe]
@@ -295,9 +303,15 @@ def test_a_recorder_on_the_setpoints_does_not_stand_in_for_the_controller(tmp_pa
         assert '/controller subscribed to /setpoint/pose' in response.message, response.message
         assert '/controller subscribed to /setpoint/twist' in response.message
         assert '/joint_states' not in response.message
+        # a lock-step trajectory that has not subscribed to the plant's clock would miss the
+        # first one and never publish
+        assert '/trajectory subscribed to /clock' in response.message, response.message
         controller.subs += [controller.create_subscription(
             t, topic, lambda m: None, stream_qos('lock_step'))
             for t, topic in ((PoseStamped, setpoints[0]), (TwistStamped, setpoints[1]))]
+        trajectory = others[0]
+        trajectory.subs.append(trajectory.create_subscription(
+            Clock, CLOCK, lambda m: None, stream_qos('lock_step')))
         deadline = time.monotonic() + 20.0
         while not (response := answer()).success and time.monotonic() < deadline:
             time.sleep(0.2)

@@ -216,8 +216,10 @@ class PlantNode(ProcessNode):
     def missing_links(self) -> list[str]:
         """What the plant still waits for before it can start: a controller (a publisher of
         commands) subscribed to the joint states and to both setpoint topics, and a publisher
-        of each setpoint topic, all by their resolved (remapped) names. Another subscriber
-        of those topics (a recorder) does not stand in for the controller."""
+        of each setpoint topic (the trajectory), in lock-step subscribed to /clock (a
+        trajectory that missed the first clock would never publish, and the run would wait
+        for a command), all by their resolved (remapped) names. Another subscriber of those
+        topics (a recorder) does not stand in for the controller."""
         if self.intruded:
             return ['no intruder: ' + self.guard.describe()]
         command_topic = self._command_sub.topic_name
@@ -232,6 +234,11 @@ class PlantNode(ProcessNode):
         for topic in setpoints:
             if self.count_publishers(topic) < 1:  # count_*() apply no remap rules
                 missing.append(f'a publisher on {topic} (the trajectory)')
+        trajectories = endpoint_node_names(self.get_publishers_info_by_topic(setpoints[0]))
+        clock = self._clock_pub.topic_name if self._clock_pub else None
+        if clock and trajectories and not trajectories & endpoint_node_names(
+                self.get_subscriptions_info_by_topic(clock)):
+            missing.append(f"{' or '.join(sorted(trajectories))} subscribed to {clock}")
         return missing
 
     def graph_connected(self) -> bool:
