@@ -1,6 +1,8 @@
-"""The built-in recorder's topic registration, cut short as an interrupt would cut it."""
+"""The built-in recorder's topic registration, cut short as an interrupt would cut it, and
+the drain after the nodes stop."""
 import os
 import signal
+import time
 
 import pytest
 from rosbags.highlevel import AnyReader
@@ -10,6 +12,12 @@ from std_msgs.msg import String
 from scara_smc.experiment.bag import BagRecorder
 from scara_smc.experiment.observer import Stream
 from scara_smc.experiment.processes import Interrupted, interrupts_held, raise_interrupted
+from scara_smc.experiment.recording import (
+    DRAIN_AFTER_STOP,
+    DRAIN_QUIET,
+    DRAIN_TIMEOUT,
+    drain,
+)
 
 pytestmark = pytest.mark.usefixtures('ros_context')
 
@@ -72,3 +80,47 @@ def test_an_interrupt_inside_held_work_is_raised_when_the_work_is_done():
         assert signal.getsignal(signal.SIGINT) is raise_interrupted
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def test_each_message_written_moves_the_time_of_the_newest(node, tmp_path):
+    recorder = BagRecorder(tmp_path / 'bag', node, STREAMS)
+    recorder.open_topics({'joint_states': '/joint_states',
+                          'robot_description': '/robot_description'})
+    before = time.monotonic()
+    assert recorder.last_message_time <= before
+    recorder.write('joint_states', _raw(JointState(name=['a'])), 1)
+    assert recorder.last_message_time >= before
+    recorder.close()
+
+
+class _Arrivals:
+    """A recorder whose messages arrive at the given times (s) of a simulated clock."""
+
+    def __init__(self, last_before: float, arrivals=()) -> None:
+        self.now = 0.0
+        self.last_message_time = last_before
+        self._arrivals = sorted(arrivals)
+
+    def clock(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += seconds
+        while self._arrivals and self._arrivals[0] <= self.now:
+            self.last_message_time = self._arrivals.pop(0)
+
+
+@pytest.mark.parametrize('last_before, arrivals, ends_at', [
+    # quiet since before the stop: the drain's own minimum
+    (-1.0, (), DRAIN_AFTER_STOP),
+    # the newest message 0.25 s before the stop: quiet from then on
+    (-0.25, (), DRAIN_QUIET - 0.25),
+    # messages still arriving after the stop: quiet from the newest
+    (-1.0, (0.05, 0.3), 0.3 + DRAIN_QUIET),
+    # never quiet: the timeout
+    (-1.0, tuple(0.01 * k for k in range(2000)), DRAIN_TIMEOUT),
+])
+def test_the_drain_ends_once_quiet_since_the_newest_message(last_before, arrivals, ends_at):
+    recorder = _Arrivals(last_before, arrivals)
+    drain(recorder, clock=recorder.clock, sleep=recorder.sleep)
+    assert ends_at <= recorder.now + 1e-9 < max(ends_at, DRAIN_AFTER_STOP) + 0.021

@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import struct
 import threading
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -91,6 +92,7 @@ class BagRecorder:
         self._early: list[tuple[str, bytes, int]] = []
         self._lock = threading.RLock()  # close() registers topics if nothing else did
         self.counts: dict[str, int] = {s.topic: 0 for s in streams}
+        self.last_message_time = time.monotonic()  # of the newest message written, s
         self._closed = False
 
     def open_topics(self, resolved_names: dict[str, str]) -> None:
@@ -136,6 +138,7 @@ class BagRecorder:
     def _write(self, topic: str, data: bytes, stamp_ns: int) -> None:
         self._writer.write(self._connections[topic], stamp_ns, data)
         self.counts[topic] += 1
+        self.last_message_time = time.monotonic()
 
     def set_custom_data(self, key: str, value: str) -> None:
         """An entry of the bag's custom_data (metadata.yaml), written when it closes."""

@@ -7,7 +7,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import yaml
 
@@ -24,8 +24,12 @@ from scara_smc.params.node_parameters import RecorderNodeParameters
 SCHEDULING_KEY = 'scara_smc.scheduling'  # custom_data entry: what each process got
 
 
-# After the nodes stop, the recorder keeps taking messages until none came for DRAIN_QUIET s.
+# After the nodes stop, the recorder keeps taking messages until none came for DRAIN_QUIET s
+# (counted from the newest one, which may have come while the nodes stopped), and for at
+# least DRAIN_AFTER_STOP s after they stopped: the nodes exit only once every reliable
+# reader acknowledged what they published, so what is left is this process's own taking.
 DRAIN_QUIET = 0.3
+DRAIN_AFTER_STOP = 0.1
 DRAIN_TIMEOUT = 10.0
 
 
@@ -203,15 +207,14 @@ def status_values(status: dict | None) -> dict:
     return {k: v for k, v in (status or {}).items() if not k.startswith('_')}
 
 
-def drain(recorder) -> None:
-    """Keep recording until what is already on its way has arrived (writers are gone)."""
-    deadline = time.monotonic() + DRAIN_TIMEOUT
-    last, quiet_since = -1, time.monotonic()
-    while time.monotonic() < deadline:
-        total = sum(recorder.counts.values())
-        if total != last:
-            last, quiet_since = total, time.monotonic()
-        elif time.monotonic() - quiet_since > DRAIN_QUIET:
+def drain(recorder, clock: Callable[[], float] = time.monotonic,
+          sleep: Callable[[float], None] = time.sleep) -> None:
+    """Keep recording until what is already on its way has arrived (writers are gone): no
+    message for DRAIN_QUIET s since ``recorder.last_message_time`` (``clock``'s time), and
+    DRAIN_AFTER_STOP s at least; DRAIN_TIMEOUT s at most."""
+    start = clock()
+    while (now := clock()) - start < DRAIN_TIMEOUT:
+        if now - start >= DRAIN_AFTER_STOP and now - recorder.last_message_time > DRAIN_QUIET:
             return
-        time.sleep(0.02)
+        sleep(0.02)
 
