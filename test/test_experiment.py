@@ -537,3 +537,23 @@ def test_a_node_that_exits_with_an_error_is_named_with_its_reason(tmp_path):
     first = str(failure.value).splitlines()[0]
     assert first.startswith('plant exited with code 1: intruder: /rogue publishes on '
                             '/joint_commands'), first
+
+
+def test_a_node_that_does_not_exit_when_asked_is_killed_and_said_so(tmp_path):
+    ignores_sigint = ("import signal, sys, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+                      "print('ready', flush=True); time.sleep(60)")
+    log = tmp_path / 'plant.log'
+    stubborn = processes.Child('plant', [sys.executable, '-c', ignores_sigint], log,
+                               dict(os.environ))
+    quick = processes.Child('controller', ['sleep', '60'], tmp_path / 'controller.log',
+                            dict(os.environ))
+    deadline = time.monotonic() + 30.0
+    while 'ready' not in log.read_text():  # (its SIGINT handler is set)
+        assert time.monotonic() < deadline, log.read_text()
+        time.sleep(0.02)
+    codes = processes.stop_children([stubborn, quick], timeout=0.5)
+    assert codes == {'plant': -9, 'controller': -2}
+    assert stubborn.killed_after >= 0.5 and quick.killed_after is None
+    line = processes.killed_line(stubborn)
+    assert line.startswith('experiment: plant had not exited') and 'killed (SIGKILL)' in line
+    assert str(log) in line

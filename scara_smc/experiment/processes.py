@@ -7,6 +7,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Iterator
@@ -63,6 +64,8 @@ class Child:
     def __init__(self, name: str, command: list[str], log: Path, env: dict[str, str]) -> None:
         self.name = name
         self.log = log
+        self._asked_to_stop: float | None = None  # monotonic time of the SIGINT, s
+        self.killed_after: float | None = None
         self._stream = open(log, 'w')
         self.proc = subprocess.Popen(command, stdout=self._stream, stderr=subprocess.STDOUT,
                                      env=env, start_new_session=True)
@@ -80,6 +83,7 @@ class Child:
                                   + ''.join(f'\n  | {line}' for line in lines[-5:]))
 
     def interrupt(self) -> None:
+        self._asked_to_stop = time.monotonic()
         if self.proc.poll() is None:
             try:
                 os.killpg(self.proc.pid, signal.SIGINT)  # the whole group: ros2 run too
@@ -87,6 +91,8 @@ class Child:
                 pass
 
     def wait(self, timeout: float) -> int:
+        """The exit code, after at most ``timeout`` s; then SIGKILL (``killed_after`` says
+        how long after the SIGINT, s)."""
         try:
             code = self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -95,6 +101,7 @@ class Child:
             except ProcessLookupError:
                 pass
             code = self.proc.wait()
+            self.killed_after = time.monotonic() - (self._asked_to_stop or time.monotonic())
         self._stream.close()
         return code
 
@@ -119,6 +126,12 @@ def stop_children(children: list[Child], drain=None, timeout: float = STOP_TIMEO
         if child.name not in codes:
             codes[child.name] = child.wait(max(deadline - time.monotonic(), 0.0))
     return {child.name: codes[child.name] for child in children}
+
+
+def killed_line(child: Child) -> str:
+    """What is said of a child that had to be killed (it had not exited when asked)."""
+    return (f'experiment: {child.name} had not exited {child.killed_after:.1f} s after it was '
+            f'asked to stop: killed (SIGKILL); its log: {child.log}')
 
 
 class GraphChildren:
@@ -164,6 +177,9 @@ class GraphChildren:
         drain = None if self.all_answered and not failing else self.recording.drain
         self.codes = stop_children(self.children, drain,
                                    ABORT_STOP_TIMEOUT if failing else STOP_TIMEOUT)
+        for child in self.children:
+            if child.killed_after is not None and not failing:  # (after a failure: expected)
+                print(killed_line(child), file=sys.stderr, flush=True)
 
     def __enter__(self) -> GraphChildren:
         return self

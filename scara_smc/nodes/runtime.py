@@ -21,6 +21,7 @@ Order of a node process (``run_nodes``):
 from __future__ import annotations
 
 import dataclasses
+import faulthandler
 import gc
 import os
 import signal
@@ -56,6 +57,10 @@ _SPIN_TIMEOUT = 0.1
 # the supervising process (and the recorder inside it) is gone.
 _FLUSH_TIMEOUT = 10.0
 _ORPHAN_FLUSH_TIMEOUT = 1.0
+# An exit still under way this long after the flush's timeout, s, writes every thread's
+# Python stack to stderr (the node's log under experiment), which stops it 20 s after its
+# SIGINT (experiment.processes.STOP_TIMEOUT): a hung teardown says where it hangs.
+_EXIT_REPORT_MARGIN = 3.0
 # Set by the experiment tool: nodes stop when that process is gone (even after a SIGKILL).
 SUPERVISOR_ENV = 'SCARA_SMC_SUPERVISOR_PID'
 
@@ -434,6 +439,8 @@ def _spin(nodes: list[ProcessNode], stop: threading.Event,
         pass
     finally:
         code = max((node.exit_code for node in nodes), default=0)
+        # (a C thread of its own: it reports even while a call into DDS holds the GIL)
+        faulthandler.dump_traceback_later(flush_timeout + _EXIT_REPORT_MARGIN, exit=False)
         if rclpy.ok():
             flush_publishers(nodes, flush_timeout)
         for node in nodes:
