@@ -68,7 +68,7 @@ def run(program: str, target: str) -> int:
     return 128 + interrupted.signum
 
 
-def _interruption(error: BaseException) -> Interrupted | None:
+def _interruption(error: BaseException | None) -> Interrupted | None:
     """The Interrupted an exception was raised from (its __cause__ or __context__ chain)."""
     seen = set()
     while error is not None and id(error) not in seen:

@@ -15,10 +15,9 @@ def test_ruff_finds_nothing():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-def test_mypy_finds_nothing_in_the_core_and_the_nodes():
-    """mypy is a requirement too: the ROS-free core, the node shells and every module they
-    import type-check (rclpy carries no types: its names are Any)."""
-    proc = subprocess.run([sys.executable, '-m', 'mypy', '--no-incremental', 'scara_smc/core',
-                           'scara_smc/nodes'], capture_output=True, text=True, cwd=ROOT,
-                          timeout=600)
+def test_mypy_finds_nothing_in_the_package():
+    """mypy is a requirement too: every module of the package type-checks (rclpy carries no
+    types: its names are Any)."""
+    proc = subprocess.run([sys.executable, '-m', 'mypy', '--no-incremental', 'scara_smc'],
+                          capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr

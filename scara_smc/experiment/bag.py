@@ -15,12 +15,13 @@ import struct
 import threading
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Literal
 
 import yaml
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, ReliabilityPolicy
 from rosbags.interfaces import (
+    Connection,
     Qos,
     QosDurability,
     QosHistory,
@@ -34,7 +35,7 @@ from rosbags.typesys import Stores, get_typestore
 from scara_smc.experiment.observer import Stream
 from scara_smc.tools.files import write_text_atomically
 
-BAG_VERSION = 9  # rosbag2 0.26 (Jazzy)
+BAG_VERSION: Literal[9] = 9  # rosbag2 0.26 (Jazzy)
 
 
 ROS_DISTRO = 'jazzy'  # the distribution the package is built for
@@ -88,7 +89,7 @@ class BagRecorder:
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, value)
         self._writer.open()
-        self._connections: dict[str, object] = {}
+        self._connections: dict[str, Connection] = {}
         self._early: list[tuple[str, bytes, int]] = []
         self._lock = threading.RLock()  # close() registers topics if nothing else did
         self.counts: dict[str, int] = {s.topic: 0 for s in streams}

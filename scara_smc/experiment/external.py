@@ -2,10 +2,9 @@
 with the run's, the run control set, through their parameter services."""
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 from scara_smc.experiment.plan import ExperimentError, RunPlan, discovery_settings
-from scara_smc.experiment.processes import Supervisor
 from scara_smc.experiment.recording import Recording
 from scara_smc.params import parameters
 
@@ -14,7 +13,7 @@ class ParameterMismatch(ExperimentError):
     """An external node runs with other values than the run's (exit code 2)."""
 
 
-def await_external(plan: RunPlan, recording: Recording, alive: Supervisor,
+def await_external(plan: RunPlan, recording: Recording, alive: Callable[[], None],
                    timeout: float) -> None:
     """Wait for the external nodes on the network, compare every parameter they declare
     that is not run control with the run's values through their parameter services

@@ -243,8 +243,8 @@ class ExperimentObserver(Node):
             'plant': int(plant['published']) if 'published' in plant else None,
             'trajectory': int(trajectory['published']) if 'published' in trajectory else None,
             'controller': int(controller['samples']) if 'samples' in controller else None}
-        return {s.topic: s.expected(node_counts[s.publisher]) for s in self.streams
-                if s.per_period and node_counts.get(s.publisher) is not None}
+        return {s.topic: s.expected(count) for s in self.streams
+                if s.per_period and (count := node_counts.get(s.publisher)) is not None}
 
     def _say_ready(self) -> None:
         if any(self.counts[s.topic] for s in self.streams if s.per_period):  # started

@@ -111,7 +111,7 @@ def stop_children(children: list[Child], drain=None, timeout: float = STOP_TIMEO
     """Stop the first child (the plant, which drives the loop), let ``drain`` take what the
     others still have to deliver, then stop the rest together; each gets ``timeout`` s to
     exit before SIGKILL. Without a ``drain`` (nothing more to come) all stop together."""
-    codes = {}
+    codes: dict[str, int] = {}
     if not children:
         return codes
     first, rest = children[0], children[1:]

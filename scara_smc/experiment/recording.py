@@ -87,6 +87,8 @@ class Recording:
             raise
 
     def _record(self, topic: str, data) -> None:
+        # (made before the runner spins; with ros2 bag record this is no callback)
+        assert self.recorder is not None
         self.recorder.write(topic, data, self.observer.receive_time_ns())
 
     def drain(self) -> None:

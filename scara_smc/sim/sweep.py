@@ -71,7 +71,7 @@ def plant_arrays(base: Mapping[str, Any], plant: Mapping[str, Any],
     """Plant-side values with ``plant`` per run: scalars as (runs,) arrays, pairs as two
     (runs,) arrays (from one value per run or a (runs, 2) array). ValueError naming a
     parameter that cannot vary."""
-    result = {}
+    result: dict[str, Any] = {}
     for name, value in plant.items():
         if name not in VARIABLE_PLANT_PARAMETERS:
             raise ValueError(f'sweep: {name} cannot vary per run; these can: '
@@ -105,7 +105,7 @@ def split_runs(runs: int, plant: Mapping[str, Any] | None = None,
         if plant and name in plant:
             _, inverse = np.unique(np.asarray(plant[name]), return_inverse=True)
             keys = keys * (inverse.max() + 1) + inverse
-    chunks = []
+    chunks: list[np.ndarray] = []
     for key in np.unique(keys):
         index = np.flatnonzero(keys == key)
         size = chunk_runs or len(index)
@@ -189,7 +189,8 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
     control = build.control_law(controller_values, law, _as_gains(type(base), g))
     setup = build.experiment_setup(
         {**values['plant'], **plant_arrays(values['plant'], varied, runs)})
-    plant, period, samples = setup.plant, setup.period, setup.samples
+    arm = setup.plant.arm
+    period, samples = setup.period, setup.samples
     plant_side = PlantSide(setup, runs, compiled)
     state = control.initial_state()
     previous_torque = None
@@ -202,7 +203,7 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
         out, state = control.step(state, LawInputs(_trig(m1, m2), qd, setpoint.position,
                                                    setpoint.velocity, period), ARRAY)
         torque = out.torque
-        tip = forward_kinematics_from_trig(plant.arm, *_trig(q1, q2))
+        tip = forward_kinematics_from_trig(arm, *_trig(q1, q2))
         error = np.hypot(setpoint.position[0] - tip[0], setpoint.position[1] - tip[1])
         squared += error * error
         np.maximum(worst, error, out=worst)

@@ -7,7 +7,7 @@ import contextlib
 import gc
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -337,15 +337,16 @@ def read_record(bag: Path) -> ExperimentRecord:
     index = {s: i for i, s in enumerate(stamps)}
     n = len(states)
 
-    def by_stamp(msgs, extract) -> np.ndarray | None:
-        if not msgs:
-            return None
+    def by_stamp(msgs, extract) -> np.ndarray:
         out = np.full((n, 2), np.nan)
         for m in msgs:
             i = index.get(_stamp(m))
             if i is not None:
                 out[i] = extract(m)
         return out
+
+    def if_any(msgs, extract) -> np.ndarray | None:
+        return by_stamp(msgs, extract) if msgs else None
 
     true = [m for m in _find(topics, TRUE_JOINT_STATES) or []
             if _usable(m, joint_names, 'position')]
@@ -368,11 +369,11 @@ def read_record(bag: Path) -> ExperimentRecord:
         q_measured=np.array([_ordered(m, 'position', joint_names) for m in states]),
         qd_measured=np.array([_ordered(m, 'velocity', joint_names) for m in states]),
         effort=np.array([_ordered(m, 'effort', joint_names) for m in states]),
-        q_true=by_stamp(true, lambda m: _ordered(m, 'position', joint_names)),
+        q_true=if_any(true, lambda m: _ordered(m, 'position', joint_names)),
         x_desired=pose, v_desired=twist, torque=torque,
-        force=by_stamp(_find(topics, FORCE), lambda m: _xy(m.wrench.force)),
-        sliding=by_stamp(_find(topics, 'controller/sliding_surface'), lambda m: _xy(m.vector)),
-        measured_error=by_stamp(_find(topics, 'controller/tracking_error'),
+        force=if_any(_find(topics, FORCE), lambda m: _xy(m.wrench.force)),
+        sliding=if_any(_find(topics, 'controller/sliding_surface'), lambda m: _xy(m.vector)),
+        measured_error=if_any(_find(topics, 'controller/tracking_error'),
                                 lambda m: _xy(m.vector)),
         counts={topic: len(msgs) for topic, msgs in topics.items()},
         parameters=run_parameters,
@@ -423,7 +424,7 @@ def assumed_parameters(record: ExperimentRecord) -> list[str]:
     return [node for node in parameters.NODE_NAMES if not stored.get(node)]
 
 
-def _complete(series: np.ndarray | None) -> bool:
+def _complete(series: np.ndarray | None) -> TypeGuard[np.ndarray]:
     return series is not None and not np.isnan(series).any()
 
 

@@ -26,6 +26,7 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
+from rosbags.interfaces import Connection
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -104,7 +105,7 @@ def recover(bag: Path, output: Path) -> Recovery:
     result = Recovery(source, output, bytes_total=source.stat().st_size, bytes_readable=0)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    connections: dict[int, object] = {}  # channel id: the new bag's connection, or None
+    connections: dict[int, Connection | None] = {}  # channel id: the new bag's connection, or None
     unknown_channels: dict[int, int] = {}  # messages of a channel not defined before them
     typestore = get_typestore(Stores.ROS2_JAZZY)
     writer = Writer(output, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
@@ -136,10 +137,11 @@ def recover(bag: Path, output: Path) -> Recovery:
                     if record.channel_id not in connections:
                         connections[record.channel_id] = _connection(
                             writer, channels[record.channel_id], schemas, typestore, result)
-                    if connections[record.channel_id] is None:
+                    connection = connections[record.channel_id]
+                    if connection is None:
                         continue
                     topic = channels[record.channel_id].topic
-                    writer.write(connections[record.channel_id], record.log_time, record.data)
+                    writer.write(connection, record.log_time, record.data)
                     result.counts[topic] = result.counts.get(topic, 0) + 1
                     result.first_ns = (record.log_time if result.first_ns is None
                                        else min(result.first_ns, record.log_time))

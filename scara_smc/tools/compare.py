@@ -60,7 +60,12 @@ def simulate_case(law: str, scenario: str, overrides: dict[str, Any], files) -> 
 
 
 def graph_case(law: str, scenario: str, overrides: dict[str, Any], files, runs: Path) -> Case:
-    from scara_smc.tools.bag_analysis import read_record, record_metrics, tip_positions
+    from scara_smc.tools.bag_analysis import (
+        read_record,
+        record_metrics,
+        record_parameters,
+        tip_positions,
+    )
     name = f'{law}-{scenario}'
     command = [str(executable('experiment')), '--composed', '--no-report',
                '--quiet', '--runs-dir', str(runs), '--name', name]
@@ -72,7 +77,7 @@ def graph_case(law: str, scenario: str, overrides: dict[str, Any], files, runs: 
     if done.returncode != 0:
         raise RuntimeError(f'{name}: experiment failed ({done.returncode}):\n{done.stderr}')
     record = read_record(runs / name / 'bag')
-    values = record.parameters
+    values = record_parameters(record)
     error = record.x_desired - tip_positions(record, values)
     return Case(law, scenario, record.t, np.hypot(*error.T), record.torque,
                 record_metrics(record, values).as_dict())

@@ -10,6 +10,7 @@ test_lint fails while the module is stale.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from scara_smc.core.laws import laws
 from scara_smc.params import parameters
@@ -60,10 +61,11 @@ class _Module:
         """The shapes of ``group`` in the nodes that have it: shape -> nodes."""
         shapes: dict[tuple, list[str]] = {}
         for node, tree in self.trees.items():
+            branch: Any = tree
             for part in group:
-                tree = tree.get(part) if isinstance(tree, dict) else None
-            if isinstance(tree, dict):
-                shapes.setdefault(_names(tree), []).append(node)
+                branch = branch.get(part) if isinstance(branch, dict) else None
+            if isinstance(branch, dict):
+                shapes.setdefault(_names(branch), []).append(node)
         return shapes
 
     def shared(self, node: str, group: tuple[str, ...]) -> bool:

@@ -107,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
 def _arguments(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     """The recorder's own arguments and the ROS arguments (from ``--ros-args`` on)."""
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
-    parser = argparse.ArgumentParser(prog='recorder', description=' '.join(main.__doc__.split()))
+    parser = argparse.ArgumentParser(prog='recorder',
+                                     description=' '.join((main.__doc__ or '').split()))
     parser.add_argument('-o', '--output', required=True, type=new_folder,
                         help='bag folder to create (it must not exist)')
     parser.add_argument('--time-mode', choices=['lock_step', 'real_time'], default='lock_step')
