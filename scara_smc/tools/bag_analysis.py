@@ -199,6 +199,7 @@ def collector_paused():
             gc.enable()
 
 
+@collector_paused()  # tens of thousands of small objects, all kept
 def read_bag(bag: Path) -> BagContents:
     """All messages of a bag by topic (deserialised), its run parameters if recorded, and
     what was left out: a topic the report reads (TOPIC_TYPES) of another type. BagError for
@@ -220,11 +221,9 @@ def read_bag(bag: Path) -> BagContents:
                 else:
                     problems.append(f'{connection.topic} holds {connection.msgtype}, not '
                                     f'{expected}: left out')
-            with collector_paused():  # tens of thousands of small objects, all kept
-                for connection, _, raw in (reader.messages(connections=wanted) if wanted
-                                           else ()):  # (no connections: it would read all)
-                    topics[connection.topic].append(reader.deserialize(raw,
-                                                                       connection.msgtype))
+            for connection, _, raw in (reader.messages(connections=wanted) if wanted
+                                       else ()):  # (no connections: it would read all)
+                topics[connection.topic].append(reader.deserialize(raw, connection.msgtype))
     except (AnyReaderError, OSError) as error:
         raise BagError(f'{bag}: cannot be read: {" ".join(str(error).split())}') from None
     except Exception as error:  # noqa: BLE001 (a message whose bytes are not its type's)
