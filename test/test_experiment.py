@@ -540,20 +540,52 @@ def test_a_node_that_exits_with_an_error_is_named_with_its_reason(tmp_path):
 
 
 def test_a_node_that_does_not_exit_when_asked_is_killed_and_said_so(tmp_path):
-    ignores_sigint = ("import signal, sys, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
-                      "print('ready', flush=True); time.sleep(60)")
+    def sleeper(on_sigint: str) -> list[str]:
+        return [sys.executable, '-c', f'import signal, time; signal.signal(signal.SIGINT, '
+                f"signal.{on_sigint}); print('ready', flush=True); time.sleep(60)"]
     log = tmp_path / 'plant.log'
-    stubborn = processes.Child('plant', [sys.executable, '-c', ignores_sigint], log,
-                               dict(os.environ))
-    quick = processes.Child('controller', ['sleep', '60'], tmp_path / 'controller.log',
+    stubborn = processes.Child('plant', sleeper('SIG_IGN'), log, dict(os.environ))
+    quick = processes.Child('controller', sleeper('SIG_DFL'), tmp_path / 'controller.log',
                             dict(os.environ))
     deadline = time.monotonic() + 30.0
-    while 'ready' not in log.read_text():  # (its SIGINT handler is set)
-        assert time.monotonic() < deadline, log.read_text()
-        time.sleep(0.02)
+    for child in (stubborn, quick):
+        while 'ready' not in child.log.read_text():  # (its SIGINT handling is set)
+            assert time.monotonic() < deadline, child.log.read_text()
+            time.sleep(0.02)
     codes = processes.stop_children([stubborn, quick], timeout=0.5)
     assert codes == {'plant': -9, 'controller': -2}
     assert stubborn.killed_after >= 0.5 and quick.killed_after is None
     line = processes.killed_line(stubborn)
     assert line.startswith('experiment: plant had not exited') and 'killed (SIGKILL)' in line
     assert str(log) in line
+
+
+def test_the_figures_drawn_beside_the_animation_are_whole_and_their_errors_reach_the_report(
+        default_run, tmp_path):
+    """Figs. 5-8 come from a forked child process: PNG files like the parent's, and a child
+    that cannot write raises its own error in the parent, which leaves no child behind."""
+    import multiprocessing
+
+    from PIL import Image
+
+    from scara_smc.tools.bag_analysis import read_record, record_parameters
+    from scara_smc.tools.report import FiguresBeside
+    run_dir, _ = default_run
+    record = read_record(run_dir / 'bag')
+    values = record_parameters(record)
+    with FiguresBeside(record, values, tmp_path) as beside:
+        figures = beside.result()
+    assert [path.name for path in figures] == ['fig5_velocity_references.png',
+                                               'fig6_control_forces.png',
+                                               'fig7_joint_torques.png',
+                                               'fig8_position_errors.png']
+    for path in figures:
+        with Image.open(path) as image:
+            assert image.format == 'PNG' and image.size == Image.open(
+                run_dir / path.name).size
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in figures)
+    beside = FiguresBeside(record, values, tmp_path / 'missing')
+    with pytest.raises(FileNotFoundError, match='missing'):
+        beside.result()
+    beside.close()
+    assert multiprocessing.active_children() == []

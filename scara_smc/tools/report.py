@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import signal
 import sys
 import threading
 from pathlib import Path
@@ -86,11 +87,10 @@ def _time_plot(path: Path, title: str, t, series: dict[str, np.ndarray], ylabel:
     plt.close(fig)
 
 
-def write_figures(record: ExperimentRecord, values: dict, out: Path) -> list[Path]:
-    """The five figures of the paper as PNG files in ``out``."""
+def write_path_figure(record: ExperimentRecord, values: dict, out: Path) -> Path:
+    """The paper's Fig. 4 (the reference and the true tip's path) as a PNG file in ``out``."""
     plt = pyplot()
     tip = tip_positions(record, values)
-    error = record.x_desired - tip
     fig, ax = _axes(FIGURES['fig4_path.png'], 'x [mm]', 'y [mm]')
     ax.plot(record.x_desired[:, 0] * 1e3, record.x_desired[:, 1] * 1e3, label='reference',
             linewidth=2.5, alpha=0.5)
@@ -100,18 +100,94 @@ def write_figures(record: ExperimentRecord, values: dict, out: Path) -> list[Pat
     fig.tight_layout()
     save_figure_atomically(fig, out / 'fig4_path.png')
     plt.close(fig)
+    return out / 'fig4_path.png'
+
+
+def write_time_figures(record: ExperimentRecord, values: dict, out: Path) -> list[Path]:
+    """The paper's Figs. 5-8 (velocity references, control forces, joint torques, position
+    errors against time) as PNG files in ``out``."""
     t = record.t
-    _time_plot(out / 'fig5_velocity_references.png', FIGURES['fig5_velocity_references.png'], t,
-               {'x': record.v_desired[:, 0], 'y': record.v_desired[:, 1]}, 'velocity [m/s]')
+    error = record.x_desired - tip_positions(record, values)
     force = task_forces(record, values)
-    _time_plot(out / 'fig6_control_forces.png', FIGURES['fig6_control_forces.png'], t,
-               {'Fx': force[:, 0], 'Fy': force[:, 1]}, 'force [N]')
-    _time_plot(out / 'fig7_joint_torques.png', FIGURES['fig7_joint_torques.png'], t,
-               {'base (joint 1)': record.torque[:, 0], 'elbow (joint 2)': record.torque[:, 1]},
-               'torque [N m]')
-    _time_plot(out / 'fig8_position_errors.png', FIGURES['fig8_position_errors.png'], t,
-               {'e_x': error[:, 0] * 1e3, 'e_y': error[:, 1] * 1e3}, 'error [mm]')
-    return [out / name for name in FIGURES if (out / name).exists()]
+    plots = {
+        'fig5_velocity_references.png': (
+            {'x': record.v_desired[:, 0], 'y': record.v_desired[:, 1]}, 'velocity [m/s]'),
+        'fig6_control_forces.png': ({'Fx': force[:, 0], 'Fy': force[:, 1]}, 'force [N]'),
+        'fig7_joint_torques.png': (
+            {'base (joint 1)': record.torque[:, 0], 'elbow (joint 2)': record.torque[:, 1]},
+            'torque [N m]'),
+        'fig8_position_errors.png': (
+            {'e_x': error[:, 0] * 1e3, 'e_y': error[:, 1] * 1e3}, 'error [mm]'),
+    }
+    for name, (series, ylabel) in plots.items():
+        _time_plot(out / name, FIGURES[name], t, series, ylabel)
+    return [out / name for name in plots]
+
+
+class FiguresBeside:
+    """write_time_figures in a child process forked from this one, while this one draws the
+    animation and Fig. 4: the two halves of the report on two CPUs. The child starts from this
+    process's memory (the record read, matplotlib imported), so it costs no start-up. It
+    ignores SIGINT (a Ctrl-C at the terminal is this process's to handle), ends its files
+    cleanly on SIGTERM (``close``) and leaves by os._exit, so that nothing this process
+    holds (a DDS participant in ``experiment``) is torn down twice; a child that outlives an
+    interrupt of this process is ended at its exit (a daemon). ``result()`` returns the
+    figures' paths, or raises what the child raised (an OSError of a full disk)."""
+
+    def __init__(self, record: ExperimentRecord, values: dict, out: Path) -> None:
+        import multiprocessing
+        pyplot()  # imported (or its import finished) before the fork
+        sys.stdout.flush()
+        sys.stderr.flush()
+        context = multiprocessing.get_context('fork')
+        self._answers, answer = context.Pipe(duplex=False)
+        # no signal between the fork and the child's own handlers
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            self._process = context.Process(target=_figures_in_child, daemon=True,
+                                            args=(record, values, out, answer))
+            self._process.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        answer.close()
+
+    def result(self) -> list[Path]:
+        try:
+            kind, value = self._answers.recv()
+        except EOFError:  # the child died without a word
+            self._process.join()
+            raise RuntimeError(f'drawing the figures failed (exit {self._process.exitcode})'
+                               ) from None
+        self._process.join()
+        if kind == 'error':
+            raise value
+        return [Path(path) for path in value]
+
+    def close(self) -> None:
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join(timeout=5.0)
+            if self._process.is_alive():
+                self._process.kill()
+        self._process.join()
+        self._answers.close()
+
+    def __enter__(self) -> FiguresBeside:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+
+def _figures_in_child(record: ExperimentRecord, values: dict, out: Path, answer) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # the partial files are removed
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        answer.send(('figures', [str(path)
+                                 for path in write_time_figures(record, values, out)]))
+    except Exception as error:  # noqa: BLE001 (raised in the parent, by result())
+        answer.send(('error', error))
 
 
 ANIMATION = 'animation.gif'
@@ -255,13 +331,13 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
         # the small result first: a disk that fills with the figures leaves the metrics
         write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
         started = time.perf_counter()
-        figures = write_figures(record, values, out)
-        timing['figures_s'] = time.perf_counter() - started
+        beside = stack.enter_context(FiguresBeside(record, values, out))
         frames = 0
         if animation:
-            started = time.perf_counter()
             frames = write_animation(record, values, out / ANIMATION, animation_speed)
             timing['animation_s'] = time.perf_counter() - started
+        figures = [write_path_figure(record, values, out), *beside.result()]
+        timing['figures_s'] = time.perf_counter() - started  # beside the animation
         started = time.perf_counter()
         verdicts = claims.judge(result, values, simulated=references.result())
         timing['claims_wait_s'] = time.perf_counter() - started
