@@ -33,7 +33,7 @@ def one_run(runs: Path, name: str, env: dict) -> dict:
         raise RuntimeError(f'{name}: exit {proc.returncode}: {proc.stderr[-800:]}')
     facts = json.loads((runs / name / 'run.json').read_text())
     timing = json.loads((runs / name / 'metrics.json').read_text())['report_timing']
-    report = sum(timing.values())
+    report = timing['total_s']  # (figures and animation overlap)
     return {'wall': wall, 'loop': facts['wall_time_s'], 'report': report,
             'animation': timing.get('animation_s', 0.0),
             'rest': wall - facts['wall_time_s'] - report}

@@ -451,7 +451,8 @@ def test_the_report_animates_the_run_and_says_what_it_cost(default_run, tmp_path
     duration = result['samples'] * 0.001
     assert frames == pytest.approx(duration * 12, abs=2)  # real time at 12 frames/s
     assert '](animation.gif)' in (run_dir / 'report.md').read_text()
-    assert result['report_timing']['animation_s'] > 0
+    timing = result['report_timing']  # Figs. 5-8 are drawn beside the animation
+    assert timing['total_s'] >= timing['figures_s'] >= timing['animation_s'] > 0
     proc = subprocess.run([str(BIN / 'report'), str(run_dir / 'bag'), '-o', str(tmp_path),
                            '--no-animation'], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr

@@ -308,7 +308,7 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     when the bag's values are not the ones it was started for."""
     import time
     out.mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
+    began = started = time.perf_counter()
     record = read_record(bag)
     values = record_parameters(record, files, overrides)
     try:
@@ -341,6 +341,7 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
         started = time.perf_counter()
         verdicts = claims.judge(result, values, simulated=references.result())
         timing['claims_wait_s'] = time.perf_counter() - started
+    timing['total_s'] = time.perf_counter() - began  # (the figures overlap the animation)
     result['claims'] = [verdict.as_dict() for verdict in verdicts]
     write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
     lines = [f'# Experiment report: {run_name(bag)}', '']
