@@ -1,10 +1,13 @@
 """Names the graph and its tools share, without ROS: topics, the nodes' statuses on
-/diagnostics and the recorder's progress topic.
+/diagnostics, the recorder's progress topic, and the signal on which a node writes its
+threads' stacks.
 
 Topic names are relative, so that a namespace or a remap moves the whole graph; a name
 '<node>/...' is that node's private topic (published as '~/...', see private()).
 """
 from __future__ import annotations
+
+import signal
 
 JOINT_STATES = 'joint_states'
 TRUE_JOINT_STATES = 'plant/true_joint_states'
@@ -71,3 +74,8 @@ def scheduling_status_name(kind: str) -> str:
     """'plant: scheduling': what the process of node ``kind`` got from the kernel."""
     return status_name(kind, SCHEDULING_TASK)
 
+
+# On this signal a node writes every thread's Python stack to stderr (its log under
+# experiment), from a C handler that needs neither the GIL nor the main thread: experiment
+# sends it to a node that has not exited when asked, before SIGKILL, so a hang says where.
+STACKS_SIGNAL = signal.SIGUSR1

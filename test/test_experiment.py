@@ -20,6 +20,7 @@ from rosbags.highlevel import AnyReader
 
 from scara_smc.experiment import cli, plan, processes, recording
 from scara_smc.experiment.run import Progress
+from scara_smc.names import STACKS_SIGNAL
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import parameters
 from scara_smc.sim.simulate import experiment_metrics, simulate
@@ -541,9 +542,11 @@ def test_a_node_that_exits_with_an_error_is_named_with_its_reason(tmp_path):
 
 
 def test_a_node_that_does_not_exit_when_asked_is_killed_and_said_so(tmp_path):
-    def sleeper(on_sigint: str) -> list[str]:
-        return [sys.executable, '-c', f'import signal, time; signal.signal(signal.SIGINT, '
-                f"signal.{on_sigint}); print('ready', flush=True); time.sleep(60)"]
+    def sleeper(on_sigint: str) -> list[str]:  # (stacks on STACKS_SIGNAL, as a node)
+        return [sys.executable, '-c', 'import faulthandler, signal, time; '
+                f'faulthandler.register({int(STACKS_SIGNAL)}, all_threads=True); '
+                f'signal.signal(signal.SIGINT, signal.{on_sigint}); '
+                "print('ready', flush=True); time.sleep(60)"]
     log = tmp_path / 'plant.log'
     stubborn = processes.Child('plant', sleeper('SIG_IGN'), log, dict(os.environ))
     quick = processes.Child('controller', sleeper('SIG_DFL'), tmp_path / 'controller.log',
@@ -556,6 +559,7 @@ def test_a_node_that_does_not_exit_when_asked_is_killed_and_said_so(tmp_path):
     codes = processes.stop_children([stubborn, quick], timeout=0.5)
     assert codes == {'plant': -9, 'controller': -2}
     assert stubborn.killed_after >= 0.5 and quick.killed_after is None
+    assert 'most recent call first' in log.read_text()  # its stacks, before the kill
     line = processes.killed_line(stubborn)
     assert line.startswith('experiment: plant had not exited') and 'killed (SIGKILL)' in line
     assert str(log) in line

@@ -14,10 +14,11 @@ from typing import Iterator
 
 from scara_smc.experiment.plan import ExperimentError, RunPlan
 from scara_smc.experiment.recording import Recording
-from scara_smc.names import LOOP_STATUSES
+from scara_smc.names import LOOP_STATUSES, STACKS_SIGNAL
 
 STOP_TIMEOUT = 20.0  # > the nodes flush timeout (10 s)
 ABORT_STOP_TIMEOUT = 2.0  # after a failure: what is still unsent no longer matters
+STACKS_WAIT = 0.5  # s for a node that has not exited to write its stacks, before SIGKILL
 # s between the orchestrator's looks at the graph for publishers that are not the graph's
 GRAPH_CHECK_PERIOD = 0.2
 
@@ -91,12 +92,16 @@ class Child:
                 pass
 
     def wait(self, timeout: float) -> int:
-        """The exit code, after at most ``timeout`` s; then SIGKILL (``killed_after`` says
-        how long after the SIGINT, s)."""
+        """The exit code, after at most ``timeout`` s; then the signal on which a node
+        writes its threads' stacks to its log (names.STACKS_SIGNAL), and SIGKILL
+        (``killed_after`` says how long after the SIGINT, s)."""
         try:
             code = self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             try:
+                os.killpg(self.proc.pid, STACKS_SIGNAL)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.proc.wait(timeout=STACKS_WAIT)
                 os.killpg(self.proc.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass

@@ -38,7 +38,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from scara_smc.names import CLOCK
+from scara_smc.names import CLOCK, STACKS_SIGNAL
 from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.nodes.ros_env import remove_stale_shm_segments, use_discovery_profile
 from scara_smc.params import build, parameters
@@ -57,10 +57,6 @@ _SPIN_TIMEOUT = 0.1
 # the supervising process (and the recorder inside it) is gone.
 _FLUSH_TIMEOUT = 10.0
 _ORPHAN_FLUSH_TIMEOUT = 1.0
-# An exit still under way this long after the flush's timeout, s, writes every thread's
-# Python stack to stderr (the node's log under experiment), which stops it 20 s after its
-# SIGINT (experiment.processes.STOP_TIMEOUT): a hung teardown says where it hangs.
-_EXIT_REPORT_MARGIN = 3.0
 # Set by the experiment tool: nodes stop when that process is gone (even after a SIGKILL).
 SUPERVISOR_ENV = 'SCARA_SMC_SUPERVISOR_PID'
 
@@ -293,6 +289,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):  # only a flag: never raise in a callback
         signal.signal(signum, lambda *_: stop.set())
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)
     kind = getattr(factories[0], 'default_name', 'scara_smc')
     argv = list(sys.argv if args is None else args)
     try:
@@ -439,8 +436,6 @@ def _spin(nodes: list[ProcessNode], stop: threading.Event,
         pass
     finally:
         code = max((node.exit_code for node in nodes), default=0)
-        # (a C thread of its own: it reports even while a call into DDS holds the GIL)
-        faulthandler.dump_traceback_later(flush_timeout + _EXIT_REPORT_MARGIN, exit=False)
         if rclpy.ok():
             flush_publishers(nodes, flush_timeout)
         for node in nodes:
