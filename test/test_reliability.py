@@ -237,8 +237,12 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
             return
         os.kill(graph.procs['plant'].pid, signal.SIGKILL)
         graph.procs['plant'].wait()
-        wait_until(lambda: status('controller') == 'input stale: no joint states', 20.0,
+        # the kill may make a controller thread spin as well: then its watchdog demotes it
+        wait_until(lambda: status('controller') == 'input stale: no joint states'
+                   or (status('controller') or '').startswith('runaway'), 20.0,
                    lambda: f'controller says {status("controller")!r}')
+        if status('controller').startswith('runaway'):
+            assert 'demoted to SCHED_OTHER' in status('controller')
     finally:
         for proc in graph.procs.values():
             if proc.poll() is None:
