@@ -20,11 +20,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
+from scara_smc.core.arithmetic import SCALAR
+
 Vec2 = tuple[float, float]
 Mat2 = tuple[float, float, float, float]
+# one arm's floats, or arrays of many arms' (element-wise, with core.arithmetic.ARRAY)
+Real = TypeVar('Real', float, np.ndarray)
 
 
 class UnreachableError(ValueError):
@@ -136,20 +141,23 @@ def jacobian_from_trig(arm: ArmParameters, c1, s1, c12, s12):
     return (-a * s1 - b * s12, -b * s12, a * c1 + b * c12, b * c12)
 
 
-def joint_trig(q: Vec2) -> tuple[float, float, float, float]:
-    """(cos q1, sin q1, cos(q1 + q2), sin(q1 + q2)), the terms of eqs. (47)-(48)."""
+def joint_trig(q: tuple[Real, Real], ops=SCALAR) -> tuple[Real, Real, Real, Real]:
+    """(cos q1, sin q1, cos(q1 + q2), sin(q1 + q2)), the terms of eqs. (47)-(48). ``ops``:
+    SCALAR for one arm's angles (floats), ARRAY for arrays of them (core.arithmetic)."""
     q12 = q[0] + q[1]
-    return math.cos(q[0]), math.sin(q[0]), math.cos(q12), math.sin(q12)
+    return ops.cos(q[0]), ops.sin(q[0]), ops.cos(q12), ops.sin(q12)
 
 
-def forward_kinematics(arm: ArmParameters, q: Vec2) -> Vec2:
-    """Tip position x = f(q) of eqs. (20) and (47), m."""
-    return forward_kinematics_from_trig(arm, *joint_trig(q))
+def forward_kinematics(arm: ArmParameters, q: tuple[Real, Real], ops=SCALAR
+                       ) -> tuple[Real, Real]:
+    """Tip position x = f(q) of eqs. (20) and (47), m; ``ops`` as for joint_trig."""
+    return forward_kinematics_from_trig(arm, *joint_trig(q, ops))
 
 
-def jacobian(arm: ArmParameters, q: Vec2) -> Mat2:
-    """J(q) of eq. (48)."""
-    return jacobian_from_trig(arm, *joint_trig(q))
+def jacobian(arm: ArmParameters, q: tuple[Real, Real], ops=SCALAR
+             ) -> tuple[Real, Real, Real, Real]:
+    """J(q) of eq. (48); ``ops`` as for joint_trig."""
+    return jacobian_from_trig(arm, *joint_trig(q, ops))
 
 
 def jacobian_rate_times_velocity_from_trig(arm: ArmParameters, c1, s1, c12, s12, qd1, qd2):
@@ -205,7 +213,7 @@ def inverse_kinematics(arm: ArmParameters, point: Vec2, elbow_sign: int = 1) -> 
 
 # --- small 2x2 algebra ------------------------------------------------------------------
 
-def solve2(mat: Mat2, rhs: Vec2) -> Vec2:
+def solve2(mat: tuple[Real, Real, Real, Real], rhs: tuple[Real, Real]) -> tuple[Real, Real]:
     """Solve mat @ v = rhs for a 2x2 matrix by Cramer's rule."""
     m11, m12, m21, m22 = mat
     det = m11 * m22 - m12 * m21
@@ -225,7 +233,7 @@ def matmul2(a: Mat2, b: Mat2) -> Mat2:
             a[2] * b[0] + a[3] * b[2], a[2] * b[1] + a[3] * b[3])
 
 
-def transpose2(a: Mat2) -> Mat2:
+def transpose2(a: tuple[Real, Real, Real, Real]) -> tuple[Real, Real, Real, Real]:
     """Transpose of a 2x2 matrix."""
     return (a[0], a[2], a[1], a[3])
 

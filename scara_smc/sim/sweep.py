@@ -16,7 +16,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from scara_smc.core.arithmetic import ARRAY
-from scara_smc.core.arm import forward_kinematics_from_trig
+from scara_smc.core.arm import forward_kinematics, joint_trig
 from scara_smc.core.laws import LawInputs
 from scara_smc.params import build
 from scara_smc.sim.closed_loop import PlantSide
@@ -141,11 +141,6 @@ def sweep_runs(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping
     return concatenate([parts[i] for i in range(len(chunks))], np.concatenate(chunks))
 
 
-def _trig(q1, q2):
-    q12 = q1 + q2
-    return np.cos(q1), np.sin(q1), np.cos(q12), np.sin(q12)
-
-
 def gain_arrays(base, gains: Mapping[str, Any], runs: int) -> dict[str, np.ndarray]:
     """Every gain of ``base`` (a law's Gains) per run: ``gains[name]`` where given, else the
     base value; shape (runs, 2) for pairs, (runs,) for scalars."""
@@ -200,10 +195,11 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
         q1, q2 = plant_side.state.q
         (m1, m2), qd = plant_side.read()
         setpoint = setup.path.sample(t)
-        out, state = control.step(state, LawInputs(_trig(m1, m2), qd, setpoint.position,
-                                                   setpoint.velocity, period), ARRAY)
+        out, state = control.step(state, LawInputs(joint_trig((m1, m2), ARRAY), qd,
+                                                   setpoint.position, setpoint.velocity,
+                                                   period), ARRAY)
         torque = out.torque
-        tip = forward_kinematics_from_trig(arm, *_trig(q1, q2))
+        tip = forward_kinematics(arm, (q1, q2), ARRAY)
         error = np.hypot(setpoint.position[0] - tip[0], setpoint.position[1] - tip[1])
         squared += error * error
         np.maximum(worst, error, out=worst)

@@ -14,6 +14,7 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import Stores, get_typestore
 
 from scara_smc.core import metrics
+from scara_smc.core.arithmetic import ARRAY
 from scara_smc.core.arm import forward_kinematics, jacobian, solve2, transpose2
 from scara_smc.names import (
     CONTROLLER_LOOP,
@@ -432,7 +433,7 @@ def tip_positions(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarr
     the encoders (evaluation_period_samples.* > 1, or not recorded), within 2 pi / N rad."""
     arm = build.arm_parameters(values['plant'])
     q = record.q_true if _complete(record.q_true) else record.q_measured
-    return np.array([forward_kinematics(arm, (a, b)) for a, b in q])
+    return np.column_stack(forward_kinematics(arm, (q[:, 0], q[:, 1]), ARRAY))
 
 
 def task_forces(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray:
@@ -442,8 +443,9 @@ def task_forces(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray
     if _complete(record.force):
         return record.force
     arm = build.arm_parameters(values['controller'])
-    return np.array([solve2(transpose2(jacobian(arm, (q[0], q[1]))), (tau[0], tau[1]))
-                     for q, tau in zip(record.q_measured, record.torque)])
+    q, tau = record.q_measured, record.torque
+    return np.column_stack(solve2(transpose2(jacobian(arm, (q[:, 0], q[:, 1]), ARRAY)),
+                                  (tau[:, 0], tau[:, 1])))
 
 
 def record_metrics(record: ExperimentRecord, values: dict[str, dict],
