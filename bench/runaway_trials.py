@@ -6,6 +6,7 @@ recorder) and, once the loop runs, does one thing to it:
                     commands: the case that made Fast DDS writer threads spin)
   stop-recorder     SIGSTOP the experiment process (its recorder threads) for --stop seconds
   kill-trajectory   SIGKILL the trajectory
+  none              nothing: the healthy run, for the probe's waits without a fault
 A probe process at normal priority sleeps 5 ms at a time the whole trial and records how long
 it was kept waiting beyond that (its p99 and max); 5 s after the trial, every process left
 with a real-time thread is listed (and killed). Also printed: how each run ended and what
@@ -34,7 +35,7 @@ from slow_host import SlowHost
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.rt.runaway import real_time_threads
 
-ACTIONS = ('kill-controller', 'stop-recorder', 'kill-trajectory')
+ACTIONS = ('kill-controller', 'stop-recorder', 'kill-trajectory', 'none')
 PROBE = textwrap.dedent('''
     import sys, time
     end = time.monotonic() + float(sys.argv[1])
@@ -76,8 +77,8 @@ def trial(action: str, runs: Path, index: int, stop_s: float, extra: list[str]) 
                              '--timeout', '30', *extra], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=without_domain_id())
     time.sleep(6.0)  # start-up, then the loop runs for a while
-    target = proc.pid if action == 'stop-recorder' else benchlib.child_named(
-        proc.pid, action.split('-')[1])
+    target = (None if action == 'none' else proc.pid if action == 'stop-recorder'
+              else benchlib.child_named(proc.pid, action.split('-')[1]))
     if target is not None:
         if action == 'stop-recorder':
             os.kill(target, signal.SIGSTOP)
@@ -101,7 +102,7 @@ def trial(action: str, runs: Path, index: int, stop_s: float, extra: list[str]) 
     own = [line for line in err.splitlines() if line.startswith('experiment:')]
     last = (own or [''])[-1]
     return {'name': name, 'exit': proc.returncode, 'left': left, 'last_line': last[:160],
-            'hit': target is not None,
+            'hit': target is not None or action == 'none',
             'runaway': [f"{r['process']} {r['rt_cpus']:.2f} CPUs" for r in reports]}
 
 
@@ -116,9 +117,9 @@ def probed(function, seconds: float):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--trials', type=int, default=len(ACTIONS) * 2)
+    parser.add_argument('--trials', type=int, default=(len(ACTIONS) - 1) * 2)
     parser.add_argument('--stop', type=float, default=5.0, help='SIGSTOP length, s')
-    parser.add_argument('--actions', nargs='+', choices=ACTIONS, default=list(ACTIONS),
+    parser.add_argument('--actions', nargs='+', choices=ACTIONS, default=list(ACTIONS[:-1]),
                         help='what the trials do, in turn')
     parser.add_argument('--slow-host', type=float, default=1.0, metavar='FACTOR')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
