@@ -101,6 +101,39 @@ def test_histogram_percentiles_bound_the_exact_ones_within_a_bin():
     assert histogram.std == pytest.approx(np.std(values), rel=1e-6)
 
 
+_LOCK_ORDER = """
+import os
+from scara_smc.rt import realtime
+policies = []
+class Libc:  # mlockall stands in: the order and the count are what is checked
+    def mlockall(self, flags):
+        policies.append(os.sched_getscheduler(0))
+        return 0
+realtime._libc = Libc
+request = realtime.SchedulingRequest(policy='fifo', priority=5, lock_memory=True)
+first = realtime.apply_scheduling(request)
+held = os.sched_getscheduler(0)
+os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+second = realtime.apply_scheduling(request, realtime.thread_ids())
+os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+print(repr((policies, held, first.refused + second.refused)))
+"""
+
+
+def test_memory_is_locked_once_and_before_the_real_time_policy():
+    """mlockall faults in every mapped page: tens of ms of kernel time that, under the
+    real-time policy, no normal process could preempt; a second call only walks the pages
+    again (MCL_FUTURE has locked every later mapping)."""
+    result = subprocess.run([sys.executable, '-c', _LOCK_ORDER], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    policies, held, refused = eval(result.stdout)  # noqa: S307 (our own script's output)
+    if refused:
+        pytest.skip(f'real-time scheduling refused here: {refused}')
+    assert held == os.SCHED_FIFO  # the request was applied
+    assert policies == [os.SCHED_OTHER]  # locked once, before the policy
+
+
 # --- parameters -------------------------------------------------------------------------------
 
 def test_auto_scheduling_follows_the_time_mode():

@@ -36,6 +36,7 @@ REAL_TIME_POLICIES = ('fifo', 'rr')
 MCL_CURRENT, MCL_FUTURE = 1, 2
 CPU_LATENCY_DEVICE = '/dev/cpu_dma_latency'
 _held_latency_requests: list[int] = []  # open descriptors: the request lasts while open
+_memory_locked: list[bool] = []  # [True] once this process's mlockall succeeded
 
 HOW_TO_ALLOW = ('allow it with an rtprio limit (/etc/security/limits.conf: '
                 "'<user> - rtprio 99' and 'memlock unlimited', then log in again), "
@@ -184,10 +185,15 @@ def _libc():
 
 
 def lock_memory() -> None:
-    """mlockall(MCL_CURRENT | MCL_FUTURE); OSError with the errno if refused."""
+    """mlockall(MCL_CURRENT | MCL_FUTURE), once per process (MCL_FUTURE locks every later
+    mapping as it is made, so a second call would only walk the pages again: 80-110 ms of
+    kernel time with the nodes built); OSError with the errno if refused."""
+    if _memory_locked:
+        return
     if _libc().mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
         code = ctypes.get_errno()
         raise OSError(code, os.strerror(code))
+    _memory_locked.append(True)
 
 
 def hold_idle_polling() -> None:
@@ -241,6 +247,17 @@ def apply_scheduling(request: SchedulingRequest, threads: list[int] | None = Non
     check_request(request)
     targets = threads if threads is not None else [0]
     refused = []
+    # the memory first, at the threads' present policy: mlockall faults in every mapped page
+    # (50-100 ms of kernel time for a node), which under the real-time policy would keep the
+    # CPU from every normal process meanwhile
+    if request.lock_memory:
+        try:
+            lock_memory()
+        except OSError as error:
+            reason = error.strerror
+            if error.errno in (errno.ENOMEM, errno.EPERM):
+                reason += ' (RLIMIT_MEMLOCK or CAP_IPC_LOCK)'
+            refused.append(f'lock_memory: {reason}')
     priority = request.priority if request.real_time else 0
     try:
         for tid in targets:
@@ -254,14 +271,6 @@ def apply_scheduling(request: SchedulingRequest, threads: list[int] | None = Non
                 os.sched_setaffinity(tid, request.cpus)
         except OSError as error:
             refused.append(f'cpus {cpu_list_text(request.cpus)}: {error.strerror}')
-    if request.lock_memory:
-        try:
-            lock_memory()
-        except OSError as error:
-            reason = error.strerror
-            if error.errno in (errno.ENOMEM, errno.EPERM):
-                reason += ' (RLIMIT_MEMLOCK or CAP_IPC_LOCK)'
-            refused.append(f'lock_memory: {reason}')
     if request.real_time and request.cpu_time_limit_s > 0:
         try:
             limit_real_time_cpu(request.cpu_time_limit_s)
