@@ -1,20 +1,25 @@
 """The plant's first sample waits for its recorder's own side of the match (real rclpy
 nodes in this process): a writer that counts a reader is not yet a reader that counts the
 writer, and a volatile sample written in between never reaches the recorder."""
+import threading
 import time
 
 import pytest
 import rclpy
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt64
+from std_srvs.srv import Trigger
 
 from scara_smc.experiment.observer import (
     ExperimentObserver,
+    GraphTimeout,
     ObserverRunner,
     experiment_streams,
+    start_experiment,
     wait_until,
 )
 from scara_smc.names import CLOCK, JOINT_STATES, RECORDER_PROGRESS, TRUE_JOINT_STATES
@@ -105,3 +110,55 @@ def test_the_experiment_recorder_says_ready_once_its_readers_count_the_writers(p
     finally:
         runner.stop()
         recorder.destroy_node()
+
+
+class StartService(Node):
+    """The plant's ~/start, answered at once; records when it was asked."""
+
+    def __init__(self) -> None:
+        super().__init__('spin_check_plant')
+        self.asked: list[float] = []
+        self.create_service(Trigger, '~/start', self._start)
+
+    def _start(self, request, response):
+        self.asked.append(time.monotonic())
+        response.success = True
+        return response
+
+
+def test_the_start_waits_until_each_named_node_spins_and_names_one_that_does_not():
+    """A node whose topics match may not spin yet (its process still in its start-up): in
+    real time its first periods after ~/start would go unanswered."""
+    rclpy.init()
+    plant = StartService()
+    controller = LifecycleNode('spin_check_controller')  # built; nothing spins it yet
+    observer = ExperimentObserver([], plant_name='/spin_check_plant', name='spin_check')
+    runner = ObserverRunner([plant, observer])
+    late = None
+    try:
+        with pytest.raises(GraphTimeout, match='/spin_check_controller: no answer'):
+            start_experiment(observer, 2.0, 0.0, spinning=['/spin_check_controller'])
+        assert not plant.asked
+        errors: list[BaseException] = []
+
+        def start() -> None:
+            try:
+                start_experiment(observer, 30.0, 0.0, spinning=['/spin_check_controller'])
+            except BaseException as error:  # noqa: BLE001 (re-raised below)
+                errors.append(error)
+        starting = threading.Thread(target=start)
+        starting.start()
+        time.sleep(0.5)
+        assert not plant.asked  # the controller still does not spin
+        spun_from = time.monotonic()
+        late = ObserverRunner([controller])
+        starting.join(30.0)
+        assert not errors and not starting.is_alive(), errors
+        assert len(plant.asked) == 1 and plant.asked[0] >= spun_from
+    finally:
+        runner.stop()
+        if late is not None:
+            late.stop()
+        for node in (plant, controller, observer):
+            node.destroy_node()
+        rclpy.try_shutdown()

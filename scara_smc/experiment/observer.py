@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -335,15 +335,15 @@ def wait_until(condition: Callable[[], bool], timeout: float, what: Callable[[],
         time.sleep(poll)
 
 
-def _call_parameter_service(node: Node, service_type, target: str, service: str, request,
-                            timeout: float, alive: Callable[[], None] | None):
+def _call_service(node: Node, service_type, target: str, service: str, request,
+                  timeout: float, alive: Callable[[], None] | None):
     """The response of ``target``'s (a fully qualified name) ~/``service`` to ``request``,
     called from ``node`` (spun by another thread); GraphTimeout when there is no service or
     no answer within ``timeout`` s."""
     client = node.create_client(service_type, f"{target.rstrip('/')}/{service}")
     try:
         wait_until(lambda: client.service_is_ready(), timeout,
-                   lambda: f'{target}: no parameter service', alive=alive)
+                   lambda: f'{target}: no ~/{service} service', alive=alive)
         future = client.call_async(request)
         wait_until(future.done, timeout, lambda: f'{target}: no answer from {service}',
                    alive=alive)
@@ -364,8 +364,8 @@ def node_parameters(node: Node, target: str, names: list[str], timeout: float,
 
     from scara_smc.nodes.ros_parameters import plain
     names = sorted(names)
-    response = _call_parameter_service(node, GetParameters, target, 'get_parameters',
-                                       GetParameters.Request(names=names), timeout, alive)
+    response = _call_service(node, GetParameters, target, 'get_parameters',
+                             GetParameters.Request(names=names), timeout, alive)
     return {name: plain(parameter_value_to_python(value))
             for name, value in zip(names, response.values)
             if value.type != ParameterType.PARAMETER_NOT_SET}
@@ -381,22 +381,32 @@ def set_node_parameters(node: Node, target: str, values: dict[str, Any], timeout
     names = sorted(values)
     request = SetParameters.Request(parameters=[
         Parameter(name, value=values[name]).to_parameter_msg() for name in names])
-    response = _call_parameter_service(node, SetParameters, target, 'set_parameters',
-                                       request, timeout, alive)
+    response = _call_service(node, SetParameters, target, 'set_parameters', request, timeout,
+                             alive)
     return [f'{name}: {result.reason}' for name, result in zip(names, response.results)
             if not result.successful]
 
 
 def start_experiment(observer: ExperimentObserver, connect_timeout: float, settle: float,
-                     alive: Callable[[], None] | None = None) -> None:
-    """Wait until every stream and the plant's ~/start are connected, settle, then start.
+                     alive: Callable[[], None] | None = None,
+                     spinning: Sequence[str] = ()) -> None:
+    """Wait until every stream and the plant's ~/start are connected, and each node of
+    ``spinning`` (fully qualified names) runs its executor, settle, then start.
 
-    The plant refuses ~/start until its own controller and trajectory links are matched;
-    the request is repeated until it is accepted or ``connect_timeout`` runs out.
+    A node's topics match as soon as it has built them, before its process has finished its
+    start-up (scheduling, memory lock) and spins: in real time a controller or trajectory
+    that does not spin yet leaves the first periods after ~/start unanswered. That a node
+    answers its lifecycle ~/get_state shows it spins. The plant refuses ~/start until its
+    own controller and trajectory links are matched; the request is repeated until it is
+    accepted or ``connect_timeout`` runs out.
     """
+    from lifecycle_msgs.srv import GetState
     wait_until(lambda: not observer.missing_connections(), connect_timeout,
                lambda: 'graph not connected after {:g} s; missing: {}'.format(
                    connect_timeout, ', '.join(observer.missing_connections())), alive=alive)
+    for target in spinning:
+        _call_service(observer, GetState, target, 'get_state', GetState.Request(),
+                      connect_timeout, alive)
     time.sleep(settle)
     deadline = time.monotonic() + connect_timeout
     while True:

@@ -152,6 +152,17 @@ class RunPlan:
         return PlantNodeParameters.from_values(self.values['plant']).period
 
     @property
+    def spinning_before_start(self) -> list[str]:
+        """The nodes this run starts that must spin before the plant's ~/start: in real
+        time the controller and the trajectory, whose first periods come with the plant's
+        first sample (observer.start_experiment); none in lock-step, where the plant waits
+        for each command."""
+        if self.lock_step:
+            return []
+        return [self.node_name(node) for node in ('controller', 'trajectory')
+                if node not in self.external]
+
+    @property
     def bag_path(self) -> Path:
         return self.run_dir / 'bag'
 

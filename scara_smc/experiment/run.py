@@ -106,7 +106,8 @@ def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) ->
         else:
             wait_until(lambda: _ros2_bag_subscribed(observer, plan.streams), CONNECT_TIMEOUT,
                        lambda: 'ros2 bag record did not subscribe to every topic', alive=alive)
-        start_experiment(observer, CONNECT_TIMEOUT, START_SETTLE_TIME, alive=alive)
+        start_experiment(observer, CONNECT_TIMEOUT, START_SETTLE_TIME, alive=alive,
+                         spinning=plan.spinning_before_start)
     except GraphTimeout as error:
         raise ExperimentError(str(error)) from None
 
