@@ -159,6 +159,7 @@ class TrajectoryNode(ProcessNode):
     def _publish_pending(self) -> None:
         last = min(self._target, self._last_sample)
         first = self._next
+        markers = []  # (sample, desired position, stamp): drawn after the batch's setpoints
         while self._next <= last:
             if self._batch_started_ns is not None and catch_up_spent(
                     self._next - first, self._batch, self._batch_started_ns, self._catch_up_ns):
@@ -167,15 +168,19 @@ class TrajectoryNode(ProcessNode):
             k = self._next
             setpoint = self._path.sample(build.sample_time(k, self._period))
             stamp_ns = self._origin_ns + k * self._period_ns
-            if self._marker_every and k == 0:
-                self._path_marker_pub.publish(path_markers(self._path_points(), self._frame,
-                                                           to_time(stamp_ns)))
-            if self._marker_every and k % self._marker_every == 0:
-                self._marker_pub.publish(desired_point_markers(setpoint.position, self._frame,
-                                                               to_time(stamp_ns)))
             self._pose_pub.publish(self._pose_layout.encode(stamp_ns, *setpoint.position))
             self._twist_pub.publish(self._twist_layout.encode(stamp_ns, *setpoint.velocity))
+            if self._marker_every and k % self._marker_every == 0:
+                markers.append((k, setpoint.position, stamp_ns))
             self._next += 1
+        # the markers are for the eye, the setpoints for the loop: the first batch's path
+        # (thousands of points) would otherwise delay sample 0's setpoint by milliseconds
+        for k, position, stamp_ns in markers:
+            if k == 0:
+                self._path_marker_pub.publish(path_markers(self._path_points(), self._frame,
+                                                           to_time(stamp_ns)))
+            self._marker_pub.publish(desired_point_markers(position, self._frame,
+                                                           to_time(stamp_ns)))
         if first <= self._last_sample < self._next:  # the last setpoint is out: say so now
             self.publish_diagnostics()
 
