@@ -8,7 +8,8 @@ recorder) and, once the loop runs, does one thing to it:
   kill-trajectory   SIGKILL the trajectory
   none              nothing: the healthy run, for the probe's waits without a fault
 A probe process at normal priority sleeps 5 ms at a time the whole trial and records how long
-it was kept waiting beyond that (its p99 and max); 5 s after the trial, every process left
+it was kept waiting beyond that (its p99, its max and when that wait began: the action comes
+6 s after the trial's start); 5 s after the trial, every process left
 with a real-time thread is listed (and killed). Also printed: how each run ended and what
 the watchdogs reported.
 
@@ -38,14 +39,16 @@ from scara_smc.rt.runaway import real_time_threads
 ACTIONS = ('kill-controller', 'stop-recorder', 'kill-trajectory', 'none')
 PROBE = textwrap.dedent('''
     import sys, time
-    end = time.monotonic() + float(sys.argv[1])
+    start = time.monotonic()
+    end = start + float(sys.argv[1])
     waits = []
     while time.monotonic() < end:
         before = time.monotonic()
         time.sleep(0.005)
-        waits.append(time.monotonic() - before - 0.005)
+        waits.append((time.monotonic() - before - 0.005, before - start))
+    worst = max(waits)
     waits.sort()
-    print(waits[int(0.99 * (len(waits) - 1))], waits[-1])
+    print(waits[int(0.99 * (len(waits) - 1))][0], *worst)
 ''')
 
 
@@ -107,12 +110,13 @@ def trial(action: str, runs: Path, index: int, stop_s: float, extra: list[str]) 
 
 
 def probed(function, seconds: float):
-    """Run ``function`` with a probe over ``seconds``; (its result, probe p99 s, max s)."""
+    """Run ``function`` with a probe over ``seconds``; (its result, probe p99 s, max s, when
+    the longest wait began, s after the trial's start)."""
     probe = subprocess.Popen([sys.executable, '-c', PROBE, str(seconds)],
                              stdout=subprocess.PIPE, text=True)
     result = function()
-    p99, worst = (float(x) for x in probe.communicate(timeout=seconds + 60)[0].split())
-    return result, p99, worst
+    p99, worst, when = (float(x) for x in probe.communicate(timeout=seconds + 60)[0].split())
+    return result, p99, worst, when
 
 
 def main() -> None:
@@ -136,13 +140,13 @@ def main() -> None:
         left_total = 0
         for index in range(args.trials):
             action = args.actions[index % len(args.actions)]
-            r, p99, worst = probed(lambda a=action, i=index: trial(a, runs, i, args.stop, extra),
-                                   28.0)
+            r, p99, worst, when = probed(
+                lambda a=action, i=index: trial(a, runs, i, args.stop, extra), 28.0)
             left_total += len(r['left'])
             missed = '' if r['hit'] else '(no target) '
             print(f"{r['name']:22s} {missed}exit {r['exit']}  probe p99 {p99 * 1e3:6.1f} ms max "
-                  f"{worst * 1e3:6.1f} ms  real-time left {len(r['left'])}  runaway "
-                  f"{r['runaway'] or '-'}  | {r['last_line']}", flush=True)
+                  f"{worst * 1e3:6.1f} ms at {when:4.1f} s  real-time left {len(r['left'])}  "
+                  f"runaway {r['runaway'] or '-'}  | {r['last_line']}", flush=True)
         print(f'{args.trials} trials: {left_total} processes left with a real-time thread')
         print(benchlib.core_speed())
 
