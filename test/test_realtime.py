@@ -336,8 +336,10 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
         if not runaway_text(observer):  # else demoted meanwhile (a slow host)
             assert published() - states > 1000  # it ran its periods meanwhile
         # a library thread that spins (Fast DDS) is demoted by the watchdog within a window:
-        # what stays real-time never holds a core
-        assert share < 0.9, f'the real-time threads of the plant took {share:.0%} of a core'
+        # what stays real-time never holds a core. A loop that spins through its periods
+        # holds 0.99-1.0 of its core; this one blocks in every period, however little is left
+        # beside the half period's guard band and the work (0.6-0.92 here, loaded).
+        assert share < 0.97, f'the real-time threads of the plant took {share:.0%} of a core'
     finally:
         graph.stop()
         runner.stop()
