@@ -49,6 +49,8 @@ RECORDER_PROGRESS = 'progress'  # the recorder's ~/progress, std_msgs/UInt64
 # std_msgs/UInt64, latched (transient local): the samples the plant published, once the last
 # is out; what tells a supervisor the run is over
 RUN_COMPLETE = 'plant/run_complete'
+# the plant's ~/start answer (success false) when its run is already under way
+ALREADY_STARTED = 'already started'
 
 # --- statuses on /diagnostics ------------------------------------------------------------------
 # A status is named '<node>: <task>' after the node's fully qualified name without its leading

@@ -16,7 +16,12 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from scara_smc.experiment.observer import ObserverRunner, set_node_parameters, wait_until
+from scara_smc.experiment.observer import (
+    ObserverRunner,
+    call_service,
+    set_node_parameters,
+    wait_until,
+)
 from scara_smc.names import (
     CLOCK,
     COMMAND_TOPICS,
@@ -292,10 +297,8 @@ def test_a_recorder_on_the_setpoints_does_not_stand_in_for_the_controller(tmp_pa
         wait_until(client.service_is_ready, 30.0, lambda: 'no ~/start',
                    alive=graph.check_alive)
 
-        def answer():
-            future = client.call_async(Trigger.Request())
-            wait_until(future.done, 10.0, lambda: '~/start unanswered')
-            return future.result()
+        def answer():  # (sent again while unanswered: a response can be lost in discovery)
+            return call_service(client, Trigger.Request(), 10.0, lambda: '~/start unanswered')[0]
         deadline = time.monotonic() + 20.0
         while 'publisher on' in (response := answer()).message and time.monotonic() < deadline:
             time.sleep(0.2)  # until discovery has shown the fake nodes to the plant

@@ -25,6 +25,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from scara_smc.names import (
+    ALREADY_STARTED,
     CLOCK,
     COMMAND_TOPICS,
     CONTROLLER_LOOP,
@@ -335,6 +336,34 @@ def wait_until(condition: Callable[[], bool], timeout: float, what: Callable[[],
         time.sleep(poll)
 
 
+# s: a service call still unanswered after this is sent again. service_is_ready() shows
+# that the service's request reader has matched the client, not that its response writer
+# has matched the client's reader; a response it cannot deliver yet, rmw_fastrtps drops
+# ("failed to send response (timeout)"), and the call would wait for ever.
+CALL_RESEND_AFTER = 1.0
+
+
+def call_service(client, request, timeout: float, what: Callable[[], str],
+                 alive: Callable[[], None] | None = None) -> tuple[Any, bool]:
+    """``client``'s response to ``request`` (its node spun by another thread), sent again
+    every CALL_RESEND_AFTER s while unanswered, and whether it was sent again (an earlier
+    request may then have been carried out, its answer lost); GraphTimeout with ``what()``
+    after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    resent = False
+    while True:
+        future = client.call_async(request)
+        left = deadline - time.monotonic()
+        try:
+            wait_until(future.done, max(min(CALL_RESEND_AFTER, left), 0.0), what, alive=alive)
+            return future.result(), resent
+        except GraphTimeout:
+            client.remove_pending_request(future)
+            if left <= CALL_RESEND_AFTER:
+                raise
+        resent = True
+
+
 def _call_service(node: Node, service_type, target: str, service: str, request,
                   timeout: float, alive: Callable[[], None] | None):
     """The response of ``target``'s (a fully qualified name) ~/``service`` to ``request``,
@@ -344,10 +373,8 @@ def _call_service(node: Node, service_type, target: str, service: str, request,
     try:
         wait_until(lambda: client.service_is_ready(), timeout,
                    lambda: f'{target}: no ~/{service} service', alive=alive)
-        future = client.call_async(request)
-        wait_until(future.done, timeout, lambda: f'{target}: no answer from {service}',
-                   alive=alive)
-        return future.result()
+        return call_service(client, request, timeout,
+                            lambda: f'{target}: no answer from {service}', alive)[0]
     finally:
         node.destroy_client(client)
 
@@ -410,11 +437,11 @@ def start_experiment(observer: ExperimentObserver, connect_timeout: float, settl
     time.sleep(settle)
     deadline = time.monotonic() + connect_timeout
     while True:
-        future = observer._start_client.call_async(Trigger.Request())
-        wait_until(future.done, connect_timeout, lambda: 'plant did not answer ~/start',
-                   alive=alive)
-        response = future.result()
-        if response.success:
+        response, resent = call_service(observer._start_client, Trigger.Request(),
+                                        connect_timeout, lambda: 'plant did not answer ~/start',
+                                        alive)
+        # (an unanswered request sent again: the first may have started the plant)
+        if response.success or (resent and response.message == ALREADY_STARTED):
             return
         if time.monotonic() > deadline:
             raise GraphTimeout(f'plant refused to start: {response.message}')

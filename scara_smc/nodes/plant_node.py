@@ -43,6 +43,7 @@ from visualization_msgs.msg import MarkerArray
 
 from scara_smc.core.description import link_points
 from scara_smc.names import (
+    ALREADY_STARTED,
     CLOCK,
     COMMAND_TOPICS,
     JOINT_STATES,
@@ -263,7 +264,7 @@ class PlantNode(ProcessNode):
         if self._loop.finished:
             response.success, response.message = False, self._complete_text()
         elif self.lifecycle_state == 'active':
-            response.success, response.message = False, 'already started'
+            response.success, response.message = False, ALREADY_STARTED
         elif refusal := self.try_activate():
             response.success, response.message = False, refusal
         else:
@@ -279,7 +280,7 @@ class PlantNode(ProcessNode):
         if self._loop.finished:
             return self._complete_text()
         if self._started:
-            return 'already started'
+            return ALREADY_STARTED
         if missing := self.missing_links():
             return 'not connected yet: waiting for ' + ', '.join(missing)
         if self._start_timer is not None:
