@@ -23,6 +23,7 @@ from scara_smc.experiment.observer import (
     wait_until,
 )
 from scara_smc.names import (
+    ALREADY_STARTED,
     CLOCK,
     COMMAND_TOPICS,
     DIAGNOSTICS,
@@ -213,7 +214,7 @@ def test_the_plant_after_the_run_and_the_controller_reports_complete(tmp_path, a
                        > 0, 10.0, lambda: str(watcher.status['controller: loop']))
             assert watcher.status['controller: loop'][0] == DiagnosticStatus.OK  # not stale
             viewer_comes_late_and_sees_the_arm_and_the_path()
-            again = call_start(watcher)
+            again, _ = call_start(watcher)
             assert not again.success and 'complete' in again.message, again.message
             refused = set_node_parameters(watcher, '/plant', {'autostart': True}, 10.0)
             assert len(refused) == 1 and "until the node's first sample" in refused[0], refused
@@ -245,14 +246,14 @@ def viewer_comes_late_and_sees_the_arm_and_the_path() -> None:
         viewer.destroy_node()
 
 
-def call_start(node: Node) -> Trigger.Response:
-    """One call of /plant/start."""
+def call_start(node: Node) -> tuple[Trigger.Response, bool]:
+    """One call of /plant/start, and whether it was sent again (while unanswered: a response
+    can be lost in discovery, so an earlier request may have started the plant)."""
     client = node.create_client(Trigger, '/plant/start')
     wait_until(client.service_is_ready, 30.0, lambda: 'no /plant/start')
-    future = client.call_async(Trigger.Request())
-    wait_until(future.done, 10.0, lambda: '/plant/start unanswered')
+    answer = call_service(client, Trigger.Request(), 10.0, lambda: '/plant/start unanswered')
     node.destroy_client(client)
-    return future.result()
+    return answer
 
 
 def start_when_connected(watcher: Watcher, graph: GraphProcesses) -> None:
@@ -262,7 +263,10 @@ def start_when_connected(watcher: Watcher, graph: GraphProcesses) -> None:
                30.0, lambda: 'watcher not connected', alive=graph.check_alive)
     time.sleep(0.5)  # discovery is one-sided for a moment
     deadline = time.monotonic() + 20.0
-    while not (response := call_start(watcher)).success:
+    while not (answer := call_start(watcher))[0].success:
+        response, resent = answer
+        if resent and response.message == ALREADY_STARTED:
+            return
         assert time.monotonic() < deadline, response.message
         time.sleep(0.2)
 
