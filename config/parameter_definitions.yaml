@@ -496,6 +496,20 @@ command_timeout_periods:
     real_time: with no valid command for this many of its periods the plant applies zero torque
     (safe torque off) until commands return. Counted in the plant's own periods, so a stall of
     the host that delays plant and controller alike does not trip it.
+start_lead_periods:
+  type: int
+  default_value: 100                    # real_time: sample 0 comes 0.1 s after the start
+  nodes: [plant]
+  read_only: true
+  validation:
+    bounds<>: [0, 100000]
+  description: >-
+    real_time: on its start the plant announces the stamp of sample 0 (latched, on
+    ~/run_start) this many periods ahead of it, and publishes sample 0 then. The trajectory
+    sends its first setpoints in that lead, so the controller has setpoint 0 when sample 0
+    comes and answers it in its own period; with 0, sample 0 goes out at once and the first
+    setpoints follow it by the trajectory's and the controller's hops (several periods,
+    counted against command_timeout_periods).
 catch_up_share:
   type: double
   default_value: 0.1                    # real_time: of each period, for a stall's backlog

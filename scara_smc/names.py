@@ -49,6 +49,9 @@ RECORDER_PROGRESS = 'progress'  # the recorder's ~/progress, std_msgs/UInt64
 # std_msgs/UInt64, latched (transient local): the samples the plant published, once the last
 # is out; what tells a supervisor the run is over
 RUN_COMPLETE = 'plant/run_complete'
+# builtin_interfaces/Time, latched: real_time, the stamp of sample 0, announced by the plant
+# start_lead_periods ahead of it, so that the trajectory's first setpoints come first
+RUN_START = 'plant/run_start'
 # the plant's ~/start answer (success false) when its run is already under way
 ALREADY_STARTED = 'already started'
 

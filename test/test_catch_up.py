@@ -50,3 +50,24 @@ def test_a_stalled_trajectory_publishes_its_backlog_a_share_of_each_batch_and_sk
     assert len(steps) >= 3 and max(steps) < stall_ns // node._period_ns // 2
     assert all(step > batch for step in steps[:-1])
     assert node._catch_up_batches == len(steps) - 1
+
+
+def test_an_announced_start_sends_the_first_setpoints_before_sample_0_and_fixes_t0(
+        trajectory):
+    """The plant announces sample 0's stamp ahead of it (start_lead_periods): the first
+    setpoints go out at once, stamped from it, and a joint state after it changes nothing."""
+    node = trajectory
+    node._gate._open = True
+    lead_ns = 200_000_000
+    t0 = time.time_ns() + lead_ns
+    announced_at = time.monotonic_ns()
+    node._on_run_start(to_time(t0))
+    assert node._origin_ns == t0 and node._next == node._lookahead + 1
+    assert not node._start_subs  # both ways of learning t0 are closed
+    # the batches run on the plant's monotonic clock, from t0 (ahead of now)
+    first_batch = node.deadline_clock.deadline_ns()
+    phase_ns = node._phase_ns + node._batch * node._period_ns
+    assert abs(first_batch - (announced_at + lead_ns + phase_ns)) < 50_000_000
+    node._on_first_state(JointState(header=JointState().header.__class__(
+        stamp=to_time(t0 + 3 * node._period_ns))))
+    assert node._origin_ns == t0

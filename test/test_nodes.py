@@ -247,6 +247,10 @@ def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
         codes = graph.stop()
         runner.stop()
     assert codes == {'composed': 0}
+    # the plant announced sample 0's stamp ahead of it (start_lead_periods): the controller
+    # held setpoint 0 when sample 0 came, and every state after it had its setpoint
+    controller = observer.latest_status('controller: loop')
+    assert controller and int(controller['no_setpoint']) == 0, controller
     if runaway := runaway_text(observer):  # a host too slow for the composed 1 ms loop
         assert 'demoted to SCHED_OTHER' in runaway
         assert observer.latest_status('plant: loop')['torque_off'] == 'True'

@@ -37,7 +37,7 @@ def test_real_time_loop_holds_torque_over_missed_periods_and_turns_it_off_withou
     loop, values = make_loop(False)
     timeout = values['plant']['command_timeout_periods']
     period = loop.period_ns
-    loop.start_deadlines(origin_stamp_ns=5_000_000_000, now_ns=0)
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000)
     loop.read_sample(0, now_s=0.0)
     assert loop.on_command((1.0, -1.0), loop.stamp_ns(0), now_s=0.0) is Command.TAKEN
     assert loop.side.sample == 1  # integrated on arrival, ready for the deadline
@@ -56,6 +56,27 @@ def test_real_time_loop_holds_torque_over_missed_periods_and_turns_it_off_withou
     assert not loop.torque_off and loop.held_command == (0.5, 0.5)
     statistics = loop.statistics()
     assert statistics['missed_periods'] == 3 and statistics['torque_off_events'] == 1
+
+
+def test_real_time_sample_0_is_the_first_deadline_and_the_command_timeout_counts_from_it():
+    """Sample 0 comes start_lead_periods after the start; the periods before it have no
+    sample a command could answer, so they are not periods without a command."""
+    loop, values = make_loop(False)
+    timeout = values['plant']['command_timeout_periods']
+    period = loop.period_ns
+    lead = 10 * timeout * period  # far longer than the timeout
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000)
+    assert loop.stamp_ns(0) == 5_000_000_000
+    assert loop.on_deadline(lead, late_ns=0, index=0, missed=0) == 0
+    loop.read_sample(0, now_s=0.0)
+    assert not loop.torque_off and loop.side.sample == 0
+    for k in range(1, timeout + 2):
+        assert loop.on_deadline(lead + k * period, late_ns=0, index=k, missed=0) == k
+        loop.read_sample(k, now_s=0.0)
+        assert loop.torque_off is (k > timeout), k  # the timeout's periods after sample 0
+    assert loop.counters.torque_off_periods == 1 and loop.counters.missed_periods == 0
+    # the interval between deadlines is measured from sample 0's, not from the start
+    assert loop.statistics()['period_max_us'] <= period * 1e-3 + 5
 
 
 class StepTimedClock:
@@ -86,7 +107,7 @@ def test_after_a_stall_the_real_time_loop_works_off_the_backlog_a_share_of_each_
         dict(values['plant'], catch_up_share=1.0), clock_ns=lambda: 0)  # steps take no time
     period = bounded.period_ns
     for loop in (bounded, at_once):
-        loop.start_deadlines(origin_stamp_ns=5_000_000_000, now_ns=0)
+        loop.start_deadlines(origin_stamp_ns=5_000_000_000)
         loop.read_sample(0, now_s=0.0)
         assert loop.on_command((2.0, -1.0), loop.stamp_ns(0), now_s=0.0) is Command.TAKEN
 
@@ -120,7 +141,7 @@ def test_after_a_stall_the_real_time_loop_works_off_the_backlog_a_share_of_each_
 
 def test_real_time_loop_refuses_a_command_for_a_sample_not_yet_published():
     loop, _ = make_loop(False)
-    loop.start_deadlines(origin_stamp_ns=5_000_000_000, now_ns=0)
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000)
     loop.read_sample(10, now_s=0.0)
     forged = loop.stamp_ns(10) + 10 ** 12  # far in the future
     assert loop.on_command((1.0, 1.0), forged, now_s=0.0) is Command.FUTURE
@@ -137,7 +158,7 @@ def test_real_time_loop_refuses_a_command_for_a_sample_not_yet_published():
 @pytest.mark.parametrize('lock_step', [True, False])
 def test_an_answer_to_a_sample_already_answered_is_a_repeat_and_not_taken(lock_step):
     loop, _ = make_loop(lock_step)
-    loop.start_deadlines(origin_stamp_ns=5_000_000_000, now_ns=0)
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000)
     for k in range(3):
         loop.read_sample(k, now_s=0.0)
         assert loop.on_command((1.0, 1.0), loop.stamp_ns(k), now_s=0.0) is Command.TAKEN

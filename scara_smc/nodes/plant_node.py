@@ -13,6 +13,8 @@ Publishes (every period)
 Publishes (latched)
   robot_description (std_msgs/String)                 the URDF, at start
   ~/run_complete (std_msgs/UInt64)                    samples published, after the last
+  ~/run_start (builtin_interfaces/Time)               real_time: the stamp t0 of sample 0,
+                                                      start_lead_periods ahead of it
 Subscribes
   joint_commands (sensor_msgs/JointState, effort)     command_interface: joint_state
   effort_controller/commands (std_msgs/Float64MultiArray)   command_interface: float64_multi_array
@@ -25,7 +27,8 @@ Which command drives the arm, when it is integrated, safe torque off and the cou
 scara_smc.rt.plant_loop's PlantLoop (no ROS); this node turns messages into its calls and
 publishes what they return. Real time: the periods run on absolute deadlines k T of
 CLOCK_MONOTONIC from sample 0 (realtime.DeadlineClock, paced by the runtime), stamped
-t0 + k T on the wall clock. At a deadline the node publishes the joint state first; the
+t0 + k T on the wall clock; sample 0 comes start_lead_periods after the start, t0 announced
+on ~/run_start at once. At a deadline the node publishes the joint state first; the
 true state, statistics and diagnostics follow in the slack.
 """
 from __future__ import annotations
@@ -33,6 +36,7 @@ from __future__ import annotations
 import time
 
 import rclpy
+from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
@@ -52,6 +56,7 @@ from scara_smc.names import (
     RECORDER_PROGRESS,
     ROBOT_DESCRIPTION,
     RUN_COMPLETE,
+    RUN_START,
     SETPOINT_POSE,
     SETPOINT_TWIST,
     TRUE_JOINT_STATES,
@@ -118,6 +123,7 @@ class PlantNode(ProcessNode):
         self._after_run = params.after_run
         self._hold_period = params.hold_publish_period
         self._spin_margin_ns = round(params.deadline_spin_margin * 1e9)
+        self._start_lead_ns = params.start_lead_periods * self._period_ns
         self._evaluation_every = build.evaluation_every(values)
         self._clock_every = params.clock_period_samples
         self._marker_every = params.marker_period_samples
@@ -126,7 +132,8 @@ class PlantNode(ProcessNode):
         self._create_endpoints(params, build.robot_description(values))
         self._gate = MatchGate(self, [p for p in (self._state_pub, self._true_pub,
                                                   self._clock_pub) if p],
-                               optional=[self._marker_pub], holdup=self._recorder_unready)
+                               optional=[p for p in (self._marker_pub, self._start_pub) if p],
+                               holdup=self._recorder_unready)
         # the recorder's count of joint states received (0: ready), if it reports one
         self._recorded: int | None = None
         self._unready_since: float | None = None  # writers matched, the recorder silent
@@ -165,6 +172,8 @@ class PlantNode(ProcessNode):
         # as robot_state_publisher offers it, so that one on a full install needs no setup
         self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION, LATCHED_QOS)
         self._complete_pub = self.create_publisher(UInt64, private(RUN_COMPLETE), LATCHED_QOS)
+        self._start_pub = (None if self.lock_step else
+                           self.create_publisher(Time, private(RUN_START), LATCHED_QOS))
         self._description_pub.publish(String(data=description))
         self._marker_pub = self.create_publisher(MarkerArray, private(PLANT_MARKERS), MARKER_QOS)
         interface = params.command_interface
@@ -306,14 +315,21 @@ class PlantNode(ProcessNode):
     def _first_sample(self) -> None:
         if self._loop.finished:  # deactivated (lock-step) before the gate opened
             return
-        self.get_logger().info('starting the experiment')
         if self.lock_step:
+            self.get_logger().info('starting the experiment')
             self._publish_sample(0)
             return
+        # sample 0 start_lead_periods from now, its stamp announced at once: the trajectory's
+        # first setpoints reach the controller before it (the first on_deadline publishes it)
+        lead = self._start_lead_ns
         clock = DeadlineClock(self._period_ns, self._spin_margin_ns)
-        clock.start()
-        self._loop.start_deadlines(self.get_clock().now().nanoseconds, clock.origin_ns)
-        self._publish_sample(0)
+        clock.start(time.monotonic_ns() + lead, wait_for_origin=True)
+        origin = self.get_clock().now().nanoseconds + lead
+        self._loop.start_deadlines(origin)
+        if self._start_pub is not None:  # (real_time has one)
+            self._start_pub.publish(to_time(origin))
+        self.get_logger().info(f'starting the experiment: sample 0 in {lead * 1e-6:g} ms '
+                               f'(start_lead_periods), stamped {origin} ns')
         self.deadline_clock = clock
 
     # --- one sample ---------------------------------------------------------------------

@@ -10,21 +10,26 @@ Subscribes
   /clock (rosgraph_msgs/Clock)                  lock_step: on clock k, publish up to sample
                                                 k + lookahead_samples (the plant publishes
                                                 clock on every clock_period_samples-th)
-  joint_states (sensor_msgs/JointState)         real_time: the first state fixes t = 0
+  <plant>/run_start (builtin_interfaces/Time)   real_time: t0, the stamp of sample 0, which
+                                                the plant announces ahead of it (latched)
+  joint_states (sensor_msgs/JointState)         real_time: a plant that announces no t0: the
+                                                first state fixes it
 
 Sample k is stamped k T (lock_step) or t0 + k T (real_time) and carries the path at t = k T,
 so the controller can pair each joint state with the setpoint of its own stamp. In real
 time the node wakes every setpoint_batch_samples periods on a deadline clock locked to the
-plant's (t0 from the first state), setpoint_phase of a period after the plant's deadline,
+plant's (from t0), setpoint_phase of a period after the plant's deadline,
 and publishes up to lookahead_samples ahead: the batch reaches the controller in the slack
 after its command, never in front of a joint state, and the node wakes far less than once
-per period.
+per period. The first setpoints go out as soon as t0 is known: with the plant's
+start_lead_periods, before sample 0, so that the controller has setpoint 0 when it comes.
 """
 from __future__ import annotations
 
 import time
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -34,11 +39,13 @@ from visualization_msgs.msg import MarkerArray
 from scara_smc.names import (
     CLOCK,
     JOINT_STATES,
+    RUN_START,
     SETPOINT_POSE,
     SETPOINT_TWIST,
     SETPOINTS_TASK,
     TRAJECTORY_MARKERS,
     TRAJECTORY_PATH_MARKERS,
+    of_node,
     private,
 )
 from scara_smc.nodes import wire
@@ -110,15 +117,18 @@ class TrajectoryNode(ProcessNode):
         self._monotonic_origin_ns = 0  # sample 0 on CLOCK_MONOTONIC
         # real_time: the clock the runtime paces the batches on, once t0 is known
         self.deadline_clock = None
+        plant = graph_node_name(self, params.graph_nodes.plant)
         if self.lock_step:
-            clock_sub = self.create_subscription(Clock, CLOCK, self._on_clock, qos)
-            watched = clock_sub.topic_name
-        else:
-            self._first_state = self.create_subscription(
-                JointState, JOINT_STATES, self._on_first_state,
-                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-            watched = self._first_state.topic_name
-        self.guard.expect(watched, {graph_node_name(self, params.graph_nodes.plant)})
+            self._start_subs = [self.create_subscription(Clock, CLOCK, self._on_clock, qos)]
+        else:  # t0: announced by the plant, else (another plant) the first state's stamp
+            self._start_subs = [
+                self.create_subscription(Time, of_node(plant, RUN_START), self._on_run_start,
+                                         LATCHED_QOS),
+                self.create_subscription(
+                    JointState, JOINT_STATES, self._on_first_state,
+                    QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))]
+        for subscription in self._start_subs:
+            self.guard.expect(subscription.topic_name, {plant})
         self._cpu = CpuPerPeriod()  # real_time: the process's CPU per period, per batch
         self.add_diagnostic_task(SETPOINTS_TASK, self._setpoints_status)
         self.get_logger().info(
@@ -193,11 +203,21 @@ class TrajectoryNode(ProcessNode):
     def _on_clock(self, msg: Clock) -> None:
         self.publish_through(to_ns(msg.clock) // self._period_ns + self._lookahead)
 
+    def _on_run_start(self, msg: Time) -> None:
+        self._start_at(to_ns(msg))
+
     def _on_first_state(self, msg: JointState) -> None:
+        self._start_at(to_ns(msg.header.stamp))
+
+    def _start_at(self, origin_ns: int) -> None:
+        """Real time: sample 0 is stamped ``origin_ns`` (wall clock; ahead of now when the
+        plant announced it): publish the first setpoints, and pace the batches from it."""
         if self.deadline_clock is not None:
             return
-        self._origin_ns = to_ns(msg.header.stamp)
-        self.destroy_subscription(self._first_state)
+        self._origin_ns = origin_ns
+        for subscription in self._start_subs:
+            self.destroy_subscription(subscription)
+        self._start_subs = []
         # the same instant on the monotonic clock the plant's deadlines are on
         self._monotonic_origin_ns = time.monotonic_ns() - (time.time_ns() - self._origin_ns)
         clock = DeadlineClock(self._batch * self._period_ns, spin_margin_ns=0)

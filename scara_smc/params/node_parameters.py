@@ -244,6 +244,8 @@ class PlantNodeParameters:
     lock_step_timeout: float
     # real_time: with no valid command for this many of its periods the plant applies zero torqu...
     command_timeout_periods: int
+    # real_time: on its start the plant announces the stamp of sample 0 (latched, on ~/run_start...
+    start_lead_periods: int
     # real_time: after a stall (the host, or a publish that blocked), each period spends at most...
     catch_up_share: float
     loop_criteria: LoopCriteriaValues
@@ -292,6 +294,7 @@ class PlantNodeParameters:
             start_settle_time=values['start_settle_time'],
             lock_step_timeout=values['lock_step_timeout'],
             command_timeout_periods=values['command_timeout_periods'],
+            start_lead_periods=values['start_lead_periods'],
             catch_up_share=values['catch_up_share'],
             loop_criteria=LoopCriteriaValues.from_values(values),
             late_period_tolerance=values['late_period_tolerance'],

@@ -12,11 +12,12 @@ that answers the last sample ends the run (LAST). A command for another sample i
 Either mode: one writer delivers in order and the controller answers each sample once, so a
 command that answers a sample already answered (REPEATED) comes from a second commander.
 
-Real time: the newest command is held until the next one, even when it answers an older
-sample than the last published (LATE: late, but the freshest torque); one whose stamp is
-no published sample's (later than the newest, or between two samples' stamps) is refused
-(FUTURE). The command answering the newest sample is
-integrated at once, so that at the next deadline the plant only reads the encoders.
+Real time: sample 0's stamp is set ahead of it (``start_deadlines``, announced by the node)
+and its deadline is the first ``on_deadline``. The newest command is held until the next
+one, even when it answers an older sample than the last published (LATE: late, but the
+freshest torque); one whose stamp is no published sample's (later than the newest, or
+between two samples' stamps) is refused (FUTURE). The command answering the newest sample
+is integrated at once, so that at the next deadline the plant only reads the encoders.
 ``on_deadline`` integrates whatever the commands did not, under the held torque, over every
 period that passed (the real arm does not wait), for at most ``catch_up_share`` of each
 period (after a stall the samples lag the clock until the backlog is worked off, so no
@@ -243,7 +244,8 @@ class PlantLoop:
         self.wake_late.record(late_ns * 1e-3)
         if late_ns > self.late_tolerance_ns:
             counters.late_periods += 1
-        self._periods_without_command += 1
+        if self.sample >= 0:  # from sample 0 on: before it there was nothing to answer
+            self._periods_without_command += 1
         if self._periods_without_command > self.command_timeout_periods:
             self.safe_torque_off()
         if self.torque_off:
@@ -265,10 +267,11 @@ class PlantLoop:
         self._last_deadline_ns = now_ns
         return index
 
-    def start_deadlines(self, origin_stamp_ns: int, now_ns: int) -> None:
-        """Real time: sample 0 is stamped ``origin_stamp_ns`` and due at ``now_ns``."""
+    def start_deadlines(self, origin_stamp_ns: int) -> None:
+        """Real time: sample 0 is stamped ``origin_stamp_ns``; its deadline is the first
+        ``on_deadline`` (the interval between deadlines is measured from there)."""
         self.origin_ns = origin_stamp_ns
-        self._last_deadline_ns = now_ns
+        self._last_deadline_ns = None
 
     def safe_torque_off(self) -> None:
         """Zero torque from now on, until a command comes (one event per stretch)."""

@@ -313,10 +313,11 @@ class DeadlineClock:
     index: int = 0  # the deadline being waited for
     missed: int = 0  # deadlines skipped so far
 
-    def start(self, now_ns: int | None = None) -> None:
-        """Make ``now`` deadline 0; the next wait is for deadline 1."""
+    def start(self, now_ns: int | None = None, wait_for_origin: bool = False) -> None:
+        """Make ``now_ns`` (default: now) deadline 0; the next wait is for deadline 1, or for
+        deadline 0 itself with ``wait_for_origin`` (an origin set ahead of now)."""
         self.origin_ns = time.monotonic_ns() if now_ns is None else now_ns
-        self.index = 1
+        self.index = 0 if wait_for_origin else 1
         self.missed = 0
 
     def deadline_ns(self, index: int | None = None) -> int:
