@@ -23,6 +23,7 @@ from scara_smc.experiment.run import Progress
 from scara_smc.names import STACKS_SIGNAL
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import parameters
+from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures
 from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.tools.bag_analysis import (
     assumed_parameters,
@@ -203,8 +204,15 @@ def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
         assert int(loop['torque_off_periods']) > 0  # on a host too slow: the arm held safe
         return
     reference = experiment_metrics(simulate(parameters.graph_values())).as_dict()
+    # tracking as tight as the paper's only from a loop that kept its deadlines by the
+    # default criteria; a host that missed periods or held the arm safe (lenient here) gets
+    # a loop that stays bounded
+    timing = dataclasses.replace(LoopCriteria.of(parameters.node_values('plant')),
+                                 max_tracking_error_m=math.inf)
+    timing_failures = loop_failures(timing, True, loop, facts['controller_loop'])
+    bound = 0.1 if timing_failures else 0.02
     assert 0.5 * reference['tracking_error_m']['rms'] < metrics['tracking_error_m']['rms'] \
-        < 0.02
+        < bound, timing_failures
 
 
 def test_a_node_that_fails_to_start_fails_the_experiment(tmp_path, monkeypatch, capfd):
