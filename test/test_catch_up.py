@@ -64,6 +64,7 @@ def test_an_announced_start_sends_the_first_setpoints_before_sample_0_and_fixes_
     node._on_run_start(to_time(t0))
     assert node._origin_ns == t0 and node._next == node._lookahead + 1
     assert not node._start_subs  # both ways of learning t0 are closed
+    assert 0 < node._start_ahead_ms <= lead_ns * 1e-6  # setpoint 0 left before sample 0
     # the batches run on the plant's monotonic clock, from t0 (ahead of now)
     first_batch = node.deadline_clock.deadline_ns()
     phase_ns = node._phase_ns + node._batch * node._period_ns

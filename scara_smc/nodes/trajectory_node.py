@@ -115,6 +115,9 @@ class TrajectoryNode(ProcessNode):
         self._catch_up_batches = 0  # batches that left setpoints due for the next ones
         self._phase_ns = round(params.setpoint_phase * self._period_ns)
         self._monotonic_origin_ns = 0  # sample 0 on CLOCK_MONOTONIC
+        # real_time: where t0 came from; how long before sample 0 setpoint 0 left (ms)
+        self._start_source = ''
+        self._start_ahead_ms: float | None = None
         # real_time: the clock the runtime paces the batches on, once t0 is known
         self.deadline_clock = None
         plant = graph_node_name(self, params.graph_nodes.plant)
@@ -183,6 +186,10 @@ class TrajectoryNode(ProcessNode):
             if self._marker_every and k % self._marker_every == 0:
                 markers.append((k, setpoint.position, stamp_ns))
             self._next += 1
+        if first == 0 and self._next and not self.lock_step:  # setpoint 0 is out
+            self._start_ahead_ms = (self._origin_ns - time.time_ns()) * 1e-6
+            self.get_logger().info(f't0 {self._start_source}: setpoint 0 left '
+                                   f'{self._start_ahead_ms:.1f} ms before sample 0')
         # the markers are for the eye, the setpoints for the loop: the first batch's path
         # (thousands of points) would otherwise delay sample 0's setpoint by milliseconds
         for k, position, stamp_ns in markers:
@@ -204,17 +211,18 @@ class TrajectoryNode(ProcessNode):
         self.publish_through(to_ns(msg.clock) // self._period_ns + self._lookahead)
 
     def _on_run_start(self, msg: Time) -> None:
-        self._start_at(to_ns(msg))
+        self._start_at(to_ns(msg), 'announced by the plant')
 
     def _on_first_state(self, msg: JointState) -> None:
-        self._start_at(to_ns(msg.header.stamp))
+        self._start_at(to_ns(msg.header.stamp), 'the first joint state\'s stamp')
 
-    def _start_at(self, origin_ns: int) -> None:
+    def _start_at(self, origin_ns: int, source: str) -> None:
         """Real time: sample 0 is stamped ``origin_ns`` (wall clock; ahead of now when the
         plant announced it): publish the first setpoints, and pace the batches from it."""
         if self.deadline_clock is not None:
             return
         self._origin_ns = origin_ns
+        self._start_source = source
         for subscription in self._start_subs:
             self.destroy_subscription(subscription)
         self._start_subs = []
@@ -244,6 +252,8 @@ class TrajectoryNode(ProcessNode):
         stats: dict[str, Any] = dict(published=self._next, last_sample=self._last_sample,
                                      lookahead_samples=self._lookahead,
                                      catch_up_batches=self._catch_up_batches)
+        if self._start_ahead_ms is not None:
+            stats['start_ahead_ms'] = round(self._start_ahead_ms, 3)
         stats.update(self._cpu.figures())
         done = self._next > self._last_sample
         return OK, 'complete' if done else 'running' if self._active else 'inactive', stats
