@@ -79,6 +79,19 @@ def test_real_time_sample_0_is_the_first_deadline_and_the_command_timeout_counts
     assert loop.statistics()['period_max_us'] <= period * 1e-3 + 5
 
 
+def test_real_time_in_time_share_is_the_share_of_samples_answered_before_the_next_deadline():
+    loop, _ = make_loop(False)
+    period = loop.period_ns
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000)
+    samples = 10
+    for k in range(samples):  # samples 0 .. 9, each answered in its period but the last
+        assert loop.on_deadline(k * period, late_ns=0, index=k, missed=0) == k
+        loop.read_sample(k, now_s=0.0)
+        if k < samples - 1:
+            assert loop.on_command((1.0, 1.0), loop.stamp_ns(k), now_s=0.0) is Command.TAKEN
+    assert loop.statistics()['in_time_share'] == (samples - 1) / samples
+
+
 class StepTimedClock:
     """CLOCK_MONOTONIC as a loop sees it when each of its integration steps takes
     ``step_ns``: the last deadline's wake-up plus the steps since."""

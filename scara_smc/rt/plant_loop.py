@@ -311,6 +311,7 @@ class PlantLoop:
             values.update(period_mean_us=iv.mean, period_std_us=iv.std,
                           period_max_us=iv.maximum, wake_late_p99_us=wake.percentile(99),
                           wake_late_max_us=wake.maximum)
-            values['in_time_share'] = self.counters.answered_in_time / max(self.sample, 1)
+            # samples 0 .. sample
+            values['in_time_share'] = self.counters.answered_in_time / max(self.sample + 1, 1)
         values.update(self.cpu.figures())
         return values
