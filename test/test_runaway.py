@@ -12,7 +12,7 @@ import pytest
 from graph_support import BIN
 
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.rt.runaway import RealTimeMeter, RunawayBudget, ThreadSample
+from scara_smc.rt.runaway import ProcessThreads, RealTimeMeter, RunawayBudget, ThreadSample
 
 try:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
@@ -48,6 +48,38 @@ def test_the_meter_sums_real_time_threads_over_a_whole_window_only():
                                                 ThreadSample(3, False, 200_000_000)])
     assert share == pytest.approx(1.0)  # 0.9 + 0.1; the normal thread does not count
     assert per_thread == {1: pytest.approx(0.9), 2: pytest.approx(0.1)}
+
+
+@needs_fifo
+def test_threads_are_listed_again_every_few_looks_and_a_new_real_time_thread_is_seen():
+    """Between refreshes a look only re-reads the known threads' CPU time; a thread that
+    starts, turns real-time or ends is seen at the next refresh, and at once on request."""
+    child = subprocess.Popen(
+        [sys.executable, '-c', 'import sys, threading, time\n'
+         'def spin():\n    end = time.monotonic() + 60\n'
+         '    while time.monotonic() < end and not sys.stdin.closed: time.sleep(0.001)\n'
+         'sys.stdin.readline(); threading.Thread(target=spin, daemon=True).start()\n'
+         'print("started", flush=True); sys.stdin.readline()'],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    threads = ProcessThreads(child.pid, refresh_every=3)
+    try:
+        assert [t.real_time for t in threads.sample()] == [False]
+        child.stdin.write('\n')
+        child.stdin.flush()
+        assert child.stdout.readline().strip() == 'started'
+        second = max(int(t) for t in os.listdir(f'/proc/{child.pid}/task'))
+        os.sched_setscheduler(second, os.SCHED_FIFO, os.sched_param(1))
+        seen = [len(threads.sample()) for _ in range(3)]  # looks 2-4: look 4 refreshes
+        assert seen == [1, 1, 2]
+        assert {t.tid: t.real_time for t in threads.sample()}[second] is True
+        os.sched_setscheduler(second, os.SCHED_OTHER, os.sched_param(0))
+        assert not any(t.real_time for t in threads.sample(refresh=True))
+        cpu = {t.tid: t.cpu_ns for t in threads.sample()}
+        assert cpu[child.pid] > 0 and set(cpu) == {child.pid, second}
+    finally:
+        threads.close()
+        child.kill()
+        child.wait()
 
 
 def test_a_budget_that_cannot_hold_is_refused():

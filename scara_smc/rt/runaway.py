@@ -97,33 +97,55 @@ class ThreadSample:
 
 
 class ProcessThreads:
-    """The threads of one process, sampled cheaply: each thread's schedstat stays open and is
-    re-read with pread, its policy is one system call (about 2 us a thread here, against
-    60 us for opening and parsing its /proc files every time: the watchdog runs above the
-    loop, so whatever it costs delays the loop)."""
+    """The threads of one process, sampled cheaply: the watchdog runs above the loop, so
+    whatever a look costs delays the loop. Each thread's schedstat stays open and is re-read
+    with pread (about 2 us a thread here, against 60 us for opening and parsing its /proc
+    files every time); the list of threads and their policies (a directory listing and one
+    system call a thread) are looked up again every ``refresh_every`` samples, and whenever
+    ``sample(refresh=True)`` asks for it."""
 
-    def __init__(self, pid: int) -> None:
+    def __init__(self, pid: int, refresh_every: int = 5) -> None:
         self.pid = pid
         self._task = f'/proc/{pid}/task'
         self._open: dict[int, int] = {}  # tid -> descriptor of its schedstat
+        self._status: dict[int, int] = {}  # tid -> descriptor of its status (busy threads)
+        self._real_time: dict[int, bool] = {}  # tid -> its policy is fifo or rr
+        self._refresh_every = refresh_every
+        self._since_refresh = refresh_every  # the first sample looks everything up
 
-    def sample(self) -> list[ThreadSample]:
-        """CPU time so far (ns) and policy of every thread (those that end meanwhile are left
-        out); OSError once the process is gone."""
+    def sample(self, refresh: bool = False) -> list[ThreadSample]:
+        """CPU and runnable time so far (ns) and policy of every thread (those that end
+        meanwhile are left out); OSError once the process is gone."""
+        self._since_refresh += 1
+        if refresh or self._since_refresh >= self._refresh_every:
+            self._refresh()
+        samples = []
+        for tid, descriptor in list(self._open.items()):
+            try:
+                cpu_ns = int(os.pread(descriptor, 64, 0).split(None, 1)[0])
+            except (OSError, ValueError, IndexError):  # ended: dropped at the next refresh
+                continue
+            samples.append(ThreadSample(tid, self._real_time[tid], cpu_ns))
+        return samples
+
+    def _refresh(self) -> None:
+        self._since_refresh = 0
         tids = {int(t) for t in os.listdir(self._task)}
         for tid in set(self._open) - tids:
             os.close(self._open.pop(tid))
-        samples = []
+            self._real_time.pop(tid, None)
+        for tid in set(self._status) - tids:
+            os.close(self._status.pop(tid))
         for tid in tids:
             try:
                 if tid not in self._open:
                     self._open[tid] = os.open(f'{self._task}/{tid}/schedstat', os.O_RDONLY)
-                cpu_ns = int(os.pread(self._open[tid], 128, 0).split()[0])
                 policy = os.sched_getscheduler(tid) & ~_RESET_ON_FORK
-            except (OSError, ValueError, IndexError):
+            except OSError:  # ended meanwhile
+                if tid in self._open:
+                    os.close(self._open.pop(tid))
                 continue
-            samples.append(ThreadSample(tid, policy in _REAL_TIME, cpu_ns))
-        return samples
+            self._real_time[tid] = policy in _REAL_TIME
 
     def name(self, tid: int) -> str:
         """'name[tid]' of a thread (its comm), or '[tid]' once it is gone."""
@@ -136,17 +158,20 @@ class ProcessThreads:
     def voluntary_switches(self, tid: int) -> int | None:
         """How often the thread has blocked so far (voluntary_ctxt_switches), None if gone."""
         try:
-            with open(f'{self._task}/{tid}/status', 'rb') as status:
-                text = status.read()
+            if tid not in self._status:
+                self._status[tid] = os.open(f'{self._task}/{tid}/status', os.O_RDONLY)
+            text = os.pread(self._status[tid], 4096, 0)
         except OSError:
             return None
         start = text.find(b'voluntary_ctxt_switches:')
         return int(text[start:].split(None, 2)[1]) if start >= 0 else None
 
     def close(self) -> None:
-        for descriptor in self._open.values():
+        for descriptor in [*self._open.values(), *self._status.values()]:
             os.close(descriptor)
         self._open.clear()
+        self._status.clear()
+        self._real_time.clear()
 
 
 def real_time_threads(pid: int) -> list[str]:
@@ -161,7 +186,7 @@ def real_time_threads(pid: int) -> list[str]:
 def demote_real_time_threads(threads: ProcessThreads) -> list[str]:
     """Set every real-time thread of the process to SCHED_OTHER; 'name[tid]' of each."""
     demoted = []
-    for thread in threads.sample():
+    for thread in threads.sample(refresh=True):
         if thread.real_time:
             try:
                 os.sched_setscheduler(thread.tid, os.SCHED_OTHER, os.sched_param(0))
@@ -329,8 +354,8 @@ def _watch(pid: int, name: str, budget: RunawayBudget, control_fd: int, write_fd
                 break
             if b'a' in data:  # armed: the loop runs
                 judge.arm()
-        try:
-            samples = threads.sample()
+        try:  # once tripped, every look lists the threads: any that turns real-time again
+            samples = threads.sample(refresh=tripped)
         except OSError:
             break
         if tripped:
