@@ -100,6 +100,10 @@ from scara_smc.rt.realtime import DeadlineClock
 # How often the plant looks at the graph while waiting to start, and at the lock-step
 # watchdog, in seconds of wall time.
 _POLL_INTERVAL = 0.02
+# real_time: diagnostics go out in a period's slack only when at least this many times what
+# the last publish took is left before the next deadline's guard band (else at the next
+# deadline, after its sample: a publish begun late would make the plant wake late)
+_DIAGNOSTICS_SLACK_FACTOR = 2
 
 
 class PlantNode(ProcessNode):
@@ -144,6 +148,7 @@ class PlantNode(ProcessNode):
         self._follow_recorder(params.required_subscriber)
         self._diagnostics_due = False  # real_time: published in the next slack
         self._diagnostics_waited = False
+        self._diagnostics_cost_ns = 0  # what the last publish took (CLOCK_MONOTONIC)
         self._started = False
         self._ready_since: float | None = None
         self._events = RateLimitedLog(self.get_logger())
@@ -441,8 +446,8 @@ class PlantNode(ProcessNode):
             self._next_lock_step_sample()
         if was_off and not loop.torque_off:
             self._events('info', 'torque_on', 'commands are back: torque on')
-        if outcome is Command.TAKEN and self._diagnostics_due:  # the slack of this period
-            self.publish_diagnostics()
+        if outcome is Command.TAKEN and self._diagnostics_due and self._slack_fits_diagnostics():
+            self.publish_diagnostics()  # in the slack of this period
 
     # --- intruders ----------------------------------------------------------------------
 
@@ -538,7 +543,8 @@ class PlantNode(ProcessNode):
         if self._diagnostics_due:  # due since the last period and no slack came: now
             if self._diagnostics_waited:
                 self.publish_diagnostics()
-            self._diagnostics_waited = True
+            else:
+                self._diagnostics_waited = True
 
     # --- watchdog and diagnostics -------------------------------------------------------
 
@@ -587,7 +593,16 @@ class PlantNode(ProcessNode):
 
     def publish_diagnostics(self, level: int | None = None, message: str = '') -> None:
         self._diagnostics_due = self._diagnostics_waited = False
+        started = time.monotonic_ns()
         super().publish_diagnostics(level, message)
+        self._diagnostics_cost_ns = time.monotonic_ns() - started
+
+    def _slack_fits_diagnostics(self) -> bool:
+        """Real time: the time left before the next deadline's guard band holds the
+        diagnostics (_DIAGNOSTICS_SLACK_FACTOR times what the last publish took)."""
+        clock = self.deadline_clock
+        return clock is None or (clock.guard_ns() - time.monotonic_ns()
+                                 >= _DIAGNOSTICS_SLACK_FACTOR * self._diagnostics_cost_ns)
 
     def _loop_status(self) -> Status:
         stats = self.loop_statistics()

@@ -296,7 +296,9 @@ class PlantLoop:
         commands that answered the latest sample before the next deadline, per period
         (missed periods count as not in time).
         """
-        values = dict(dataclasses.asdict(self.counters), sample=self.sample,
+        counters = self.counters  # (flat: asdict's deep copy costs more than the rest)
+        values = dict({f.name: getattr(counters, f.name) for f in dataclasses.fields(counters)},
+                      sample=self.sample,
                       last_sample=self.last_sample, published=self.read_count,
                       finished=self.finished)
         if self.lock_step:  # counts of deadlines, which a lock-step run does not have

@@ -403,11 +403,11 @@ class Histogram:
         maximum."""
         if not self.count:
             return math.nan
-        rank = math.ceil(p / 100.0 * self.count)
+        rank = max(math.ceil(p / 100.0 * self.count), 1)
         seen = 0
         for index, n in enumerate(self._bins):
             seen += n
-            if seen >= max(rank, 1):
+            if seen >= rank:
                 return min((index + 1) * self._width, self.maximum)
         return self.maximum
 

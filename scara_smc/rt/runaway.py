@@ -31,6 +31,7 @@ death signal, and its parent id checked on every look).
 from __future__ import annotations
 
 import ctypes
+import gc
 import json
 import mmap
 import os
@@ -433,6 +434,9 @@ class RunawayWatchdog:
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the parent
                 signal.signal(signal.SIGTERM, signal.SIG_DFL)
                 ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+                # the process's objects, inherited: never scanned here (a full collection
+                # over them, copying each page it touches, would hold a CPU for ms at FIFO 99)
+                gc.freeze()
                 os.sched_setaffinity(0, range(os.cpu_count() or 1))
                 canary = _start_canary() if budget.starvation_s > 0 else None
                 _watch(parent, name, budget, control_read, write_fd, report_dir, canary)
