@@ -115,8 +115,8 @@ class ProcessThreads:
         self._since_refresh = refresh_every  # the first sample looks everything up
 
     def sample(self, refresh: bool = False) -> list[ThreadSample]:
-        """CPU and runnable time so far (ns) and policy of every thread (those that end
-        meanwhile are left out); OSError once the process is gone."""
+        """CPU time so far (ns) and policy of every thread (those that end meanwhile are left
+        out); OSError at the first refresh after the process is gone."""
         self._since_refresh += 1
         if refresh or self._since_refresh >= self._refresh_every:
             self._refresh()
