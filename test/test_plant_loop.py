@@ -152,6 +152,36 @@ def test_after_a_stall_the_real_time_loop_works_off_the_backlog_a_share_of_each_
     assert tuple(bounded.side.state.qd) == tuple(at_once.side.state.qd)
 
 
+def test_a_catch_up_still_lagging_as_the_schedule_ends_counts_every_sample_once():
+    """Every sample is published or counted missed, also when a stall's backlog is still
+    being worked off as the clock passes the run's last deadline."""
+    values = parameters.graph_values(overrides={
+        'time_mode': 'real_time', 'command_timeout_periods': 100000, 'catch_up_share': 0.1})
+    clock = StepTimedClock(25_000)  # 4 steps a period: 3 of the backlog
+    loop = PlantLoop.from_values(values['plant'], clock_ns=clock)
+    period, last = loop.period_ns, loop.last_sample
+    loop.start_deadlines(origin_stamp_ns=5_000_000_000)
+    published = []
+
+    def deadline(k, missed=0):
+        clock.wake(loop, k * period)
+        sample = loop.on_deadline(k * period, late_ns=missed * period, index=k, missed=missed)
+        if sample is not None:
+            loop.read_sample(sample, now_s=0.0)
+            published.append(sample)
+        return sample
+
+    for k in range(last - 30):
+        deadline(k)
+    k = last + 50  # stalled past the end of the schedule
+    deadline(k, missed=k - (last - 30))
+    while deadline(k := k + 1) is not None:
+        assert k < last + 1000
+    assert published == sorted(set(published)) and published[-1] == last
+    assert len(published) + loop.counters.missed_periods == last + 1
+    assert loop.counters.catch_up_periods > 1  # the backlog outlived the schedule
+
+
 def test_real_time_loop_refuses_a_command_for_a_sample_not_yet_published():
     loop, _ = make_loop(False)
     loop.start_deadlines(origin_stamp_ns=5_000_000_000)

@@ -237,9 +237,8 @@ class PlantLoop:
             self.finish()
             return None
         if index > self.last_sample:  # the gap runs past the end: only the run's periods
-            missed -= index - self.last_sample
+            missed = max(missed - (index - self.last_sample), 0)
             index = self.last_sample
-        counters.missed_periods += missed
         self.cpu.mark(missed + 1)
         self.wake_late.record(late_ns * 1e-3)
         if late_ns > self.late_tolerance_ns:
@@ -262,6 +261,10 @@ class PlantLoop:
                 counters.catch_up_periods += 1
                 index = self.side.sample  # this period reads where the arm is
                 break
+        # the samples between the last one read and this one are never published (the arm
+        # was integrated over them): counted from the samples, so that published + missed is
+        # the run's samples also when a catch-up still lags as the schedule ends
+        counters.missed_periods += max(index - self.sample - 1, 0)
         if self._last_deadline_ns is not None:
             self.intervals.record((now_ns - self._last_deadline_ns) * 1e-3)
         self._last_deadline_ns = now_ns
