@@ -258,8 +258,11 @@ def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
         return
     stats = observer.latest_status('plant: loop')
     assert int(stats['sample']) == samples - 1  # the plant published every sample
-    if int(stats['commands']) == 0:  # a host too slow for the composed 1 ms loop: no
-        assert int(stats['torque_off_periods']) > 0  # command in time, the arm held safe
+    if int(stats['answered_in_time']) == 0:  # a host too slow for the composed 1 ms loop:
+        # no command in time (none at all, or each for an older sample: late), said so
+        assert float(stats.get('in_time_share', 0.0)) == 0.0
+        assert (int(stats['torque_off_periods']) > 0 if int(stats['commands']) == 0
+                else int(stats['late_commands']) == int(stats['commands']))
         observer.destroy_node()
         return
     # real_time streams are KEEP_LAST (a stalled reader must not block the loop): an observer
