@@ -289,9 +289,12 @@ def test_a_full_disk_fails_the_experiment_at_once_and_keeps_the_bag_recoverable(
         (small_disk / 'filler').write_bytes(b'\0' * (free - (1280 << 10)))  # 1 chunk
     _, stderr = proc.communicate(timeout=120)
     elapsed = time.monotonic() - started
-    assert proc.returncode == 1, stderr
+    # every node's log, for a failure's message (the small disk is unmounted after the test)
+    logs = ''.join(f'\n--- {log.name}:\n{log.read_text(errors="replace")[-3000:]}'
+                   for log in sorted((runs / 'full' / 'logs').glob('*.log')))
+    assert proc.returncode == 1, stderr + logs
     lines = [line for line in stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and 'recording failed' in lines[0], stderr
+    assert len(lines) == 1 and 'recording failed' in lines[0], stderr + logs
     assert ('No space left on device' in lines[0] or 'File too large' in lines[0])
     assert 'Traceback' not in stderr and elapsed < 60  # not --timeout (600 s)
     recovered = tmp_path / 'recovered'
