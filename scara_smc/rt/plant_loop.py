@@ -299,9 +299,8 @@ class PlantLoop:
         commands that answered the latest sample before the next deadline, per period
         (missed periods count as not in time).
         """
-        counters = self.counters  # (flat: asdict's deep copy costs more than the rest)
-        values = dict({f.name: getattr(counters, f.name) for f in dataclasses.fields(counters)},
-                      sample=self.sample,
+        # the counters are flat ints: vars() is their dict (asdict's deep copy cost more)
+        values = dict(vars(self.counters), sample=self.sample,
                       last_sample=self.last_sample, published=self.read_count,
                       finished=self.finished)
         if self.lock_step:  # counts of deadlines, which a lock-step run does not have

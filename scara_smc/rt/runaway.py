@@ -145,6 +145,7 @@ class ProcessThreads:
             except OSError:  # ended meanwhile
                 if tid in self._open:
                     os.close(self._open.pop(tid))
+                self._real_time.pop(tid, None)
                 continue
             self._real_time[tid] = policy in _REAL_TIME
 
