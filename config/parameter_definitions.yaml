@@ -690,7 +690,9 @@ scheduling:
       only the thread that runs the node's loop, so that the threads Fast DDS starts
       (reception, events, the asynchronous writer) keep normal scheduling and a library thread
       that spins cannot hold a CPU against every normal process. process: every thread, the
-      DDS threads included (and those they start later).
+      DDS threads included (and those they start later). Either way Fast DDS's threads share
+      one policy and priority: with its events thread below its asynchronous writer thread, the
+      writer spins on a lock the events thread holds (BENCHMARKS.md, the latency tail traced).
   runaway_budget:
     type: double
     default_value: 0.9                  # CPUs the real-time threads may use together ...
