@@ -351,6 +351,7 @@ def test_colcon_build_installs_executables_that_start(tmp_path):
     for exe in ('plant', 'trajectory', 'controller', 'composed'):
         assert (lib / exe).is_file() and os.access(lib / exe, os.X_OK), exe
     assert (prefix / 'share' / 'scara_smc' / 'config' / 'scara_smc.yaml').is_file()
+    assert (prefix / 'share' / 'scara_smc' / 'launch' / 'scara_smc.launch.py').is_file()
     # a ROS user's standard test command runs the suite with pytest (here a slice of it)
     common = ['--log-base', str(tmp_path / 'log')]
     paths = ['--base-paths', str(ROOT), '--build-base', str(tmp_path / 'build'),

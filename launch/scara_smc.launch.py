@@ -1,0 +1,41 @@
+"""The node graph of scara_smc for ``ros2 launch``: plant, trajectory and controller.
+
+    ros2 launch scara_smc scara_smc.launch.py
+    ros2 launch scara_smc scara_smc.launch.py params_file:=my_values.yaml composed:=true
+
+Each node reads ``params_file`` (default: the package's config/scara_smc.yaml, the paper's
+experiment); ``composed:=true`` starts the three in one process on one executor (the
+``composed`` executable). The plant starts the run once the controller and the trajectory
+are matched, as it does under ``ros2 run``. To record from sample 0, start ``ros2 run
+scara_smc recorder`` (or ``ros2 bag record -s mcap -a``) and set ``required_subscriber:
+/scara_smc_recorder`` (or ``/rosbag2_recorder``) for every node in the parameter file.
+``experiment`` runs, records and reports the whole experiment without launch (README).
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition, UnlessCondition
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+NODES = ('plant', 'trajectory', 'controller')
+
+
+def generate_launch_description() -> LaunchDescription:
+    params_file = LaunchConfiguration('params_file')
+    composed = LaunchConfiguration('composed')
+    separate = [Node(package='scara_smc', executable=name, name=name, output='screen',
+                     parameters=[params_file], condition=UnlessCondition(composed))
+                for name in NODES]
+    return LaunchDescription([
+        DeclareLaunchArgument(
+            'params_file',
+            default_value=PathJoinSubstitution([FindPackageShare('scara_smc'), 'config',
+                                                'scara_smc.yaml']),
+            description='ROS parameter file read by every node'),
+        DeclareLaunchArgument('composed', default_value='false',
+                              description='true: the three nodes in one process'),
+        *separate,
+        Node(package='scara_smc', executable='composed', output='screen',
+             parameters=[params_file], condition=IfCondition(composed)),
+    ])
