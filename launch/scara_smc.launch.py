@@ -2,13 +2,16 @@
 
     ros2 launch scara_smc scara_smc.launch.py
     ros2 launch scara_smc scara_smc.launch.py params_file:=my_values.yaml composed:=true
+    ros2 launch scara_smc scara_smc.launch.py namespace:=arm1
 
 Each node reads ``params_file`` (default: the package's config/scara_smc.yaml, the paper's
 experiment); ``composed:=true`` starts the three in one process on one executor (the
-``composed`` executable). The plant starts the run once the controller and the trajectory
-are matched, as it does under ``ros2 run``. To record from sample 0, start ``ros2 run
-scara_smc recorder`` (or ``ros2 bag record -s mcap -a``) and set ``required_subscriber:
-/scara_smc_recorder`` (or ``/rosbag2_recorder``) for every node in the parameter file.
+``composed`` executable); ``namespace`` puts the graph in a namespace of its own (its
+lock-step clock on ``<namespace>/clock``), so that several arms share a domain. The plant
+starts the run once the controller and the trajectory are matched, as it does under ``ros2
+run``. To record from sample 0, start ``ros2 run scara_smc recorder`` (or ``ros2 bag record
+-s mcap -a``) and set ``required_subscriber: /scara_smc_recorder`` (or
+``/rosbag2_recorder``) for every node in the parameter file.
 ``experiment`` runs, records and reports the whole experiment without launch (README).
 """
 from launch import LaunchDescription
@@ -24,8 +27,10 @@ NODES = ('plant', 'trajectory', 'controller')
 def generate_launch_description() -> LaunchDescription:
     params_file = LaunchConfiguration('params_file')
     composed = LaunchConfiguration('composed')
-    separate = [Node(package='scara_smc', executable=name, name=name, output='screen',
-                     parameters=[params_file], condition=UnlessCondition(composed))
+    namespace = LaunchConfiguration('namespace')
+    separate = [Node(package='scara_smc', executable=name, name=name, namespace=namespace,
+                     output='screen', parameters=[params_file],
+                     condition=UnlessCondition(composed))
                 for name in NODES]
     return LaunchDescription([
         DeclareLaunchArgument(
@@ -35,7 +40,9 @@ def generate_launch_description() -> LaunchDescription:
             description='ROS parameter file read by every node'),
         DeclareLaunchArgument('composed', default_value='false',
                               description='true: the three nodes in one process'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description="the graph's ROS namespace ('': none)"),
         *separate,
-        Node(package='scara_smc', executable='composed', output='screen',
+        Node(package='scara_smc', executable='composed', namespace=namespace, output='screen',
              parameters=[params_file], condition=IfCondition(composed)),
     ])
