@@ -498,7 +498,7 @@ command_timeout_periods:
     the host that delays plant and controller alike does not trip it.
 start_lead_periods:
   type: int
-  default_value: 100                    # real_time: sample 0 comes 0.1 s after the start
+  default_value: 300                    # real_time: sample 0 comes 0.3 s after the start
   nodes: [plant]
   read_only: true
   validation:
@@ -509,7 +509,9 @@ start_lead_periods:
     sends its first setpoints in that lead, so the controller has setpoint 0 when sample 0
     comes and answers it in its own period; with 0, sample 0 goes out at once and the first
     setpoints follow it by the trajectory's and the controller's hops (several periods,
-    counted against command_timeout_periods).
+    counted against command_timeout_periods). The lead must also cover a trajectory that has
+    not yet discovered the plant's writers when the run starts: it gets t0 once it has (in 2
+    of 112 runs here 100 and 145 ms after the start, against 13-15 ms otherwise).
 catch_up_share:
   type: double
   default_value: 0.1                    # real_time: of each period, for a stall's backlog

@@ -61,7 +61,7 @@
     start_settle_time: 0.5              # s
     lock_step_timeout: 5.0              # s
     command_timeout_periods: 5
-    start_lead_periods: 100
+    start_lead_periods: 300
     catch_up_share: 0.1
     state_timeout_periods: 5
     loop_criteria:

@@ -72,3 +72,15 @@ def test_an_announced_start_sends_the_first_setpoints_before_sample_0_and_fixes_
     node._on_first_state(JointState(header=JointState().header.__class__(
         stamp=to_time(t0 + 3 * node._period_ns))))
     assert node._origin_ns == t0
+
+
+def test_a_start_announced_too_late_for_sample_0_is_warned_with_the_parameter(trajectory,
+                                                                              capfd):
+    """A trajectory that learns t0 only after sample 0 (it had not discovered the plant's
+    writers when the run started) says so: the first samples have no setpoint."""
+    node = trajectory
+    node._gate._open = True
+    node._on_run_start(to_time(time.time_ns() - 50_000_000))  # sample 0 was 50 ms ago
+    assert node._start_ahead_ms <= -50.0
+    err = capfd.readouterr().err
+    assert 'after sample 0' in err and 'start_lead_periods' in err and 'WARN' in err, err

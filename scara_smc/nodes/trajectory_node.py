@@ -187,9 +187,14 @@ class TrajectoryNode(ProcessNode):
                 markers.append((k, setpoint.position, stamp_ns))
             self._next += 1
         if first == 0 and self._next and not self.lock_step:  # setpoint 0 is out
-            self._start_ahead_ms = (self._origin_ns - time.time_ns()) * 1e-6
-            self.get_logger().info(f't0 {self._start_source}: setpoint 0 left '
-                                   f'{self._start_ahead_ms:.1f} ms before sample 0')
+            self._start_ahead_ms = ahead = (self._origin_ns - time.time_ns()) * 1e-6
+            if ahead > 0:
+                self.get_logger().info(f't0 {self._start_source}: setpoint 0 left '
+                                       f'{ahead:.1f} ms before sample 0')
+            else:  # the first samples come without a setpoint: the plant's safe torque off
+                self.get_logger().warning(
+                    f't0 {self._start_source}: setpoint 0 left {-ahead:.1f} ms after sample 0 '
+                    "(the plant's start_lead_periods did not cover this node's start)")
         # the markers are for the eye, the setpoints for the loop: the first batch's path
         # (thousands of points) would otherwise delay sample 0's setpoint by milliseconds
         for k, position, stamp_ns in markers:
