@@ -634,7 +634,10 @@ scheduling:
       the affinity alone. Each must exist on this machine. auto: under fifo or rr the plant
       takes the last CPU the process may use and the other nodes the one before it (so plant and
       controller never share a core and no message between them has to wake a CPU that the other
-      one's work is on); left alone under other or with a single CPU.
+      one's work is on); left alone under other or with a single CPU. The node's loop thread is
+      kept there; once the node is built, the library's threads (Fast DDS's) may run on every
+      CPU the process was started with, so that one of them spinning on a lock another holds
+      cannot keep that other off its only CPU.
   lock_memory:
     type: string
     default_value: auto

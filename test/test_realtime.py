@@ -283,6 +283,13 @@ def test_the_scheduling_a_node_reports_is_what_the_kernel_has(tmp_path):
         other = {name for t, name in threads.items()
                  if os.sched_getscheduler(t) != os.SCHED_FIFO}
         assert not other, f'threads without the request: {other}'
+        # the loop's thread on its CPU; the library's threads (Fast DDS's, built before the
+        # request) on every CPU the process was started with
+        assert os.sched_getaffinity(proc.pid) == {cpu}
+        allowed = set(realtime.available_cpus())
+        pinned = {name for t, name in threads.items() if t != proc.pid
+                  and name.startswith('dds.') and os.sched_getaffinity(t) != allowed}
+        assert not pinned and any(n.startswith('dds.') for n in threads.values()), pinned
     finally:
         runner.stop()
         observer.destroy_node()

@@ -294,6 +294,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     argv = list(sys.argv if args is None else args)
     try:
         values = command_line_values(kind, argv)
+        allowed_cpus = realtime.available_cpus()  # before the loop's thread is pinned
         request = build.scheduling_request(values, kind)
         # Applied now to this thread (what is refused is known before anything starts; the
         # memory lock and the CPUs hold for every later thread), then the policy steps down
@@ -323,6 +324,8 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
         request = build.scheduling_request(declared, kind)
         outcome = realtime.apply_scheduling(
             request, [0] if request.loop_thread_only else realtime.thread_ids())
+        if request.cpus:  # the loop's thread stays on its CPU; the library's may use any
+            realtime.widen_library_threads(allowed_cpus)
         if watchdog is None:
             watchdog = start_watchdog(kind, declared, request)
         if outcome.refused and request.required:

@@ -24,6 +24,7 @@ import errno
 import math
 import os
 import struct
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -217,6 +218,24 @@ def memory_locked(pid: int = 0) -> bool:
 def thread_ids() -> list[int]:
     """Kernel ids of every thread of this process."""
     return [int(t) for t in os.listdir('/proc/self/task')]
+
+
+def widen_library_threads(cpus) -> None:
+    """Let every thread of this process but the calling one (the loop's) run on ``cpus``.
+
+    A process whose threads are all pinned to one CPU at one SCHED_FIFO priority can lock
+    itself up: Fast DDS's asynchronous writer thread loops on a failed try_lock of a writer
+    mutex, and when the thread holding it has blocked, it queues behind the spinner on that
+    CPU for ever (under FIFO an equal priority never preempts). With every CPU allowed, the
+    holder runs on another one and releases the lock (BENCHMARKS.md, the latency tail
+    traced). Threads that end meanwhile are skipped."""
+    caller = threading.get_native_id()
+    for tid in thread_ids():
+        if tid != caller:
+            try:
+                os.sched_setaffinity(tid, cpus)
+            except OSError:
+                pass
 
 
 def current_scheduling(pid: int = 0) -> SchedulingOutcome:
