@@ -227,8 +227,8 @@ def widen_library_threads(cpus) -> None:
     itself up: Fast DDS's asynchronous writer thread loops on a failed try_lock of a writer
     mutex, and when the thread holding it has blocked, it queues behind the spinner on that
     CPU for ever (under FIFO an equal priority never preempts). With every CPU allowed, the
-    holder runs on another one and releases the lock (BENCHMARKS.md, the latency tail
-    traced). Threads that end meanwhile are skipped."""
+    holder runs on another one and releases the lock (BENCHMARKS.md, real-time runs in a
+    row). Threads that end meanwhile are skipped."""
     caller = threading.get_native_id()
     for tid in thread_ids():
         if tid != caller:
