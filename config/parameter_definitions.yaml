@@ -511,7 +511,7 @@ start_lead_periods:
     setpoints follow it by the trajectory's and the controller's hops (several periods,
     counted against command_timeout_periods). The lead must also cover a trajectory that has
     not yet discovered the plant's writers when the run starts: it gets t0 once it has (here
-    up to 180 ms after the start in about one run in ten, against 13-15 ms otherwise).
+    70-165 ms after the start in 6 of 90 runs, against 13-15 ms otherwise).
 catch_up_share:
   type: double
   default_value: 0.1                    # real_time: of each period, for a stall's backlog
