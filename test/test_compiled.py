@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from scara_smc.core import dynamics
-from scara_smc.core.arithmetic import ARRAY
+from scara_smc.core.arithmetic import ARRAY, COMPILED, SHIFT_SERIES_LIMIT
 from scara_smc.core.dynamics import ArmState
 from scara_smc.params import build, parameters
 from scara_smc.sim import compiled
@@ -44,6 +44,32 @@ def test_each_compiled_run_is_the_one_arm_plant_step(rows, friction, tip_force):
         assert got == pytest.approx((*one.q, *one.qd, *one_applied), rel=1e-12, abs=1e-15)
         if one.qd[0] == 0.0:  # a stuck joint is stuck in both, exactly
             assert state.qd[0][i] == 0.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-50.0, 50.0),
+       st.floats(-2 * SHIFT_SERIES_LIMIT, 2 * SHIFT_SERIES_LIMIT) | st.floats(-1e-6, 1e-6))
+def test_shifted_trig_is_cos_and_sin_of_the_shifted_angle(angle, shift):
+    """Inside the series' limit and beyond it (where math.cos and math.sin take over)."""
+    shifted = angle + shift
+    got = COMPILED.shifted_trig((np.cos(angle), np.sin(angle)), angle, shifted)
+    assert got == pytest.approx((np.cos(shifted), np.sin(shifted)), rel=0, abs=1e-15)
+
+
+def test_fast_spinning_arms_take_the_plain_trigonometry_and_equal_the_one_arm_step():
+    """A sub-step's stages far beyond SHIFT_SERIES_LIMIT from its start (q2' of 1000 and
+    6000 rad/s over 0.25 ms: 0.25 and 1.5 rad, where the series would be off by 1e-10 and
+    1e-5), beside slow ones: each run as the plant node steps it."""
+    plant = _paper_plant()
+    q1, q2 = np.array([0.2, 0.2, -1.0]), np.array([1.0, 1.0, 2.5])
+    v1, v2 = np.array([0.5, 40.0, -300.0]), np.array([0.5, 1000.0, -6000.0])
+    state, _ = compiled.CompiledDynamics(3).step(plant, ArmState((q1, q2), (v1, v2)),
+                                                 (np.zeros(3), np.zeros(3)), 1e-3)
+    for i in range(3):
+        one, _ = dynamics.step(plant, ArmState((q1[i], q2[i]), (v1[i], v2[i])), (0.0, 0.0),
+                               1e-3)
+        got = (state.q[0][i], state.q[1][i], state.qd[0][i], state.qd[1][i])
+        assert got == pytest.approx((*one.q, *one.qd), rel=1e-12, abs=1e-12)
 
 
 def test_parameters_per_run_reach_each_run():

@@ -79,9 +79,9 @@ class ArmState:
     qd: tuple[Any, Any]
 
 
-def _free_torque(ops, plant: PlantParameters, tau1, tau2, q1, q2, qd1, qd2):
+def _free_torque(ops, plant: PlantParameters, tau1, tau2, q1, q2, sin_q2, qd1, qd2):
     """Torque b = tau + J^T F_ext - c(q, q') available to accelerate the joints, N m."""
-    cc1, cc2 = coriolis_centrifugal_from_trig(plant.arm, ops.sin(q2), qd1, qd2)
+    cc1, cc2 = coriolis_centrifugal_from_trig(plant.arm, sin_q2, qd1, qd2)
     b1, b2 = tau1 - cc1, tau2 - cc2
     if ops.any(plant.tip_force[0]) or ops.any(plant.tip_force[1]):
         q12 = q1 + q2
@@ -123,10 +123,11 @@ def _violation(ops, mode, qdd, phi, f):
                      ops.maximum(-mode * qdd, 0.0))
 
 
-def _modes(ops, plant: PlantParameters, tau1, tau2, q1, q2, v1, v2):
+def _modes(ops, plant: PlantParameters, tau1, tau2, q1, q2, elbow, v1, v2):
     """Friction mode of each joint (floats or arrays of arms), see the module docstring:
     sliding joints keep the sign of their velocity; joints at rest take the consistent mode
-    of the complementarity problem; a frictionless joint at rest slides."""
+    of the complementarity problem; a frictionless joint at rest slides. ``elbow``:
+    (cos q2, sin q2)."""
     if ops.one_arm and v1 != 0.0 and v2 != 0.0:  # the common case of the servo loop
         return ops.sign(v1), ops.sign(v2)
     f1, f2 = plant.coulomb_friction
@@ -137,8 +138,8 @@ def _modes(ops, plant: PlantParameters, tau1, tau2, q1, q2, v1, v2):
     mode2 = ops.where((v2 == 0.0) & (f2 == 0.0), SLIDE_POSITIVE, mode2)
     if not ops.any(rest1 | rest2):
         return mode1, mode2
-    m = mass_matrix_from_trig(plant.arm, ops.cos(q2))
-    b1, b2 = _free_torque(ops, plant, tau1, tau2, q1, q2, v1, v2)
+    m = mass_matrix_from_trig(plant.arm, elbow[0])
+    b1, b2 = _free_torque(ops, plant, tau1, tau2, q1, q2, elbow[1], v1, v2)
     chosen1, chosen2, best = mode1, mode2, math.inf
     for c1, c2 in _REST_CANDIDATES:
         k1, k2 = ops.where(rest1, c1, mode1), ops.where(rest2, c2, mode2)
@@ -153,26 +154,38 @@ def _modes(ops, plant: PlantParameters, tau1, tau2, q1, q2, v1, v2):
     return chosen1, chosen2  # a residual violation only comes from rounding at a boundary
 
 
-def _derivative(ops, plant, tau1, tau2, mode1, mode2, q1, q2, qd1, qd2):
-    m = mass_matrix_from_trig(plant.arm, ops.cos(q2))
-    b1, b2 = _free_torque(ops, plant, tau1, tau2, q1, q2, qd1, qd2)
+def _derivative(ops, plant, tau1, tau2, mode1, mode2, q1, q2, elbow, qd1, qd2):
+    """(q1'', q2'') for frozen friction modes; ``elbow``: (cos q2, sin q2)."""
+    cos_q2, sin_q2 = elbow
+    m = mass_matrix_from_trig(plant.arm, cos_q2)
+    b1, b2 = _free_torque(ops, plant, tau1, tau2, q1, q2, sin_q2, qd1, qd2)
     f1, f2 = plant.coulomb_friction
     qdd1, qdd2, _, _ = _accelerations(m, b1, b2, f1, f2, mode1, mode2)
     return qdd1, qdd2
 
 
 def _rk4(ops, plant, tau1, tau2, q1, q2, v1, v2, h):
-    """One RK4 sub-step with frozen friction modes and reversal clamping (floats or arrays)."""
-    mode1, mode2 = _modes(ops, plant, tau1, tau2, q1, q2, v1, v2)
+    """One RK4 sub-step with frozen friction modes and reversal clamping (floats or arrays).
+
+    The elbow's cos and sin at the later stages come from those at the sub-step's start
+    (``ops.shifted_trig``): the stages lie within h q2' of it."""
+    elbow = (ops.cos(q2), ops.sin(q2))
+    mode1, mode2 = _modes(ops, plant, tau1, tau2, q1, q2, elbow, v1, v2)
     f = (ops, plant, tau1, tau2, mode1, mode2)
-    a1, a2 = _derivative(*f, q1, q2, v1, v2)
+    a1, a2 = _derivative(*f, q1, q2, elbow, v1, v2)
     hh = 0.5 * h
     b_v1, b_v2 = v1 + hh * a1, v2 + hh * a2
-    b_a1, b_a2 = _derivative(*f, q1 + hh * v1, q2 + hh * v2, b_v1, b_v2)
+    b_q2 = q2 + hh * v2
+    b_a1, b_a2 = _derivative(*f, q1 + hh * v1, b_q2, ops.shifted_trig(elbow, q2, b_q2),
+                             b_v1, b_v2)
     c_v1, c_v2 = v1 + hh * b_a1, v2 + hh * b_a2
-    c_a1, c_a2 = _derivative(*f, q1 + hh * b_v1, q2 + hh * b_v2, c_v1, c_v2)
+    c_q2 = q2 + hh * b_v2
+    c_a1, c_a2 = _derivative(*f, q1 + hh * b_v1, c_q2, ops.shifted_trig(elbow, q2, c_q2),
+                             c_v1, c_v2)
     d_v1, d_v2 = v1 + h * c_a1, v2 + h * c_a2
-    d_a1, d_a2 = _derivative(*f, q1 + h * c_v1, q2 + h * c_v2, d_v1, d_v2)
+    d_q2 = q2 + h * c_v2
+    d_a1, d_a2 = _derivative(*f, q1 + h * c_v1, d_q2, ops.shifted_trig(elbow, q2, d_q2),
+                             d_v1, d_v2)
     sixth = h / 6.0
     new_q1 = q1 + sixth * (v1 + 2.0 * b_v1 + 2.0 * c_v1 + d_v1)
     new_q2 = q2 + sixth * (v2 + 2.0 * b_v2 + 2.0 * c_v2 + d_v2)

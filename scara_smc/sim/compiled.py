@@ -5,8 +5,10 @@ core.dynamics is written once, as arithmetic on its inputs with an ``ops`` names
 A sweep can run it on numpy arrays (ARRAY), one array operation per formula for all runs,
 which costs a Python call and a pass over memory per operation. Here the same functions are
 compiled by numba for one arm on floats and called in a loop over the runs, in parallel on
-every CPU (scara_smc.sim.numba_kernel): no formula is written again, and each run gets
-exactly the floating-point operations of the one-arm plant.
+every CPU (scara_smc.sim.numba_kernel): no formula is written again, and each run gets the
+floating-point operations of the one-arm plant but for the elbow's cos and sin inside an
+RK4 sub-step, which come from the sub-step's start by angle addition
+(core.arithmetic.CompiledArithmetic): equal to rounding, and 1.7x faster here.
 
 The compiled code is cached on disk (numba_kernel.cache_directory) under a digest of the
 sources it is compiled from. ``available()`` says whether numba can be imported; without it
@@ -75,7 +77,7 @@ class CompiledDynamics:
         q1, q2, v1, v2, tau1, tau2 = (
             np.ascontiguousarray(np.broadcast_to(value, shape), dtype=float)
             for value in (*state.q, *state.qd, *torque_command))
-        out = self._advance(arithmetic.SCALAR, table, self._tip_force, int(plant.substeps),
+        out = self._advance(arithmetic.COMPILED, table, self._tip_force, int(plant.substeps),
                             float(duration), q1, q2, v1, v2, tau1, tau2)
         return ArmState((out[0], out[1]), (out[2], out[3])), (out[4], out[5])
 

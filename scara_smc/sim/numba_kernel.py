@@ -3,8 +3,9 @@ loads from the disk cache): the core registered with numba and the loop over run
 
 * every function of core.arm and core.dynamics is registered with ``register_jitable``: it
   stays the plain Python function it is, and compiles when compiled code calls it;
-* SCALAR (core.arithmetic.ScalarArithmetic) gets a numba type whose methods are its own
-  static methods (``ops.where(c, a, b)`` compiles to ScalarArithmetic.where);
+* COMPILED (core.arithmetic.CompiledArithmetic, SCALAR's operations but for the
+  trigonometry near a known angle) gets a numba type whose methods are its own static
+  methods (``ops.where(c, a, b)`` compiles to ScalarArithmetic.where);
 * the plant's parameters enter as named tuples with the fields of PlantParameters and
   ArmParameters, which the core reads by attribute as it reads the dataclasses.
 """
@@ -75,38 +76,38 @@ for _module in (arm, dynamics):
             register_jitable(_function)
 
 
-class ScalarArithmeticType(types.Type):
-    """numba's type of core.arithmetic.SCALAR: no data, only its methods."""
+class CompiledArithmeticType(types.Type):
+    """numba's type of core.arithmetic.COMPILED: no data, only its methods."""
 
     def __init__(self) -> None:
-        super().__init__(name='ScalarArithmetic')
+        super().__init__(name='CompiledArithmetic')
 
 
-scalar_arithmetic_type = ScalarArithmeticType()
+compiled_arithmetic_type = CompiledArithmeticType()
 
 
-@typeof_impl.register(arithmetic.ScalarArithmetic)
-def _typeof_scalar_arithmetic(value, context):
-    return scalar_arithmetic_type
+@typeof_impl.register(arithmetic.CompiledArithmetic)
+def _typeof_compiled_arithmetic(value, context):
+    return compiled_arithmetic_type
 
 
-register_model(ScalarArithmeticType)(models.OpaqueModel)
+register_model(CompiledArithmeticType)(models.OpaqueModel)
 
 
-@unbox(ScalarArithmeticType)
-def _unbox_scalar_arithmetic(typ, obj, c):
+@unbox(CompiledArithmeticType)
+def _unbox_compiled_arithmetic(typ, obj, c):
     return NativeValue(c.context.get_dummy_value())
 
 
-@overload_attribute(ScalarArithmeticType, 'one_arm')
+@overload_attribute(CompiledArithmeticType, 'one_arm')
 def _one_arm(ops):
-    value = arithmetic.ScalarArithmetic.one_arm
+    value = arithmetic.CompiledArithmetic.one_arm
     return lambda ops: value
 
 
 def _compile_method(name: str, function) -> None:
     """``ops.name(...)`` in compiled code calls ``function``: a static method of
-    ScalarArithmetic, a Python function (registered) or a builtin such as math.cos."""
+    CompiledArithmetic, a Python function (registered) or a builtin such as math.cos."""
     if inspect.isfunction(function):
         register_jitable(function)
         arity = function.__code__.co_argcount
@@ -116,14 +117,17 @@ def _compile_method(name: str, function) -> None:
               2: lambda ops, a, b: lambda ops, a, b: function(a, b),
               3: lambda ops, a, b, c: lambda ops, a, b, c: function(a, b, c)}
     if arity not in typers:
-        raise TypeError(f'ScalarArithmetic.{name}: {arity} arguments, at most 3 compile')
+        raise TypeError(f'CompiledArithmetic.{name}: {arity} arguments, at most 3 compile')
     typer = typers[arity]
-    overload_method(ScalarArithmeticType, name)(typer)  # type: ignore[type-var]
+    overload_method(CompiledArithmeticType, name)(typer)  # type: ignore[type-var]
 
 
-for _name, _member in vars(arithmetic.ScalarArithmetic).items():
-    if isinstance(_member, staticmethod):
-        _compile_method(_name, _member.__func__)
+_methods: dict[str, object] = {}
+for _class in reversed(arithmetic.CompiledArithmetic.__mro__):  # a subclass's method wins
+    _methods.update((name, member.__func__) for name, member in vars(_class).items()
+                    if isinstance(member, staticmethod))
+for _name, _function in _methods.items():
+    _compile_method(_name, _function)
 
 
 def _advance_runs(ops, table, tip_force, substeps, duration, q1, q2, v1, v2, tau1, tau2):
