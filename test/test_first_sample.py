@@ -162,3 +162,36 @@ def test_the_start_waits_until_each_named_node_spins_and_names_one_that_does_not
         for node in (plant, controller, observer):
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def test_the_observer_keeps_the_newest_status_of_each_name_not_every_array():
+    """/diagnostics comes every second from each node for as long as a run lasts: what the
+    observer holds of it must not grow with the run."""
+    import tracemalloc
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    rclpy.init()
+    observer = ExperimentObserver([], name='status_keeper')
+
+    def arrive(k: int) -> None:
+        observer._on_diagnostics(DiagnosticArray(status=[
+            DiagnosticStatus(name='plant: loop', message=f'sample {k}',
+                             values=[KeyValue(key='published', value=str(k))] * 20),
+            DiagnosticStatus(name='controller: loop',
+                             values=[KeyValue(key='samples', value=str(2 * k))])]))
+    try:
+        for k in range(1000):
+            arrive(k)
+        tracemalloc.start()
+        before, _ = tracemalloc.get_traced_memory()
+        for k in range(1000, 4000):
+            arrive(k)
+        grown, _ = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        assert grown - before < 100_000  # bytes, for 3000 arrays of about 2 kB
+        plant = observer.latest_status('plant: loop')
+        assert plant['published'] == '3999' and plant['_message'] == 'sample 3999'
+        assert observer.latest_status('controller: loop')['samples'] == '7998'
+        assert observer.latest_status('trajectory: setpoints') is None
+    finally:
+        observer.destroy_node()

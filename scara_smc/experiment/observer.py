@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -158,7 +158,8 @@ class ExperimentObserver(Node):
                                if s.per_period and s.publisher == 'plant']
         self._ready_timer = self.create_timer(RECORDER_READY_INTERVAL, self._say_ready,
                                               clock=steady_clock())
-        self.diagnostics: list[DiagnosticArray] = []
+        # the newest status of each name: a run of hours gets thousands of arrays
+        self._statuses: dict[str, DiagnosticStatus] = {}
         diagnostics = self.create_subscription(DiagnosticArray, DIAGNOSTICS,
                                                self._on_diagnostics, DIAGNOSTICS_QOS)
         # the latched ~/run_complete received, not yet judged (see run_complete)
@@ -205,19 +206,18 @@ class ExperimentObserver(Node):
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         with self._lock:
-            self.diagnostics.append(msg)
+            for status in msg.status:
+                self._statuses[status.name] = status
 
     def latest_status(self, name: str) -> dict[str, str] | None:
         """Key-values of the newest diagnostic status called ``name`` (None if none yet), as
         the graph's node in this observer's namespace names it ('arm1/plant: loop')."""
-        name = self._status_prefix + name
         with self._lock:
-            for array in reversed(self.diagnostics):
-                for status in array.status:
-                    if status.name == name:
-                        return {kv.key: kv.value for kv in status.values} | {
-                            '_message': status.message, '_level': status.level}
-        return None
+            status = self._statuses.get(self._status_prefix + name)
+        if status is None:
+            return None
+        return {kv.key: kv.value for kv in status.values} | {
+            '_message': status.message, '_level': status.level}
 
     def intruders(self) -> str:
         """'' or who publishes where they should not: seen in the graph by this observer,
