@@ -1,6 +1,7 @@
 """Helpers to run the node graph in tests: processes, a parameter file, an observer."""
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -113,7 +114,11 @@ class GraphProcesses:
 
     def stop(self, timeout: float = 15.0) -> dict:
         """SIGINT, then SIGKILL after ``timeout`` s: more than a node's flush at exit (10 s),
-        so that a node still waiting for an acknowledgement is not counted as failed."""
+        so that a node still waiting for an acknowledgement is not counted as failed. A node
+        that has not exited by then first gets the signal on which it writes its threads'
+        stacks to its log (as ``experiment`` does), so that its log says where it hung."""
+        from scara_smc.experiment.processes import STACKS_WAIT
+        from scara_smc.names import STACKS_SIGNAL
         for proc in self.procs.values():
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGINT)
@@ -122,9 +127,18 @@ class GraphProcesses:
             try:
                 codes[name] = proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
+                os.killpg(proc.pid, STACKS_SIGNAL)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    proc.wait(timeout=STACKS_WAIT)
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
                 codes[name] = proc.wait()
         return codes
+
+    def failed_logs(self, codes: dict) -> str:
+        """The end of the log of each node whose exit code is not 0 (for an assertion)."""
+        return '\n'.join(f'--- {name} (exit {code}):\n{self.log(name)[-4000:]}'
+                         for name, code in codes.items() if code != 0)
 
 
 @contextmanager

@@ -147,7 +147,7 @@ def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_pat
         wait_until(lambda: manager.status.get('controller: loop', {}).get(gain) == '[0.06, 0.07]',
                    10.0, lambda: str(manager.status.get('controller: loop')))
         codes = graph.stop()
-        assert codes == {n: 0 for n in SEPARATE}, codes
+        assert codes == {n: 0 for n in SEPARATE}, graph.failed_logs(codes)
     finally:
         graph.stop()
         runner.stop()
