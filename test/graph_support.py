@@ -1,7 +1,6 @@
 """Helpers to run the node graph in tests: processes, a parameter file, an observer."""
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import subprocess
@@ -117,8 +116,7 @@ class GraphProcesses:
         so that a node still waiting for an acknowledgement is not counted as failed. A node
         that has not exited by then first gets the signal on which it writes its threads'
         stacks to its log (as ``experiment`` does), so that its log says where it hung."""
-        from scara_smc.experiment.processes import STACKS_WAIT
-        from scara_smc.names import STACKS_SIGNAL
+        from scara_smc.experiment.processes import kill_with_stacks
         for proc in self.procs.values():
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGINT)
@@ -127,12 +125,7 @@ class GraphProcesses:
             try:
                 codes[name] = proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, STACKS_SIGNAL)
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    proc.wait(timeout=STACKS_WAIT)
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                codes[name] = proc.wait()
+                codes[name] = kill_with_stacks(proc)
         return codes
 
     def failed_logs(self, codes: dict) -> str:

@@ -23,6 +23,20 @@ STACKS_WAIT = 0.5  # s for a node that has not exited to write its stacks, befor
 GRAPH_CHECK_PERIOD = 0.2
 
 
+def kill_with_stacks(proc: subprocess.Popen) -> int:
+    """End a node's process group that did not exit when asked: first the signal on which a
+    node writes its threads' stacks to its log (STACKS_SIGNAL), STACKS_WAIT s for it, then
+    SIGKILL; the exit code."""
+    try:
+        os.killpg(proc.pid, STACKS_SIGNAL)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=STACKS_WAIT)
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:  # it exited meanwhile
+        pass
+    return proc.wait()
+
+
 class Interrupted(Exception):
     """SIGINT or SIGTERM."""
 
@@ -98,14 +112,7 @@ class Child:
         try:
             code = self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            try:
-                os.killpg(self.proc.pid, STACKS_SIGNAL)
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    self.proc.wait(timeout=STACKS_WAIT)
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            code = self.proc.wait()
+            code = kill_with_stacks(self.proc)
             self.killed_after = time.monotonic() - (self._asked_to_stop or time.monotonic())
         self._stream.close()
         return code
