@@ -144,8 +144,13 @@ def test_a_reader_that_can_never_be_matched_does_not_hold_the_start_and_is_named
         start_experiment(observer, connect_timeout=30.0, settle=0.2, alive=graph.check_alive)
         wait_until(lambda: observer.samples_complete(samples), 120.0,
                    lambda: f'incomplete: {observer.counts}', alive=graph.check_alive)
-        assert ('not waiting for /foreign_latched on /joint_states: its QoS can never match'
-                in graph.log('plant'))
+        # the reader's node name may reach the plant's graph after the start (DDS repairs a
+        # lost discovery sample at its next heartbeat): the plant names it once it has it
+        named = 'not waiting for /foreign_latched on /joint_states: its QoS can never match'
+        wait_until(lambda: named in graph.log('plant'), 30.0,
+                   lambda: f"the plant's log does not name the reader: {graph.log('plant')}",
+                   alive=graph.check_alive)
+        assert 'reader(s) of no known node' not in graph.log('plant')
     finally:
         if graph is not None:
             graph.stop()

@@ -186,7 +186,11 @@ class MatchGate:
     they join). ``optional`` writers (markers: a recorder may leave them out) only wait for
     the readers the graph already shows. A gate closed for ``report_after`` s logs once what
     it waits for. A reader whose QoS can never match the writer's (a transient-local
-    subscriber to a volatile topic) is not waited for: it is named in the log, once.
+    subscriber to a volatile topic) is not waited for: it is named in the log, once. Its
+    node's name may reach the graph seconds after the reader itself (DDS repairs a lost
+    discovery sample at its next heartbeat), so while such a reader has no name the gate
+    keeps looking, every ``naming_interval`` s for ``report_after`` s after it opens, and
+    then logs it as a reader of no known node.
     ``holdup``, looked at once the writers have matched, names anything else the first
     sample waits for ('' for nothing): a match seen from the writer's side is not yet one
     seen from the reader's, which only the reader can tell (PlantNode waits for its
@@ -195,7 +199,8 @@ class MatchGate:
 
     def __init__(self, node: Node, publishers: list, required: Iterable[str] = (),
                  poll_interval: float = 0.01, optional: Iterable = (),
-                 report_after: float = 5.0, holdup: Callable[[], str] | None = None) -> None:
+                 report_after: float = 5.0, holdup: Callable[[], str] | None = None,
+                 naming_interval: float = 0.1) -> None:
         self._node = node
         self._holdup = holdup or (lambda: '')
         self._publishers = publishers
@@ -208,6 +213,11 @@ class MatchGate:
         self._timer: Timer | None = None
         self._waiting: list[Callable[[], None]] = []
         self._ignored: set[tuple[str, str]] = set()  # (topic, reader) named in the log
+        # topic -> (count, reason) of the never-matching readers whose node has no name yet
+        self._unnamed: dict[str, tuple[int, str]] = {}
+        self._naming_interval = naming_interval
+        self._naming_timer: Timer | None = None
+        self._naming_until = math.inf
 
     @property
     def opened(self) -> bool:
@@ -226,20 +236,51 @@ class MatchGate:
         return self._open
 
     def _readers(self, publisher) -> list:
-        """The graph's readers of ``publisher``'s topic that it can ever match."""
+        """The graph's readers of ``publisher``'s topic that it can ever match (naming in
+        the log, once, those it never can)."""
         readers = []
-        for info in self._node.get_subscriptions_info_by_topic(publisher.topic_name):
+        topic = publisher.topic_name
+        unnamed, unnamed_reason = 0, ''
+        for info in self._node.get_subscriptions_info_by_topic(topic):
             reason = never_matched(publisher.qos_profile, info.qos_profile)
             if not reason:
                 readers.append(info)
-                continue
-            name = next(iter(endpoint_node_names([info])), 'a reader of no known node')
-            if (publisher.topic_name, name) not in self._ignored:
-                self._ignored.add((publisher.topic_name, name))
-                self._node.get_logger().warning(
-                    f'not waiting for {name} on {publisher.topic_name}: its QoS can never '
-                    f"match this writer's ({reason})")
+            elif not (names := endpoint_node_names([info])):
+                unnamed, unnamed_reason = unnamed + 1, reason
+            elif (topic, name := next(iter(names))) not in self._ignored:
+                self._ignored.add((topic, name))
+                self._log_ignored(name, topic, reason)
+        if unnamed:
+            self._unnamed[topic] = (unnamed, unnamed_reason)
+        else:
+            self._unnamed.pop(topic, None)
         return readers
+
+    def _log_ignored(self, reader: str, topic: str, reason: str) -> None:
+        self._node.get_logger().warning(f'not waiting for {reader} on {topic}: its QoS can '
+                                        f"never match this writer's ({reason})")
+
+    def _name_unnamed(self) -> None:
+        """Once open: look again for the names of never-matching readers that had none,
+        until each has one or ``report_after`` s have passed (then log them unnamed)."""
+        for publisher in self._publishers + self._optional:
+            self._readers(publisher)
+        if self._unnamed and time.monotonic() < self._naming_until:
+            return
+        for topic, (count, reason) in sorted(self._unnamed.items()):
+            self._log_ignored(f'{count} reader(s) of no known node', topic, reason)
+        self._unnamed.clear()
+        if self._naming_timer is not None:
+            self._naming_timer.cancel()
+            self._node.destroy_timer(self._naming_timer)
+            self._naming_timer = None
+
+    def _opened(self) -> None:
+        """The gate has just opened: keep looking for the unnamed readers' names."""
+        if self._unnamed and self._naming_timer is None:
+            self._naming_until = time.monotonic() + self._report_after
+            self._naming_timer = self._node.create_timer(
+                self._naming_interval, self._name_unnamed, clock=steady_clock())
 
     def _matched(self, publisher, required: bool = True) -> bool:
         readers = self._readers(publisher)
@@ -260,6 +301,7 @@ class MatchGate:
     def when_open(self, callback: Callable[[], None]) -> None:
         """Call ``callback`` now if the gate is open, else as soon as it opens."""
         if self.is_open():
+            self._opened()
             callback()
             return
         self._waiting.append(callback)
@@ -281,6 +323,7 @@ class MatchGate:
             self._timer.cancel()
             self._node.destroy_timer(self._timer)
             self._timer = None
+        self._opened()
         waiting, self._waiting = self._waiting, []
         for callback in waiting:
             callback()
