@@ -100,9 +100,8 @@ def run_experiment(runs: Path, name: str, *args: str, watch=None) -> dict:
 
 
 def core_speed() -> str:
-    """This machine's speed now, as bench/core_speed.py measures it (best of 3): the control
-    law and the plant per step, us; printed beside every real-time figure."""
-    from core_speed import step_speeds
-    law_s, plant_s = step_speeds(3, law_steps=5000, plant_steps=1000)
-    return f'machine speed: law {law_s * 1e6:.1f} us, plant {plant_s * 1e6:.1f} us per step'
+    """This machine's speed now, as bench/core_speed.py measures it: printed beside every
+    figure."""
+    from core_speed import machine_speed
+    return machine_speed()
 

@@ -44,6 +44,13 @@ def step_speeds(repeat: int, law_steps: int = 20000, plant_steps: int = 5000
     return law_s, plant_s
 
 
+def machine_speed() -> str:
+    """This machine's speed now (best of 3): the control law and the plant per step, us;
+    the line the other benchmarks print beside their figures."""
+    law_s, plant_s = step_speeds(3, law_steps=5000, plant_steps=1000)
+    return f'machine speed: law {law_s * 1e6:.1f} us, plant {plant_s * 1e6:.1f} us per step'
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeat', type=int, default=5)

@@ -66,6 +66,7 @@ def main() -> None:
     parser.add_argument('--minutes', type=float, default=1.0, help='length of the long run')
     args = parser.parse_args()
     print(f'machine: {benchlib.machine()}')
+    print(benchlib.core_speed(), flush=True)
     print('1. plant sub-steps')
     substeps()
     print('2. recorded topics: see bench/recorder.py --topics 1,3,9')

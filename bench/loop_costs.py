@@ -84,6 +84,7 @@ def main() -> None:
     parser.add_argument('--seconds', type=float, default=3.0)
     args = parser.parse_args()
     print(f'machine: {benchlib.machine()}')
+    print(benchlib.core_speed(), flush=True)
     rclpy.init()
     try:
         for name, executor_type in (('EventsExecutor', EventsExecutor),

@@ -22,6 +22,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from core_speed import machine_speed  # noqa: E402 (this folder's)
+
 from scara_smc.install import executable  # noqa: E402
 
 BIN = executable('experiment').parent
@@ -106,6 +108,7 @@ def main() -> int:
     folder = Path(tempfile.mkdtemp(prefix='scara_multihost_'))
     create()
     try:
+        print(machine_speed(), flush=True)
         print('one-way delay  lock-step real-time factor  real time: commands in time')
         for delay in DELAYS_MS:
             problem = set_delay(delay)

@@ -94,6 +94,7 @@ def main() -> None:
         publish(*args.publish)
         return
     print(f'machine: {benchlib.machine()}')
+    print(benchlib.core_speed(), flush=True)
     rclpy.init()
     for topics in (int(t) for t in args.topics.split(',')):
         rate, complete, size = measure(topics, args.messages)

@@ -17,7 +17,7 @@ import subprocess
 import sys
 import time
 
-import benchlib  # noqa: F401 (sets loopback-only discovery and a domain id)
+import benchlib  # also sets loopback-only discovery and a domain id
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -167,6 +167,7 @@ def main() -> None:
         _serve(Ponger if args.pong else Listener, args.suffix)
         return
     print(f'machine: {benchlib.machine()}')
+    print(benchlib.core_speed(), flush=True)
     result = floors(args.seconds)
     print(f"ping-pong, 2 processes: {result['two_processes']:8.0f} round trips/s")
     print(f"ping-pong, 1 process:   {result['one_process']:8.0f} round trips/s")
