@@ -29,9 +29,10 @@ from scara_smc.nodes.qos import stream_qos
 
 # Each measurement uses topics of its own (a suffix), so that no endpoint of an earlier one
 # can still be matched to it.
+# The nodes keep out of /rosout: several measurements in one process use the same names.
 class Ponger(Node):
     def __init__(self, suffix: str = ''):
-        super().__init__('bench_ponger')
+        super().__init__('bench_ponger', enable_rosout=False)
         qos = stream_qos('lock_step')
         self.pub = self.create_publisher(JointState, 'bench_pong' + suffix, qos)
         self.create_subscription(JointState, 'bench_ping' + suffix, self.pub.publish, qos)
@@ -39,7 +40,7 @@ class Ponger(Node):
 
 class Pinger(Node):
     def __init__(self, suffix: str = ''):
-        super().__init__('bench_pinger')
+        super().__init__('bench_pinger', enable_rosout=False)
         qos = stream_qos('lock_step')
         self.suffix = suffix
         self.pub = self.create_publisher(JointState, 'bench_ping' + suffix, qos)
@@ -57,7 +58,7 @@ class Listener(Node):
     """Takes every message of both topics, as the recorder does (raw CDR bytes)."""
 
     def __init__(self, suffix: str = ''):
-        super().__init__('bench_listener')
+        super().__init__('bench_listener', enable_rosout=False)
         qos = stream_qos('lock_step')
         for topic in ('bench_ping' + suffix, 'bench_pong' + suffix):
             self.create_subscription(JointState, topic, lambda _: None, qos, raw=True)
