@@ -341,7 +341,10 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
         share = (real_time_cpu_seconds() - before) / (time.monotonic() - started)
         time.sleep(0.5)  # the next diagnostics
         if not runaway_text(observer):  # else demoted meanwhile (a slow host)
-            assert published() - states > 1000  # it ran its periods meanwhile
+            # it ran its periods meanwhile
+            assert published() - states > 1000, (
+                f"the plant's loop status: {observer.latest_status('plant: loop')} "
+                f"(published {states} 3.5 s before); its log ends: {graph.log('plant')[-3000:]}")
         # a library thread that spins (Fast DDS) is demoted by the watchdog within a window:
         # what stays real-time never holds a core. A loop that spins through its periods
         # holds 0.99-1.0 of its core; this one blocks in every period, however little is left
