@@ -1,6 +1,7 @@
 """Readers that are not part of the graph cannot stop or slow the lock-step loop into
 failure; the graph's own recorder loses nothing even when it stalls."""
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -77,8 +78,8 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
     runner, counter_runner = ObserverRunner([observer]), ObserverRunner([counter])
     graph = None
     try:
-        for proc in foreign.values():
-            assert proc.stdout.readline().strip() == 'ready'
+        for kind, proc in foreign.items():
+            assert is_ready(proc, 60.0), f'the {kind} reader was not ready in 60 s'
         params = parameter_file(tmp_path / 'p.yaml', {'path': path}, plant={
             'lock_step_timeout': 30.0, 'autostart': False})  # longer than the stall
         graph = GraphProcesses(SEPARATE, params, tmp_path)
@@ -105,8 +106,13 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
         wait_until(lambda: counter.count >= samples, 30.0,
                    lambda: f'bystander has {counter.count} of {samples}')
         assert counter.count == samples
+        # the plant ends the run on the controller's answer to the last sample, which may
+        # come after every reader has that sample
+        complete = f'experiment complete: {samples} samples'
+        wait_until(lambda: complete in graph.log('plant'), 30.0,
+                   lambda: f"the plant's log does not end the run: {graph.log('plant')}",
+                   alive=graph.check_alive)
         log = graph.log('plant')
-        assert f'experiment complete: {samples} samples' in log
         assert 'Failed to publish' not in log and 'Traceback' not in log
     finally:
         release.set()
@@ -122,19 +128,38 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
             proc.wait()
 
 
+def is_ready(proc: subprocess.Popen, timeout: float = 30.0) -> bool:
+    """True once a foreign reader says 'ready' (its node and reader exist), False if it has
+    not within ``timeout`` s: bounded, never a read that waits for ever."""
+    readable, _, _ = select.select([proc.stdout], [], [], timeout)
+    return bool(readable) and proc.stdout.readline().strip() == 'ready'
+
+
+def start_latched_reader() -> subprocess.Popen:
+    """The 'latched' foreign reader, started again once if it is not ready in time: a new
+    participant can wait for ever inside its creation on a shared-memory port that a
+    participant killed by the test before (SIGSTOP, SIGKILL) left locked."""
+    for _ in range(2):
+        proc = subprocess.Popen([sys.executable, str(HELPERS / 'foreign_reader.py'), 'latched'],
+                                stdout=subprocess.PIPE, text=True)
+        if is_ready(proc):
+            return proc
+        proc.kill()
+        proc.wait()
+    raise AssertionError('the latched reader was not ready twice in 30 s')
+
+
 def test_a_reader_that_can_never_be_matched_does_not_hold_the_start_and_is_named(tmp_path):
     """A transient-local reader of /joint_states (the plant's writer is volatile: DDS never
     matches them) must not keep the plant's first sample waiting for it: the run goes on and
     the plant's log names the reader it does not wait for."""
     samples = build.sample_count(0.001, build.path(parameters.node_values(
         'trajectory')).duration) + 1
-    latched = subprocess.Popen([sys.executable, str(HELPERS / 'foreign_reader.py'), 'latched'],
-                               stdout=subprocess.PIPE, text=True)
+    latched = start_latched_reader()
     observer = ExperimentObserver(experiment_streams('joint_state', lock_step=True))
     runner = ObserverRunner([observer])
     graph = None
     try:
-        assert latched.stdout.readline().strip() == 'ready'
         params = parameter_file(tmp_path / 'p.yaml', plant={'autostart': False})
         graph = GraphProcesses(SEPARATE, params, tmp_path)
         # the plant has discovered the reader (DDS says it cannot match it) before the start
