@@ -1,5 +1,7 @@
 """Failing safe: bad parameters named, no child outliving a killed experiment, loopback only."""
 import os
+import re
+import shutil
 import signal
 import subprocess
 import time
@@ -143,30 +145,65 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     assert again.returncode == 2 and 'nothing to recover' in again.stderr
 
 
-def _non_loopback_tx_packets() -> dict[str, int] | None:
-    counters = {}
-    for interface in Path('/sys/class/net').iterdir():
-        if interface.name == 'lo':
-            continue
-        try:
-            counters[interface.name] = int((interface / 'statistics' / 'tx_packets').read_text())
-        except (OSError, ValueError):
-            return None
-    return counters
+# A network namespace of the test's own, as ../shared/tools/sealed-net builds it: loopback
+# plus an uplink (one end of a veth pair, with an address and the default route) that leads
+# nowhere. The packets the command sends on that uplink are counted inside the namespace, so
+# no other process of the host (or of the namespace the suite runs in) adds to them.
+_UPLINK_SCRIPT = r"""
+set -e
+ip link set lo up
+ip link add up0 type veth peer name up1
+for i in up0 up1; do echo 1 > /proc/sys/net/ipv6/conf/$i/disable_ipv6; done
+ip link set up0 multicast on up
+ip link set up1 up
+ip addr add 10.199.0.2/24 dev up0
+ip route add default dev up0
+txp() { awk -F'[: ]+' '$2 == "up0" {print $11}' /proc/net/dev; }
+before=$(txp)
+set +e
+"$@"
+rc=$?
+after=$(txp)
+echo "uplink_tx_packets=$((after - before))" >&2
+exit $rc
+"""
+
+
+def _in_sealed_namespace(command: list[str], env: dict[str, str]
+                         ) -> tuple[subprocess.CompletedProcess, int]:
+    """Run ``command`` in a network namespace of its own (unshare -n) with a dead-end uplink;
+    its result and the packets it sent on the uplink."""
+    if shutil.which('unshare') is None or shutil.which('ip') is None:
+        pytest.skip('unshare and ip (util-linux, iproute2) are needed for a namespace')
+    probe = subprocess.run(['unshare', '-n', 'true'], capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip(f'no network namespace here: {probe.stderr.decode().strip()}')
+    proc = subprocess.run(['unshare', '-n', 'bash', '-c', _UPLINK_SCRIPT, 'sealed', *command],
+                          capture_output=True, text=True, timeout=300, env=env)
+    found = re.findall(r'^uplink_tx_packets=(-?\d+)$', proc.stderr, re.MULTILINE)
+    assert found, proc.stderr[-2000:]
+    return proc, int(found[-1])
 
 
 def test_a_full_experiment_sends_nothing_off_loopback(tmp_path):
-    before = _non_loopback_tx_packets()
-    if not before:
-        pytest.skip('no readable non-loopback interface counters here')
-    proc = subprocess.run([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
-                           'loop', '--quiet', '--no-report'], capture_output=True, text=True,
-                          timeout=300, env={k: v for k, v in ENV.items()
-                                            if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'})
-    after = _non_loopback_tx_packets()
-    assert proc.returncode == 0, proc.stderr
-    # the experiment defaults to localhost-only discovery even when nothing is set
-    assert {k: after[k] - before[k] for k in before} == {k: 0 for k in before}
+    # nothing set: the experiment chooses localhost-only discovery by itself
+    env = {k: v for k, v in ENV.items() if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'}
+    proc, sent = _in_sealed_namespace(
+        [str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name', 'loop', '--quiet',
+         '--no-report'], env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert sent == 0, proc.stderr[-3000:]
+
+
+def test_the_uplink_count_sees_an_experiment_that_sends_off_loopback(tmp_path):
+    # the same count, with discovery on the subnet: the experiment keeps a range it is given,
+    # and its participants announce themselves on the uplink
+    env = {**ENV, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
+    proc, sent = _in_sealed_namespace(
+        [str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name', 'subnet', '--quiet',
+         '--no-report', '--set', 'path.hold_duration=0.0'], env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert sent > 0
 
 
 def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
