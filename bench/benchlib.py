@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import signal
 import subprocess
 import sys
 import time
@@ -15,6 +16,11 @@ from scara_smc.nodes.ros_env import use_localhost_ros, without_domain_id  # noqa
 
 BIN = executable('experiment').parent
 use_localhost_ros(os.environ)
+# started as a background job (SIGINT ignored), the benchmarks would hand the ignore on to
+# every process they start, which would then miss a SIGINT sent before its entry point's
+# handler: children of a process with a handler start with the default disposition
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def machine() -> str:

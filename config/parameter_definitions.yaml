@@ -426,14 +426,17 @@ measurement_delay_samples:
     transport delay).
 autostart:
   type: bool
-  default_value: true                   # start once connected (false: wait for ~/start)
-  nodes: [plant]
+  default_value: true                   # configure and activate by itself (false: wait unconfigured)
+  nodes: [plant, trajectory, controller]
   run_control: true
   read_only: false
   description: >-
-    Start the experiment by itself once the controller and trajectory are connected. When false,
-    the plant waits for a call of its ~/start service (std_srvs/Trigger). May be set until the
-    plant starts (experiment sets it to false on a plant started elsewhere).
+    Drive the lifecycle by itself, as a lifecycle manager would: configure at start, then
+    activate (the plant once the controller and the trajectory are connected). When false, the
+    node waits unconfigured for a manager (ros2 lifecycle set NODE configure, then activate;
+    the plant also takes a call of its ~/start service, std_srvs/Trigger, which does both).
+    May be set until the node's first sample (experiment sets it to false on every node and
+    drives the transitions itself).
 after_run:
   type: string
   default_value: idle                   # idle | hold (final state every hold_publish_period) | exit

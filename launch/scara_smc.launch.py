@@ -3,21 +3,25 @@
     ros2 launch scara_smc scara_smc.launch.py
     ros2 launch scara_smc scara_smc.launch.py params_file:=my_values.yaml composed:=true
     ros2 launch scara_smc scara_smc.launch.py namespace:=arm1
+    ros2 launch scara_smc scara_smc.launch.py autostart:=false
 
 Each node reads ``params_file`` (default: the package's config/scara_smc.yaml, the paper's
 experiment); ``composed:=true`` starts the three in one process on one executor (the
 ``composed`` executable); ``namespace`` puts the graph in a namespace of its own (its
-lock-step clock on ``<namespace>/clock``), so that several arms share a domain. The plant
-starts the run once the controller and the trajectory are matched, as it does under ``ros2
-run``. To record from sample 0, start ``ros2 run scara_smc recorder`` (or ``ros2 bag record
--s mcap -a``) and set ``required_subscriber: /scara_smc_recorder`` (or
-``/rosbag2_recorder``) for every node in the parameter file.
+lock-step clock on ``<namespace>/clock``), so that several arms share a domain.
+``autostart`` (default true) has each node drive its own lifecycle as a lifecycle manager
+would: configure, then activate (the plant once the controller and the trajectory are
+matched, as under ``ros2 run``); ``autostart:=false`` leaves every node unconfigured for a
+manager (``ros2 lifecycle set /plant configure``, then ``activate``). To record from
+sample 0, start ``ros2 run scara_smc recorder`` (or ``ros2 bag record -s mcap -a``) and set
+``required_subscriber: /scara_smc_recorder`` (or ``/rosbag2_recorder``) for every node in
+the parameter file.
 ``experiment`` runs, records and reports the whole experiment without launch (README).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition, UnlessCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
@@ -28,8 +32,11 @@ def generate_launch_description() -> LaunchDescription:
     params_file = LaunchConfiguration('params_file')
     composed = LaunchConfiguration('composed')
     namespace = LaunchConfiguration('namespace')
+    # the argument after the file: it overrides the file's autostart
+    parameters = [params_file, {'autostart': PythonExpression(
+        ["'", LaunchConfiguration('autostart'), "'.lower() == 'true'"])}]
     separate = [Node(package='scara_smc', executable=name, name=name, namespace=namespace,
-                     output='screen', parameters=[params_file],
+                     output='screen', parameters=parameters,
                      condition=UnlessCondition(composed))
                 for name in NODES]
     return LaunchDescription([
@@ -42,7 +49,10 @@ def generate_launch_description() -> LaunchDescription:
                               description='true: the three nodes in one process'),
         DeclareLaunchArgument('namespace', default_value='',
                               description="the graph's ROS namespace ('': none)"),
+        DeclareLaunchArgument('autostart', default_value='true',
+                              description='false: the nodes wait unconfigured for a '
+                                          'lifecycle manager'),
         *separate,
         Node(package='scara_smc', executable='composed', namespace=namespace, output='screen',
-             parameters=[params_file], condition=IfCondition(composed)),
+             parameters=parameters, condition=IfCondition(composed)),
     ])

@@ -9,6 +9,14 @@ their own handling as their first step (they stop in order); until then, and in 
 that have none (``report``, ``sweep``...), a signal ends the process with one line on
 stderr and exit code 128 + the signal's number (130 for SIGINT, 143 for SIGTERM).
 
+A signal is never lost on the way: Python drops an exception raised where it cannot
+propagate (a weakref callback, ``__del__``: the import system's module locks are freed in
+such a callback, dozens of times while a tool imports rclpy) and only prints "Exception
+ignored"; the hook below delivers such a signal again, so that it ends the tool from the
+next line of ordinary code. And every signal is remembered (``signal_received``): a tool
+that takes over the handling (a node's runtime, ``experiment``, ``recorder``) looks at it
+first, in case library code swallowed the exception.
+
 Only what comes before the first line of this module is outside this: the interpreter's
 own start (10-30 ms) and, in a colcon install, the generated script's lookup of its entry
 point (about 0.1 s); Python's default handler applies there.
@@ -37,8 +45,49 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+_received: list[int] = []  # every signal a handler took, in order
+# s after a dropped signal's exception until its handler is called again, by SIGALRM (an
+# alarm: never inside the hook itself, where a handler's exception would be dropped too)
+_REDELIVERY_S = 0.002
+
+
 def _interrupted(signum, frame):
+    _received.append(signum)
     raise Interrupted(signum)
+
+
+def signal_received() -> int | None:
+    """The first SIGINT or SIGTERM this process took (None: none), for a tool that takes
+    over the handling; a delivery still pending is cancelled (the caller handles it now)."""
+    signal.setitimer(signal.ITIMER_REAL, 0)
+    return _received[0] if _received else None
+
+
+def _redeliver(alarm, frame):
+    """SIGALRM: call the current handler of the dropped signal again."""
+    signum = _received[0]
+    handler = signal.getsignal(signum)
+    if callable(handler):
+        handler(signum, frame)
+
+
+def _deliver_again(unraisable) -> None:
+    """sys.unraisablehook: an exception that a signal handler raised (it carries the signal
+    as ``signum``: Interrupted, experiment's own) and Python dropped (raised in a callback
+    whose exceptions cannot propagate) is raised again: that signal's handler is called once
+    more, by an alarm _REDELIVERY_S later, in whatever code runs then (dropped again, it
+    comes back here). Anything else goes to the previous hook."""
+    signum = getattr(unraisable.exc_value, 'signum', None)
+    if signum not in _SIGNALS:
+        return _previous_unraisablehook(unraisable)
+    if not _received:  # raised by a handler of the tool's own
+        _received.append(signum)
+    signal.signal(signal.SIGALRM, _redeliver)
+    signal.setitimer(signal.ITIMER_REAL, _REDELIVERY_S)
+    return None
+
+
+_previous_unraisablehook = sys.unraisablehook
 
 
 def run(program: str, target: str) -> int:
@@ -46,6 +95,7 @@ def run(program: str, target: str) -> int:
     or 128 + the signal's number when a signal ended it (one line on stderr saying so)."""
     for signum in _SIGNALS:
         signal.signal(signum, _interrupted)
+    sys.unraisablehook = _deliver_again
     if PROBE_ENV in os.environ:
         return 0
     started = False
@@ -62,6 +112,8 @@ def run(program: str, target: str) -> int:
             raise
     except Interrupted as signalled:
         interrupted = signalled
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)  # no delivery after the tool has ended
     print(f'{program}: interrupted ({interrupted})'
           + ('' if started else ' while starting; nothing was started'),
           file=sys.stderr, flush=True)

@@ -6,6 +6,7 @@ discovery traffic leaves loopback and parallel sessions never cross-talk; and wi
 package's Fast DDS discovery profile, as the nodes and tools use it by default.
 """
 import os
+import signal
 
 from scara_smc.nodes.ros_env import (
     claim_domain_id,
@@ -19,6 +20,13 @@ os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
 use_discovery_profile(os.environ)
 remove_stale_shm_segments()  # of participants killed by earlier sessions (Fast DDS)
+# A session started as a background job (a shell without job control, as a CI script's, runs
+# it with SIGINT ignored) would hand the ignore on to every process it starts, across exec: a
+# SIGINT a test sends to a node before the node's entry point has installed its handler
+# (its interpreter's start, 0.1-0.3 s) would be lost and the node run on. With a handler
+# here, the children start with the default disposition.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import sys  # noqa: E402
 import time  # noqa: E402

@@ -19,6 +19,7 @@ from scara_smc.experiment.observer import (
     wait_until,
 )
 from scara_smc.install import executable
+from scara_smc.nodes.process_node import SUCCESS
 
 # the package's executables, found as ROS finds them (a colcon install's lib/scara_smc, a
 # virtual environment's bin)
@@ -51,6 +52,44 @@ def children_of(pid: int) -> list[int]:
             if int(ppid) == pid:
                 found.append(int(entry.name))
     return found
+
+
+def configured(node):
+    """A node built in the test's process, configured (and, but for the plant, activated) as
+    its process's autostart would: the node for the test to drive."""
+    assert node.request_transition('configure', 'the test') == SUCCESS, node.configure_error
+    if node.activates_itself:
+        assert node.request_transition('activate', 'the test') == SUCCESS
+    return node
+
+
+def descendants_of(pid: int) -> list[int]:
+    """Pids of every process below ``pid``: its children, theirs, and so on (a node that
+    experiment starts through ``ros2 run`` is a grandchild)."""
+    found, frontier = [], [pid]
+    while frontier:
+        below = [child for parent in frontier for child in children_of(parent)]
+        found += below
+        frontier = below
+    return found
+
+
+def executable_name(pid: int) -> str:
+    """The name of the executable a process runs: its script's for a Python interpreter
+    ('plant' for python .../bin/plant), '' once it is gone."""
+    try:
+        argv = (Path('/proc') / str(pid) / 'cmdline').read_bytes().decode().split('\0')
+    except OSError:
+        return ''
+    script = argv[1] if Path(argv[0]).name.startswith('python') and len(argv) > 1 else argv[0]
+    return Path(script).name
+
+
+def node_processes(pid: int, names=('plant', 'trajectory', 'controller')) -> dict[str, int]:
+    """name -> pid of the processes below ``pid`` that run one of the node executables
+    ``names`` (started directly or through ``ros2 run``, whose own process is not one)."""
+    return {name: child for child in descendants_of(pid)
+            if (name := executable_name(child)) in names}
 
 
 def alive(pid: int) -> bool:

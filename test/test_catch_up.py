@@ -4,6 +4,7 @@ import time
 
 import pytest
 import rclpy
+from graph_support import configured
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
@@ -14,9 +15,9 @@ from scara_smc.nodes.trajectory_node import TrajectoryNode
 @pytest.fixture
 def trajectory():
     rclpy.init()
-    node = TrajectoryNode(parameter_overrides=[
+    node = configured(TrajectoryNode(parameter_overrides=[
         Parameter('required_subscriber', value=''), Parameter('time_mode', value='real_time'),
-        Parameter('path.hold_duration', value=3.0)])
+        Parameter('path.hold_duration', value=3.0)]))
     try:
         yield node
     finally:

@@ -64,3 +64,32 @@ def test_a_signal_turned_into_an_import_error_by_a_c_extension_loader_is_still_o
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+def test_a_signal_whose_exception_python_drops_still_ends_the_tool(tmp_path, monkeypatch,
+                                                                   capsys):
+    """A signal whose handler runs in a callback that cannot raise (a __del__, a weakref
+    callback: the import system frees its module locks in one) is printed "Exception
+    ignored" by Python and dropped; the entry point delivers it again, and the tool ends
+    with 130 instead of running on."""
+    (tmp_path / 'drops_a_signal.py').write_text(
+        'import os, signal\n'
+        'class Freed:\n'
+        '    def __del__(self):\n'
+        '        os.kill(os.getpid(), signal.SIGINT)  # its handler runs here\n'
+        'Freed()\n'
+        'import time\n'
+        'def main():  # a tool at work (the alarm may come in its first milliseconds)\n'
+        '    time.sleep(1.0)\n'
+        '    return 0\n')
+    monkeypatch.syspath_prepend(str(tmp_path))
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    monkeypatch.setattr('sys.unraisablehook', __import__('sys').unraisablehook)
+    monkeypatch.setattr(entry, '_received', [])
+    try:
+        assert entry.run('tool', 'drops_a_signal:main') == 130
+        assert 'tool: interrupted (SIGINT)' in capsys.readouterr().err
+        assert entry.signal_received() == signal.SIGINT
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)

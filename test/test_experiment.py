@@ -13,16 +13,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_support import BIN, alive, children_of
+from graph_support import BIN, alive, descendants_of, node_processes
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
+from scara_smc.core.arm import inverse_kinematics
 from scara_smc.experiment import cli, plan, processes, recording
 from scara_smc.experiment.run import Progress
 from scara_smc.names import STACKS_SIGNAL
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.params import parameters
+from scara_smc.params import build, parameters
 from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures
 from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.tools.bag_analysis import (
@@ -31,6 +32,7 @@ from scara_smc.tools.bag_analysis import (
     record_parameters,
     task_forces,
 )
+from scara_smc.tools.report import bag_loop_failures
 
 # Each experiment claims a ROS domain of its own (as it does for users who set none).
 ENV = without_domain_id()
@@ -209,7 +211,7 @@ def test_real_time_experiment_records_everything_and_reports_tracking(tmp_path):
     # a loop that stays bounded
     timing = dataclasses.replace(LoopCriteria.of(parameters.node_values('plant')),
                                  max_tracking_error_m=math.inf)
-    timing_failures = loop_failures(timing, True, loop, facts['controller_loop'])
+    timing_failures = loop_failures(timing, True, loop, facts['tracking_error_max_m'])
     bound = 0.1 if timing_failures else 0.02
     assert 0.5 * reference['tracking_error_m']['rms'] < metrics['tracking_error_m']['rms'] \
         < bound, timing_failures
@@ -241,43 +243,30 @@ def start_experiment_process(tmp_path, name, *extra):
                              name, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=ENV)
     deadline = time.monotonic() + 60
-    while sorted(command_names(proc.pid)) != ['controller', 'plant', 'trajectory']:
+    while sorted(node_processes(proc.pid)) != ['controller', 'plant', 'trajectory']:
         assert proc.poll() is None, proc.communicate()  # the three nodes are not all up yet
         assert time.monotonic() < deadline
         time.sleep(0.05)
     return proc
 
 
-def command_names(pid: int) -> list[str]:
-    """Executable names of a process's children (a child not yet exec'd shows its parent)."""
-    names = []
-    for child in children_of(pid):
-        try:
-            argv = (Path('/proc') / str(child) / 'cmdline').read_bytes().decode().split('\0')
-        except OSError:
-            continue
-        script = argv[1] if Path(argv[0]).name.startswith('python') and len(argv) > 1 else argv[0]
-        names.append(Path(script).name)
-    return names
-
-
 def test_a_node_dying_mid_run_fails_the_experiment_and_stops_the_rest(tmp_path):
     proc = start_experiment_process(tmp_path, 'killed', '--set', 'path.hold_duration=20.0')
-    kids = children_of(proc.pid)
-    controller = next(pid for pid in kids
-                      if 'controller' in Path(f'/proc/{pid}/cmdline').read_text())
+    kids = descendants_of(proc.pid)
+    controller = node_processes(proc.pid)['controller']
     time.sleep(1.0)
     os.kill(controller, signal.SIGKILL)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 1
-    assert 'controller exited with code -9' in err
+    # (-9 for the node itself; ros2 run exits with 247 for a child killed by SIGKILL)
+    assert re.search(r'controller exited with code (-9|247)', err), err
     assert not [pid for pid in kids if alive(pid)]
 
 
 @pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
 def test_interrupting_the_experiment_stops_every_child_and_closes_the_bag(tmp_path, stop_signal):
     proc = start_experiment_process(tmp_path, 'interrupted', '--set', 'path.hold_duration=20.0')
-    kids = children_of(proc.pid)
+    kids = descendants_of(proc.pid)
     bag = tmp_path / 'interrupted' / 'bag'
     deadline = time.monotonic() + 60
     while 'experiment: started' not in (proc.stderr.readline() if proc.poll() is None
@@ -508,12 +497,32 @@ def test_a_run_that_misses_a_loop_criterion_fails_in_one_line_and_says_why(tmp_p
     run = json.loads((tmp_path / 'strict' / 'run.json').read_text())
     metrics = json.loads((tmp_path / 'strict' / 'metrics.json').read_text())
     assert run['loop_failures'] == metrics['loop_failures'] and len(run['loop_failures']) == 1
-    # the bound is on the controller's measured error: the report's from the bag agrees
-    error_mm = float(run['controller_loop']['error_max_m']) * 1e3
-    assert error_mm == pytest.approx(metrics['tracking_error_m']['max'] * 1e3, abs=0.05)
+    # the bound is on the arm's error measured from the bag (every sample answered here:
+    # the report's figure), which the controller's own figure (from its encoders) agrees with
+    error_mm = run['tracking_error_max_m'] * 1e3
+    assert error_mm == pytest.approx(metrics['tracking_error_m']['max'] * 1e3, rel=1e-9)
+    assert error_mm == pytest.approx(
+        float(run['controller_loop']['error_max_m']) * 1e3, abs=0.05)
+    assert metrics['complete'] is False and f'{error_mm:.2f} mm' in lines[0]
+    # a controller that reports no error changes nothing: the verdict is the arm's
+    record = read_record(tmp_path / 'strict' / 'bag')
+    lying = dataclasses.replace(record, controller_loop={**record.controller_loop,
+                                                         'error_max_m': '0.0'})
+    assert bag_loop_failures(lying, record_parameters(lying)) == run['loop_failures']
+    # and an arm held on the path passes it whatever the controller says
+    on_path = dataclasses.replace(lying, q_true=None, q_measured=inverse_kinematics_of(
+        record.x_desired, record_parameters(record)))
+    assert bag_loop_failures(on_path, record_parameters(on_path)) == []
     assert (tmp_path / 'strict' / 'report.md').read_text().splitlines()[2].startswith(
         '**The loop failed**: largest tracking error')
     assert run['exit_codes'] == {'plant': 0, 'trajectory': 0, 'controller': 0}
+
+
+def inverse_kinematics_of(points: np.ndarray, values) -> np.ndarray:
+    """Joint angles (rad) that put the tip on each point (NaN where a point is NaN)."""
+    arm = build.arm_parameters(values['plant'])
+    return np.array([inverse_kinematics(arm, (x, y)) if np.isfinite([x, y]).all()
+                     else (np.nan, np.nan) for x, y in points])
 
 
 def test_progress_in_a_log_file_is_whole_lines(capsys):

@@ -6,6 +6,7 @@ import time
 
 import pytest
 import rclpy
+from graph_support import configured
 from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -47,8 +48,9 @@ class ReadersOnly(Node):
 @pytest.fixture
 def plant():
     rclpy.init()
-    node = PlantNode(parameter_overrides=[Parameter('required_subscriber', value=f'/{RECORDER}'),
-                                          Parameter('autostart', value=False)])
+    node = configured(PlantNode(parameter_overrides=[
+        Parameter("required_subscriber", value=f"/{RECORDER}"),
+        Parameter("autostart", value=False)]))
     try:
         yield node
     finally:
@@ -112,8 +114,9 @@ def test_the_experiment_recorder_says_ready_once_its_readers_count_the_writers(p
         recorder.destroy_node()
 
 
-class StartService(Node):
-    """The plant's ~/start, answered at once; records when it was asked."""
+class StartService(LifecycleNode):
+    """The plant's ~/start, answered at once; records when it was asked (a lifecycle node:
+    start_experiment configures a plant that waits unconfigured)."""
 
     def __init__(self) -> None:
         super().__init__('spin_check_plant')

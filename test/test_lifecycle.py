@@ -33,6 +33,10 @@ SAMPLES = build.sample_count(0.001, build.path(parameters.node_values('trajector
 
 pytestmark = pytest.mark.usefixtures('ros_context')
 
+# s from a node's shutdown answered to its process's exit: the issue's bound (the process
+# exits once the transition is answered, after its flush of what subscribers still miss)
+SHUTDOWN_EXIT_BOUND_S = 5.0
+
 # the state each transition asked for here ends in
 TARGET_STATES = {Transition.TRANSITION_CONFIGURE: 'inactive',
                  Transition.TRANSITION_ACTIVATE: 'active',
@@ -91,6 +95,13 @@ class Manager(Node):
     def state(self, node: str) -> str:
         return self._call(GetState, f'/{node}/get_state', GetState.Request()).current_state.label
 
+    def shutdown(self, node: str) -> bool:
+        """``ros2 lifecycle set NODE shutdown``: the label names the shutdown of any state."""
+        request = ChangeState.Request(transition=Transition(label='shutdown'))
+        if self._call(ChangeState, f'/{node}/change_state', request).success:
+            return True
+        return self.calls_repeated and self.state(node) == 'finalized'
+
     def change(self, node: str, transition: int) -> bool:
         """Whether the node took ``transition``: a repeated call whose first one was
         taken (its answer lost) is refused, and the node's state then says."""
@@ -109,9 +120,12 @@ def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_pat
     try:
         wait_until(lambda: manager.count_publishers(COMMAND_TOPICS['joint_state']) >= 1, 30.0,
                    lambda: 'no controller', alive=graph.check_alive)
-        # configured by themselves; the plant waits for its activation (autostart false)
+        # the trajectory and the controller configured and activated themselves (autostart);
+        # the plant waits unconfigured for its manager (autostart false)
         assert {n: manager.state(n) for n in SEPARATE} == {
-            'plant': 'inactive', 'trajectory': 'active', 'controller': 'active'}
+            'plant': 'unconfigured', 'trajectory': 'active', 'controller': 'active'}
+        assert manager.change('plant', Transition.TRANSITION_CONFIGURE), graph.log('plant')
+        assert manager.state('plant') == 'inactive'
         assert manager.states == 0
 
         def run_once(runs: int) -> None:
@@ -126,28 +140,48 @@ def test_the_nodes_are_managed_nodes_and_run_twice_in_the_same_processes(tmp_pat
         run_once(1)
         wait_until(lambda: manager.commands >= SAMPLES, 10.0, lambda: str(manager.commands))
         assert manager.states == SAMPLES
+        # a parameter that the run fixes is refused while the node is configured
+        hold = {'path.hold_duration': SHORT_PATH['hold_duration'] + 0.05}
+        refused = set_node_parameters(manager, '/plant', hold, 20.0)
+        assert refused and 'fixed by the run from configure to cleanup' in refused[0], refused
         # another run: every node back to unconfigured, then configured and activated anew
         for node in SEPARATE:
             assert manager.change(node, Transition.TRANSITION_DEACTIVATE), node
             assert manager.change(node, Transition.TRANSITION_CLEANUP), node
             assert manager.state(node) == 'unconfigured'
-        # a gain set while unconfigured is what the next configure builds the law with
+        # what is set while unconfigured is what the next configure builds the run with: a
+        # gain of the law, and the path (50 samples more)
         gain = 'chattering_free_smc.update_gain'
         assert not set_node_parameters(manager, '/controller', {gain: [0.06, 0.07]}, 20.0)
+        for node in SEPARATE:
+            assert not set_node_parameters(manager, f'/{node}', hold, 20.0), node
+        assert set_node_parameters(manager, '/plant', {'path.hold_duration': -1.0}, 20.0)
         for node in SEPARATE:
             assert manager.change(node, Transition.TRANSITION_CONFIGURE), graph.log(node)
         for node in ('controller', 'trajectory'):
             assert manager.state(node) == 'inactive'
             assert manager.change(node, Transition.TRANSITION_ACTIVATE), node
         run_once(2)
-        wait_until(lambda: manager.commands >= 2 * SAMPLES, 10.0, lambda: str(manager.commands))
-        assert manager.states == 2 * SAMPLES
+        longer = SAMPLES + 50
+        wait_until(lambda: manager.commands >= SAMPLES + longer, 10.0,
+                   lambda: str(manager.commands))
+        assert manager.states == SAMPLES + longer
         assert manager.stamps[SAMPLES] == manager.stamps[0]  # the second run from sample 0
         assert 'intruder' not in ''.join(graph.log(n) for n in SEPARATE)
         wait_until(lambda: manager.status.get('controller: loop', {}).get(gain) == '[0.06, 0.07]',
                    10.0, lambda: str(manager.status.get('controller: loop')))
-        codes = graph.stop()
-        assert codes == {n: 0 for n in SEPARATE}, graph.failed_logs(codes)
+        # shutdown from each state is answered success, and the process exits 0 at once
+        assert manager.change('trajectory', Transition.TRANSITION_DEACTIVATE)
+        assert manager.change('controller', Transition.TRANSITION_DEACTIVATE)
+        assert manager.change('controller', Transition.TRANSITION_CLEANUP)
+        for node in SEPARATE:  # active, inactive, unconfigured
+            assert manager.shutdown(node), graph.log(node)[-2000:]
+            asked = time.monotonic()
+            code = graph.procs[node].wait(timeout=30)
+            assert code == 0, graph.log(node)[-2000:]
+            assert time.monotonic() - asked < SHUTDOWN_EXIT_BOUND_S, graph.log(node)[-2000:]
+        assert 'shutdown (from active), requested by ~/change_state from ' \
+            '/lifecycle_test_manager' in graph.log('plant')
     finally:
         graph.stop()
         runner.stop()
@@ -168,6 +202,7 @@ def test_deactivating_the_plant_in_real_time_is_safe_torque_off_for_the_rest_of_
     try:
         wait_until(lambda: manager.count_publishers(COMMAND_TOPICS['joint_state']) >= 1, 30.0,
                    lambda: 'no controller', alive=graph.check_alive)
+        assert manager.change('plant', Transition.TRANSITION_CONFIGURE), graph.log('plant')
         wait_until(lambda: manager.change('plant', Transition.TRANSITION_ACTIVATE), 20.0,
                    lambda: graph.log('plant')[-2000:], alive=graph.check_alive)
         wait_until(lambda: manager.commands >= 50, 30.0, lambda: str(manager.commands),

@@ -6,6 +6,7 @@ import time
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped, TwistStamped
+from graph_support import configured
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.parameter import Parameter
@@ -44,8 +45,9 @@ def usable(joint_names, *fields) -> bool:
 def nodes():
     rclpy.init()
     overrides = [Parameter('required_subscriber', value='')]
-    plant = PlantNode(parameter_overrides=[*overrides, Parameter('autostart', value=False)])
-    controller = ControllerNode(parameter_overrides=overrides)
+    plant = configured(PlantNode(parameter_overrides=[*overrides,
+                                                      Parameter('autostart', value=False)]))
+    controller = configured(ControllerNode(parameter_overrides=overrides))
     yield plant, controller
     plant.destroy_node()
     controller.destroy_node()

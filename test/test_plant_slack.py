@@ -2,6 +2,7 @@
 rclpy node in this process (the runtime's calls made by hand)."""
 import pytest
 import rclpy
+from graph_support import configured
 from rclpy.parameter import Parameter
 
 from scara_smc.nodes.plant_node import PlantNode
@@ -10,9 +11,9 @@ from scara_smc.nodes.plant_node import PlantNode
 @pytest.fixture
 def plant():
     rclpy.init()
-    node = PlantNode(parameter_overrides=[
+    node = configured(PlantNode(parameter_overrides=[
         Parameter('required_subscriber', value=''), Parameter('time_mode', value='real_time'),
-        Parameter('autostart', value=False), Parameter('start_lead_periods', value=0)])
+        Parameter('autostart', value=False), Parameter('start_lead_periods', value=0)]))
     try:
         yield node
     finally:

@@ -189,10 +189,11 @@ def test_bad_scheduling_stops_the_node_in_one_line_with_exit_code_2(argument, na
 # --- the kernel -------------------------------------------------------------------------------
 
 def _start_plant(tmp_path, prefix=(), **plant_values):
-    """A real-time plant alone (waiting for ~/start): its process, its log."""
+    """A real-time plant alone (autostart: configured, waiting for its graph): its process,
+    its log."""
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.2},
-                            plant={'autostart': False, **plant_values})
+                            plant=plant_values)
     graph = GraphProcesses(['plant'], params, tmp_path, prefix=prefix)
     return graph.procs['plant'], tmp_path / 'plant.log', graph
 
@@ -220,7 +221,7 @@ def test_a_refused_request_warns_naming_the_parameter_and_the_node_runs_on(tmp_p
         warning = next(line for line in text.splitlines() if 'scheduling refused' in line)
         assert 'scheduling.policy' in warning and 'limits.conf' in warning
         assert 'cap_sys_nice' in warning and 'WARN' in warning
-        _wait_for_log(proc, log, 'waiting for ~/start')
+        _wait_for_log(proc, log, 'waiting to start for')
         assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER  # it runs on as it is
     finally:
         assert graph.stop(timeout=20) == {'plant': 0}

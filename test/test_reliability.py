@@ -5,7 +5,6 @@ import shutil
 import signal
 import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +12,9 @@ from graph_support import (
     BIN,
     GraphProcesses,
     alive,
-    children_of,
     commands_or_runaway,
+    descendants_of,
+    node_processes,
     parameter_file,
     real_time_observer_runner,
     runaway_text,
@@ -103,7 +103,7 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     while len(nodes) < 3 or not bag_file.is_file() or bag_file.stat().st_size < 2.2 * 2 ** 20:
         assert proc.poll() is None, proc.stderr.read()
         assert time.monotonic() < deadline
-        nodes = children_of(proc.pid)
+        nodes = list(node_processes(proc.pid).values())
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
@@ -386,7 +386,7 @@ def test_ctrl_c_at_any_time_of_the_start_is_one_line_and_leaves_nothing(tmp_path
                              'r', '--no-report', '--quiet'], stderr=subprocess.PIPE, text=True,
                             env=ENV)
     time.sleep(delay)
-    children = children_of(proc.pid)
+    children = descendants_of(proc.pid)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
@@ -408,7 +408,7 @@ def test_ctrl_c_of_a_starting_node_or_recorder_is_at_most_one_line(tmp_path, exe
     proc = subprocess.Popen([str(BIN / executable), *arguments], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     time.sleep(delay)
-    children = children_of(proc.pid)
+    children = descendants_of(proc.pid)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert 'Traceback' not in err, err
@@ -442,9 +442,7 @@ def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_
                 break
         assert proc.poll() is None, ''.join(lines)
         time.sleep(0.5)  # the loop runs
-        nodes = [pid for pid in children_of(proc.pid) if any(
-            f'/{node}' in (Path('/proc') / str(pid) / 'cmdline').read_text()
-            for node in ('plant', 'trajectory', 'controller'))]
+        nodes = list(node_processes(proc.pid).values())
         assert len(nodes) == 3, nodes
         for pid in nodes:
             os.kill(pid, signal.SIGSTOP)
@@ -462,6 +460,12 @@ def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_
             proc.kill()
             proc.wait()
     assert proc.returncode == 1, rest
+    assert took < timeout / 2
+    if 'runaway: ' in rest and 'nothing received on ' not in rest:
+        # a host too loaded for real time (other real-time work on it): the watchdog stopped
+        # the run first, naming the node, before the silence's limit was reached
+        assert 'the run is stopped' in rest, rest
+        return
     # the streams first silent for the limit (those of the node stopped first, or whose
     # backlog this process took first)
     silent = rest.split('nothing received on ', 1)[-1].split(

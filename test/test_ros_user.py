@@ -18,6 +18,7 @@ from visualization_msgs.msg import MarkerArray
 
 from scara_smc.experiment.observer import (
     ObserverRunner,
+    bring_up,
     call_service,
     set_node_parameters,
     wait_until,
@@ -257,7 +258,9 @@ def call_start(node: Node) -> tuple[Trigger.Response, bool]:
 
 
 def start_when_connected(watcher: Watcher, graph: GraphProcesses) -> None:
-    """Start the plant once the watcher is matched with the plant and the controller."""
+    """Configure the plant (autostart false: it waits unconfigured) as a lifecycle manager
+    does, and start it once the watcher is matched with the plant and the controller."""
+    bring_up(watcher, '/plant', 'inactive', 30.0, alive=graph.check_alive)
     wait_until(lambda: watcher.count_publishers(JOINT_STATES) >= 1
                and watcher.count_publishers(COMMAND_TOPICS['joint_state']) >= 1,
                30.0, lambda: 'watcher not connected', alive=graph.check_alive)

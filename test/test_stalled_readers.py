@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState
 from scara_smc.experiment.observer import (
     ExperimentObserver,
     ObserverRunner,
+    bring_up,
     experiment_streams,
     start_experiment,
     wait_until,
@@ -162,7 +163,9 @@ def test_a_reader_that_can_never_be_matched_does_not_hold_the_start_and_is_named
     try:
         params = parameter_file(tmp_path / 'p.yaml', plant={'autostart': False})
         graph = GraphProcesses(SEPARATE, params, tmp_path)
-        # the plant has discovered the reader (DDS says it cannot match it) before the start
+        # configured (its writers built), the plant has discovered the reader (DDS says it
+        # cannot match it) before the start
+        bring_up(observer, '/plant', 'inactive', 30.0, alive=graph.check_alive)
         wait_until(lambda: 'requesting incompatible QoS' in graph.log('plant'), 60.0,
                    lambda: 'the plant never discovered the latched reader',
                    alive=graph.check_alive)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import datetime
+import faulthandler
 import json
 import os
 import re
@@ -32,6 +33,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from scara_smc import entry
 from scara_smc.experiment.external import ParameterMismatch
 from scara_smc.experiment.plan import (
     NODE_EXECUTABLES,
@@ -43,6 +45,7 @@ from scara_smc.experiment.plan import (
 )
 from scara_smc.experiment.processes import Interrupted, raise_interrupted, runaway_reports
 from scara_smc.experiment.run import run
+from scara_smc.names import STACKS_SIGNAL
 from scara_smc.nodes.ros_env import (
     DomainInUse,
     lock_given_domain_id,
@@ -59,7 +62,10 @@ from scara_smc.tools.files import write_text_atomically
 def main(argv: list[str] | None = None) -> int:
     """Interrupted (SIGINT, SIGTERM) before the run: one line, nothing left behind."""
     previous = {s: signal.signal(s, raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)  # as the nodes: kill -USR1 PID
     try:
+        if signum := entry.signal_received():  # taken before, its exception swallowed
+            raise_interrupted(signum, None)
         return _main(argv)
     except Interrupted as why:
         print(f'\nexperiment: interrupted ({why}) before the run started; nothing was started',
@@ -161,17 +167,35 @@ def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
     return values, run_dir
 
 
-def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any]) -> list[str]:
-    """What failed in the run's loop (scara_smc.rt.loop_verdict); empty when it held."""
+def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any],
+                 record) -> list[str]:
+    """What failed in the run's loop (scara_smc.rt.loop_verdict): the plant's figures, and
+    the tracking error measured from ``record`` (the run's bag, None if unreadable); empty
+    when it held."""
     from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures
+    from scara_smc.tools.bag_analysis import tracking_error_max
+    error = None if record is None else tracking_error_max(record, values)
+    facts['tracking_error_max_m'] = error
     return loop_failures(LoopCriteria.of(values['plant']), facts['time_mode'] == 'real_time',
-                         facts['plant_loop'], facts['controller_loop'], facts['runaway'])
+                         facts['plant_loop'], error, facts['runaway'])
+
+
+def _read_run_record(run_dir: Path):
+    """The run's bag, read once for the verdict and the report; None (with a line saying
+    why) when it cannot be read."""
+    from scara_smc.tools.bag_analysis import BagError, read_record
+    try:
+        return read_record(run_dir / 'bag')
+    except (BagError, OSError, ValueError) as error:
+        print(f'experiment: the bag cannot be read: {error}', file=sys.stderr)
+        return None
 
 
 def _report(args, run_dir: Path, facts: dict[str, Any], values, references=None) -> int:
     """run.json, the warnings of the run, then the report (``references``: the claims'
     ReferenceJob, if started); the exit code."""
-    failures = facts['loop_failures'] = loop_verdict(values, facts)
+    record = _read_run_record(run_dir)
+    failures = facts['loop_failures'] = loop_verdict(values, facts, record)
     write_text_atomically(run_dir / 'run.json', json.dumps(facts, indent=2) + '\n')
     if facts['missing_messages']:
         from scara_smc.nodes.qos import REAL_TIME_HISTORY_DEPTH
@@ -193,9 +217,13 @@ def _report(args, run_dir: Path, facts: dict[str, Any], values, references=None)
             print(verdict, file=sys.stderr)
         return 1 if failures else 0
     from scara_smc.tools.report import summary_lines, write_report
+    if record is None:
+        print(verdict, file=sys.stderr)
+        return 1
     try:
         result = write_report(run_dir / 'bag', run_dir, extra={'run': facts},
-                              animation=not args.no_animation, references=references)
+                              animation=not args.no_animation, references=references,
+                              record=record)
     except ValueError as error:  # a bag that holds no run to measure
         print(f'experiment: no report: {error}', file=sys.stderr)
         if verdict:

@@ -18,8 +18,8 @@ def await_external(plan: RunPlan, recording: Recording, alive: Callable[[], None
     """Wait for the external nodes on the network, compare every parameter they declare
     that is not run control with the run's values through their parameter services
     (ParameterMismatch naming the differences), then set the run control this run needs:
-    required_subscriber (this run's recorder) and, on the plant, autostart false (this run
-    starts it)."""
+    required_subscriber (this run's recorder) and autostart false (this run drives the
+    lifecycle)."""
     from scara_smc.experiment.observer import GraphTimeout, set_node_parameters, wait_until
     observer = recording.observer
     names = {plan.node_name(node) for node in plan.external}
@@ -45,7 +45,7 @@ def await_external(plan: RunPlan, recording: Recording, alive: Callable[[], None
                     + '; '.join(differences) + f' (start it with --params-file '
                     f"{plan.run_dir / 'parameters.yaml'})")
             control = {'required_subscriber': plan.values[node]['required_subscriber'],
-                       **({'autostart': False} if node == 'plant' else {})}
+                       'autostart': False}
             refused = set_node_parameters(observer, plan.node_name(node), control, timeout,
                                           alive)
             if refused:

@@ -8,6 +8,7 @@ every message however far behind it falls.
 """
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from dataclasses import dataclass
@@ -16,8 +17,10 @@ from typing import Any, Callable, Sequence
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
+from lifecycle_msgs.msg import State, TransitionEvent
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String, UInt64
@@ -48,7 +51,13 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
     of_node,
 )
-from scara_smc.nodes.graph import InputGuard, Writers, steady_clock, unnamed_endpoints
+from scara_smc.nodes.graph import (
+    InputGuard,
+    Writers,
+    service_clients,
+    steady_clock,
+    unnamed_endpoints,
+)
 from scara_smc.nodes.qos import (
     DIAGNOSTICS_QOS,
     LATCHED_QOS,
@@ -126,7 +135,8 @@ class ExperimentObserver(Node):
     def __init__(self, streams: list[Stream], *, raw: bool = False,
                  on_message: Callable[[str, Any], None] | None = None,
                  plant_name: str = '/plant', name: str = 'experiment_observer',
-                 use_sim_time: bool = False, namespace: str = '') -> None:
+                 use_sim_time: bool = False, namespace: str = '',
+                 lifecycle_nodes: Sequence[str] = ()) -> None:
         # namespace: the graph's ('/arm1'), as its nodes are started with -r __ns:=/arm1;
         # the observer's relative topics resolve in it and its statuses are named in it
         super().__init__(name, namespace=namespace or '/')
@@ -148,6 +158,7 @@ class ExperimentObserver(Node):
                 else DIAGNOSTICS_QOS if s.topic == DIAGNOSTICS
                 else MARKER_QOS, raw=raw)
             for s in streams}
+        self.plant_name = plant_name
         self._start_client = self.create_client(Trigger, f'{plant_name}/start')
         self._progress_pub = self.create_publisher(UInt64, f'~/{RECORDER_PROGRESS}',
                                                    PROGRESS_QOS)
@@ -179,6 +190,8 @@ class ExperimentObserver(Node):
                for s in streams if s.per_period and s.publisher},
             complete.topic_name: {plant_name}, diagnostics.topic_name: diagnostics_writers})
         self._guard_lock = threading.Lock()
+        # lifecycle_nodes (fully qualified names): every transition they announce
+        self.transitions = TransitionWatch(self, lifecycle_nodes)
 
     def check_guard(self) -> dict[str, set[str]]:
         """InputGuard.check() (from any thread)."""
@@ -294,6 +307,116 @@ class ExperimentObserver(Node):
         with self._lock:
             return all(self.counts[s.topic] >= s.expected(samples)
                        for s in self.streams if s.per_period)
+
+
+# The states a transition that a run never makes goes through (rcl's events name no
+# transition, only the states): deactivate, cleanup and shutdown, and an error
+REQUESTER_WAIT = 2.0  # s
+_FOREIGN_STATES = {State.TRANSITION_STATE_DEACTIVATING: 'deactivate',
+                   State.TRANSITION_STATE_CLEANINGUP: 'cleanup',
+                   State.TRANSITION_STATE_SHUTTINGDOWN: 'shutdown',
+                   State.TRANSITION_STATE_ERRORPROCESSING: 'an error',
+                   State.PRIMARY_STATE_FINALIZED: 'shutdown'}
+
+
+class TransitionWatch:
+    """The standard ``~/transition_event`` of each of the run's lifecycle nodes: a transition
+    that the run does not make itself (configure and activate) is foreign, whoever asked
+    for it. Events are taken from ``watch()`` on; before it, a node started by hand may
+    have configured itself."""
+
+    def __init__(self, node: Node, targets: Sequence[str]) -> None:
+        self._node = node
+        self._lock = threading.Lock()
+        self._watching = False
+        self._foreign: list[tuple[str, str]] = []  # (node, what it did)
+        self.events: list[tuple[str, str, str]] = []  # (node, start state, goal state)
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self._subs = {target: node.create_subscription(
+            TransitionEvent, f"{target.rstrip('/')}/transition_event",
+            functools.partial(self._on_event, target), qos)
+            for target in targets}
+
+    def unmatched(self) -> list[str]:
+        """The nodes whose transition events this watch does not receive yet."""
+        return [target for target, sub in self._subs.items() if sub.get_publisher_count() < 1]
+
+    def watch(self) -> None:
+        """From now on, a transition the run did not make is foreign."""
+        with self._lock:
+            self._watching = True
+
+    def _on_event(self, target: str, msg: TransitionEvent) -> None:
+        start, goal = msg.start_state.label, msg.goal_state.label
+        transition = _FOREIGN_STATES.get(msg.goal_state.id)
+        with self._lock:
+            self.events.append((target, start, goal))
+            # (once per transition: its start, not its completion too)
+            if transition is not None and self._watching and not any(
+                    seen == target for seen, _ in self._foreign):
+                self._foreign.append((target, f'{target}: {transition} ({start} -> {goal}), '
+                                      'which this run did not request'))
+
+    def _requesters(self, target: str) -> str:
+        """The nodes other than this one with a client of ``target``'s ~/change_state (the
+        event does not say who asked; the node's log says what it knows). A requester's
+        name may reach this process's graph after its request: looked for up to
+        REQUESTER_WAIT s."""
+        service = f"{target.rstrip('/')}/change_state"
+        deadline = time.monotonic() + REQUESTER_WAIT
+        while not (names := service_clients(self._node, service,
+                                            self._node.get_fully_qualified_name())):
+            if time.monotonic() > deadline:
+                return f'no other client of {service} on the graph'
+            time.sleep(0.05)
+        return 'clients of ' + service + ': ' + ', '.join(names)
+
+    def foreign(self) -> list[str]:
+        """One line per foreign transition seen so far, with who may have asked for it."""
+        with self._lock:
+            found = list(self._foreign)
+        return [f'{line} ({self._requesters(target)})' for target, line in found]
+
+
+def node_state(node: Node, target: str, timeout: float,
+               alive: Callable[[], None] | None = None) -> str:
+    """The lifecycle state of node ``target`` (a fully qualified name): 'unconfigured',
+    'inactive', 'active', ... (``node`` spun by another thread)."""
+    from lifecycle_msgs.srv import GetState
+    return _call_service(node, GetState, target, 'get_state', GetState.Request(), timeout,
+                         alive).current_state.label
+
+
+def change_node_state(node: Node, target: str, transition: str, timeout: float,
+                      alive: Callable[[], None] | None = None) -> bool:
+    """Ask node ``target`` for ``transition`` ('configure', 'activate', ...) through its
+    ~/change_state; whether it succeeded."""
+    from lifecycle_msgs.srv import ChangeState
+    request = ChangeState.Request()
+    request.transition.label = transition
+    return _call_service(node, ChangeState, target, 'change_state', request, timeout,
+                         alive).success
+
+
+def bring_up(node: Node, target: str, goal: str, timeout: float,
+             alive: Callable[[], None] | None = None) -> None:
+    """Drive node ``target`` to ``goal`` ('inactive': configured, or 'active') through the
+    standard transitions, as a lifecycle manager does; GraphTimeout when a transition is
+    refused (the node's log says why) or the node does not answer."""
+    path = {'unconfigured': 'configure', 'inactive': 'activate'}
+    for _ in range(len(path) + 1):
+        state = node_state(node, target, timeout, alive)
+        if state == goal or (goal == 'inactive' and state == 'active'):
+            return
+        transition = path.get(state)
+        if transition is None:
+            raise GraphTimeout(f'{target} is {state}: it cannot be brought to {goal}')
+        # a request sent again after a lost answer is refused once carried out: the state
+        # read again says
+        if not change_node_state(node, target, transition, timeout, alive) and \
+                node_state(node, target, timeout, alive) == state:
+            raise GraphTimeout(f'{target} refused {transition} (in {state}; its log says why)')
+    raise GraphTimeout(f'{target} did not reach {goal}')
 
 
 class ObserverRunner:
@@ -428,6 +551,12 @@ def start_experiment(observer: ExperimentObserver, connect_timeout: float, settl
     accepted or ``connect_timeout`` runs out.
     """
     from lifecycle_msgs.srv import GetState
+    # a plant that waits unconfigured (autostart false) is configured first: its streams
+    # exist from then on
+    wait_until(lambda: observer._start_client.service_is_ready(), connect_timeout,
+               lambda: f'{observer._start_client.srv_name}: no such service after '
+               f'{connect_timeout:g} s', alive=alive)
+    bring_up(observer, observer.plant_name, 'inactive', connect_timeout, alive)
     wait_until(lambda: not observer.missing_connections(), connect_timeout,
                lambda: 'graph not connected after {:g} s; missing: {}'.format(
                    connect_timeout, ', '.join(observer.missing_connections())), alive=alive)

@@ -35,13 +35,14 @@ def resolve(files, overrides, namespace: str = '') -> dict[str, dict[str, Any]]:
 
 
 def as_run(values: dict[str, dict[str, Any]], namespace: str = '') -> dict[str, dict[str, Any]]:
-    """The values the nodes of an experiment run with: the plant waits for ~/start and does
-    nothing after the last sample, and every node waits for the experiment's recorder (in
-    the run's ``namespace``, '/arm1', or at the root)."""
+    """The values the nodes of an experiment run with: every node waits unconfigured for the
+    experiment, which drives its lifecycle (autostart false); the plant does nothing after
+    the last sample; every node waits for the experiment's recorder (in the run's
+    ``namespace``, '/arm1', or at the root)."""
     run = {node: dict(node_values) for node, node_values in values.items()}
-    run['plant'].update(autostart=False, after_run='idle')
+    run['plant'].update(after_run='idle')
     for node in NODE_EXECUTABLES:
-        run[node]['required_subscriber'] = f'{namespace}/{OBSERVER_NAME}'
+        run[node].update(autostart=False, required_subscriber=f'{namespace}/{OBSERVER_NAME}')
     return run
 
 

@@ -38,11 +38,16 @@ def kill_with_stacks(proc: subprocess.Popen) -> int:
 
 
 class Interrupted(Exception):
-    """SIGINT or SIGTERM."""
+    """SIGINT or SIGTERM (``signum``: which; scara_smc.entry delivers it again when Python
+    drops it)."""
+
+    def __init__(self, name: str, signum: int | None = None):
+        super().__init__(name)
+        self.signum = signum
 
 
 def raise_interrupted(signum, frame):
-    raise Interrupted(signal.Signals(signum).name)
+    raise Interrupted(signal.Signals(signum).name, signum)
 
 
 @contextlib.contextmanager
@@ -210,6 +215,8 @@ class Supervisor:
 
     def __call__(self) -> None:
         self.recording.check()
+        if foreign := self.recording.observer.transitions.foreign():
+            raise ExperimentError(f'{foreign[0]}; the run is stopped')
         if time.monotonic() - self._graph_checked > GRAPH_CHECK_PERIOD:
             self._graph_checked = time.monotonic()
             if intruders := self.recording.observer.intruders():

@@ -67,7 +67,8 @@ class Recording:
                 plan.streams, raw=not plan.use_ros2_bag,
                 on_message=None if plan.use_ros2_bag else self._record,
                 use_sim_time=plan.lock_step, name=OBSERVER_NAME, namespace=plan.namespace,
-                plant_name=plan.node_name('plant'))
+                plant_name=plan.node_name('plant'),
+                lifecycle_nodes=[plan.node_name(node) for node in NODE_EXECUTABLES])
             self.custom = {PARAMETERS_KEY: yaml.safe_dump(plan.values, sort_keys=True),
                            'scara_smc.time_mode': plan.time_mode,
                            'scara_smc.samples': str(plan.samples)}

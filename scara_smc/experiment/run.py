@@ -91,9 +91,26 @@ class Progress:
 
 def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) -> None:
     """Wait for the graph and the recorder to be connected, then start the plant."""
-    from scara_smc.experiment.observer import GraphTimeout, start_experiment, wait_until
+    from scara_smc.experiment.observer import (
+        GraphTimeout,
+        bring_up,
+        start_experiment,
+        wait_until,
+    )
     observer = recording.observer
     try:
+        # every node's transitions are watched before the run makes any: one it does not
+        # make (a deactivate, a cleanup, a shutdown) fails the run
+        wait_until(lambda: not observer.transitions.unmatched(), CONNECT_TIMEOUT,
+                   lambda: 'no lifecycle transition events from '
+                   + ', '.join(observer.transitions.unmatched())
+                   + f' after {CONNECT_TIMEOUT:g} s', alive=alive)
+        observer.transitions.watch()
+        # the lifecycle as a manager drives it: the trajectory and the controller active,
+        # the plant configured (activated by ~/start once its graph is connected)
+        for node in ('trajectory', 'controller'):
+            bring_up(observer, plan.node_name(node), 'active', CONNECT_TIMEOUT, alive)
+        bring_up(observer, plan.node_name('plant'), 'inactive', CONNECT_TIMEOUT, alive)
         wait_until(lambda: not observer.missing_connections(include_start=False),
                    CONNECT_TIMEOUT, lambda: 'graph not connected after {:g} s; no publisher '
                    'for: {}'.format(CONNECT_TIMEOUT,

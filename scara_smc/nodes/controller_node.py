@@ -83,6 +83,7 @@ class ControllerNode(ProcessNode):
         self._gain_prefix = params.control_law + '.'
         self._joint_names = list(params.joint_names)
         self._active = False
+        self._parked_state: bytes | None = None  # lock_step: a state that came while inactive
 
         pose_sub, twist_sub = self._create_endpoints(params)
         self._evaluation_every = build.evaluation_every(values)
@@ -140,9 +141,17 @@ class ControllerNode(ProcessNode):
         self._active = True
         return None
 
+    def on_active(self) -> None:
+        """lock_step: the joint state that came while inactive is answered now, so that a
+        deactivate then activate within the plant's lock_step_timeout is a pause."""
+        parked, self._parked_state = self._parked_state, None
+        if parked is not None:
+            self._on_joint_state(parked)
+
     def deactivate(self) -> None:
-        """Command nothing more until activated again (the plant goes to safe torque off
-        in real time, and waits in lock-step)."""
+        """Command nothing more until activated again: in real time the plant goes to safe
+        torque off (command_timeout_periods); in lock-step it waits for the answer up to
+        lock_step_timeout, and an activate within it answers the waiting sample (a pause)."""
         self._active = False
 
     def _create_endpoints(self, params: ControllerNodeParameters):
@@ -158,15 +167,19 @@ class ControllerNode(ProcessNode):
         self._force_layout = wire.planar_force(frame)
         self._vector_layout = wire.planar_vector(frame)
         if interface == 'joint_state':
-            self._command_pub = self.create_publisher(JointState, COMMAND_TOPICS[interface], qos)
+            self._command_pub = self.create_lifecycle_publisher(JointState,
+                                                                COMMAND_TOPICS[interface], qos)
             self._command_layout = wire.joint_command(self._joint_names)
         else:
-            self._command_pub = self.create_publisher(Float64MultiArray,
-                                                      COMMAND_TOPICS[interface], qos)
+            self._command_pub = self.create_lifecycle_publisher(Float64MultiArray,
+                                                                COMMAND_TOPICS[interface], qos)
             self._command_layout = wire.array_command(len(self._joint_names))
-        self._force_pub = self.create_publisher(WrenchStamped, private(FORCE), qos)
-        self._sliding_pub = self.create_publisher(Vector3Stamped, private(SLIDING_SURFACE), qos)
-        self._error_pub = self.create_publisher(Vector3Stamped, private(TRACKING_ERROR), qos)
+        # publishing gated by the lifecycle: nothing goes out while inactive
+        self._force_pub = self.create_lifecycle_publisher(WrenchStamped, private(FORCE), qos)
+        self._sliding_pub = self.create_lifecycle_publisher(Vector3Stamped,
+                                                            private(SLIDING_SURFACE), qos)
+        self._error_pub = self.create_lifecycle_publisher(Vector3Stamped,
+                                                          private(TRACKING_ERROR), qos)
         self._state_sub = self.create_subscription(JointState, JOINT_STATES,
                                                    self._on_joint_state, qos, raw=True)
         pose_sub = self.create_subscription(PoseStamped, SETPOINT_POSE, self._on_pose, qos,
@@ -309,6 +322,8 @@ class ControllerNode(ProcessNode):
             return
         if not self._active:  # deactivated
             self._stats['inactive_states'] += 1
+            if self.lock_step:  # the plant waits for it: answered on activate
+                self._parked_state = raw
             return
         if self._complete:  # the plant holding its final state after the run
             self._stats['states_after_run'] += 1

@@ -327,3 +327,22 @@ class MatchGate:
         waiting, self._waiting = self._waiting, []
         for callback in waiting:
             callback()
+
+
+def service_clients(node, service: str, exclude: str = '') -> list[str]:
+    """Fully qualified names of the nodes on the graph with a client of ``service`` (a
+    resolved name), but ``exclude``: who may call it (rclpy hands a service callback no
+    request header, so the sender of one request is not known). A node that leaves while
+    it is asked is left out."""
+    names = []
+    for name, namespace in node.get_node_names_and_namespaces():
+        full = f"{namespace.rstrip('/')}/{name}"
+        if full == exclude:
+            continue
+        try:
+            clients = node.get_client_names_and_types_by_node(name, namespace)
+        except Exception:  # noqa: BLE001 (rclpy's NodeNameNonExistentError: gone meanwhile)
+            continue
+        if any(client == service for client, _ in clients):
+            names.append(full)
+    return sorted(names)

@@ -81,7 +81,7 @@ from scara_smc.nodes.messages import (
     to_ns,
     to_time,
 )
-from scara_smc.nodes.process_node import ProcessNode, Status
+from scara_smc.nodes.process_node import SUCCESS, ProcessNode, Status
 from scara_smc.nodes.qos import (
     LATCHED_QOS,
     MARKER_QOS,
@@ -113,7 +113,13 @@ class PlantNode(ProcessNode):
 
     kind = default_name = 'plant'
     parameter_class = PlantNodeParameters
-    activates_itself = False  # autostart, ~/start or a lifecycle manager activate it
+    activates_itself = False  # autostart (once connected), ~/start or a manager activate it
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        # for users without a lifecycle manager: configure if need be, then activate
+        self.create_service(Trigger, '~/start', self._on_start_request)
+        self._own = self._entities()
 
     def configure(self, values: dict) -> None:
         params = PlantNodeParameters.from_values(values)
@@ -196,7 +202,6 @@ class PlantNode(ProcessNode):
             self._command_sub = self.create_subscription(
                 Float64MultiArray, COMMAND_TOPICS[interface], self._on_array_command, qos,
                 raw=True)
-        self.create_service(Trigger, '~/start', self._on_start_request)
 
     # --- starting -----------------------------------------------------------------------
 
@@ -271,15 +276,22 @@ class PlantNode(ProcessNode):
         if self._ready_since is None:
             self._ready_since = now
         if now - self._ready_since >= self._settle and self._start_timer is not None:
-            self.try_activate()  # (activate cancels the timer)
+            self.try_activate('autostart')  # (activate cancels the timer)
 
     def _on_start_request(self, request, response):
-        """~/start: activate, for users without a lifecycle manager."""
-        if self._loop.finished:
+        """~/start: configure (when unconfigured) and activate, for users without a
+        lifecycle manager."""
+        if self.lifecycle_state == 'unconfigured' and self.request_transition(
+                'configure', '~/start') != SUCCESS:
+            response.success = False
+            response.message = f'not configured: {self.configure_error}'
+        elif self.lifecycle_state not in ('inactive', 'active'):
+            response.success, response.message = False, f'the node is {self.lifecycle_state}'
+        elif self._loop.finished:
             response.success, response.message = False, self._complete_text()
         elif self.lifecycle_state == 'active':
             response.success, response.message = False, ALREADY_STARTED
-        elif refusal := self.try_activate():
+        elif refusal := self.try_activate('~/start'):
             response.success, response.message = False, refusal
         else:
             response.success, response.message = True, 'started'

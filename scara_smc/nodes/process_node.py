@@ -1,19 +1,30 @@
 """The base of this package's nodes: a managed (lifecycle) node over the core.
 
-In the shape of rclpy's lifecycle nodes, as ros2_control's controllers are:
+The standard lifecycle (rclpy.lifecycle, as ros2/demos lifecycle_py and ros2_control's
+controllers):
 
 - constructed: the node declares its parameters from the definitions and checks them
-  (a bad value is a ParameterError: the process prints one line and exits 2), follows
-  time_mode with use_sim_time, then **configures** itself at once;
-- **configure** builds the node from its parameters (``configure``: the core objects, the
-  publishers, subscriptions, timers and services of the run);
-- **activate** starts the run (``activate``): the plant when the graph is connected (by
-  itself with ``autostart``, on ``~/start``, or by ``ros2 lifecycle set /plant activate``);
-  the trajectory and the controller activate themselves once configured;
+  (a bad value is a ParameterError: the process prints one line and exits 2); it is
+  **unconfigured**, and every parameter may be set (checked as at start);
+- **configure** reads the parameters as they are now and builds the run (``configure``: the
+  core objects, the publishers, subscriptions, timers and services of the run); from then
+  until cleanup the parameters that a run fixes (``read_only`` in the definitions) are
+  refused by ``ros2 param set``, the others (the gains) are taken while the node runs;
+- **activate** starts acting (``activate``): the plant starts the run once the graph is
+  connected (an activate before is refused, saying what is missing), the controller
+  commands, the trajectory publishes;
 - **deactivate** stops acting (``deactivate``): the plant goes to safe torque off for the
-  rest of the run, the controller stops commanding, the trajectory stops publishing;
-- **cleanup** destroys what configure built (another configure builds a new run in the same
-  process), **shutdown** ends the process.
+  rest of the run, the controller stops commanding (in lock-step the plant waits for it up
+  to lock_step_timeout: an activate within it resumes the run), the trajectory stops;
+- **cleanup** destroys what configure built (a later configure builds a new run from the
+  parameters as they are then), **shutdown** finalizes the node: the process exits once the
+  transition has been answered.
+
+``autostart`` (default true) drives configure and activate from the process, outside the
+transition callbacks, as a lifecycle manager would (the plant activates once its graph is
+connected); with ``autostart: false`` the node waits unconfigured for a manager (``ros2
+lifecycle set``, launch, ``experiment``). Every transition is logged with who asked for it,
+and published on the standard ``~/transition_event``.
 
 The base owns what every node has: the parameters, the time mode and stream QoS, the
 /diagnostics publisher and its tasks (diagnostic_updater's shape: each task returns a
@@ -25,7 +36,7 @@ Read by the runtime (scara_smc.nodes.runtime): ``parameter_values`` (the checked
 ``scheduling`` (set by the runtime: what the process got from the kernel),
 ``deadline_clock`` (while it runs, it paces the process: the runtime calls
 ``on_deadline(now_ns)`` at each deadline), ``exit_code`` (the process's, once the node stops
-it) and ``on_runaway(text)``.
+it), ``finalized`` (shut down: the process exits) and ``on_runaway(text)``.
 """
 from __future__ import annotations
 
@@ -33,17 +44,23 @@ from typing import Any, Callable, Protocol
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle.publisher import LifecyclePublisher
 
 from scara_smc.names import DIAGNOSTICS
 from scara_smc.nodes.diagnostics import ERROR, diagnostic_array, scheduling_status
-from scara_smc.nodes.graph import InputGuard, steady_clock
+from scara_smc.nodes.graph import InputGuard, service_clients, steady_clock
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
 from scara_smc.nodes.ros_parameters import (
     apply_time_mode,
+    check_parameter_changes,
     declare_node_parameters,
     node_parameter_values,
+    plain,
 )
+from scara_smc.params import parameters
+from scara_smc.params.parameters import ParameterError
 from scara_smc.rt.realtime import DeadlineClock, SchedulingOutcome
 
 # (level, message, key-values) of a diagnostic task
@@ -80,31 +97,50 @@ class ProcessNode(LifecycleNode):
         self._configuring = False
         self._parameter_callbacks: list[tuple[Callable, Callable]] = []  # configure's
         super().__init__(self.default_name, **kwargs)
-        values = self.parameter_values = declare_node_parameters(self, self.kind)
-        common: CommonParameters = self.parameter_class.from_values(values)
-        self.time_mode = common.time_mode
-        self.lock_step = self.time_mode == 'lock_step'
-        apply_time_mode(self, self.time_mode)
-        self.stream_qos = stream_qos(self.time_mode)
+        self.parameter_values = declare_node_parameters(self, self.kind)  # checked
         self.steady = steady_clock()  # wall-time timers, whatever time_mode says
         self.lifecycle_state = 'unconfigured'
+        self.finalized = False  # shut down: the runtime ends the process
         self.runaway: str | None = None  # the watchdog's report, once it fired
+        self.guard = InputGuard(self, {})
         self._tasks: list[tuple[str, Callable[[], Status]]] = []
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
                                                       DIAGNOSTICS_QOS)
-        self.create_timer(common.graph_check_period, self._check_inputs, clock=self.steady)
-        self.create_timer(common.diagnostics_period, self.on_diagnostics_timer,
-                          clock=self.steady)
         self._refuse_invalid_transitions()
+        self.add_on_set_parameters_callback(self._check_parameters_for_state)
         self._own = self._entities()  # what lives as long as the node; the rest is the run's
-        self._configure_error: Exception | None = None
-        self._configured_once = False  # a later configure reads the parameters again
         self.activation_refusal = ''  # why the last activate failed
-        self.trigger_configure()
-        if self._configure_error is not None:
-            raise self._configure_error
+        self.configure_error: Exception | None = None  # why the last configure failed
+        self._requester = 'a lifecycle manager'  # who asked for the transition under way
+
+    @property
+    def autostart(self) -> bool:
+        """Whether the process configures and activates the node by itself."""
+        return bool(self.get_parameter('autostart').value)
+
+    def start_lifecycle(self) -> None:
+        """autostart: configure now and activate (the plant: once its graph is connected),
+        as a lifecycle manager would, from outside the transition callbacks. A configure
+        that fails raises its error (the process exits 2)."""
+        if not self.autostart:
+            self.get_logger().info('unconfigured: waiting for a lifecycle manager (autostart '
+                                   'false): configure, then activate')
+            return
+        if self.request_transition('configure', 'autostart') != SUCCESS:
+            error = self.configure_error
+            raise error if isinstance(error, ParameterError) else ParameterError(
+                f'{self.get_fully_qualified_name()} not configured: {error}')
         if self.activates_itself:
-            self.try_activate()
+            self.request_transition('activate', 'autostart')
+
+    def request_transition(self, transition: str, requester: str) -> TransitionCallbackReturn:
+        """Trigger ``transition`` ('configure', 'activate', ...) from this process, on
+        behalf of ``requester`` (autostart, ~/start); its result."""
+        self._requester = requester
+        try:
+            return getattr(self, f'trigger_{transition}')()
+        finally:
+            self._requester = 'a lifecycle manager'
 
     # --- what a node implements ---------------------------------------------------------
 
@@ -114,6 +150,10 @@ class ProcessNode(LifecycleNode):
     def activate(self) -> str | None:
         """Start acting; why not (the transition fails), or None."""
         return None
+
+    def on_active(self) -> None:
+        """Activated, the lifecycle publishers enabled: what is due now (the controller
+        answers the sample that came while it was inactive)."""
 
     def deactivate(self) -> None:
         """Stop acting (the plant: safe torque off)."""
@@ -140,11 +180,12 @@ class ProcessNode(LifecycleNode):
     def _refuse_invalid_transitions(self) -> None:
         """~/change_state answers success false to a transition the current state does
         not have (rclpy 7.1 raises instead, out of the executor: the process would die of a
-        `ros2 lifecycle set /plant activate` sent twice)."""
+        `ros2 lifecycle set /plant activate` sent twice), and says who asked."""
         service = next(s for s in self.services if s.srv_name.endswith('/change_state'))
         change_state = service.callback
 
         def checked(request, response):
+            self._requester = self._change_state_clients(service.srv_name)
             try:
                 return change_state(request, response)
             except Exception as error:  # noqa: BLE001 (rclpy's RCLError: not a valid transition)
@@ -153,62 +194,109 @@ class ProcessNode(LifecycleNode):
                                           f'{self.lifecycle_state}: {error}')
                 response.success = False
                 return response
+            finally:
+                self._requester = 'a lifecycle manager'
         service.callback = checked
 
-    def try_activate(self) -> str | None:
+    def _change_state_clients(self, service: str) -> str:
+        """Who may have sent a ~/change_state request: the nodes with a client of it."""
+        names = service_clients(self, service)
+        return ('~/change_state from ' + (' or '.join(names) if names else
+                                           'a client not on the graph yet'))
+
+    def _log_transition(self, transition: str) -> None:
+        self.get_logger().info(f'{transition} (from {self.lifecycle_state}), requested by '
+                               f'{self._requester}')
+
+    def try_activate(self, requester: str = 'a lifecycle manager') -> str | None:
         """Activate now (from inactive); why not, or None."""
         if self.lifecycle_state != 'inactive':
             return f'the node is {self.lifecycle_state}'
-        return None if self.trigger_activate() == SUCCESS else self.activation_refusal
+        if self.request_transition('activate', requester) == SUCCESS:
+            return None
+        return self.activation_refusal
+
+    def _check_parameters_for_state(self, changes) -> SetParametersResult:
+        """``ros2 param set`` by state: while unconfigured every declared parameter may
+        change (checked as at start: definitions, then rules); from configure to cleanup
+        those that a run fixes are refused (the node's own callbacks check the rest)."""
+        declared = parameters.definitions_for(self.kind)
+        names = [c.name for c in changes if c.name in declared]
+        if self.lifecycle_state == 'unconfigured':
+            current = {name: plain(self.get_parameter(name).value) for name in declared}
+            return check_parameter_changes(self.kind, current, changes)
+        fixed = sorted(name for name in names if declared[name].read_only)
+        if fixed:
+            return SetParametersResult(successful=False, reason=(
+                f"{', '.join(fixed)}: fixed by the run from configure to cleanup "
+                f'({self.get_fully_qualified_name()} is {self.lifecycle_state}); cleanup, '
+                'set, then configure'))
+        return SetParametersResult(successful=True)
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._log_transition('configure')
         self.guard = InputGuard(self, {})
         self.intruded = False
+        self.configure_error = None
         self._configuring = True
         try:
-            if self._configured_once:  # after a cleanup: the parameters as they are now
-                self.parameter_values = node_parameter_values(self, self.kind)
-            self.configure(self.parameter_values)
+            values = self.parameter_values = node_parameter_values(self, self.kind)
+            common: CommonParameters = self.parameter_class.from_values(values)
+            self.time_mode = common.time_mode
+            self.lock_step = self.time_mode == 'lock_step'
+            apply_time_mode(self, self.time_mode)
+            self.stream_qos = stream_qos(self.time_mode)
+            self.create_timer(common.graph_check_period, self._check_inputs, clock=self.steady)
+            self.create_timer(common.diagnostics_period, self.on_diagnostics_timer,
+                              clock=self.steady)
+            self.configure(values)
         except Exception as error:  # noqa: BLE001 (rclpy would swallow it)
-            if self._configured_once:
+            self.configure_error = error
+            if self._requester != 'autostart':  # (else the process says it, and exits 2)
                 self.get_logger().error(f'not configured: {error}')
-            else:  # raised by __init__
-                self._configure_error = error
+            self._configuring = False
             self._destroy_run()
             return FAILURE
-        finally:
-            self._configuring = False
-        self._configured_once = True
+        self._configuring = False
         self.lifecycle_state = 'inactive'
         return SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._log_transition('activate')
         refusal = self.activate()
         if refusal:
             self.get_logger().warning(f'not activated: {refusal}')
             self.activation_refusal = refusal
             return FAILURE
         self.lifecycle_state = 'active'
-        return super().on_activate(state)
+        result = super().on_activate(state)  # the lifecycle publishers publish from here
+        if result == SUCCESS:
+            self.on_active()
+        return result
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._log_transition('deactivate')
         self.deactivate()
         self.lifecycle_state = 'inactive'
-        self.get_logger().info('deactivated')
         self.publish_diagnostics()
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._log_transition('cleanup')
         self._destroy_run()
         self.lifecycle_state = 'unconfigured'
-        self.get_logger().info('cleaned up: configure builds a new run')
+        self.get_logger().info('cleaned up: the parameters may be set; configure builds a '
+                               'new run')
         return SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._log_transition('shutdown')
         if self.lifecycle_state == 'active':
             self.deactivate()
         self.lifecycle_state = 'finalized'
-        rclpy.try_shutdown(context=self.context)  # the runtime flushes, then exits
+        # the runtime ends the process once this transition is answered (its event
+        # published, the service's response sent): shutting rclpy down here would lose both
+        self.finalized = True
         return SUCCESS
 
     def add_on_set_parameters_callback(self, callback):
@@ -237,6 +325,9 @@ class ProcessNode(LifecycleNode):
             remove(callback)
         self._parameter_callbacks.clear()
         for entity in self._entities() - self._own:
+            if isinstance(entity, LifecyclePublisher):
+                self.destroy_lifecycle_publisher(entity)
+                continue
             for destroy in (self.destroy_publisher, self.destroy_subscription,
                             self.destroy_timer, self.destroy_service, self.destroy_client):
                 if destroy(entity):

@@ -28,10 +28,13 @@ _ROS_TYPES = {
 
 
 def _descriptor(definition: ParameterDefinition, dynamic: bool) -> ParameterDescriptor:
+    # read_only in the definitions: fixed by a run, from configure to cleanup (the node's
+    # state decides, ProcessNode._check_parameters_for_state), so never read-only for rcl
     descriptor = ParameterDescriptor(
         name=definition.name, description=' '.join(definition.description.split()),
-        additional_constraints='allowed: ' + definition.allowed(),
-        read_only=definition.read_only and not dynamic)
+        additional_constraints='allowed: ' + definition.allowed() + (
+            '; set while unconfigured (fixed from configure to cleanup)'
+            if definition.read_only else ''))
     if dynamic:
         descriptor.dynamic_typing = True
         return descriptor
@@ -57,7 +60,7 @@ def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
     Defaults: parameters.default_values (the definitions' default_value and node_defaults);
     --params-file and -p overrides apply on top, as usual in ROS. Every value is checked
     against its definition before it is used (ParameterError names the first bad one); then
-    each parameter gets its typed, ranged, descriptor (read_only as defined).
+    each parameter gets its typed, ranged, descriptor.
     """
     defaults = parameters.default_values(kind)
     declared = parameters.definitions_for(kind)

@@ -28,6 +28,7 @@ import signal
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import rclpy
@@ -38,6 +39,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from scara_smc import entry
 from scara_smc.names import CLOCK, STACKS_SIGNAL
 from scara_smc.nodes.process_node import ProcessNode
 from scara_smc.nodes.ros_env import remove_stale_shm_segments, use_discovery_profile
@@ -78,6 +80,42 @@ def _ros_arguments(argv: list[str]) -> list[str]:
         elif inside:
             found.append(arg)
     return found
+
+
+def _user_arguments(argv: list[str]) -> list[str]:
+    """The arguments outside ``--ros-args ... [--]`` sections (without the program's name)."""
+    inside, found = False, []
+    for arg in argv[1:]:
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--' and inside:
+            inside = False
+        elif not inside:
+            found.append(arg)
+    return found
+
+
+def usage(program: str, factories: Sequence[Callable[[], ProcessNode]]) -> str:
+    """What ``--help`` prints: how to start ``program``, and each node's topics and services
+    (its module's docstring)."""
+    docs = []
+    for factory in factories:
+        module = sys.modules.get(getattr(factory, '__module__', ''))
+        doc = (module.__doc__ or '').strip() if module else ''
+        if doc and doc not in docs:
+            docs.append(doc)
+    return '\n'.join([
+        f'usage: ros2 run scara_smc {program} [--ros-args [--params-file FILE] '
+        '[-p NAME:=VALUE] [-r FROM:=TO] ...]',
+        '',
+        *('\n'.join(docs).splitlines()),
+        '',
+        'Parameters: config/parameter_definitions.yaml (ros2 param list, ros2 param describe).',
+        'Lifecycle: the node starts unconfigured; with autostart (the default) it configures '
+        'and activates itself as a lifecycle manager would; with autostart false, ros2 '
+        'lifecycle set NODE configure | activate | deactivate | cleanup | shutdown drives it.',
+        'Exit codes: 0 done (or stopped by SIGINT/SIGTERM or shutdown), 1 the run failed, 2 '
+        'bad parameters or arguments, 130/143 a signal before the node was built.'])
 
 
 def _remaps(args: list[str]) -> list[tuple[str, str]]:
@@ -289,9 +327,20 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):  # only a flag: never raise in a callback
         signal.signal(signum, lambda *_: stop.set())
+    if entry.signal_received():  # taken before, its exception swallowed on the way
+        stop.set()
     faulthandler.register(STACKS_SIGNAL, all_threads=True)
     kind = getattr(factories[0], 'default_name', 'scara_smc')
     argv = list(sys.argv if args is None else args)
+    program = Path(argv[0]).name if argv else kind
+    extra = _user_arguments(argv)
+    if any(arg in ('-h', '--help') for arg in extra):
+        print(usage(program, factories))
+        return 0
+    if extra:
+        print(f"{program}: unknown argument(s) {' '.join(extra)} (ROS arguments go after "
+              '--ros-args; --help for usage)', file=sys.stderr)
+        return 2
     try:
         values = command_line_values(kind, argv)
         allowed_cpus = realtime.available_cpus()  # before the loop's thread is pinned
@@ -318,6 +367,8 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     try:
         for factory in factories:
             nodes.append(factory())
+        for node in nodes:  # autostart: configure (and activate) as a manager would
+            node.start_lifecycle()
         declared = nodes[0].parameter_values
         # every thread that exists now (the BLAS pool, rclpy's and Fast DDS's threads; those
         # started later inherit it from their creator) or, loop only, this one
@@ -426,7 +477,8 @@ def _spin(nodes: list[ProcessNode], stop: threading.Event,
                         executor.spin_once(timeout_sec=0.0)
             if time.monotonic() - checked > _SPIN_TIMEOUT:  # not on every period
                 checked = time.monotonic()
-                running = rclpy.ok(context=executor.context)
+                running = (rclpy.ok(context=executor.context)
+                           and not any(node.finalized for node in nodes))
                 if watchdog is not None and not runaway and (report := watchdog.tripped()):
                     runaway = True
                     _report_runaway(nodes, report)

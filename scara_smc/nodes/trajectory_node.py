@@ -82,8 +82,9 @@ class TrajectoryNode(ProcessNode):
         self._active = False
 
         qos = self.stream_qos
-        self._pose_pub = self.create_publisher(PoseStamped, SETPOINT_POSE, qos)
-        self._twist_pub = self.create_publisher(TwistStamped, SETPOINT_TWIST, qos)
+        # publishing gated by the lifecycle: nothing goes out while inactive
+        self._pose_pub = self.create_lifecycle_publisher(PoseStamped, SETPOINT_POSE, qos)
+        self._twist_pub = self.create_lifecycle_publisher(TwistStamped, SETPOINT_TWIST, qos)
         self._marker_pub = self.create_publisher(MarkerArray, private(TRAJECTORY_MARKERS),
                                                  MARKER_QOS)
         # the path, once: latched like /robot_description, for a viewer that comes late

@@ -232,7 +232,7 @@ class PlantNodeParameters:
     friction_scale: float
     # Joint states report the encoders as they read this many samples earlier (sensor and transp...
     measurement_delay_samples: int
-    # Start the experiment by itself once the controller and trajectory are connected. When fals...
+    # Drive the lifecycle by itself, as a lifecycle manager would: configure at start, then acti...
     autostart: bool
     # What the plant does after the last sample. idle: stays up (services, parameters, /diagnost...
     after_run: str
@@ -343,6 +343,8 @@ class TrajectoryNodeParameters:
     diagnostics_period: float
     arm: TrajectoryArmValues
     path: PathValues
+    # Drive the lifecycle by itself, as a lifecycle manager would: configure at start, then acti...
+    autostart: bool
     # real_time: after a stall (the host, or a publish that blocked), each period spends at most...
     catch_up_share: float
     scheduling: SchedulingValues
@@ -369,6 +371,7 @@ class TrajectoryNodeParameters:
             diagnostics_period=values['diagnostics_period'],
             arm=TrajectoryArmValues.from_values(values),
             path=PathValues.from_values(values),
+            autostart=values['autostart'],
             catch_up_share=values['catch_up_share'],
             scheduling=SchedulingValues.from_values(values),
             clock_period_samples=values['clock_period_samples'],
@@ -402,6 +405,8 @@ class ControllerNodeParameters:
     evaluation_period_samples: EvaluationPeriodSamplesValues
     arm: ArmValues
     path: PathValues
+    # Drive the lifecycle by itself, as a lifecycle manager would: configure at start, then acti...
+    autostart: bool
     # real_time: with no joint state for this many periods the controller reports its input stal...
     state_timeout_periods: int
     scheduling: SchedulingValues
@@ -426,6 +431,7 @@ class ControllerNodeParameters:
             evaluation_period_samples=EvaluationPeriodSamplesValues.from_values(values),
             arm=ArmValues.from_values(values),
             path=PathValues.from_values(values),
+            autostart=values['autostart'],
             state_timeout_periods=values['state_timeout_periods'],
             scheduling=SchedulingValues.from_values(values),
             control_law=values['control_law'],

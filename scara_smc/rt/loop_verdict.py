@@ -1,7 +1,10 @@
-"""Did the run's loop hold? The criteria of ``loop_criteria.*`` against what the nodes report.
+"""Did the run's loop hold? The criteria of ``loop_criteria.*`` against what the arm did.
 
-ROS-free: experiment applies it to the plant's and the controller's last /diagnostics
-values (run.json), report to the same values stored with the run. A run fails its loop when
+ROS-free. The timing figures are the plant's own (its last /diagnostics values: run.json,
+or the same values stored in the bag); the tracking error is measured from the bag, the
+trajectory's setpoints against the tip where the plant's own joint states put it
+(tools.bag_analysis.tracking_error_max), never from the controller's report of itself: a
+process that took the controller's place cannot make a run pass. A run fails its loop when
 (real time) fewer commands than ``min_in_time_share`` reached the plant before the next
 deadline, more than ``max_missed_periods`` deadlines were missed, more than
 ``max_torque_off_periods`` periods ran in safe torque off, a runaway watchdog fired, or (any
@@ -45,11 +48,13 @@ def _number(values: Mapping[str, Any], key: str) -> float | None:
 
 
 def loop_failures(criteria: LoopCriteria, real_time: bool, plant: Mapping[str, Any],
-                  controller: Mapping[str, Any], runaway: Sequence[str] = ()) -> list[str]:
+                  tracking_error_max_m: float | None,
+                  runaway: Sequence[str] = ()) -> list[str]:
     """What failed, one phrase each naming the figure and its bound; empty when the loop held.
 
-    ``plant`` and ``controller``: their loop statuses' values (strings as on /diagnostics, or
-    numbers); a figure that is missing fails the criterion that needs it.
+    ``plant``: its loop status's values (strings as on /diagnostics, or numbers);
+    ``tracking_error_max_m``: max_k |x_d(k) - x(q(k))| over the recorded samples, m (None:
+    not measured). A figure that is missing fails the criterion that needs it.
     """
     failures = [f'runaway watchdog: {text}' for text in runaway]
     if real_time:
@@ -67,10 +72,10 @@ def loop_failures(criteria: LoopCriteria, real_time: bool, plant: Mapping[str, A
                 failures.append(f"{key.replace('_', ' ')} "
                                 + ('not reported' if value is None else f'{value:g}')
                                 + f' > {bound} (loop_criteria.{name})')
-    error = _number(controller, 'error_max_m')
-    if error is None or error > criteria.max_tracking_error_m:
+    error = tracking_error_max_m
+    if error is None or not error <= criteria.max_tracking_error_m:  # (NaN fails)
         failures.append('largest tracking error '
-                        + ('not reported' if error is None else f'{error * 1e3:.2f} mm')
+                        + ('not measured' if error is None else f'{error * 1e3:.2f} mm')
                         + f' > {criteria.max_tracking_error_m * 1e3:g} mm '
                         '(loop_criteria.max_tracking_error)')
     return failures

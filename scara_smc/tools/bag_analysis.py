@@ -436,6 +436,15 @@ def tip_positions(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarr
     return np.column_stack(forward_kinematics(arm, (q[:, 0], q[:, 1]), ARRAY))
 
 
+def tracking_error_max(record: ExperimentRecord, values: dict[str, dict]) -> float | None:
+    """The largest tracking error of the run, m: max_k |x_d(k) - x(q(k))| over every recorded
+    sample with a setpoint, x(q) the forward kinematics of the plant's own joint angles
+    (tip_positions), whoever commanded them; None when no sample has both."""
+    error = np.hypot(*(record.x_desired - tip_positions(record, values)).T)
+    error = error[~np.isnan(error)]
+    return float(error.max()) if error.size else None
+
+
 def task_forces(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray:
     """Task-space forces F (N) per sample: the controller's force topic if recorded on every
     sample, else solved from its torque command and the joint state it answered, with the

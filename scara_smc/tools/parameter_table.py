@@ -14,8 +14,9 @@ def table() -> str:
             f"{node}: `{value!s}`" if value != '' else f"{node}: `''`"
             for node, value in d.node_defaults.items()]
         default = '; '.join(values)
-        tunable = ('' if d.read_only else " (settable until the node's first sample)"
-                   if d.run_control else ' (tunable at runtime)')
+        tunable = (' (set while the node is unconfigured)' if d.read_only
+                   else " (settable until the node's first sample)" if d.run_control
+                   else ' (tunable at runtime)')
         lines.append(f"| `{name}` | {', '.join(d.nodes)} | {default} | {d.allowed()} | "
                      f"{' '.join(d.description.split())}{tunable} |")
     return '\n'.join(lines)

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import WriterError
 
+from scara_smc import entry
 from scara_smc.experiment.bag import BagRecorder, header_stamp_ns, missing_messages
 from scara_smc.names import JOINT_STATES, PARAMETERS_KEY
 from scara_smc.tools.cli import new_folder
@@ -40,6 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
+    if entry.signal_received():  # taken before, its exception swallowed on the way
+        stop.set()
     from scara_smc.experiment.observer import ExperimentObserver, ObserverRunner, recorded_streams
     from scara_smc.nodes.ros_env import use_discovery_profile, use_localhost_ros
     from scara_smc.nodes.runtime import (

@@ -38,6 +38,7 @@ from scara_smc.tools.bag_analysis import (
     record_parameters,
     task_forces,
     tip_positions,
+    tracking_error_max,
 )
 from scara_smc.tools.cli import add_parameter_arguments
 from scara_smc.tools.files import (
@@ -279,7 +280,8 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
 
 
 def bag_loop_failures(record, values) -> list[str]:
-    """loop_criteria.* against the plant's and the controller's last statuses in the bag."""
+    """loop_criteria.* against the plant's last status in the bag and the tracking error
+    measured from the bag's setpoints and joint states (tracking_error_max)."""
     from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures, reported_runaways
     runaway = reported_runaways({PLANT_LOOP: record.plant_loop,
                                  CONTROLLER_LOOP: record.controller_loop})
@@ -287,8 +289,7 @@ def bag_loop_failures(record, values) -> list[str]:
     plant = {**parameters.graph_values()['plant'], **values['plant']}
     return loop_failures(LoopCriteria.of(plant),
                          PlantNodeParameters.from_values(plant).time_mode == 'real_time',
-                         record.plant_loop,
-                         record.controller_loop, runaway)
+                         record.plant_loop, tracking_error_max(record, values), runaway)
 
 
 def run_name(bag: Path) -> str:
@@ -300,16 +301,18 @@ def run_name(bag: Path) -> str:
 def write_report(bag: Path, out: Path, files=(), overrides=None,
                  extra: dict[str, Any] | None = None, animation: bool = True,
                  animation_speed: float = 1.0,
-                 references: claims.ReferenceJob | None = None) -> dict[str, Any]:
+                 references: claims.ReferenceJob | None = None,
+                 record: ExperimentRecord | None = None) -> dict[str, Any]:
     """Figures, the animation (unless ``animation`` is false), metrics.json and report.md for
-    ``bag`` in ``out``; returns the metrics (with the time each part took). ``references``:
+    ``bag`` in ``out``; returns the metrics (with the time each part took). ``record``: the
+    bag already read (experiment reads it once, for its verdict). ``references``:
     the claims' reference simulations already started for the run's values (as
     ``experiment`` does when the loop ends); started here, beside the figures, otherwise or
     when the bag's values are not the ones it was started for."""
     import time
     out.mkdir(parents=True, exist_ok=True)
     began = started = time.perf_counter()
-    record = read_record(bag)
+    record = read_record(bag) if record is None else record
     values = record_parameters(record, files, overrides)
     try:
         result = record_metrics(record, values).as_dict()
@@ -319,10 +322,11 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
     result['message_counts'] = record.counts
     result['problems'] = record.problems
     result['assumed_parameters'] = assumed_parameters(record)
-    result['complete'] = not record.problems
     result.update(extra or {})
     result['loop_failures'] = (result['run'].get('loop_failures', [])
                                if 'run' in result else bag_loop_failures(record, values))
+    # complete: nothing missing or changed and a loop that held
+    result['complete'] = not record.problems and not result['loop_failures']
     timing = {'read_and_metrics_s': time.perf_counter() - started}
     result['report_timing'] = timing
     with contextlib.ExitStack() as stack:

@@ -18,6 +18,7 @@ seconds = float(sys.argv[1])
 
 class OverrunningLoop(Node):
     exit_code = 0
+    finalized = False
 
     def __init__(self) -> None:
         super().__init__('overrunning_loop')
