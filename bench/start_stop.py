@@ -149,7 +149,12 @@ def main() -> None:
                     print(f'hang: {kind} trial {trial} ({("lock_step", "real_time")[trial % 2]}'
                           f', SIGINT {delay:.2f} s after the start): {name} still running '
                           f'after {args.bound:g} s; stacks in {processes[name][1]}', flush=True)
-            if all(code is not None for _, code in stopped.values()):
+            odd = {name: code for name, (_, code) in stopped.items()
+                   if code is not None and code not in (0, 130)}
+            if odd:
+                print(f'exit codes {odd}: {kind} trial {trial}, SIGINT {delay:.2f} s after the '
+                      f'start; logs in {folder}', flush=True)
+            if all(code is not None for _, code in stopped.values()) and not odd:
                 shutil.rmtree(folder, ignore_errors=True)
         if (trial + 1) % 10 == 0:
             print(f'{trial + 1} trials: hangs ' + ', '.join(f'{k} {hangs[k]}' for k in kinds),

@@ -17,3 +17,8 @@ robustness:
   payload_mass: 2.0          # kg at the tip
   friction_scale: 2.0        # x coulomb_friction
   max_error: 0.010           # m, for each of them
+references:
+  # the reference simulations (three runs of the run's length) are left out, the claims not
+  # judged, for a run longer than this many samples: their memory and time grow with it
+  # (about 0.6 kB and 50 us per sample and run here); 200000 is 200 s at 1 ms
+  max_samples: 200000

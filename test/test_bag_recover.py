@@ -1,7 +1,9 @@
 """bag_recover on MCAP files cut where a SIGKILL would leave them (no ROS needed)."""
 import shutil
+import subprocess
 
 import pytest
+from graph_support import BIN, bounded_memory
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -179,3 +181,40 @@ def test_a_bag_whose_metadata_is_broken_is_not_called_complete(complete, tmp_pat
     assert bag_recover.main([str(bag), '-o', str(tmp_path / 'out')]) == 0
     assert 'nothing to recover' not in capfd.readouterr().err
     assert len(_stamps(tmp_path / 'out')) == 20_000
+
+
+def _with_a_chunk_declaring(path, declared_bytes: int):
+    """A killed recording: 10 joint states in a sound chunk, then a zstd chunk of a few bytes
+    that declares ``declared_bytes`` uncompressed (a crafted or damaged file)."""
+    import struct
+
+    import zstandard
+    from mcap.writer import Writer as McapWriter
+    raw = TYPESTORE.serialize_cdr(_state(1), 'sensor_msgs/msg/JointState')
+    with path.open('wb') as stream:
+        writer = McapWriter(stream, chunk_size=10 ** 6)
+        writer.start(profile='ros2', library='test')
+        schema = writer.register_schema('sensor_msgs/msg/JointState', 'ros2msg',
+                                        JOINT_STATE_SCHEMA)
+        channel = writer.register_channel('/joint_states', 'cdr', schema, {})
+        for k in range(10):
+            writer.add_message(channel, log_time=k * 1_000_000, data=raw, publish_time=0)
+        writer._Writer__finalize_chunk()  # the chunk written whole, as a recorder does
+        data = zstandard.compress(b'\x00' * 1000)
+        compression = b'zstd'
+        body = (struct.pack('<QQQI', 0, 0, declared_bytes, 0)
+                + struct.pack('<I', len(compression)) + compression
+                + struct.pack('<Q', len(data)) + data)
+        stream.write(b'\x06' + struct.pack('<Q', len(body)) + body)
+    return path
+
+
+def test_a_chunk_that_declares_gigabytes_is_not_decompressed(tmp_path):
+    """3.5 GB declared in a 1 kB chunk: the messages before it come back, the chunk is named,
+    within a bounded address space."""
+    source = _with_a_chunk_declaring(tmp_path / 'killed.mcap', 3_500_000_000)
+    proc = subprocess.run([str(BIN / 'bag_recover'), str(source), '-o', str(tmp_path / 'out')],
+                          capture_output=True, text=True, timeout=120, preexec_fn=bounded_memory)
+    assert proc.returncode == 0, proc.stderr
+    assert '/joint_states: 10' in proc.stdout and 'Traceback' not in proc.stderr
+    assert 'declares 3500000000 bytes' in proc.stdout + proc.stderr, proc.stdout + proc.stderr

@@ -31,6 +31,13 @@ def joint_state(stamp_ns: int, q=(1.7, 1.6)):
         velocity=np.zeros(2), effort=np.zeros(2))
 
 
+def nameless_joint_state(stamp_ns: int):
+    """A joint state that names no joint and carries no value."""
+    msg = joint_state(stamp_ns)
+    msg.name, msg.position, msg.velocity, msg.effort = [], np.zeros(0), np.zeros(0), np.zeros(0)
+    return msg
+
+
 def write_bag(folder: Path, messages=None, msgtype: str = JOINT_STATE,
               custom: dict[str, str] | None = None) -> Path:
     """A closed rosbag2 (MCAP) with ``messages`` on /joint_states (100 joint states, 1 ms
@@ -125,6 +132,8 @@ NO_EXPERIMENT = {
     'stamps backwards': ([joint_state((50 - k) * 1_000_000) for k in range(50)], JOINT_STATE,
                          'no metrics'),
     'one stamp repeated': ([joint_state(5_000_000)] * 50, JOINT_STATE, 'no metrics'),
+    'no joint names': ([nameless_joint_state(k * 1_000_000) for k in range(50)], JOINT_STATE,
+                       "not the arm's two"),
 }
 
 

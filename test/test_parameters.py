@@ -147,7 +147,6 @@ controller:
       policy: other
 "**":
   ros__parameters:
-    lookahead_samples: 60
     lookahead_samples: 70
 """
 
@@ -163,8 +162,8 @@ rclpy.shutdown()
 
 
 def test_a_section_given_twice_is_merged_as_rcl_merges_it(tmp_path):
-    """Two '/**' sections (and '**'), a namespace given twice and a name given twice: the
-    values rclpy gives a node from the file are the values read here, none lost."""
+    """Two '/**' sections (and '**') and a namespace given twice: the values rclpy gives a
+    node from the file are the values read here, none lost."""
     import json
     import subprocess
     import sys
@@ -181,6 +180,18 @@ def test_a_section_given_twice_is_merged_as_rcl_merges_it(tmp_path):
     # rclpy applies the sections in the order their names first appear: /** then controller
     expected = {**sections['/**'], **sections['controller']}
     assert {name: rclpy_values[name] for name in expected} == expected
+
+
+def test_a_value_given_twice_in_one_section_is_refused_naming_both_lines(tmp_path):
+    """rcl would keep the later one silently; a file with both is refused in one line."""
+    path = tmp_path / 'twice.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    lookahead_samples: 60\n    period: 0.001\n'
+                    '    lookahead_samples: 70\n')
+    with pytest.raises(parameters.ParameterError) as refused:
+        parameters.read_parameter_file(path)
+    message = str(refused.value)
+    assert "'lookahead_samples' is given twice" in message and 'lines 3 and 5' in message
+    assert str(path) in message and '\n' not in message
 
 
 WILDCARD_SECTIONS = """\

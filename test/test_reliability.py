@@ -421,17 +421,23 @@ def test_ctrl_c_of_a_starting_node_or_recorder_is_at_most_one_line(tmp_path, exe
     assert not [pid for pid in children if alive(pid)]
 
 
-def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_timeout(
-        tmp_path):
+@pytest.mark.parametrize('time_mode', ['real_time', 'lock_step'])
+def test_a_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_timeout(
+        tmp_path, time_mode):
     """Every node stopped (SIGSTOP) while the loop runs: nothing reaches the recorder. The
-    run fails within seconds, naming the streams on which nothing was received, instead of
-    waiting for its --timeout; no node is left behind."""
+    run fails within seconds (in lock-step: twice the plant's lock_step_timeout, which it
+    could not act on), naming the streams on which nothing was received, instead of waiting
+    for its --timeout; no node is left behind."""
     from scara_smc.experiment.observer import experiment_streams
-    from scara_smc.experiment.run import REAL_TIME_SILENCE_LIMIT
-    timeout = 20 * REAL_TIME_SILENCE_LIMIT
+    from scara_smc.experiment.run import LOCK_STEP_SILENCE_FACTOR, REAL_TIME_SILENCE_LIMIT
+    lock_step_timeout = 3.0
+    limit = (REAL_TIME_SILENCE_LIMIT if time_mode == 'real_time' else
+             max(REAL_TIME_SILENCE_LIMIT, LOCK_STEP_SILENCE_FACTOR * lock_step_timeout))
+    timeout = 20 * limit
     proc = subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                              'r', '--no-report', '--timeout', str(timeout), '--set',
-                             'time_mode=real_time', '--set', 'path.hold_duration=60.0'],
+                             f'time_mode={time_mode}', '--set', 'path.hold_duration=60.0',
+                             '--set', f'lock_step_timeout={lock_step_timeout}'],
                             stderr=subprocess.PIPE, text=True, env=ENV)
     nodes = []
     try:
@@ -468,11 +474,11 @@ def test_a_real_time_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_
         return
     # the streams first silent for the limit (those of the node stopped first, or whose
     # backlog this process took first)
-    silent = rest.split('nothing received on ', 1)[-1].split(
-        f' for {REAL_TIME_SILENCE_LIMIT:g} s of a real-time run', 1)
+    mode = 'a real-time run' if time_mode == 'real_time' else 'a lock-step run'
+    silent = rest.split('nothing received on ', 1)[-1].split(f' for {limit:g} s of {mode}', 1)
     assert len(silent) == 2, rest
     assert set(silent[0].split(', ')) <= {s.topic for s in experiment_streams(
-        'joint_state', lock_step=False) if s.per_period}, rest
+        'joint_state', lock_step=time_mode == 'lock_step') if s.per_period}, rest
     assert took < timeout / 2
     assert not [pid for pid in nodes if alive(pid)]
 

@@ -56,7 +56,7 @@ from scara_smc.nodes.ros_env import (
 from scara_smc.params import parameters
 from scara_smc.params.node_parameters import PlantNodeParameters
 from scara_smc.tools.cli import add_parameter_arguments, at_least
-from scara_smc.tools.files import write_text_atomically
+from scara_smc.tools.files import WriteFailed, write_text_atomically
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -293,6 +293,10 @@ def _run_and_report(args, values, run_dir: Path, jobs: contextlib.ExitStack) -> 
               f'bag are complete: report {run_dir / "bag"} -o {run_dir} writes it again',
               file=sys.stderr)
         return 130
+    except WriteFailed as error:  # a disk that filled after the run: the bag is complete
+        print(f'\nexperiment: {error}; the run and its bag are complete: report '
+              f'{run_dir / "bag"} -o DIR writes the report where there is room', file=sys.stderr)
+        return 1
 
 
 def write_failure(run_dir: Path, failure: str) -> None:

@@ -37,9 +37,10 @@ def kill_with_stacks(proc: subprocess.Popen) -> int:
     return proc.wait()
 
 
-class Interrupted(Exception):
+class Interrupted(BaseException):
     """SIGINT or SIGTERM (``signum``: which; scara_smc.entry delivers it again when Python
-    drops it)."""
+    drops it). A BaseException, as KeyboardInterrupt: no ``except Exception`` on the way
+    (a library's, the bag reader's) takes it for an error of its own."""
 
     def __init__(self, name: str, signum: int | None = None):
         super().__init__(name)

@@ -25,6 +25,7 @@ from scara_smc.experiment.recording import (
     warn_scheduling,
 )
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP, TRAJECTORY_SETPOINTS
+from scara_smc.params.node_parameters import PlantNodeParameters
 
 # Wall-clock limits, s: discovery of the whole graph; the wait before ~/start once every
 # stream has a publisher (none: each node holds its first sample until this process's
@@ -39,6 +40,10 @@ SETTLE_TIME = 0.3
 # the graph's writers no longer send to this process (seen after this process was stopped for
 # seconds: nothing came again), so the run is stopped instead of waiting for its --timeout
 REAL_TIME_SILENCE_LIMIT = 5.0
+# In lock-step the plant waits up to lock_step_timeout for each command (then fails the run
+# itself): silence for this many times as long means the plant is stalled too (stopped,
+# frozen), and the run is stopped instead of waiting out --timeout.
+LOCK_STEP_SILENCE_FACTOR = 2.0
 SILENCE_LOOK_GAP = 1.0  # s between two looks (every 50 ms) that restarts the watch
 
 PROGRESS_INTERVAL = 0.5
@@ -129,13 +134,25 @@ def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) ->
         raise ExperimentError(str(error)) from None
 
 
-class Silence:
-    """The per-period streams on which nothing has arrived for REAL_TIME_SILENCE_LIMIT s of
-    watching. A gap between two looks longer than SILENCE_LOOK_GAP (this process was stopped
-    or starved: its recorder had no chance to take anything either) starts the watch again,
-    so a recorder that resumes gets the whole limit to catch up."""
+def silence_limit(plan: RunPlan) -> float:
+    """s of silence on a per-period stream after which the run is stopped: in real time
+    REAL_TIME_SILENCE_LIMIT, in lock-step LOCK_STEP_SILENCE_FACTOR x lock_step_timeout (at
+    least the real-time limit)."""
+    if not plan.lock_step:
+        return REAL_TIME_SILENCE_LIMIT
+    timeout = PlantNodeParameters.from_values(plan.values['plant']).lock_step_timeout
+    return max(REAL_TIME_SILENCE_LIMIT, LOCK_STEP_SILENCE_FACTOR * timeout)
 
-    def __init__(self, observer, streams, now: float) -> None:
+
+class Silence:
+    """The per-period streams on which nothing has arrived for ``limit`` s of watching. A
+    gap between two looks longer than SILENCE_LOOK_GAP (this process was stopped or starved:
+    its recorder had no chance to take anything either) starts the watch again, so a
+    recorder that resumes gets the whole limit to catch up."""
+
+    def __init__(self, observer, streams, now: float,
+                 limit: float = REAL_TIME_SILENCE_LIMIT) -> None:
+        self.limit = limit
         self._observer = observer
         self._heard = {s.topic: (-1, now) for s in streams if s.per_period}
         self._looked = now
@@ -149,7 +166,7 @@ class Silence:
             received = self._observer.count(topic)
             if received != count:
                 self._heard[topic] = (received, now)
-            elif now - since > REAL_TIME_SILENCE_LIMIT:
+            elif now - since > self.limit:
                 found.append(topic)
         return found
 
@@ -163,18 +180,20 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
     state_topic = plan.streams[0].topic
     started = time.monotonic()
     progress = Progress(plan.samples, plan.period, quiet)
-    silence = Silence(observer, plan.streams, started)
+    silence = Silence(observer, plan.streams, started, silence_limit(plan))
 
     def finished() -> bool:
         progress.show(observer.count(state_topic))
         done = observer.run_complete is not None and (
             not plan.lock_step or observer.samples_complete(plan.samples))
-        if not done and not plan.lock_step and (silent := silence.silent(time.monotonic())):
+        if not done and (silent := silence.silent(time.monotonic())):
+            mode = ('a lock-step run (twice lock_step_timeout: the plant is stalled too)'
+                    if plan.lock_step else 'a real-time run')
             raise ExperimentError(
-                f"nothing received on {', '.join(silent)} for {REAL_TIME_SILENCE_LIMIT:g} s "
-                f'of a real-time run ({state_topic} at {observer.count(state_topic)} of '
-                f"{plan.samples} samples): the graph's writers no longer send to this "
-                'process (was it stopped?); the run is stopped')
+                f"nothing received on {', '.join(silent)} for {silence.limit:g} s of {mode} "
+                f'({state_topic} at {observer.count(state_topic)} of {plan.samples} samples): '
+                "the graph's writers no longer send to this process (was it stopped?); the "
+                'run is stopped')
         return done
 
     try:

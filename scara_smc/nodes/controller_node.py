@@ -28,6 +28,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from scara_smc.core.laws import LawFailure
 from scara_smc.core.setpoints import SetpointBuffer
 from scara_smc.names import (
     COMMAND_TOPICS,
@@ -377,7 +378,12 @@ class ControllerNode(ProcessNode):
         if not self.lock_step and self._previous_stamp is not None:
             elapsed = (stamp_ns - self._previous_stamp) * 1e-9
         self._previous_stamp = stamp_ns
-        out = self._law.update(q, qd, setpoint.position, setpoint.velocity, elapsed)
+        try:
+            out = self._law.update(q, qd, setpoint.position, setpoint.velocity, elapsed)
+        except LawFailure as error:  # no command from it: the plant goes safe by itself
+            self.abort(f'{error} (the joint state stamped {stamp_ns} ns); no command sent, '
+                       'the controller stops')
+            return
         self._command_pub.publish(self._command_layout.encode(stamp_ns, out.torque))
         if self._stats['samples'] % self._evaluation_every == 0:
             self._publish_evaluation(stamp_ns, out)

@@ -16,6 +16,9 @@ from typing import IO, MutableMapping
 # Domain ids 1..100 (0 is the ROS default, left to interactive use; ids above 101 collide
 # with ephemeral ports under Fast DDS's default port mapping).
 DOMAIN_IDS = range(1, 101)
+# The largest domain id Fast DDS (rmw_fastrtps_cpp) can open: its default port mapping
+# (7400 + 250 x domain + 10 + 2 x participant) leaves the port range above it.
+MAX_DOMAIN_ID = 232
 _held: dict[int, IO] = {}  # domain id: its lock, held while this process runs
 _held_namespaces: dict[int, IO] = {}  # domain id: the lock of this process's namespace in it
 
@@ -66,6 +69,10 @@ def rcl_domain_id(text: str) -> int | None:
         raise ValueError(f'ROS_DOMAIN_ID={text!r} is not an integral number (rcl refuses it)')
     if sign == '-' and number:
         raise ValueError(f'ROS_DOMAIN_ID={text!r} is negative')
+    if number > MAX_DOMAIN_ID:
+        raise ValueError(f'ROS_DOMAIN_ID={text!r} is domain {number}: Fast DDS takes 0 to '
+                         f'{MAX_DOMAIN_ID} (its ports, 7400 + 250 x domain + ..., end at '
+                         '65535); choose another or unset it')
     return number
 
 

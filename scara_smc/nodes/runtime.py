@@ -42,7 +42,11 @@ from rclpy.signals import SignalHandlerOptions
 from scara_smc import entry
 from scara_smc.names import CLOCK, STACKS_SIGNAL
 from scara_smc.nodes.process_node import ProcessNode
-from scara_smc.nodes.ros_env import remove_stale_shm_segments, use_discovery_profile
+from scara_smc.nodes.ros_env import (
+    rcl_domain_id,
+    remove_stale_shm_segments,
+    use_discovery_profile,
+)
 from scara_smc.params import build, parameters
 from scara_smc.params.parameters import ParameterError
 from scara_smc.rt import realtime
@@ -340,6 +344,11 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     if extra:
         print(f"{program}: unknown argument(s) {' '.join(extra)} (ROS arguments go after "
               '--ros-args; --help for usage)', file=sys.stderr)
+        return 2
+    try:
+        rcl_domain_id(os.environ.get('ROS_DOMAIN_ID', ''))  # one Fast DDS can open
+    except ValueError as error:
+        _log(kind).error(str(error))
         return 2
     try:
         values = command_line_values(kind, argv)

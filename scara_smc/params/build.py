@@ -268,5 +268,5 @@ def control_law(values: Values, law: str | None = None, gains=None) -> ControlLa
 
 
 def controller(values: Values) -> Controller:
-    """The controller's law with its state, one sample at a time."""
-    return Controller(control_law(values))
+    """The controller's law with its state, one sample at a time (its output checked)."""
+    return Controller(control_law(values), values['control_law'])

@@ -60,6 +60,25 @@ class ParameterError(ValueError):
 # Parameters every rclpy node has; a file may set them for any node.
 ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 ROS_PARAMETER_PREFIXES = ('qos_overrides.',)
+# Why a ROS parameter is refused where this package's tools take values (--set, and for
+# qos_overrides a parameter file too): it would be accepted and never applied.
+ROS_PARAMETER_REFUSALS = {
+    'use_sim_time': 'use_sim_time follows time_mode (true in lock_step, false in real_time): '
+                    'set time_mode',
+    'qos_overrides.': "this package's publishers and subscriptions take no QoS overrides "
+                      '(their QoS follows time_mode: README, QoS)',
+}
+
+
+def ros_parameter_refusal(name: str, in_file: bool) -> str | None:
+    """Why ``name``, a parameter every ROS node has, is refused (None: it is taken); in a
+    parameter file use_sim_time is taken (the nodes say it is not applied), as launch files
+    often set it."""
+    if name.startswith('qos_overrides.'):
+        return ROS_PARAMETER_REFUSALS['qos_overrides.']
+    if name == 'use_sim_time' and not in_file:
+        return ROS_PARAMETER_REFUSALS['use_sim_time']
+    return None
 # Node sections a parameter file of this package may have (besides /**).
 SECTION_NODES = (*NODE_NAMES, 'recorder')
 
@@ -107,12 +126,26 @@ class RclLoader(yaml.SafeLoader):
     def construct_mapping(self, node, deep=False):
         """A key given twice in one mapping: two mappings are merged, the later values
         winning, as rcl adds a repeated node section's (or namespace's) parameters to the
-        same node; any other value given twice is the later one, as rcl keeps it."""
-        mapping = {}
-        for key, value in super().construct_pairs(node, deep=True):
-            if isinstance(mapping.get(key), dict) and isinstance(value, dict):
+        same node; a value given twice is refused, naming the key and both lines (rcl would
+        keep the later one silently: almost always a value edited in one place and not the
+        other)."""
+        mapping: dict = {}
+        lines: dict = {}
+        for key_node, value_node in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if isinstance(key, (list, dict)):
+                raise yaml.constructor.ConstructorError(
+                    None, None, 'a list or a mapping as a key', key_node.start_mark)
+            value = self.construct_object(value_node, deep=True)
+            if key in mapping and not (isinstance(mapping[key], dict)
+                                       and isinstance(value, dict)):
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"'{key}' is given twice in one mapping (lines {lines[key]} and "
+                    f'{key_node.start_mark.line + 1}): keep one', key_node.start_mark)
+            if key in mapping:
                 value = _merged(mapping[key], value)
             mapping[key] = value
+            lines[key] = key_node.start_mark.line + 1
         return mapping
 
 
@@ -542,6 +575,8 @@ def check_known(files: Iterable[str | Path] = (),
             for name in values:
                 if not is_known(name):
                     raise ParameterError(unknown_name(name, f" in section '{section}' of {path}"))
+                if refusal := ros_parameter_refusal(name, in_file=True):
+                    raise ParameterError(f"'{name}' in section '{section}' of {path}: {refusal}")
     for key in overrides or {}:
         node, _, name = key.rpartition(':')
         if node and node not in SECTION_NODES:
@@ -549,6 +584,8 @@ def check_known(files: Iterable[str | Path] = (),
                                  f'{closest(node, SECTION_NODES)}')
         if not is_known(name):
             raise ParameterError(unknown_name(name, f' (--set {key})'))
+        if refusal := ros_parameter_refusal(name, in_file=False):
+            raise ParameterError(f'--set {key}: {refusal}')
         if node and name not in definitions_for(node):
             owners = ', '.join(definitions()[name].nodes)
             raise ParameterError(f"--set {key}: {node} does not declare '{name}' (it belongs "
@@ -611,4 +648,20 @@ def graph_values(files: Iterable[str | Path] = (),
     """node_values() of every node of the experiment graph in ``namespace``, by node
     name."""
     files = tuple(files)
+    check_sections_apply(files, namespace)
     return {node: node_values(node, files, overrides, namespace) for node in NODE_NAMES}
+
+
+def check_sections_apply(files: Iterable[str | Path], namespace: str = '') -> None:
+    """ParameterError for a section of the files that names no node of the graph (nor its
+    recorder) in ``namespace`` (a section of another namespace, '/arm2/plant' for a run at
+    the root): its values would be read and never applied."""
+    prefix = namespace.rstrip('/')
+    names = [f'{prefix}/{node}' for node in SECTION_NODES]
+    for path in files:
+        for section in read_parameter_file(path):
+            if not any(section_names_node(section, name) for name in names):
+                raise ParameterError(
+                    f"section '{section}' of {path} names no node of this run (its nodes: "
+                    f"{', '.join(names)}): its values would not be applied"
+                    + ('' if namespace else '; for a graph in a namespace: --namespace'))

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import IO, Any, Mapping
 
+from scara_smc.core.laws import LawFailure
 from scara_smc.install import package_yaml
 from scara_smc.params.node_parameters import ControllerNodeParameters, PlantNodeParameters
 from scara_smc.params.parameters import NODE_NAMES
@@ -80,10 +81,23 @@ def reference_values(values: Mapping[str, Mapping[str, Any]],
     }
 
 
+class ReferencesRefused(ValueError):
+    """A run too long for the reference simulations: the claims are not judged."""
+
+
 def references(values: Mapping[str, Mapping[str, Any]],
                limits: Mapping[str, Mapping[str, float]] | None = None) -> dict[str, dict]:
-    """The metrics (ExperimentMetrics.as_dict()) of each reference simulation, by name."""
+    """The metrics (ExperimentMetrics.as_dict()) of each reference simulation, by name;
+    ReferencesRefused, before any runs, for a run longer than references.max_samples."""
     limits = limits or bounds()
+    from scara_smc.params import build
+    plant = PlantNodeParameters.from_values(values['plant'])
+    samples = build.sample_count(plant.period, build.path(values['trajectory']).duration) + 1
+    bound = int(limits['references']['max_samples'])
+    if samples > bound:
+        raise ReferencesRefused(
+            f'the run is {samples} samples, more than the {bound} the reference simulations '
+            f'take (references.max_samples in {CLAIMS_FILE})')
     return {name: _simulated(run_values)
             for name, run_values in reference_values(values, limits).items()}
 
@@ -205,7 +219,12 @@ def table_lines(verdicts: list[Verdict]) -> list[str]:
 def _answer() -> None:
     """The ReferenceJob's process: the question (JSON) on stdin, the references on stdout."""
     question = json.load(sys.stdin)
-    json.dump(references(question['values'], question['limits']), sys.stdout)
+    try:
+        answer = references(question['values'], question['limits'])
+    except (LawFailure, ReferencesRefused) as error:  # its one line: the job's last words
+        print(error, file=sys.stderr)
+        raise SystemExit(1) from None
+    json.dump(answer, sys.stdout)
 
 
 if __name__ == '__main__':

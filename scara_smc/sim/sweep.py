@@ -17,7 +17,7 @@ import numpy as np
 
 from scara_smc.core.arithmetic import ARRAY
 from scara_smc.core.arm import forward_kinematics, joint_trig
-from scara_smc.core.laws import LawInputs
+from scara_smc.core.laws import LawInputs, checked_step
 from scara_smc.params import build
 from scara_smc.sim.closed_loop import PlantSide
 
@@ -195,9 +195,9 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
         q1, q2 = plant_side.state.q
         (m1, m2), qd = plant_side.read()
         setpoint = setup.path.sample(t)
-        out, state = control.step(state, LawInputs(joint_trig((m1, m2), ARRAY), qd,
-                                                   setpoint.position, setpoint.velocity,
-                                                   period), ARRAY)
+        out, state = checked_step(control, law, state, LawInputs(
+            joint_trig((m1, m2), ARRAY), qd, setpoint.position, setpoint.velocity, period),
+            k, ARRAY)
         torque = out.torque
         tip = forward_kinematics(arm, (q1, q2), ARRAY)
         error = np.hypot(setpoint.position[0] - tip[0], setpoint.position[1] - tip[1])

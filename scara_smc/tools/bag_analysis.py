@@ -317,7 +317,10 @@ def read_record(bag: Path) -> ExperimentRecord:
         raise BagError(f'{bag}: no joint states ({TOPIC_TYPES[JOINT_STATES]} on '
                        f'{JOINT_STATES})')
     plant_values = (run_parameters or {}).get('plant', {})
-    joint_names = plant_values.get('joint_names') or list(states[0].name)
+    joint_names = list(plant_values.get('joint_names') or states[0].name)
+    if len(joint_names) != 2 or len(set(joint_names)) != 2:
+        raise BagError(f'{bag}: the joint states name the joints [{", ".join(joint_names)}]'
+                       " (the first's names, without the run's joint_names): not the arm's two")
     problems = list(contents.problems)
     usable = [m for m in states if _usable(m, joint_names, 'position', 'velocity', 'effort')]
     if len(usable) < len(states):

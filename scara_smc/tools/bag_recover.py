@@ -24,8 +24,8 @@ from pathlib import Path
 
 import yaml
 from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
@@ -36,6 +36,11 @@ from scara_smc.names import PARAMETERS_KEY
 from scara_smc.params import parameters
 
 RUN_PARAMETERS_FILE = 'parameters.yaml'  # written by experiment beside bag/
+# The largest chunk a recording's file may declare, uncompressed, bytes: the recorder
+# (rosbags) writes chunks of about 1 MiB, ros2 bag's MCAP writer of 4 MiB by default. A
+# chunk that declares more (a damaged or crafted file: 3.5 GB in 100 kB) is not
+# decompressed; recovery stops before it, saying so.
+MAX_CHUNK_BYTES = 64 * 2 ** 20
 
 
 @dataclass
@@ -116,7 +121,7 @@ def recover(bag: Path, output: Path) -> Recovery:
     writer.open()
     try:
         with source.open('rb') as stream:
-            records = StreamReader(stream, validate_crcs=True).records
+            records = _records(stream, result.bytes_total)
             while True:
                 try:
                     record = next(records)
@@ -164,6 +169,27 @@ def recover(bag: Path, output: Path) -> Recovery:
         raise RecoveryError(f'{source}: no readable message '
                             f'({result.stopped_by or "the file holds none"})')
     return result
+
+
+class ChunkTooLarge(McapError):
+    """A chunk that declares more than MAX_CHUNK_BYTES uncompressed."""
+
+
+def _records(stream, file_bytes: int):
+    """The file's records, each chunk's expanded in place, the chunks checked before they are
+    decompressed (ChunkTooLarge); no record longer than the file is read."""
+    reader = StreamReader(stream, emit_chunks=True, validate_crcs=True,
+                          record_size_limit=max(file_bytes, 1))
+    for record in reader.records:
+        if not isinstance(record, Chunk):
+            yield record
+            continue
+        if record.uncompressed_size > MAX_CHUNK_BYTES:
+            raise ChunkTooLarge(
+                f'a chunk declares {record.uncompressed_size} bytes uncompressed in '
+                f'{len(record.data)}, more than the {MAX_CHUNK_BYTES} a recording writes '
+                '(bag_recover.MAX_CHUNK_BYTES): not decompressed')
+        yield from breakup_chunk(record, validate_crc=True)
 
 
 def _remove(output: Path) -> None:

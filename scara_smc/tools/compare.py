@@ -14,6 +14,7 @@ import argparse
 import csv
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,15 +22,18 @@ from typing import Any
 import numpy as np
 import yaml
 
+from scara_smc.core.laws import LawFailure
 from scara_smc.install import executable
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import build, parameters
 from scara_smc.tools.cli import add_parameter_arguments, name_list
 from scara_smc.tools.files import (
+    WriteFailed,
     pyplot,
     replaced_atomically,
     save_figure_atomically,
     write_text_atomically,
+    written_since,
 )
 
 SCENARIO_FILE = 'scenarios.yaml'
@@ -59,6 +63,10 @@ def simulate_case(law: str, scenario: str, overrides: dict[str, Any], files) -> 
                 experiment_metrics(result).as_dict())
 
 
+class CaseFailed(Exception):
+    """A case whose run failed: one line, its tool's last words."""
+
+
 def graph_case(law: str, scenario: str, overrides: dict[str, Any], files, runs: Path) -> Case:
     from scara_smc.tools.bag_analysis import (
         read_record,
@@ -75,7 +83,8 @@ def graph_case(law: str, scenario: str, overrides: dict[str, Any], files, runs: 
         command += ['--set', f'{key}={yaml.safe_dump(value, default_flow_style=True).strip()}']
     done = subprocess.run(command, capture_output=True, text=True, env=without_domain_id())
     if done.returncode != 0:
-        raise RuntimeError(f'{name}: experiment failed ({done.returncode}):\n{done.stderr}')
+        last = (done.stderr.strip().splitlines() or ['no output'])[-1]
+        raise CaseFailed(f'experiment exited {done.returncode} ({runs / name}): {last}')
     record = read_record(runs / name / 'bag')
     values = record_parameters(record)
     error = record.x_desired - tip_positions(record, values)
@@ -169,22 +178,39 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as error:
         print(f'compare: cannot write {args.output}: {error.strerror or error}', file=sys.stderr)
         return 2
-    cases = []
+    cases: list = []
+    failed: list[str] = []
+    started = time.time()
     total = len(laws) * len(chosen)
     for i, (scenario, law) in enumerate((s, law) for s in chosen for law in laws):
         overrides = {**base, **(all_scenarios[scenario] or {})}
         print(f'[{i + 1}/{total}] {law} / {scenario}', file=sys.stderr, flush=True)
-        if args.simulate:
-            cases.append(simulate_case(law, scenario, overrides, args.params_file))
-        else:
-            cases.append(graph_case(law, scenario, overrides, args.params_file,
-                                    args.output / 'runs'))
+        try:
+            if args.simulate:
+                cases.append(simulate_case(law, scenario, overrides, args.params_file))
+            else:
+                cases.append(graph_case(law, scenario, overrides, args.params_file,
+                                        args.output / 'runs'))
+        except (LawFailure, CaseFailed) as error:  # the other cases still run, are written
+            failed.append(f'{law} / {scenario}: {error}')
+            print(f'compare: {failed[-1]}', file=sys.stderr)
+    if not cases:
+        return 1
     label = ('ROS-free simulator, --simulate' if args.simulate
              else 'node graph, lock-step, composed')
-    write_table(cases, args.output, label)
-    write_overlays(cases, args.output)
+    try:
+        write_table(cases, args.output, label)  # the table first, then the figures
+        write_overlays(cases, args.output)
+    except WriteFailed as error:
+        kept = written_since(args.output, started)
+        print(f'compare: {error}; kept: {", ".join(kept) or "nothing"}', file=sys.stderr)
+        return 1
     print((args.output / 'comparison.md').read_text())
     print(f'compare: {args.output}/ (comparison.md, comparison.csv, overlay_*.png)')
+    if failed:
+        print(f'compare: {len(failed)} of {total} case(s) failed: ' + '; '.join(failed),
+              file=sys.stderr)
+        return 1
     return 0
 
 

@@ -1,10 +1,27 @@
 """Output files written whole or not at all."""
 from __future__ import annotations
 
+import errno
 import os
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any, Iterator
+
+
+class WriteFailed(OSError):
+    """An output file that could not be written (a full disk, a file-size limit...): the
+    message names the file, how much it took when it failed and what its disk has free."""
+
+    def __str__(self) -> str:
+        return self.strerror or super().__str__()
+
+
+def _free_bytes(folder: Path) -> str:
+    try:
+        return f'{shutil.disk_usage(folder).free} bytes free there'
+    except OSError:
+        return 'free space unknown'
 
 
 @contextmanager
@@ -12,16 +29,35 @@ def replaced_atomically(path: Path, mode: str = 'w', **open_args: Any) -> Iterat
     """A stream to write ``path`` through: a temporary file beside it, renamed over ``path``
     once the block ends without an error. A reader, an interruption or a full disk never
     leaves half a file: ``path`` holds the old content or the new, and the temporary file is
-    removed on failure."""
+    removed on failure (a failed write: WriteFailed, naming ``path``)."""
     path = Path(path)
     temporary = path.with_name(f'.{path.name}.{os.getpid()}.partial')
     try:
         with open(temporary, mode, **open_args) as stream:
             yield stream
         os.replace(temporary, path)
+    except OSError as error:
+        written = temporary.stat().st_size if temporary.exists() else 0
+        temporary.unlink(missing_ok=True)
+        if isinstance(error, WriteFailed):
+            raise
+        why = error.strerror or errno.errorcode.get(error.errno or 0, str(error))
+        raise WriteFailed(error.errno, f'cannot write {path}: {why} (it needed more than '
+                          f'{written} bytes; {_free_bytes(path.parent)})') from error
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
+
+
+def written_since(folder: Path, started: float) -> list[str]:
+    """The names of the files in ``folder`` written since ``started`` (time.time()): what a
+    tool that failed part-way has kept."""
+    try:
+        return sorted(p.name for p in Path(folder).iterdir()
+                      if p.is_file() and not p.name.startswith('.')
+                      and p.stat().st_mtime >= started)
+    except OSError:
+        return []
 
 
 def write_text_atomically(path: Path, text: str) -> None:

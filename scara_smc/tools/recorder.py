@@ -8,10 +8,12 @@ lock-step, whenever it falls behind), so the bag starts at sample 0.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
 import time
+from pathlib import Path
 
 import rclpy
 import yaml
@@ -21,12 +23,14 @@ from rosbags.rosbag2 import WriterError
 
 from scara_smc import entry
 from scara_smc.experiment.bag import BagRecorder, header_stamp_ns, missing_messages
+from scara_smc.experiment.recording import recording_failed
 from scara_smc.names import JOINT_STATES, PARAMETERS_KEY
 from scara_smc.tools.cli import new_folder
 
 RECORDER_NODE = 'scara_smc_recorder'
 PARAMETER_TIMEOUT = 4.0  # s to wait for a node's parameter service
 IN_FLIGHT_TIMEOUT = 2.0  # s, at most, to take what was published before the stop
+FAILURE_POLL_S = 0.1  # s between two looks at the recording (a full disk stops it)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     if entry.signal_received():  # taken before, its exception swallowed on the way
         stop.set()
     from scara_smc.experiment.observer import ExperimentObserver, ObserverRunner, recorded_streams
-    from scara_smc.nodes.ros_env import use_discovery_profile, use_localhost_ros
+    from scara_smc.nodes.ros_env import rcl_domain_id, use_discovery_profile, use_localhost_ros
     from scara_smc.nodes.runtime import (
         command_line_values,
         refusal_message,
@@ -58,6 +62,11 @@ def main(argv: list[str] | None = None) -> int:
         values = {**command_line_values('recorder', ['recorder', *ros_args]),
                   'time_mode': args.time_mode}
     except ParameterError as error:
+        print(f'recorder: {error}', file=sys.stderr, flush=True)
+        return 2
+    try:
+        rcl_domain_id(os.environ.get('ROS_DOMAIN_ID', ''))  # one Fast DDS can open
+    except ValueError as error:
         print(f'recorder: {error}', file=sys.stderr, flush=True)
         return 2
     use_localhost_ros()
@@ -88,13 +97,21 @@ def main(argv: list[str] | None = None) -> int:
     if scheduling.refused:
         print(f'recorder: warning: {refusal_message(scheduling)}', file=sys.stderr, flush=True)
     graph_parameters: dict[str, dict] = {}
+    code = 0
     try:
         while not stop.is_set() and observer.missing_connections(include_start=False):
             stop.wait(0.05)
         recorder.open_topics({s.topic: observer.resolved_topic(s.topic) for s in streams})
         print(f'recorder: recording {len(streams)} topics to {args.output}', flush=True)
         read_graph_parameters(observer, graph_parameters, PARAMETER_TIMEOUT)
-        stop.wait()
+        if too_large := bag_too_large(graph_parameters, args.output):
+            print(f'recorder: {too_large}; stopping before the disk fills', file=sys.stderr,
+                  flush=True)
+            code = 1
+            stop.set()
+        while not stop.wait(FAILURE_POLL_S):  # a full disk stops the recording at once
+            if recorder.failure is not None:
+                break
     finally:
         _close(observer, runner, recorder, graph_parameters, args.output)
         if lock_step and first_stamp_ns and first_stamp_ns[0] > 0:
@@ -104,7 +121,23 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr, flush=True)
         observer.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    if recorder.failure is not None:
+        print(f'recorder: {recording_failed(recorder)}', file=sys.stderr, flush=True)
+        return 1
+    return code
+
+
+def bag_too_large(graph_parameters: dict[str, dict], output) -> str | None:
+    """Why the run the nodes are configured for does not fit on ``output``'s disk (as
+    experiment checks before a run), or None (it fits, or the parameters are not known)."""
+    from scara_smc.experiment.plan import size_check
+    if not (graph_parameters.get('plant') and graph_parameters.get('trajectory')):
+        return None
+    try:
+        problem, _ = size_check(graph_parameters, Path(output), timeout=float('inf'))
+    except (KeyError, ValueError, TypeError):  # values of another version: not checked
+        return None
+    return problem
 
 
 def _arguments(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:

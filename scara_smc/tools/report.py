@@ -343,10 +343,15 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
         figures = [write_path_figure(record, values, out), *beside.result()]
         timing['figures_s'] = time.perf_counter() - started  # beside the animation
         started = time.perf_counter()
-        verdicts = claims.judge(result, values, simulated=references.result())
+        try:
+            verdicts = claims.judge(result, values, simulated=references.result())
+            claims_failure = ''
+        except RuntimeError as error:  # (a law that fails in the references: one line)
+            verdicts, claims_failure = [], str(error)
         timing['claims_wait_s'] = time.perf_counter() - started
     timing['total_s'] = time.perf_counter() - began  # (the figures overlap the animation)
     result['claims'] = [verdict.as_dict() for verdict in verdicts]
+    result['claims_failure'] = claims_failure  # '' when judged
     write_text_atomically(out / 'metrics.json', json.dumps(result, indent=2) + '\n')
     lines = [f'# Experiment report: {run_name(bag)}', '']
     if result['loop_failures']:
@@ -359,7 +364,9 @@ def write_report(bag: Path, out: Path, files=(), overrides=None,
                   'experiment as configured.', '']
         lines += [f'- {problem}' for problem in record.problems] + ['']
     lines += [f'- {line}' for line in summary_lines(result)]
-    lines += ['', "## The paper's claims", '', *claims.table_lines(verdicts), '',
+    claims_lines = (claims.table_lines(verdicts) if not claims_failure else
+                    [f'**Not judged**: {claims_failure}'])
+    lines += ['', "## The paper's claims", '', *claims_lines, '',
               'The references (sign_smc, the perturbed plants) are simulations with this '
               "run's parameters; the bounds are the package's reading of the paper's words "
               '(scara_smc/sim/claims.py).']

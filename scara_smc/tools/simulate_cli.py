@@ -5,10 +5,13 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
+from scara_smc.core.laws import LawFailure
 from scara_smc.params import parameters
 from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.tools.cli import add_parameter_arguments
+from scara_smc.tools.files import write_text_atomically
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,7 +27,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f'simulate: {error}', file=sys.stderr)
         return 2
     started = time.perf_counter()
-    result = simulate(values)
+    try:
+        result = simulate(values)
+    except LawFailure as error:
+        print(f'simulate: {error}', file=sys.stderr)
+        return 1
     elapsed = time.perf_counter() - started
     metrics = experiment_metrics(result).as_dict()
     duration = float(result.t[-1])
@@ -43,8 +50,11 @@ def main(argv: list[str] | None = None) -> int:
                                   metrics['high_frequency_cutoff_Hz'],
                                   *metrics['torque_power_share_above_cutoff']))
     if args.json:
-        with open(args.json, 'w') as stream:
-            json.dump(metrics, stream, indent=2)
+        try:
+            write_text_atomically(Path(args.json), json.dumps(metrics, indent=2))
+        except OSError as error:  # WriteFailed: names the file; the metrics are printed
+            print(f'simulate: {error}', file=sys.stderr)
+            return 1
     return 0
 
 

@@ -20,12 +20,14 @@ import argparse
 import csv
 import itertools
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from scara_smc.core.laws import LawFailure
 from scara_smc.params import build, parameters
 from scara_smc.sim import compiled as compiled_plant
 from scara_smc.sim.distributed import DEFAULT_CHUNK_RUNS
@@ -33,10 +35,12 @@ from scara_smc.sim.robustness import QUANTILES, draw, parse_variation, quantiles
 from scara_smc.sim.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
 from scara_smc.tools.cli import add_parameter_arguments, at_least, name_list
 from scara_smc.tools.files import (
+    WriteFailed,
     pyplot,
     replaced_atomically,
     save_figure_atomically,
     write_text_atomically,
+    written_since,
 )
 
 # not swept unless asked for: the bound of the force, not a gain of the law's dynamics
@@ -182,12 +186,19 @@ def main(argv: list[str] | None = None) -> int:
             if unknown:
                 raise ValueError(f"--laws: {', '.join(unknown)} unknown; laws: "
                                  + ', '.join(build.LAWS))
+            problem = check_study(len(variations), len(laws), args.samples, args.grid)
+            if problem:
+                raise ValueError(problem)
         else:
             base = build.law_gains(values['controller'], args.law)
             names = swept_gains(base, args.gains)
             problem = check_grid(args.law, base, names, args.factors)
             if problem:
                 raise ValueError(problem)
+        if args.workers is not None and args.workers > len(os.sched_getaffinity(0)):
+            raise ValueError(f'--workers {args.workers}: more than the '
+                             f'{len(os.sched_getaffinity(0))} CPU(s) this process may use '
+                             '(each local worker is a process that takes one)')
         args.compiled = _compiled(args.dynamics)
         args.output.mkdir(parents=True, exist_ok=True)  # before the runs, not after them
         client = _client(args)
@@ -197,10 +208,24 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:
         print(f'sweep: {error}', file=sys.stderr)
         return 2
+    started = time.time()
     try:
         if args.vary:
             return _robustness(args, values, variations, laws, client)
         return _gain_grid(args, values, base, names, client)
+    except WriteFailed as error:  # the results first: what was written is kept
+        kept = written_since(args.output, started)
+        print(f'\nsweep: {error}; kept: {", ".join(kept) or "nothing"}', file=sys.stderr)
+        return 1
+    except LawFailure as error:  # (raised here or on a worker: the same one line)
+        print(f'\nsweep: {error}', file=sys.stderr)
+        return 1
+    except Exception as error:  # noqa: BLE001 (only Dask's own: the others are bugs)
+        if client is None or not type(error).__module__.startswith('distributed'):
+            raise
+        print(f'\nsweep: the Dask cluster lost the runs ({type(error).__name__}: '
+              f'{str(error)[:200]}): nothing was written', file=sys.stderr)
+        return 1
     finally:
         if client is not None:
             client.close()
@@ -221,6 +246,17 @@ def _runner(client, args):
         return None, None
     from scara_smc.sim.distributed import chunk_runner
     return args.chunk_runs or DEFAULT_CHUNK_RUNS, chunk_runner(client)
+
+
+def check_study(variations: int, laws: int, samples: int, grid: int | None) -> str | None:
+    """What is wrong with a robustness study's size: more runs than MAX_RUNS."""
+    plants = grid ** variations if grid else samples
+    if plants * laws > MAX_RUNS:
+        what = (f'--grid {grid} over {variations} parameter(s)' if grid
+                else f'--samples {samples}')
+        return (f'{what}: {plants:.3g} plants x {laws} law(s) make {plants * laws:.3g} runs, '
+                f'more than {MAX_RUNS} (about {MAX_RUNS / 300 / 3600:.0f} h here)')
+    return None
 
 
 def check_grid(law: str, base, names, factors) -> str | None:

@@ -28,7 +28,9 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import math
 import pkgutil
+from dataclasses import fields
 from functools import lru_cache
 from typing import Any, ClassVar, Protocol
 
@@ -36,7 +38,8 @@ from scara_smc.core.arithmetic import SCALAR
 from scara_smc.core.arm import Vec2, joint_trig
 from scara_smc.core.laws.terms import ControlOutput, LawInputs, LawModel
 
-__all__ = ['ControlLaw', 'ControlOutput', 'Controller', 'LawInputs', 'LawModel', 'laws']
+__all__ = ['ControlLaw', 'ControlOutput', 'Controller', 'LawFailure', 'LawInputs', 'LawModel',
+           'checked_step', 'laws']
 
 
 class ControlLaw(Protocol):
@@ -85,12 +88,64 @@ def laws() -> dict[str, type[ControlLaw]]:
     return dict(sorted(found.items()))
 
 
+class LawFailure(ValueError):
+    """A control law that raised, or returned something else than a ControlOutput of finite
+    pairs: the message names the law, the sample and what was wrong, in one line."""
+
+
+_OUTPUT_FIELDS = tuple(f.name for f in fields(ControlOutput))
+
+
+def _output_problem(out: Any, ops) -> str | None:
+    """What is wrong with a law's output (None: a ControlOutput whose every field is a pair
+    of finite numbers, or with ARRAY of arrays of finite numbers, one per run)."""
+    if not isinstance(out, ControlOutput):
+        return f'returned {type(out).__name__}, not a ControlOutput'
+    for name in _OUTPUT_FIELDS:
+        value = getattr(out, name)
+        try:
+            first, second = value
+            if ops is SCALAR:
+                finite = math.isfinite(first) and math.isfinite(second)
+            else:
+                import numpy as np  # noqa: PLC0415 (arrays come with numpy)
+                bad = ~(np.isfinite(first) & np.isfinite(second))
+                if np.any(bad):
+                    runs = np.flatnonzero(np.broadcast_to(bad, np.shape(bad) or (1,)))
+                    return (f'{name} is not finite in {len(runs)} run(s) (the first: run '
+                            f'{int(runs[0])})')
+                finite = True
+        except (TypeError, ValueError):
+            return f'{name} is not a pair of numbers: {str(value)[:80]}'
+        if not finite:
+            return f'{name} is not finite: ({first}, {second})'
+    return None
+
+
+def checked_step(law: ControlLaw, name: str, state: Any, inputs: LawInputs, sample: int,
+                 ops=SCALAR) -> tuple[ControlOutput, Any]:
+    """``law.step`` at ``sample``, its output checked: LawFailure when the law raises or
+    returns anything but finite pairs (what drives the plant is never NaN, inf or
+    misshapen)."""
+    try:
+        out, state = law.step(state, inputs, ops)
+    except Exception as error:  # noqa: BLE001 (any law's error: one line naming it)
+        raise LawFailure(f"control law '{name}' raised at sample {sample}: "
+                         f'{type(error).__name__}: {str(error)[:200]}') from error
+    problem = _output_problem(out, ops)
+    if problem:
+        raise LawFailure(f"control law '{name}' at sample {sample}: {problem}")
+    return out, state
+
+
 class Controller:
     """A law with its state, one sample at a time on floats (the controller node and the
-    simulator). Setting ``gains`` takes effect at the next sample; the state is kept."""
+    simulator), its output checked (checked_step: LawFailure). Setting ``gains`` takes
+    effect at the next sample; the state is kept."""
 
-    def __init__(self, law: ControlLaw) -> None:
+    def __init__(self, law: ControlLaw, name: str | None = None) -> None:
         self.law = law
+        self.name = name or type(law).__name__
         self.reset()
 
     @property
@@ -108,6 +163,7 @@ class Controller:
     def reset(self) -> None:
         """Forget the law's state (start of an experiment)."""
         self._state = self.law.initial_state()
+        self._sample = 0
 
     def update(self, q: Vec2, qd: Vec2, desired_position: Vec2, desired_velocity: Vec2,
                elapsed: float | None = None) -> ControlOutput:
@@ -115,5 +171,6 @@ class Controller:
         is the time since the previous sample (s, the T of eq. 59), by default the period."""
         inputs = LawInputs(joint_trig(q), qd, desired_position, desired_velocity,
                            self.law.model.period if elapsed is None else elapsed)
-        out, self._state = self.law.step(self._state, inputs)
+        out, self._state = checked_step(self.law, self.name, self._state, inputs, self._sample)
+        self._sample += 1
         return out
