@@ -40,7 +40,7 @@ def test_the_launch_file_starts_the_package_s_own_executables_and_is_documented(
         assert _keyword(call, 'condition') is not None  # three processes, or one
     assert started == {'plant', 'trajectory', 'controller', 'composed'} and started <= scripts
     arguments = {ast.literal_eval(call.args[0]) for call in _calls(tree, 'DeclareLaunchArgument')}
-    readme = (ROOT / 'README.md').read_text()
+    readme = (ROOT / 'docs' / 'ros2.md').read_text()  # the ROS 2 usage page
     assert arguments == {'params_file', 'composed', 'namespace', 'autostart'}
     assert 'ros2 launch scara_smc scara_smc.launch.py' in readme
     assert all(f'{name}:=' in readme for name in arguments)

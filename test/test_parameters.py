@@ -284,14 +284,10 @@ def test_typed_parameter_classes_are_current_and_read_what_the_nodes_resolve():
     assert params.loop_criteria.max_missed_periods == values['loop_criteria.max_missed_periods']
 
 
-def test_readme_parameter_reference_is_current():
-    from pathlib import Path
-
-    from scara_smc.tools.parameter_table import table
-    readme = (Path(__file__).resolve().parent.parent / 'README.md').read_text()
-    block = readme.split('<!-- parameter-table:start -->\n')[1].split(
-        '\n<!-- parameter-table:end -->')[0]
-    assert block == table(), 'README is stale: python -m scara_smc.tools.parameter_table'
+def test_the_parameter_reference_page_is_current():
+    from scara_smc.tools.parameter_table import PAGE, page
+    assert PAGE.read_text() == page(), \
+        'docs/parameters.md is stale: python -m scara_smc.tools.parameter_table'
 
 
 def test_parameter_files_are_typed_as_rcl_types_them(tmp_path):

@@ -66,7 +66,7 @@ ROS_PARAMETER_REFUSALS = {
     'use_sim_time': 'use_sim_time follows time_mode (true in lock_step, false in real_time): '
                     'set time_mode',
     'qos_overrides.': "this package's publishers and subscriptions take no QoS overrides "
-                      '(their QoS follows time_mode: README, QoS)',
+                      '(their QoS follows time_mode: docs/ros2.md, QoS)',
 }
 
 
@@ -223,7 +223,7 @@ def unknown_name(name: str, where: str, node: str | None = None) -> str:
     own = definitions_for(node) if node is not None else every
     hint = closest(name, own) or closest(name, every)
     if not hint and node is not None:
-        hint = f" (the {node}'s parameters: README.md, Parameters)"
+        hint = f" (the {node}'s parameters: docs/parameters.md)"
     return f"unknown parameter '{name}'{where}{hint}"
 
 

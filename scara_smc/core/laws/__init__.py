@@ -47,7 +47,7 @@ class ControlLaw(Protocol):
 
     Gains: ClassVar[type]
     # (RMS, max) of |e| (m) the law stays within on the paper's experiment with its
-    # configured values: the bound its tests hold it to (README, the comparison table)
+    # configured values: the bound its tests hold it to (docs/experiments.md, the comparison)
     tracking_bound: ClassVar[tuple[float, float]]
     model: LawModel
     gains: Any
