@@ -100,8 +100,9 @@ def test_a_law_that_misbehaves_stops_the_simulation_naming_it_and_the_sample(law
 
 @pytest.mark.parametrize('law', ['nan_force', 'misshapen'])
 def test_a_law_that_misbehaves_stops_the_sweep_naming_it(law_env, law, tmp_path):
-    one_line(run(['sweep', '--law', law, '--factors', '0.5,2', '--no-progress', '-o',
-                  str(tmp_path)], law_env), 1, f"control law '{law}'", 'sample 50')
+    one_line(run(['sweep', '--law', law, '--factors', '0.5,2', '--no-progress', '--dynamics',
+                  'numpy', '-o', str(tmp_path)], law_env), 1, f"control law '{law}'",
+             'sample 50')
     assert not (tmp_path / 'sweep.csv').exists()
 
 

@@ -8,6 +8,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any, Iterator
 
+# what a full disk or a size limit answers a write: no space, file too large, quota
+_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+
 
 class WriteFailed(OSError):
     """An output file that could not be written (a full disk, a file-size limit...): the
@@ -29,7 +32,7 @@ def replaced_atomically(path: Path, mode: str = 'w', **open_args: Any) -> Iterat
     """A stream to write ``path`` through: a temporary file beside it, renamed over ``path``
     once the block ends without an error. A reader, an interruption or a full disk never
     leaves half a file: ``path`` holds the old content or the new, and the temporary file is
-    removed on failure (a failed write: WriteFailed, naming ``path``)."""
+    removed on failure (a write the disk has no room for: WriteFailed, naming ``path``)."""
     path = Path(path)
     temporary = path.with_name(f'.{path.name}.{os.getpid()}.partial')
     try:
@@ -39,8 +42,8 @@ def replaced_atomically(path: Path, mode: str = 'w', **open_args: Any) -> Iterat
     except OSError as error:
         written = temporary.stat().st_size if temporary.exists() else 0
         temporary.unlink(missing_ok=True)
-        if isinstance(error, WriteFailed):
-            raise
+        if isinstance(error, WriteFailed) or error.errno not in _FULL:
+            raise  # (a missing folder, a refused permission: the error says which file)
         why = error.strerror or errno.errorcode.get(error.errno or 0, str(error))
         raise WriteFailed(error.errno, f'cannot write {path}: {why} (it needed more than '
                           f'{written} bytes; {_free_bytes(path.parent)})') from error
