@@ -121,11 +121,15 @@ def run(program: str, target: str) -> int:
 
 
 def _interruption(error: BaseException | None) -> Interrupted | None:
-    """The Interrupted an exception was raised from (its __cause__ or __context__ chain)."""
+    """The Interrupted an exception was raised from (its __cause__ or __context__ chain): this
+    module's, or a tool's own exception of a signal (it carries the signal as ``signum``)."""
     seen = set()
     while error is not None and id(error) not in seen:
         if isinstance(error, Interrupted):
             return error
+        signum = getattr(error, 'signum', None)
+        if signum in _SIGNALS:
+            return Interrupted(signum)
         seen.add(id(error))
         error = error.__cause__ or error.__context__
     return None

@@ -174,8 +174,8 @@ def test_a_bag_whose_parameters_describe_a_day_long_run_is_reported_without_the_
 def test_a_full_disk_keeps_what_was_computed_and_names_the_file_it_could_not_write(tmp_path):
     """Files may grow to 20 kB (past it a write fails, as on a full disk): the tables fit,
     the figures do not. Each tool says which file failed and what it kept, exit 1."""
-    line = one_line(run(['sweep', '--factors', '0.5,2', '--no-progress', '-o',
-                         str(tmp_path / 'sweep')], file_size=20_000), 1, 'pareto.png')
+    line = one_line(run(['sweep', '--factors', '0.5,2', '--no-progress', '--dynamics', 'numpy',
+                         '-o', str(tmp_path / 'sweep')], file_size=20_000), 1, 'pareto.png')
     assert 'kept: sweep.csv' in line
     assert (tmp_path / 'sweep' / 'sweep.csv').stat().st_size > 0
     assert not list((tmp_path / 'sweep').glob('.*partial'))

@@ -311,7 +311,7 @@ class ExperimentObserver(Node):
 
 # The states a transition that a run never makes goes through (rcl's events name no
 # transition, only the states): deactivate, cleanup and shutdown, and an error
-REQUESTER_WAIT = 2.0  # s
+REQUESTER_WAIT = 5.0  # s
 _FOREIGN_STATES = {State.TRANSITION_STATE_DEACTIVATING: 'deactivate',
                    State.TRANSITION_STATE_CLEANINGUP: 'cleanup',
                    State.TRANSITION_STATE_SHUTTINGDOWN: 'shutdown',
@@ -370,6 +370,17 @@ class TransitionWatch:
                 return f'no other client of {service} on the graph'
             time.sleep(0.05)
         return 'clients of ' + service + ': ' + ', '.join(names)
+
+    def seen_foreign(self, wait: float = 0.0) -> bool:
+        """Whether a foreign transition has been seen, waiting up to ``wait`` s for one."""
+        deadline = time.monotonic() + wait
+        while True:
+            with self._lock:
+                if self._foreign:
+                    return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
 
     def foreign(self) -> list[str]:
         """One line per foreign transition seen so far, with who may have asked for it."""

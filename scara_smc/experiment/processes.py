@@ -206,6 +206,10 @@ class GraphChildren:
         self.stop(failing=exc_type not in (None, Interrupted))
 
 
+# s a failing run waits for a lifecycle event that would explain its failure
+FOREIGN_EVENT_WAIT = 1.0
+
+
 class Supervisor:
     """What is checked on every poll while the run waits: the bag, intruders, the children."""
 
@@ -215,9 +219,22 @@ class Supervisor:
         self._graph_checked = 0.0
 
     def __call__(self) -> None:
-        self.recording.check()
-        if foreign := self.recording.observer.transitions.foreign():
+        transitions = self.recording.observer.transitions
+        if foreign := transitions.foreign():
             raise ExperimentError(f'{foreign[0]}; the run is stopped')
+        try:
+            self._check()
+        except ExperimentError as error:
+            # a takeover (a node deactivated, another process commanding in its place) shows
+            # as an intruder or a node's failure too, which may arrive before the transition's
+            # event: the transition is the cause, named first
+            if transitions.seen_foreign(FOREIGN_EVENT_WAIT):
+                raise ExperimentError(f'{transitions.foreign()[0]}; the run is stopped '
+                                      f'(then: {error})') from None
+            raise
+
+    def _check(self) -> None:
+        self.recording.check()
         if time.monotonic() - self._graph_checked > GRAPH_CHECK_PERIOD:
             self._graph_checked = time.monotonic()
             if intruders := self.recording.observer.intruders():

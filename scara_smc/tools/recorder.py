@@ -169,6 +169,8 @@ def _close(observer, runner, recorder: BagRecorder, graph_parameters: dict[str, 
     runner.stop()
     recorder.close()
     print(f'recorder: {sum(recorder.counts.values())} messages in {output}', flush=True)
+    if recorder.failure is not None:  # what is missing is what came after the failure
+        return
     for line in losses(observer.published_counts(), recorder.counts):
         print(f'recorder: warning: {line}', file=sys.stderr, flush=True)
 

@@ -133,12 +133,19 @@ def _compiled(dynamics: str | None) -> bool:
     return compiled_plant.resolve(choice, '--dynamics compiled')
 
 
-def _prepare(compiled: bool, client) -> str:
-    """Compile (or load) the dynamics before the clock starts; what ran, for the summary."""
-    if not compiled:
+def _prepare(args, client) -> str:
+    """Compile (or load) the dynamics before the clock starts; what ran, for the summary. A
+    cache numba cannot write (a full disk) leaves the runs on the numpy dynamics, saying so."""
+    if not args.compiled:
         return 'numpy dynamics'
     if client is None:
-        seconds = compiled_plant.warm_up()
+        try:
+            seconds = compiled_plant.warm_up()
+        except OSError as error:
+            print(f'sweep: the compiled dynamics cannot be cached ({error.strerror or error}): '
+                  'the runs use the numpy dynamics', file=sys.stderr)
+            args.compiled = False
+            return 'numpy dynamics'
         if seconds > 2.0:
             print(f"sweep: compiled the arms' dynamics in {seconds:.1f} s (kept for the next "
                   'sweeps)', file=sys.stderr)
@@ -283,7 +290,7 @@ def _gain_grid(args, values, base, names, client) -> int:
     gains = {name: np.multiply.outer(grid[:, i], np.array(getattr(base, name)))
              for i, name in enumerate(names)}
     chunk_runs, run_chunks = _runner(client, args)
-    dynamics = _prepare(args.compiled, client)
+    dynamics = _prepare(args, client)
     bar, progress = _progress_bar(args.no_progress, 'sample' if client is None else 'run',
                                   f'{len(grid)} runs')
     started = time.perf_counter()
@@ -324,7 +331,7 @@ def _robustness(args, values, variations, laws, client) -> int:
     plants = draw(variations, args.samples, args.seed, args.grid)
     runs = len(next(iter(plants.values())))
     chunk_runs, run_chunks = _runner(client, args)
-    dynamics = _prepare(args.compiled, client)
+    dynamics = _prepare(args, client)
     bar, progress = _progress_bar(args.no_progress, 'run',
                                   f'{len(laws)} laws x {runs} plants')
     started = time.perf_counter()
