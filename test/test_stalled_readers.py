@@ -84,6 +84,8 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
         params = parameter_file(tmp_path / 'p.yaml', {'path': path}, plant={
             'lock_step_timeout': 30.0, 'autostart': False})  # longer than the stall
         graph = GraphProcesses(SEPARATE, params, tmp_path)
+        # configured (its writers built, as a manager would), before a reader is stopped
+        bring_up(observer, '/plant', 'inactive', 30.0, alive=graph.check_alive)
         wait_until(lambda: counter.count_subscribers(JOINT_STATES) >= 5, 30.0,
                    lambda: 'readers not discovered', alive=graph.check_alive)
         time.sleep(1.0)  # the foreign readers matched by the plant's writer as well

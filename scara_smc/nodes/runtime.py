@@ -334,6 +334,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     if entry.signal_received():  # taken before, its exception swallowed on the way
         stop.set()
     faulthandler.register(STACKS_SIGNAL, all_threads=True)
+    faulthandler.enable(all_threads=True)  # a crash in a library writes its stacks to the log
     kind = getattr(factories[0], 'default_name', 'scara_smc')
     argv = list(sys.argv if args is None else args)
     program = Path(argv[0]).name if argv else kind
