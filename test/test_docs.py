@@ -10,11 +10,13 @@ import sys
 from pathlib import Path
 
 import pytest
+from graph_support import BIN
 
+from scara_smc.entry import TARGETS
 from scara_smc.nodes.ros_env import without_domain_id
 
 ROOT = Path(__file__).resolve().parent.parent
-VENV_BIN = Path(sys.executable).parent
+VENV_BIN = Path(sys.executable).parent  # the interpreter's tools: mkdocs, ruff, pytest...
 PAGES = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md'))]
 BLOCK = re.compile(r'<!-- (run|check) -->\n```(?:sh|bash)\n(.*?)```', re.S)
 RUN_TIMEOUT_S = 600
@@ -66,14 +68,15 @@ def _help(words: list[str]) -> tuple[str, list[str]] | None:
     """(help text, the options the command uses) for a command of the package, or None for
     one that is not (ros2's own verbs, shell built-ins)."""
     if words[:3] == ['ros2', 'run', 'scara_smc']:
-        words = [str(VENV_BIN / words[3]), *words[4:]]
+        words = [str(BIN / words[3]), *words[4:]]
     executable = words[0]
     if executable == './scripts/bootstrap':
         assert os.access(ROOT / 'scripts' / 'bootstrap', os.X_OK)
         return None
-    if not executable.startswith('.venv/bin/') and not executable.startswith(str(VENV_BIN)):
+    if not executable.startswith(('.venv/bin/', str(VENV_BIN), str(BIN))):
         return None
-    path = VENV_BIN / Path(executable).name
+    name = Path(executable).name
+    path = BIN / name if name in TARGETS else VENV_BIN / name  # (a venv, or a colcon install)
     assert path.exists(), f'{executable}: no such executable'
     used = words[1:words.index('--ros-args')] if '--ros-args' in words else words[1:]
     # the help of the command as given up to its first option (a subcommand's, as
@@ -98,8 +101,16 @@ def test_every_checked_command_names_options_its_tool_has(where, block):
 
 @pytest.mark.parametrize('where, block', blocks('run'), ids=lambda v: v.split('\n')[0])
 def test_every_runnable_block_runs(where, block, tmp_path):
-    """In a scratch folder with the environment linked in, as a reader would type it."""
-    (tmp_path / '.venv').symlink_to(VENV_BIN.parent)
+    """In a scratch folder with the environment linked in, as a reader would type it: its
+    .venv/bin holds the package's executables (where this installation has them) and the
+    interpreter's tools."""
+    bin_folder = tmp_path / '.venv' / 'bin'
+    bin_folder.mkdir(parents=True)
+    for name in TARGETS:
+        (bin_folder / name).symlink_to(BIN / name)
+    for tool in VENV_BIN.iterdir():
+        if not (bin_folder / tool.name).exists():
+            (bin_folder / tool.name).symlink_to(tool)
     (tmp_path / 'scripts').symlink_to(ROOT / 'scripts')
     proc = subprocess.run(['bash', '-euo', 'pipefail', '-c', block], cwd=tmp_path,
                           capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
