@@ -363,24 +363,28 @@ class TransitionWatch:
         name may reach this process's graph after its request: looked for up to
         REQUESTER_WAIT s."""
         service = f"{target.rstrip('/')}/change_state"
-        deadline = time.monotonic() + REQUESTER_WAIT
-        while not (names := service_clients(self._node, service,
-                                            self._node.get_fully_qualified_name())):
-            if time.monotonic() > deadline:
-                return f'no other client of {service} on the graph'
-            time.sleep(0.05)
+        names: list[str] = []
+
+        def found() -> bool:
+            names[:] = service_clients(self._node, service,
+                                       self._node.get_fully_qualified_name())
+            return bool(names)
+        try:
+            wait_until(found, REQUESTER_WAIT, lambda: '', poll=0.05)
+        except GraphTimeout:
+            return f'no other client of {service} on the graph'
         return 'clients of ' + service + ': ' + ', '.join(names)
 
     def seen_foreign(self, wait: float = 0.0) -> bool:
         """Whether a foreign transition has been seen, waiting up to ``wait`` s for one."""
-        deadline = time.monotonic() + wait
-        while True:
+        def seen() -> bool:
             with self._lock:
-                if self._foreign:
-                    return True
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(0.05)
+                return bool(self._foreign)
+        try:
+            wait_until(seen, wait, lambda: '', poll=0.05)
+        except GraphTimeout:
+            return False
+        return True
 
     def foreign(self) -> list[str]:
         """One line per foreign transition seen so far, with who may have asked for it."""
@@ -561,7 +565,6 @@ def start_experiment(observer: ExperimentObserver, connect_timeout: float, settl
     own controller and trajectory links are matched; the request is repeated until it is
     accepted or ``connect_timeout`` runs out.
     """
-    from lifecycle_msgs.srv import GetState
     # a plant that waits unconfigured (autostart false) is configured first: its streams
     # exist from then on
     wait_until(lambda: observer._start_client.service_is_ready(), connect_timeout,
@@ -572,8 +575,7 @@ def start_experiment(observer: ExperimentObserver, connect_timeout: float, settl
                lambda: 'graph not connected after {:g} s; missing: {}'.format(
                    connect_timeout, ', '.join(observer.missing_connections())), alive=alive)
     for target in spinning:
-        _call_service(observer, GetState, target, 'get_state', GetState.Request(),
-                      connect_timeout, alive)
+        node_state(observer, target, connect_timeout, alive)
     time.sleep(settle)
     deadline = time.monotonic() + connect_timeout
     while True:
