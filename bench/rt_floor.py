@@ -24,8 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from scara_smc.nodes.ros_env import use_localhost_ros  # noqa: E402
-from scara_smc.params import build  # noqa: E402
-from scara_smc.rt import realtime
+from scara_smc.rt import process_requests, realtime
 
 PERIOD_NS = 1_000_000
 SPIN_MARGIN_NS = 150_000
@@ -37,7 +36,8 @@ def _cpus(role: str, args) -> tuple[int, ...]:
     """--pin: the pacer where cpus: auto puts the plant, the echo where it puts the rest."""
     if not args.pin:
         return ()
-    return build.auto_cpus(build.PACING_NODE if role == 'pacer' else 'controller')
+    pacer = process_requests.PACING_NODE
+    return process_requests.auto_cpus(pacer if role == 'pacer' else 'controller')
 
 
 def _node(role: str, args):

@@ -3,7 +3,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from scara_smc.tools.bag_analysis import at_stamps
+from scara_smc.records.bag_analysis import at_stamps
 
 
 def _pose(ns: int, x: float, y: float):
@@ -38,7 +38,7 @@ def test_no_setpoints_give_nan():
 
 def test_run_problems_name_what_the_plant_and_the_controller_reported():
     from scara_smc.params import parameters
-    from scara_smc.tools.bag_analysis import _run_problems
+    from scara_smc.records.bag_analysis import _run_problems
     values = parameters.graph_values()
     assert _run_problems(values, 2501, {}, {}) == []
     problems = _run_problems(values, 2400, {'torque_off_periods': '7', 'missed_periods': '0'},

@@ -24,15 +24,15 @@ from scara_smc.experiment.run import Progress
 from scara_smc.names import STACKS_SIGNAL
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import build, parameters
-from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures
-from scara_smc.sim.simulate import experiment_metrics, simulate
-from scara_smc.tools.bag_analysis import (
+from scara_smc.records.bag_analysis import (
     assumed_parameters,
     read_record,
     record_parameters,
     task_forces,
 )
-from scara_smc.tools.report import bag_loop_failures
+from scara_smc.records.report import bag_loop_failures
+from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures
+from scara_smc.sim.simulate import experiment_metrics, simulate
 
 # Each experiment claims a ROS domain of its own (as it does for users who set none).
 ENV = without_domain_id()
@@ -590,8 +590,8 @@ def test_the_figures_drawn_beside_the_animation_are_whole_and_their_errors_reach
 
     from PIL import Image
 
-    from scara_smc.tools.bag_analysis import read_record, record_parameters
-    from scara_smc.tools.report import FiguresBeside
+    from scara_smc.records.bag_analysis import read_record, record_parameters
+    from scara_smc.records.figures import FiguresBeside
     run_dir, _ = default_run
     record = read_record(run_dir / 'bag')
     values = record_parameters(record)

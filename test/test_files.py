@@ -1,11 +1,15 @@
-"""Output files are written whole or not at all (scara_smc.tools.files)."""
+"""Output files are written whole or not at all (scara_smc.records.files)."""
 import errno
 
 import matplotlib
 import pytest
 from PIL import Image
 
-from scara_smc.tools.files import replaced_atomically, save_figure_atomically, write_text_atomically
+from scara_smc.records.files import (
+    replaced_atomically,
+    save_figure_atomically,
+    write_text_atomically,
+)
 
 matplotlib.use('Agg')
 

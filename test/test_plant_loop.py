@@ -1,8 +1,10 @@
 """The plant's loop without ROS: the node graph's timing, driven as the plant node drives it."""
 import pytest
 
+from scara_smc.core.arithmetic import SCALAR
 from scara_smc.params import build, parameters
 from scara_smc.rt.plant_loop import Command, PlantLoop
+from scara_smc.sim.closed_loop import ClosedLoop
 from scara_smc.sim.simulate import simulate
 
 
@@ -13,21 +15,40 @@ def make_loop(lock_step: bool, **overrides) -> tuple[PlantLoop, dict]:
     return PlantLoop.from_values(values['plant'], clock_ns=lambda: 0), values
 
 
+class NodeLoopPlant:
+    """The plant node's loop as the closed loop's plant side, driven as the node drives it in
+    lock-step: each reading published, a stale command refused, then the law's taken."""
+
+    ops = SCALAR
+
+    def __init__(self, loop: PlantLoop) -> None:
+        self.loop, self.outcomes, self.positions, self.k = loop, [], [], 0
+
+    @property
+    def state(self):
+        return self.loop.side.state
+
+    def read(self):
+        sample = self.loop.read_sample(self.k, now_s=0.0)
+        self.positions.append(sample.position)
+        return sample.position, sample.velocity
+
+    def apply(self, torque):
+        k, self.k = self.k, self.k + 1
+        stale = self.loop.on_command((9.0, 9.0), self.loop.stamp_ns(k) + 1, now_s=0.0)
+        assert stale is Command.STALE and self.loop.side.sample == k  # not sample k
+        self.outcomes.append(self.loop.on_command(torque, self.loop.stamp_ns(k), now_s=0.0))
+        return self.loop.side.applied
+
+
 def test_lock_step_loop_driven_by_the_law_is_the_simulators_run():
     loop, values = make_loop(True)
     reference = simulate(values)
-    law, path = build.controller(values['controller']), build.path(values['trajectory'])
-    outcomes, positions = [], []
-    for k in range(loop.last_sample + 1):
-        sample = loop.read_sample(k, now_s=0.0)
-        positions.append(sample.position)
-        stale = loop.on_command((9.0, 9.0), loop.stamp_ns(k) + 1, now_s=0.0)  # not sample k
-        assert stale is Command.STALE and loop.side.sample == k
-        setpoint = path.sample(k * loop.side.setup.period)
-        out = law.update(sample.position, sample.velocity, setpoint.position, setpoint.velocity)
-        outcomes.append(loop.on_command(out.torque, loop.stamp_ns(k), now_s=0.0))
-    assert outcomes == [Command.TAKEN] * loop.last_sample + [Command.LAST]
-    assert loop.finished and positions == [tuple(q) for q in reference.q_measured]
+    plant = NodeLoopPlant(loop)
+    ClosedLoop(loop.side.setup, build.control_law(values['controller']),
+               values['controller']['control_law'], plant=plant).run()
+    assert plant.outcomes == [Command.TAKEN] * loop.last_sample + [Command.LAST]
+    assert loop.finished and plant.positions == [tuple(q) for q in reference.q_measured]
     assert loop.counters.stale_commands == loop.last_sample + 1
     assert loop.counters.commands == loop.last_sample + 1
     assert loop.on_command((1.0, 1.0), None, now_s=0.0) is Command.IGNORED

@@ -27,8 +27,8 @@ from graph_support import (
 
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.nodes.runtime import command_line_values
-from scara_smc.params import build, parameters
-from scara_smc.rt import realtime
+from scara_smc.params import parameters
+from scara_smc.rt import process_requests, realtime
 from scara_smc.rt.runaway import ProcessThreads
 
 CAN_SET_FIFO = True
@@ -103,7 +103,7 @@ def test_histogram_percentiles_bound_the_exact_ones_within_a_bin():
 
 _LOCK_ORDER = """
 import os
-from scara_smc.rt import realtime
+from scara_smc.rt import process_requests, realtime
 policies = []
 class Libc:  # mlockall stands in: the order and the count are what is checked
     def mlockall(self, flags):
@@ -140,17 +140,17 @@ def test_auto_scheduling_follows_the_time_mode():
     lock_step = parameters.graph_values()
     real_time = parameters.graph_values(overrides={'time_mode': 'real_time'})
     for node in parameters.NODE_NAMES:
-        request = build.scheduling_request(lock_step[node], node)  # left alone
+        request = process_requests.scheduling_request(lock_step[node], node)  # left alone
         assert (request.policy, request.cpus, request.lock_memory, request.idle_poll) == (
             'other', (), False, False)
-        request = build.scheduling_request(real_time[node], node)
+        request = process_requests.scheduling_request(real_time[node], node)
         assert request.policy == 'fifo' and request.lock_memory
-    priorities = {n: build.scheduling_request(real_time[n], n).priority
+    priorities = {n: process_requests.scheduling_request(real_time[n], n).priority
                   for n in parameters.NODE_NAMES}
     assert priorities['plant'] > priorities['controller'] > priorities['trajectory']
     if len(realtime.available_cpus()) >= 2:  # plant and controller never share a core
-        assert (build.scheduling_request(real_time['plant'], 'plant').cpus
-                != build.scheduling_request(real_time['controller'], 'controller').cpus)
+        assert (process_requests.scheduling_request(real_time['plant'], 'plant').cpus
+                != process_requests.scheduling_request(real_time['controller'], 'controller').cpus)
 
 
 def test_the_command_line_resolves_as_rcl_does(tmp_path):

@@ -21,8 +21,9 @@ from graph_support import (
 )
 
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.params import build, parameters
-from scara_smc.tools import bag_analysis
+from scara_smc.params import parameters
+from scara_smc.records import bag_analysis
+from scara_smc.rt import process_requests
 
 ENV = without_domain_id()
 
@@ -82,7 +83,7 @@ def test_there_are_at_least_thirty_distinct_bad_cases():
                                                      for o, n in BAD])
 def test_bad_parameter_is_refused_in_one_line_naming_it(override, name):
     with pytest.raises(parameters.ParameterError) as error:
-        build.check_graph(parameters.graph_values(overrides=override))
+        process_requests.check_graph(parameters.graph_values(overrides=override))
     message = str(error.value)
     assert '\n' not in message
     assert f"parameter '{name}'" in message

@@ -54,9 +54,9 @@ from scara_smc.nodes.ros_env import (
     use_localhost_ros,
 )
 from scara_smc.params import parameters
+from scara_smc.params.arguments import add_parameter_arguments, at_least
 from scara_smc.params.node_parameters import PlantNodeParameters
-from scara_smc.tools.cli import add_parameter_arguments, at_least
-from scara_smc.tools.files import WriteFailed, write_text_atomically
+from scara_smc.records.files import WriteFailed, write_text_atomically
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -172,8 +172,8 @@ def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any],
     """What failed in the run's loop (scara_smc.rt.loop_verdict): the plant's figures, and
     the tracking error measured from ``record`` (the run's bag, None if unreadable); empty
     when it held."""
+    from scara_smc.records.bag_analysis import tracking_error_max
     from scara_smc.rt.loop_verdict import LoopCriteria, loop_failures
-    from scara_smc.tools.bag_analysis import tracking_error_max
     error = None if record is None else tracking_error_max(record, values)
     facts['tracking_error_max_m'] = error
     return loop_failures(LoopCriteria.of(values['plant']), facts['time_mode'] == 'real_time',
@@ -183,7 +183,7 @@ def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any],
 def _read_run_record(run_dir: Path):
     """The run's bag, read once for the verdict and the report; None (with a line saying
     why) when it cannot be read."""
-    from scara_smc.tools.bag_analysis import BagError, read_record
+    from scara_smc.records.bag_analysis import BagError, read_record
     try:
         return read_record(run_dir / 'bag')
     except (BagError, OSError, ValueError) as error:
@@ -216,7 +216,7 @@ def _report(args, run_dir: Path, facts: dict[str, Any], values, references=None)
         if verdict:
             print(verdict, file=sys.stderr)
         return 1 if failures else 0
-    from scara_smc.tools.report import summary_lines, write_report
+    from scara_smc.records.report import summary_lines, write_report
     if record is None:
         print(verdict, file=sys.stderr)
         return 1
@@ -265,8 +265,8 @@ def _run_and_report(args, values, run_dir: Path, jobs: contextlib.ExitStack) -> 
 
     def loop_ended() -> None:
         if not args.no_report:
+            from scara_smc.records.figures import warm_up
             from scara_smc.sim.claims import ReferenceJob
-            from scara_smc.tools.report import warm_up
             references.append(jobs.enter_context(ReferenceJob(values)))
             warm_up()
 

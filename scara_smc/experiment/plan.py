@@ -13,6 +13,7 @@ import yaml
 
 from scara_smc.params import build, parameters
 from scara_smc.params.node_parameters import PlantNodeParameters
+from scara_smc.rt import process_requests
 
 NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
 RECORDER = 'recorder'  # its parameter section (scheduling of the recording threads)
@@ -30,7 +31,7 @@ def resolve(files, overrides, namespace: str = '') -> dict[str, dict[str, Any]]:
     root), checked (including the builders' cross-parameter checks)."""
     values = parameters.graph_values(files, overrides, namespace)
     values[RECORDER] = parameters.node_values(RECORDER, files, overrides, namespace)
-    build.check_graph(values)
+    process_requests.check_graph(values)
     return values
 
 

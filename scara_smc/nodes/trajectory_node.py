@@ -36,6 +36,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from scara_smc.core.setup import sample_time
 from scara_smc.names import (
     CLOCK,
     JOINT_STATES,
@@ -180,7 +181,7 @@ class TrajectoryNode(ProcessNode):
                 self._catch_up_batches += 1  # the rest at the next batch
                 break
             k = self._next
-            setpoint = self._path.sample(build.sample_time(k, self._period))
+            setpoint = self._path.sample(sample_time(k, self._period))
             stamp_ns = self._origin_ns + k * self._period_ns
             self._pose_pub.publish(self._pose_layout.encode(stamp_ns, *setpoint.position))
             self._twist_pub.publish(self._twist_layout.encode(stamp_ns, *setpoint.velocity))
@@ -210,7 +211,7 @@ class TrajectoryNode(ProcessNode):
     def _path_points(self) -> list:
         """The path drawn: its position every marker period."""
         every = self._marker_every
-        return [self._path.sample(build.sample_time(k, self._period)).position
+        return [self._path.sample(sample_time(k, self._period)).position
                 for k in range(0, self._last_sample + 1, every)]
 
     def _on_clock(self, msg: Clock) -> None:

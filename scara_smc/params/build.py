@@ -8,7 +8,7 @@ request) is a ParameterError naming the parameter.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from typing import Any, Mapping
 
 from scara_smc.core.arm import (
@@ -17,23 +17,15 @@ from scara_smc.core.arm import (
     nominal_task_inertia,
     with_tip_payload,
 )
-from scara_smc.core.disturbance import DelayLine, TipDisturbance
+from scara_smc.core.disturbance import TipDisturbance
 from scara_smc.core.dynamics import ArmState, PlantParameters
 from scara_smc.core.encoder import Encoder
 from scara_smc.core.laws import ControlLaw, Controller, LawModel, laws
+from scara_smc.core.setup import ExperimentSetup
 from scara_smc.core.trajectory import StraightLinePath, whole_periods
 from scara_smc.params import parameters
 from scara_smc.params.node_parameters import ArmValues, PathValues
 from scara_smc.params.parameters import ParameterError
-from scara_smc.rt.realtime import (
-    REAL_TIME_POLICIES,
-    RequestError,
-    SchedulingRequest,
-    available_cpus,
-    check_request,
-    parse_cpu_list,
-)
-from scara_smc.rt.runaway import RunawayBudget
 
 Values = Mapping[str, Any]
 
@@ -84,39 +76,6 @@ def evaluation_every(values: Values) -> int:
     """Samples between publications of the evaluation streams (true state, F, sigma, e) in
     the run's time mode: evaluation_period_samples.lock_step or .real_time."""
     return values[f"evaluation_period_samples.{values['time_mode']}"]
-
-
-def sample_time(k: int, period: float) -> float:
-    """Time of sample k, s: k T."""
-    return k * period
-
-
-@dataclass(frozen=True)
-class ExperimentSetup:
-    """The plant side of one run, built once from parameter values (experiment_setup):
-    what the plant node, the simulator and the sweep all run (closed_loop.PlantSide).
-
-    plant: the physical arm. initial_state: at rest at the initial pose. encoder: of both
-    joints. disturbance: the tip force over time. measurement_delay_samples: how late the
-    readings are handed on. path: the setpoints. period: T, s. samples: N + 1 (k = 0..N).
-    """
-
-    plant: PlantParameters
-    initial_state: ArmState
-    encoder: Encoder
-    disturbance: TipDisturbance
-    measurement_delay_samples: int
-    path: StraightLinePath
-    period: float
-    samples: int
-
-    def delay_line(self) -> DelayLine:
-        """A fresh delay line of the measurements."""
-        return DelayLine(self.measurement_delay_samples)
-
-    def sample_time(self, k: int) -> float:
-        """Time of sample k, s."""
-        return sample_time(k, self.period)
 
 
 def experiment_setup(values: Values) -> ExperimentSetup:
@@ -177,78 +136,6 @@ def _gain(value):
 def nominal_inertia(values: Values) -> tuple[float, float]:
     """Mn (eq. 57) at ``nominal_configuration`` for the nominal arm ``arm.*``, kg."""
     return nominal_task_inertia(arm_parameters(values), _pair(values, 'nominal_configuration'))
-
-
-# With scheduling.cpus 'auto' under fifo or rr, the node that paces the loop takes the last
-# CPU of the process's affinity and every other node the one before it: the plant and the
-# controller never share a core, and a message between them never waits for the other's
-# work; on one CPU nothing is pinned.
-PACING_NODE = 'plant'
-
-
-def scheduling_request(values: Values, node: str) -> SchedulingRequest:
-    """What the process of ``node`` asks of the kernel, from ``scheduling.*`` and
-    ``time_mode``.
-
-    ``auto`` policy: fifo in real_time, other in lock_step; ``auto`` memory lock and idle
-    polling: on under fifo or rr; ``auto`` CPUs: see PACING_NODE (none under other). CPUs
-    must exist here.
-    """
-    policy = values['scheduling.policy']
-    if policy == 'auto':
-        policy = 'fifo' if values['time_mode'] == 'real_time' else 'other'
-    real_time = policy in REAL_TIME_POLICIES
-    lock = values['scheduling.lock_memory']
-    text = values['scheduling.cpus']
-    try:
-        cpus = auto_cpus(node) if text == 'auto' and real_time else (
-            () if text == 'auto' else parse_cpu_list(text))
-    except ValueError as error:
-        raise ParameterError(f"parameter 'scheduling.cpus' = {parameters.shown(text)}: "
-                             f'{error}') from None
-    idle = values['scheduling.cpu_idle']
-    request = SchedulingRequest(
-        policy=policy, priority=values['scheduling.priority'], cpus=cpus,
-        lock_memory=lock == 'locked' or (lock == 'auto' and real_time),
-        idle_poll=idle == 'poll' or (idle == 'auto' and real_time),
-        cpu_time_limit_s=values['scheduling.cpu_time_limit'],
-        loop_thread_only=values['scheduling.threads'] == 'loop',
-        required=values['scheduling.required'])
-    try:
-        check_request(request)
-    except RequestError as error:
-        name = f'scheduling.{error.field}'
-        raise ParameterError(f"parameter '{name}' = {parameters.shown(values[name])}: "
-                             f'{error}') from None
-    return request
-
-
-def runaway_budget(values: Values) -> RunawayBudget:
-    """What the process's watchdog allows its real-time threads (``scheduling.runaway_*``)."""
-    window = values['scheduling.runaway_window']
-    return RunawayBudget(share=values['scheduling.runaway_budget'], window_s=window,
-                         check_period_s=window / 10,
-                         startup_window_s=max(values['scheduling.runaway_startup_window'],
-                                              window),
-                         starvation_s=values['scheduling.runaway_starvation'])
-
-
-def auto_cpus(node: str) -> tuple[int, ...]:
-    """The CPU of ``node`` under scheduling.cpus 'auto' (see PACING_NODE)."""
-    cpus = available_cpus()
-    if len(cpus) < 2:
-        return ()
-    return (cpus[-1],) if node == PACING_NODE else (cpus[-2],)
-
-
-def check_graph(values: Mapping[str, Values]) -> None:
-    """Build what each node builds at start from checked ``values`` (node -> values) and
-    check each node's scheduling request on this machine, before any node starts."""
-    experiment_setup(values['plant'])
-    path(values['trajectory'])
-    control_law(values['controller'])
-    for node, node_values in values.items():
-        scheduling_request(node_values, node)
 
 
 # Every law by name (core.laws.laws: this package's and the registered ones), in the order

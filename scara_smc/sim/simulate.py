@@ -1,12 +1,9 @@
-"""ROS-free closed-loop run of the experiment, built from the same core objects as the nodes.
+"""ROS-free closed-loop run of the experiment, built from the same core objects as the nodes:
+sim.closed_loop.ClosedLoop stepped to the end, each sample recorded (SimulationResult).
 
-Timing at sample k (t_k = k T), exactly as the node graph runs in lock-step: the plant's half
-of the loop is scara_smc.sim.closed_loop.PlantSide (encoders read at q(t_k), the torque held and
-integrated over [t_k, t_k+1)), the plant node's too; in between, the law computes F(k) and
-tau(k) from the reading and the setpoint x_d(t_k), x_d'(t_k).
-
-There is no transport delay: the command computed from sample k acts from t_k on, as the DSP
-did (its computation took a small fraction of the 1 ms period).
+Timing at sample k (t_k = k T) is the node graph's in lock-step (sim.closed_loop): encoders
+read at q(t_k), F(k) and tau(k) from that reading and x_d(t_k), x_d'(t_k), the torque held
+and integrated over [t_k, t_k+1).
 """
 from __future__ import annotations
 
@@ -19,7 +16,7 @@ from scara_smc.core import metrics
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.params import build
 from scara_smc.params.node_parameters import PlantNodeParameters
-from scara_smc.sim.closed_loop import PlantSide
+from scara_smc.sim.closed_loop import ClosedLoop, LoopSample
 
 
 @dataclass
@@ -57,31 +54,44 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     ``values`` maps 'plant', 'trajectory' and 'controller' to their parameter values, as
     scara_smc.params.parameters.graph_values() returns them.
     """
-    setup = build.experiment_setup(values['plant'])
-    plant_side, count = PlantSide(setup), setup.samples
-    law = build.controller(values['controller'])
+    loop = ClosedLoop(build.experiment_setup(values['plant']),
+                      build.control_law(values['controller']),
+                      values['controller']['control_law'])
+    recorded = _Recorder(loop.setup.plant.arm)
+    loop.run(recorded)
+    return recorded.result({n: dict(v) for n, v in values.items()})
 
-    names = ('q', 'qd', 'q_measured', 'qd_measured', 'x', 'x_desired', 'v_desired',
+
+class _Recorder:
+    """An observer of the loop that keeps every sample's vectors (SimulationResult)."""
+
+    NAMES = ('q', 'qd', 'q_measured', 'qd_measured', 'x', 'x_desired', 'v_desired',
              'measured_error', 'sliding', 'force', 'torque', 'applied_torque')
-    rows: dict[str, list] = {name: [] for name in names}
-    t = [setup.sample_time(k) for k in range(count)]
-    for k in range(count):
-        state = plant_side.state
-        q_measured, qd_measured = plant_side.read()
-        setpoint = setup.path.sample(t[k])
-        out = law.update(q_measured, qd_measured, setpoint.position, setpoint.velocity)
-        for name, value in (('q', state.q), ('qd', state.qd), ('q_measured', q_measured),
-                            ('qd_measured', qd_measured),
-                            ('x', forward_kinematics(setup.plant.arm, state.q)),
-                            ('x_desired', setpoint.position), ('v_desired', setpoint.velocity),
+
+    def __init__(self, arm) -> None:
+        self.arm = arm
+        self.t: list[float] = []
+        self.rows: dict[str, list] = {name: [] for name in self.NAMES}
+
+    def __call__(self, sample: LoopSample) -> None:
+        out, (q_measured, qd_measured) = sample.output, sample.measured
+        self.t.append(sample.t)
+        for name, value in (('q', sample.state.q), ('qd', sample.state.qd),
+                            ('q_measured', q_measured), ('qd_measured', qd_measured),
+                            ('x', forward_kinematics(self.arm, sample.state.q)),
+                            ('x_desired', sample.setpoint.position),
+                            ('v_desired', sample.setpoint.velocity),
                             ('measured_error', out.error), ('sliding', out.sliding),
-                            ('force', out.force), ('torque', out.torque)):
-            rows[name].append(value)
-        rows['applied_torque'].append(plant_side.advance(out.torque) if k + 1 < count
-                                      else (0.0, 0.0))
-    arrays = {name: np.array(rows[name], dtype=float).reshape(count, 2) for name in names}
-    return SimulationResult(t=np.array(t), error=arrays['x_desired'] - arrays['x'],
-                            parameters={n: dict(v) for n, v in values.items()}, **arrays)
+                            ('force', out.force), ('torque', out.torque),
+                            ('applied_torque', sample.applied)):
+            self.rows[name].append(value)
+
+    def result(self, parameters: dict[str, dict[str, Any]]) -> SimulationResult:
+        count = len(self.t)
+        arrays = {name: np.array(rows, dtype=float).reshape(count, 2)
+                  for name, rows in self.rows.items()}
+        return SimulationResult(t=np.array(self.t), error=arrays['x_desired'] - arrays['x'],
+                                parameters=parameters, **arrays)
 
 
 def experiment_metrics(result: SimulationResult,

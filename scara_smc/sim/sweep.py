@@ -16,10 +16,9 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from scara_smc.core.arithmetic import ARRAY
-from scara_smc.core.arm import forward_kinematics, joint_trig
-from scara_smc.core.laws import LawInputs, checked_step
+from scara_smc.core.arm import forward_kinematics
 from scara_smc.params import build
-from scara_smc.sim.closed_loop import PlantSide
+from scara_smc.sim.closed_loop import ClosedLoop, LoopSample
 
 # plant-side parameters a sweep may vary per run (robustness studies); pairs take one value
 # for both joints or axes, or a (runs, 2) array
@@ -184,36 +183,35 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
     control = build.control_law(controller_values, law, _as_gains(type(base), g))
     setup = build.experiment_setup(
         {**values['plant'], **plant_arrays(values['plant'], varied, runs)})
-    arm = setup.plant.arm
-    period, samples = setup.period, setup.samples
-    plant_side = PlantSide(setup, runs, compiled)
-    state = control.initial_state()
-    previous_torque = None
-    squared, worst, variation = np.zeros(runs), np.zeros(runs), np.zeros(runs)
-    for k in range(samples):
-        t = setup.sample_time(k)
-        q1, q2 = plant_side.state.q
-        (m1, m2), qd = plant_side.read()
-        setpoint = setup.path.sample(t)
-        out, state = checked_step(control, law, state, LawInputs(
-            joint_trig((m1, m2), ARRAY), qd, setpoint.position, setpoint.velocity, period),
-            k, ARRAY)
-        torque = out.torque
-        tip = forward_kinematics(arm, (q1, q2), ARRAY)
-        error = np.hypot(setpoint.position[0] - tip[0], setpoint.position[1] - tip[1])
-        squared += error * error
-        np.maximum(worst, error, out=worst)
-        if previous_torque is not None:
-            variation += (np.abs(torque[0] - previous_torque[0])
-                          + np.abs(torque[1] - previous_torque[1]))
-        previous_torque = torque
-        if k + 1 < samples:
-            plant_side.advance(torque)
-        if progress is not None:
-            progress(k + 1, samples)
-    duration = (samples - 1) * period
-    return SweepResult(g, np.sqrt(squared / samples), worst, variation / duration,
+    loop = ClosedLoop(setup, control, law, runs, compiled)
+    measured = _SweepCosts(setup.plant.arm, runs)
+    loop.run(measured, progress=progress)
+    duration = (setup.samples - 1) * setup.period
+    return SweepResult(g, np.sqrt(measured.squared / setup.samples), measured.worst,
+                       measured.variation / duration,
                        {name: np.asarray(value) for name, value in varied.items()})
+
+
+class _SweepCosts:
+    """An observer of the loop that sums each run's costs: sum |e|^2 and max |e| of the true
+    tip (m), and the commanded torque's total variation sum |tau(k) - tau(k-1)| (N m)."""
+
+    def __init__(self, arm, runs: int) -> None:
+        self.arm = arm
+        self.squared, self.worst, self.variation = np.zeros(runs), np.zeros(runs), np.zeros(runs)
+        self._previous_torque = None
+
+    def __call__(self, sample: LoopSample) -> None:
+        position = sample.setpoint.position
+        tip = forward_kinematics(self.arm, sample.state.q, ARRAY)
+        error = np.hypot(position[0] - tip[0], position[1] - tip[1])
+        self.squared += error * error
+        np.maximum(self.worst, error, out=self.worst)
+        torque, previous = sample.output.torque, self._previous_torque
+        if previous is not None:
+            self.variation += (np.abs(torque[0] - previous[0])
+                               + np.abs(torque[1] - previous[1]))
+        self._previous_torque = torque
 
 
 def pareto_front(costs: np.ndarray) -> np.ndarray:

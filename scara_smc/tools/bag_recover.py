@@ -203,7 +203,7 @@ def is_complete(bag: Path) -> bool:
     close) reads back."""
     from mcap.reader import make_reader
 
-    from scara_smc.tools.bag_analysis import BagError, checked_metadata
+    from scara_smc.records.bag_analysis import BagError, checked_metadata
     try:
         checked_metadata(Path(bag))
         with mcap_file(bag).open('rb') as stream:

@@ -26,8 +26,8 @@ from scara_smc.core.laws import LawFailure
 from scara_smc.install import executable
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import build, parameters
-from scara_smc.tools.cli import add_parameter_arguments, name_list
-from scara_smc.tools.files import (
+from scara_smc.params.arguments import add_parameter_arguments, name_list
+from scara_smc.records.files import (
     WriteFailed,
     pyplot,
     replaced_atomically,
@@ -68,7 +68,7 @@ class CaseFailed(Exception):
 
 
 def graph_case(law: str, scenario: str, overrides: dict[str, Any], files, runs: Path) -> Case:
-    from scara_smc.tools.bag_analysis import (
+    from scara_smc.records.bag_analysis import (
         read_record,
         record_metrics,
         record_parameters,

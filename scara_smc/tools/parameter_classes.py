@@ -125,7 +125,7 @@ def source() -> str:
 
 
 def main() -> None:
-    from scara_smc.tools.files import write_text_atomically
+    from scara_smc.records.files import write_text_atomically
     write_text_atomically(TARGET, source())
     print(f'wrote {TARGET}')
 

@@ -25,7 +25,7 @@ from scara_smc import entry
 from scara_smc.experiment.bag import BagRecorder, header_stamp_ns, missing_messages
 from scara_smc.experiment.recording import recording_failed
 from scara_smc.names import JOINT_STATES, PARAMETERS_KEY
-from scara_smc.tools.cli import new_folder
+from scara_smc.params.arguments import new_folder
 
 RECORDER_NODE = 'scara_smc_recorder'
 PARAMETER_TIMEOUT = 4.0  # s to wait for a node's parameter service

@@ -9,9 +9,9 @@ from pathlib import Path
 
 from scara_smc.core.laws import LawFailure
 from scara_smc.params import parameters
+from scara_smc.params.arguments import add_parameter_arguments
+from scara_smc.records.files import write_text_atomically
 from scara_smc.sim.simulate import experiment_metrics, simulate
-from scara_smc.tools.cli import add_parameter_arguments
-from scara_smc.tools.files import write_text_atomically
 
 
 def main(argv: list[str] | None = None) -> int:

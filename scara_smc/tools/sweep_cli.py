@@ -29,12 +29,8 @@ import numpy as np
 
 from scara_smc.core.laws import LawFailure
 from scara_smc.params import build, parameters
-from scara_smc.sim import compiled as compiled_plant
-from scara_smc.sim.distributed import DEFAULT_CHUNK_RUNS
-from scara_smc.sim.robustness import QUANTILES, draw, parse_variation, quantiles, study
-from scara_smc.sim.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
-from scara_smc.tools.cli import add_parameter_arguments, at_least, name_list
-from scara_smc.tools.files import (
+from scara_smc.params.arguments import add_parameter_arguments, at_least, name_list
+from scara_smc.records.files import (
     WriteFailed,
     pyplot,
     replaced_atomically,
@@ -42,6 +38,10 @@ from scara_smc.tools.files import (
     write_text_atomically,
     written_since,
 )
+from scara_smc.sim import compiled as compiled_plant
+from scara_smc.sim.distributed import DEFAULT_CHUNK_RUNS
+from scara_smc.sim.robustness import QUANTILES, draw, parse_variation, quantiles, study
+from scara_smc.sim.sweep import VARIABLE_PLANT_PARAMETERS, pareto_front, sweep, sweep_runs
 
 # not swept unless asked for: the bound of the force, not a gain of the law's dynamics
 UNSWEPT_BY_DEFAULT = ('force_limit',)

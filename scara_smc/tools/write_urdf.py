@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from scara_smc.params import build, parameters
-from scara_smc.tools.cli import add_parameter_arguments
+from scara_smc.params.arguments import add_parameter_arguments
 
 
 def main(argv: list[str] | None = None) -> int:
