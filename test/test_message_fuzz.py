@@ -14,6 +14,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from scara_smc.core.setpoints import SetpointBuffer
 from scara_smc.nodes import wire
 from scara_smc.nodes.controller_node import ControllerNode
 from scara_smc.nodes.messages import to_time
@@ -82,7 +83,7 @@ stamps = iter(range(1, 10 ** 9))
 def next_sample_stamp(controller) -> int:
     """The stamp of the sample after the last one answered, ns (lock-step: the only one the
     controller takes next)."""
-    previous = controller._previous_stamp
+    previous = controller._loop.previous_stamp
     return 1_000_000 if previous is None else previous + 1_000_000
 
 
@@ -101,15 +102,15 @@ def test_controller_commands_only_on_usable_joint_states(nodes, joint_names, pos
         else:
             controller._on_twist(serialize(msg))
     controller._gate._open = True  # no subscribers here: let the first sample out
-    sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
+    sent, rejected = controller.counters.samples, controller.counters.rejected_states
     # with an effort per name, as the plant sends it
     effort = [0.0] * len(joint_names) if with_effort else []
     controller._on_joint_state(serialize(JointState(
         header=PoseStamped().header.__class__(stamp=stamp), name=joint_names,
         position=position, velocity=velocity, effort=effort)))
     good = usable(joint_names, position, velocity)
-    assert controller._stats['samples'] == sent + good
-    assert controller._stats['rejected_states'] == rejected + (not good)
+    assert controller.counters.samples == sent + good
+    assert controller.counters.rejected_states == rejected + (not good)
 
 
 @FUZZ
@@ -119,14 +120,14 @@ def test_controller_commands_only_on_usable_joint_states(nodes, joint_names, pos
 def test_controller_rejects_setpoints_from_the_wrong_frame_or_not_finite(nodes, frame, x, y,
                                                                          serialize):
     _, controller = nodes
-    rejected = controller._stats['rejected_setpoints']
+    rejected = controller.counters.rejected_setpoints
     msg = PoseStamped()
     msg.header.stamp, msg.header.frame_id = to_time(10 ** 12 + next(stamps)), frame
     msg.pose.orientation.w = 1.0  # the trajectory's shape
     msg.pose.position.x, msg.pose.position.y = x, y
     controller._on_pose(serialize(msg))
     good = frame == 'base_link' and math.isfinite(x) and math.isfinite(y)
-    assert controller._stats['rejected_setpoints'] == rejected + (not good)
+    assert controller.counters.rejected_setpoints == rejected + (not good)
 
 
 def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
@@ -134,8 +135,8 @@ def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
     controller._gate._open = True
     later = next_sample_stamp(controller)
     for stamp in (later - 1_000_000, later):
-        controller._setpoints.add_position(stamp, (-0.3, 0.3))
-        controller._setpoints.add_velocity(stamp, (0.0, 0.0))
+        controller._loop.setpoints.add_position(stamp, (-0.3, 0.3))
+        controller._loop.setpoints.add_velocity(stamp, (0.0, 0.0))
 
     def state(stamp):
         msg = JointState(name=JOINTS, position=[1.7, 1.6], velocity=[0.0, 0.0])
@@ -143,10 +144,10 @@ def test_controller_rejects_a_joint_state_whose_stamp_goes_backwards(nodes):
         return msg
 
     controller._on_joint_state(wire.serialized(state(later)))
-    sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
+    sent, rejected = controller.counters.samples, controller.counters.rejected_states
     controller._on_joint_state(wire.serialized(state(later - 1_000_000)))
-    assert controller._stats['rejected_states'] == rejected + 1
-    assert controller._stats['samples'] == sent
+    assert controller.counters.rejected_states == rejected + 1
+    assert controller.counters.samples == sent
 
 
 def test_lock_step_controller_never_keeps_an_answered_samples_state_in_place_of_the_next(nodes):
@@ -163,19 +164,18 @@ def test_lock_step_controller_never_keeps_an_answered_samples_state_in_place_of_
         return wire.serialized(msg)
 
     def setpoint(stamp):
-        controller._setpoints.add_position(stamp, (-0.3, 0.3))
-        controller._setpoints.add_velocity(stamp, (0.0, 0.0))
-        controller._serve_pending()
+        controller._add_setpoint(SetpointBuffer.add_position, 'base_link', stamp, -0.3, 0.3)
+        controller._add_setpoint(SetpointBuffer.add_velocity, 'base_link', stamp, 0.0, 0.0)
 
     setpoint(answered)
     controller._on_joint_state(state(answered))
     controller._on_joint_state(state(waiting))  # before its setpoint: it waits
-    sent, rejected = controller._stats['samples'], controller._stats['rejected_states']
+    sent, rejected = controller.counters.samples, controller.counters.rejected_states
     controller._on_joint_state(state(answered - 1_000_000))  # its setpoints are gone
-    assert controller._stats['rejected_states'] == rejected + 1
+    assert controller.counters.rejected_states == rejected + 1
     setpoint(waiting)
-    assert controller._stats['samples'] == sent + 1  # the waiting state was answered
-    assert controller._previous_stamp == waiting
+    assert controller.counters.samples == sent + 1  # the waiting state was answered
+    assert controller._loop.previous_stamp == waiting
 
 
 def test_lock_step_controller_takes_a_joint_state_ahead_of_the_schedule_for_a_second_commander(
@@ -183,16 +183,16 @@ def test_lock_step_controller_takes_a_joint_state_ahead_of_the_schedule_for_a_se
     _, controller = nodes
     controller._gate._open = True
     ahead = next_sample_stamp(controller) + 3_000_000  # three samples further on
-    controller._setpoints.add_position(ahead, (-0.3, 0.3))
-    controller._setpoints.add_velocity(ahead, (0.0, 0.0))
+    controller._loop.setpoints.add_position(ahead, (-0.3, 0.3))
+    controller._loop.setpoints.add_velocity(ahead, (0.0, 0.0))
     msg = JointState(name=JOINTS, position=[1.7, 1.6], velocity=[0.0, 0.0])
     msg.header.stamp = to_time(ahead)
-    sent = controller._stats['samples']
+    sent = controller.counters.samples
     controller._on_joint_state(wire.serialized(msg))
     # lock-step: one plant publishes a sample only once the one before it is answered, so
     # another node answers it: the controller stops commanding and reports a second writer
     assert controller.intruded and controller.guard.suspected
-    assert controller._stats['samples'] == sent and controller._previous_stamp < ahead
+    assert controller.counters.samples == sent and controller._loop.previous_stamp < ahead
     controller.intruded = False  # (the module's other tests use the same node)
     controller.guard._suspected.clear()
 

@@ -19,7 +19,6 @@ the reason.
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -65,6 +64,7 @@ from scara_smc.nodes.ros_parameters import (
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.params import build
 from scara_smc.params.node_parameters import ControllerNodeParameters
+from scara_smc.rt.controller_loop import Answer, ControllerLoop, StateOutcome, Verdict
 from scara_smc.rt.realtime import CpuPerPeriod, period_ns
 
 
@@ -79,7 +79,6 @@ class ControllerNode(ProcessNode):
     def configure(self, values: dict) -> None:
         params = ControllerNodeParameters.from_values(values)
         self._values = values
-        self._law = build.controller(values)
         self._law_name = params.control_law
         self._gain_prefix = params.control_law + '.'
         self._joint_names = list(params.joint_names)
@@ -87,7 +86,6 @@ class ControllerNode(ProcessNode):
         self._parked_state: bytes | None = None  # lock_step: a state that came while inactive
 
         pose_sub, twist_sub = self._create_endpoints(params)
-        self._evaluation_every = build.evaluation_every(values)
         plant = self._plant_name = graph_node_name(self, params.graph_nodes.plant)
         trajectory = graph_node_name(self, params.graph_nodes.trajectory)
         for topic, writer in ((self._state_sub.topic_name, plant),
@@ -104,34 +102,24 @@ class ControllerNode(ProcessNode):
         self.add_on_set_parameters_callback(self._check_gains)
         self.add_post_set_parameters_callback(self._apply_gains)
 
-        self._setpoints = SetpointBuffer()
-        # (stamp, q, qd) waiting for its setpoint (lock_step)
-        self._pending: tuple[int, tuple, tuple] | None = None
-        self._previous_stamp: int | None = None
-        self._stats = dict(samples=0, rejected_states=0, waited_for_setpoint=0,
-                           held_setpoints=0, no_setpoint=0, gain_changes=0, stale_events=0,
-                           rejected_setpoints=0, states_after_run=0, intruder_events=0,
-                           ignored_states=0, inactive_states=0)
+        # the run: sample 0 is the first setpoint's stamp, the last follows from path.*
+        self._period_ns = period_ns(params.period)
+        self._loop = ControllerLoop(
+            build.controller(values), self._period_ns,
+            build.sample_count(params.period, build.path(values).duration) * self._period_ns,
+            self.lock_step, build.evaluation_every(values),
+            params.state_timeout_periods * params.period)
+        self.counters = self._loop.counters
         self._compute_s: list[float] = []  # s per sample answered, since the last report
-        self._error_max = 0.0  # largest |e| so far, m
         self._cpu = CpuPerPeriod()  # the process's CPU per state answered
         self._events = RateLimitedLog(self.get_logger())
         self.add_diagnostic_task(LOOP_TASK, self._loop_status)
-        self._state_timeout = params.state_timeout_periods * params.period
-        # the run: sample 0 is the first setpoint's stamp, the last follows from path.*
-        self._run_length_ns = build.sample_count(params.period, build.path(values).duration
-                                                 ) * period_ns(params.period)
-        self._final_stamp: int | None = None
-        self._period_ns = period_ns(params.period)
-        self._complete = False
-        self._last_state_at: float | None = None
-        self._stale = False
         self._stale_timer = None
         if not self.lock_step:
             # checked twice per timeout, not every period: a 1 kHz Python timer costs about
             # a tenth of a core on its own (bench/loop_costs.py); reported within 1.5 timeouts
-            self._stale_timer = self.create_timer(self._state_timeout / 2, self._check_input,
-                                                  clock=self.steady)
+            self._stale_timer = self.create_timer(self._loop.state_timeout_s / 2,
+                                                  self._check_input, clock=self.steady)
         self.get_logger().info(
             f"{params.control_law} in {params.time_mode}; joint states from "
             f'{self._state_sub.topic_name}, setpoints from {pose_sub.topic_name} and '
@@ -198,19 +186,19 @@ class ControllerNode(ProcessNode):
         changed = {p.name: plain(p.value) for p in changes}
         self._values = {**self._values, **changed}
         if any(name.startswith(self._gain_prefix) for name in changed):
-            self._law.gains = build.law_gains(self._values)
-            self._stats['gain_changes'] += 1
+            self._loop.law.gains = build.law_gains(self._values)
+            self.counters.gain_changes += 1
             self.get_logger().info(f'gains changed: {changed}')
 
     # --- inputs -------------------------------------------------------------------------
 
     def _on_pose(self, raw: bytes) -> None:
         self._on_setpoint(raw, self._pose_layout, lambda msg: msg.pose.position,
-                          self._setpoints.add_position)
+                          SetpointBuffer.add_position)
 
     def _on_twist(self, raw: bytes) -> None:
         self._on_setpoint(raw, self._twist_layout, lambda msg: msg.twist.linear,
-                          self._setpoints.add_velocity)
+                          SetpointBuffer.add_velocity)
 
     def _on_setpoint(self, raw: bytes, layout: wire.MessageLayout, vector, add) -> None:
         """A setpoint message (``vector(msg)``: its x and y) into the buffer by ``add``."""
@@ -225,70 +213,47 @@ class ControllerNode(ProcessNode):
         try:
             value = checked_setpoint(frame_id, self._frame, x, y)
         except MessageError as error:
-            self._reject('rejected_setpoints', 'setpoint', error)
+            self.counters.rejected_setpoints += 1
+            self._reject('setpoint', error)
             return
-        if self._final_stamp is None:
-            self._final_stamp = stamp + self._run_length_ns
-        add(stamp, value)
-        self._serve_pending()
+        outcome = self._loop.on_setpoint(add, stamp, value)
+        if outcome is not None:  # the waiting state's setpoint came
+            self._act(outcome, time.perf_counter())
 
-    def _reject(self, counter: str, what: str, error: Exception) -> None:
-        """Count a rejected message; log at most one reason a second per kind of message."""
-        self._stats[counter] += 1
-        self._events('warning', counter, f'{what} rejected: {error}')
-
-    def _serve_pending(self) -> None:
-        if self._pending is not None:
-            stamp, q, qd = self._pending
-            setpoint = self._setpoints.exact(stamp)
-            if setpoint is not None:
-                self._pending = None
-                self._control(stamp, q, qd, setpoint)
+    def _reject(self, what: str, error: Exception | str) -> None:
+        """Log a rejected message (counted by the caller) at most once a second per kind."""
+        self._events('warning', what, f'{what} rejected: {error}')
 
     def _check_input(self) -> None:
         """real_time: report stale joint states (the law runs only in answer to a state)."""
-        if self._last_state_at is None or self._complete:
-            return
-        stale = time.monotonic() - self._last_state_at > self._state_timeout
-        if stale and not self._stale:
+        if self._loop.went_stale(time.monotonic()):
             self._events('warning', 'stale', f'no joint state for '
-                         f'{self._state_timeout * 1e3:.0f} ms: input stale, not commanding')
-            self._stale = True
-            self._stats['stale_events'] += 1
+                         f'{self._loop.state_timeout_s * 1e3:.0f} ms: input stale, not '
+                         'commanding')
             self.publish_diagnostics()
 
     def respond_to_intruder(self) -> str:
-        self._stats['intruder_events'] += 1
+        self.counters.intruder_events += 1
         return 'not commanding'
 
-    def _second_plant(self, stamp_ns: int) -> bool:
-        """Whether a joint state stamped at or before the last one answered comes from a
-        second plant (maybe under the plant's name): one plant publishes a sample once and in
-        order, so a repeated stamp is another writer, and so is an older one while the graph
-        shows more than one writer of the plant's name. Then nothing more is commanded and
-        the graph check names the writers."""
+    def _refused_as_answered(self, outcome: StateOutcome) -> None:
+        """A joint state stamped at or before the last one answered (REPEATED, OLDER): from a
+        second plant (maybe under the plant's name) when the stamp repeats, or when it is
+        older while the graph shows more than one writer of the plant's name (one plant
+        publishes a sample once and in order); then nothing more is commanded and the graph
+        check names the writers. Else it is rejected and counted."""
         topic = self._state_sub.topic_name
-        if stamp_ns == self._previous_stamp:
-            evidence = f'two joint states stamped {stamp_ns} ns'
+        if outcome.verdict is Verdict.REPEATED:
+            evidence = outcome.detail
         elif self.guard.writers(topic).get(self._plant_name, 0) > 1:
-            evidence = (f'a joint state stamped {stamp_ns} ns, before the last one answered '
-                        f'({self._previous_stamp} ns)')
+            evidence = (f'a joint state stamped {outcome.stamp_ns} ns, before the last one '
+                        f'answered ({self._loop.previous_stamp} ns)')
         else:
-            return False
+            self.counters.rejected_states += 1
+            self._reject('joint state', outcome.detail)
+            return
         self.intruded = True
         self.guard.second_writer(topic, evidence)
-        return True
-
-    def _answered_already(self, stamp_ns: int) -> bool:
-        """Whether a joint state is stamped at or before the last one answered: then it is a
-        second plant's (_second_plant), or it is rejected and counted. Either way it is not
-        answered, nor kept waiting for a setpoint (those of answered samples are gone)."""
-        if self._previous_stamp is None or stamp_ns > self._previous_stamp:
-            return False
-        if not self._second_plant(stamp_ns):
-            self._reject('rejected_states', 'joint state', MessageError(
-                f"stamp {stamp_ns} ns is not after the last state's {self._previous_stamp} ns"))
-        return True
 
     def _second_commander(self, stamp_ns: int) -> None:
         """lock_step: a joint state beyond the sample after the last one answered. One plant
@@ -296,7 +261,7 @@ class ControllerNode(ProcessNode):
         node answers the plant (maybe under this controller's name). Nothing more is
         commanded; the graph check names the writers of the commands."""
         self.intruded = True
-        last = self._previous_stamp
+        last = self._loop.previous_stamp
         answered = 'none yet' if last is None else f't = {last * 1e-9:.3f} s'
         self.guard.second_writer(self._command_pub.topic_name,
                                   f'a joint state for t = {stamp_ns * 1e-9:.3f} s came before '
@@ -319,19 +284,14 @@ class ControllerNode(ProcessNode):
 
     def _on_joint_state(self, raw: bytes) -> None:
         if self.intruded or self.runaway:  # untrusted inputs, or lost real time
-            self._stats['ignored_states'] += 1
+            self.counters.ignored_states += 1
             return
         if not self._active:  # deactivated
-            self._stats['inactive_states'] += 1
+            self.counters.inactive_states += 1
             if self.lock_step:  # the plant waits for it: answered on activate
                 self._parked_state = raw
             return
-        if self._complete:  # the plant holding its final state after the run
-            self._stats['states_after_run'] += 1
-            return
-        self._last_state_at = time.monotonic()
-        if self._stale:
-            self._stale = False
+        if self._loop.arrived(time.monotonic()):
             self._events('info', 'fresh', 'joint states are back: commanding')
         if not self._gate.is_open():  # first state: wait until every reader is matched
             self._gate.when_open(lambda: self._on_joint_state(raw))
@@ -339,77 +299,46 @@ class ControllerNode(ProcessNode):
         try:
             stamp, q, qd = self._read_state(raw)
         except MessageError as error:
-            self._reject('rejected_states', 'joint state', error)
+            self.counters.rejected_states += 1
+            self._reject('joint state', error)
             return
-        if self.lock_step:
-            if stamp > self._latest_plausible_stamp():  # another node answered the plant
-                self._second_commander(stamp)
-                return
-            if self._answered_already(stamp):  # never parked in place of the next sample
-                return
-            setpoint = self._setpoints.exact(stamp)
-            if setpoint is None:
-                self._stats['waited_for_setpoint'] += 1
-                self._pending = (stamp, q, qd)
-                return
-        else:
-            setpoint = self._setpoints.interpolated(stamp)
-            if setpoint is None:
-                self._stats['no_setpoint'] += 1
-                return
-            if setpoint.held:
-                self._stats['held_setpoints'] += 1
-        self._control(stamp, q, qd, setpoint)
-
-    # --- the law ------------------------------------------------------------------------
-
-    def _control(self, stamp_ns: int, q: tuple, qd: tuple, setpoint) -> None:
         started = time.perf_counter()
-        if self._answered_already(stamp_ns):
-            return
         try:
-            if stamp_ns > self._latest_plausible_stamp():
-                raise MessageError(f'stamp {stamp_ns} ns is ahead of the schedule (at most '
-                                   f'{self._latest_plausible_stamp()} ns)')
-        except MessageError as error:
-            self._reject('rejected_states', 'joint state', error)
-            return
-        elapsed = None  # lock_step: exactly the period
-        if not self.lock_step and self._previous_stamp is not None:
-            elapsed = (stamp_ns - self._previous_stamp) * 1e-9
-        self._previous_stamp = stamp_ns
-        try:
-            out = self._law.update(q, qd, setpoint.position, setpoint.velocity, elapsed)
+            outcome = self._loop.on_state(stamp, q, qd)
         except LawFailure as error:  # no command from it: the plant goes safe by itself
-            self.abort(f'{error} (the joint state stamped {stamp_ns} ns); no command sent, '
+            self.abort(f'{error} (the joint state stamped {stamp} ns); no command sent, '
                        'the controller stops')
             return
+        self._act(outcome, started)
+
+    def _act(self, outcome: StateOutcome, started: float) -> None:
+        """Publish the loop's answer to a joint state, or act on its refusal."""
+        verdict = outcome.verdict
+        if verdict is Verdict.BEYOND_NEXT:  # another node answered the plant
+            self._second_commander(outcome.stamp_ns)
+        elif verdict in (Verdict.REPEATED, Verdict.OLDER):
+            self._refused_as_answered(outcome)
+        elif verdict is Verdict.AHEAD:
+            self.counters.rejected_states += 1
+            self._reject('joint state', outcome.detail)
+        elif outcome.answer is not None:
+            self._publish_answer(outcome.answer, started)
+
+    # --- the law's answer ---------------------------------------------------------------
+
+    def _publish_answer(self, answer: Answer, started: float) -> None:
+        stamp_ns, out = answer.stamp_ns, answer.output
         self._command_pub.publish(self._command_layout.encode(stamp_ns, out.torque))
-        if self._stats['samples'] % self._evaluation_every == 0:
+        if answer.evaluate:
             self._publish_evaluation(stamp_ns, out)
-        self._setpoints.discard_before(stamp_ns)
-        self._error_max = max(self._error_max, math.hypot(*out.error))
-        self._stats['samples'] += 1
         self._compute_s.append(time.perf_counter() - started)
-        self._cpu.mark(1 if elapsed is None else
-                       max(round(elapsed * 1e9 / self._period_ns), 1))
-        if self._final_stamp is not None and stamp_ns >= self._final_stamp:
-            self._complete = True
-            self._stale = False
+        self._cpu.mark(answer.periods)
+        if answer.completes:
             if self._stale_timer is not None:  # nothing more to watch: an idle node is idle
                 self._stale_timer.cancel()
-            self.get_logger().info(f"experiment complete: {self._stats['samples']} samples "
+            self.get_logger().info(f'experiment complete: {self.counters.samples} samples '
                                    'answered')
             self.publish_diagnostics()
-
-    def _latest_plausible_stamp(self) -> int:
-        """The newest stamp a joint state may have, ns: lock-step, the sample after the last
-        one answered (the plant publishes one sample at a time); real time, the wall clock
-        plus state_timeout (the plant's clock is this machine's)."""
-        if self.lock_step:
-            return (self._period_ns if self._previous_stamp is None
-                    else self._previous_stamp + self._period_ns)
-        return time.time_ns() + round(self._state_timeout * 1e9)
 
     def _publish_evaluation(self, stamp_ns: int, out) -> None:
         self._force_pub.publish(self._force_layout.encode(stamp_ns, *out.force))
@@ -418,21 +347,22 @@ class ControllerNode(ProcessNode):
 
     def _loop_status(self) -> Status:
         self._events.flush()
-        stats: dict[str, Any] = dict(self._stats)
+        stats: dict[str, Any] = self.counters.as_dict()
         if self._compute_s:
             stats['compute_mean_us'] = 1e6 * sum(self._compute_s) / len(self._compute_s)
             stats['compute_max_us'] = 1e6 * max(self._compute_s)
             self._compute_s = self._compute_s[-1:]
         stats.update({name: str(self._values[name]) for name in self._values
                       if name.startswith(self._gain_prefix)})
-        stats['error_max_m'] = self._error_max
+        stats['error_max_m'] = self._loop.error_max
         stats.update(self._cpu.figures())
-        stats['input_stale'] = self._stale
-        stats['finished'] = self._complete
+        stale, complete = self._loop.stale, self._loop.complete
+        stats['input_stale'] = stale
+        stats['finished'] = complete
         rejected = stats['rejected_states'] or stats['rejected_setpoints']
-        level = ERROR if self._stale else WARN if rejected else OK
-        message = ('input stale: no joint states' if self._stale
-                   else f'{self._law_name}: complete' if self._complete
+        level = ERROR if stale else WARN if rejected else OK
+        message = ('input stale: no joint states' if stale
+                   else f'{self._law_name}: complete' if complete
                    else f'{self._law_name}: inactive' if not self._active
                    else self._law_name)
         return level, message, stats
