@@ -199,7 +199,7 @@ class _SweepCosts:
     def __init__(self, arm, runs: int) -> None:
         self.arm = arm
         self.squared, self.worst, self.variation = np.zeros(runs), np.zeros(runs), np.zeros(runs)
-        self._previous_torque = None
+        self._previous_torque: Any = None  # tau(k - 1), arrays per run
 
     def __call__(self, sample: LoopSample) -> None:
         position = sample.setpoint.position
