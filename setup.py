@@ -1,9 +1,14 @@
 """ament_python build of scara_smc (colcon build, or pip install into a virtual environment)."""
+import runpy
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 package_name = 'scara_smc'
+# the executables (scara_smc/registry.py, read before the package is installed)
+TARGETS = runpy.run_path(str(Path(__file__).resolve().parent / package_name / 'registry.py'),
+                         run_name='scara_smc_registry')['package_targets']()
 
 setup(
     name=package_name,
@@ -32,19 +37,6 @@ setup(
     license='Apache-2.0',
     # scara_smc.entry handles SIGINT/SIGTERM before the tool's imports, then calls its main()
     entry_points={
-        'console_scripts': [
-            'plant = scara_smc.entry:plant',
-            'trajectory = scara_smc.entry:trajectory',
-            'controller = scara_smc.entry:controller',
-            'composed = scara_smc.entry:composed',
-            'simulate = scara_smc.entry:simulate',
-            'experiment = scara_smc.entry:experiment',
-            'report = scara_smc.entry:report',
-            'recorder = scara_smc.entry:recorder',
-            'compare = scara_smc.entry:compare',
-            'sweep = scara_smc.entry:sweep',
-            'bag_recover = scara_smc.entry:bag_recover',
-            'write_urdf = scara_smc.entry:write_urdf',
-        ],
+        'console_scripts': [f'{name} = scara_smc.entry:{name}' for name in TARGETS],
     },
 )

@@ -67,8 +67,8 @@ def full_collection_ms(repeats: int = 5) -> float:
 
 def gc_pauses() -> tuple[int, float, float]:
     """(objects tracked, full collection ms before freeze, after freeze) with the graph built."""
-    from scara_smc.nodes.composed import GRAPH
-    nodes = [node_type() for node_type in GRAPH]
+    from scara_smc.nodes.composed import graph
+    nodes = [node_type() for node_type in graph()]
     tracked = len(gc.get_objects())
     before = full_collection_ms()
     gc.freeze()

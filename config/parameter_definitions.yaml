@@ -4,7 +4,8 @@
 # with that library's validators (gt<>, gt_eq<>, lt_eq<>, bounds<>, fixed_size<>,
 # element_bounds<>, lower_element_bounds<>, upper_element_bounds<>, one_of<>) plus one of this
 # package, scara_smc::element_gt (every element > its argument). Nested keys are the dotted
-# names. Four keys are this package's own: nodes (which nodes declare the parameter),
+# names. Four keys are this package's own: nodes (which nodes declare the parameter; graph:
+# every node of the graph, scara_smc/registry.py, a registered one too),
 # node_defaults (the default of the nodes it names, instead of default_value), unit, and
 # run_control (true: how the run is driven, watched and scheduled on its host, not what the
 # experiment is; experiment --external compares a node started elsewhere on every other one).
@@ -26,7 +27,7 @@ joint_names:
 period:
   type: double
   default_value: 0.001                  # T, s: the DSP's servo period
-  nodes: [plant, trajectory, controller]
+  nodes: [graph]
   unit: s
   read_only: true
   validation:
@@ -36,7 +37,7 @@ period:
 time_mode:
   type: string
   default_value: lock_step              # lock_step (simulated /clock) | real_time (wall clock)
-  nodes: [plant, trajectory, controller, recorder]
+  nodes: [graph, recorder]
   read_only: true
   validation:
     one_of<>: [[lock_step, real_time]]
@@ -58,7 +59,7 @@ command_interface:
 frame_id:
   type: string
   default_value: base_link
-  nodes: [plant, trajectory, controller]
+  nodes: [graph]
   read_only: true
   description: >-
     Frame of the setpoints, of the task-space force and of the markers: the arm's base, the root
@@ -78,7 +79,7 @@ marker_period_samples:
 required_subscriber:
   type: string
   default_value: ''                     # node that must be subscribed before sample 0
-  nodes: [plant, trajectory, controller]
+  nodes: [graph]
   run_control: true
   read_only: false
   description: >-
@@ -96,7 +97,7 @@ graph_nodes:
   plant:
     type: string
     default_value: plant                # (relative to the node's namespace, or absolute)
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     read_only: true
     description: >-
       The plant's node name, relative to each node's namespace or absolute: the only node whose
@@ -105,19 +106,19 @@ graph_nodes:
   trajectory:
     type: string
     default_value: trajectory
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     read_only: true
     description: The trajectory generator's node name, the only publisher of setpoints.
   controller:
     type: string
     default_value: controller
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     read_only: true
     description: The controller's node name, the only publisher of commands.
 graph_check_period:
   type: double
   default_value: 0.1                    # s between looks for other publishers on the inputs
-  nodes: [plant, trajectory, controller]
+  nodes: [graph]
   run_control: true
   unit: s
   read_only: true
@@ -130,7 +131,7 @@ graph_check_period:
 diagnostics_period:
   type: double
   default_value: 1.0                    # s of wall time between /diagnostics
-  nodes: [plant, trajectory, controller]
+  nodes: [graph]
   run_control: true
   unit: s
   read_only: true
@@ -202,7 +203,7 @@ arm:
   link1_length:
     type: double
     default_value: 0.359                # L1, m (not legible in the paper; see MODEL)
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: m
     read_only: true
     validation:
@@ -212,7 +213,7 @@ arm:
   link2_length:
     type: double
     default_value: 0.24                 # L2, m
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: m
     read_only: true
     validation:
@@ -224,7 +225,7 @@ path:
   start:
     type: double_array
     default_value: [-0.3, 0.3]          # m, base_link frame
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: m
     read_only: true
     validation:
@@ -234,7 +235,7 @@ path:
   end:
     type: double_array
     default_value: [0.3, 0.4]           # m
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: m
     read_only: true
     validation:
@@ -244,7 +245,7 @@ path:
   ramp_up_duration:
     type: double
     default_value: 0.5                  # s
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: s
     read_only: true
     validation:
@@ -254,7 +255,7 @@ path:
   cruise_duration:
     type: double
     default_value: 1.0                  # s
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: s
     read_only: true
     validation:
@@ -263,7 +264,7 @@ path:
   ramp_down_duration:
     type: double
     default_value: 0.5                  # s
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: s
     read_only: true
     validation:
@@ -273,7 +274,7 @@ path:
   hold_duration:
     type: double
     default_value: 0.5                  # s; the experiment lasts the sum: 2.5 s
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: s
     read_only: true
     validation:
@@ -282,7 +283,7 @@ path:
   workspace_margin:
     type: double
     default_value: 0.02                 # m kept from the singular boundary of the workspace
-    nodes: [plant, trajectory, controller]
+    nodes: [graph]
     unit: m
     read_only: true
     validation:
@@ -427,7 +428,7 @@ measurement_delay_samples:
 autostart:
   type: bool
   default_value: true                   # configure and activate by itself (false: wait unconfigured)
-  nodes: [plant, trajectory, controller]
+  nodes: [graph]
   run_control: true
   read_only: false
   description: >-
@@ -599,7 +600,7 @@ scheduling:
   policy:
     type: string
     default_value: auto                 # top priority); controller and trajectory go below it
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     read_only: true
     validation:
@@ -617,7 +618,7 @@ scheduling:
     type: int
     default_value: 80
     node_defaults: {controller: 75, recorder: 10, trajectory: 70}
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     read_only: true
     validation:
@@ -629,7 +630,7 @@ scheduling:
     type: string
     default_value: auto
     node_defaults: {recorder: ''}
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     read_only: true
     description: >-
@@ -645,7 +646,7 @@ scheduling:
     type: string
     default_value: auto
     node_defaults: {recorder: unlocked}
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     read_only: true
     validation:
@@ -657,7 +658,7 @@ scheduling:
     type: string
     default_value: auto
     node_defaults: {recorder: default}
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     read_only: true
     validation:
@@ -671,7 +672,7 @@ scheduling:
   cpu_time_limit:
     type: double
     default_value: 0.0                  # s without blocking before SIGXCPU; 0: no limit
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     unit: s
     read_only: true
@@ -688,7 +689,7 @@ scheduling:
   threads:
     type: string
     default_value: process              # process (DDS threads too) | loop (the loop's thread)
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     read_only: true
     validation:
@@ -705,7 +706,7 @@ scheduling:
     type: double
     default_value: 0.9                  # CPUs the real-time threads may use together ...
     node_defaults: {recorder: 1.5}
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     unit: CPUs
     read_only: true
@@ -721,7 +722,7 @@ scheduling:
   runaway_window:
     type: double
     default_value: 0.2                  # ... over this many s, or the watchdog demotes them
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     unit: s
     read_only: true
@@ -733,7 +734,7 @@ scheduling:
   runaway_starvation:
     type: double
     default_value: 0.25                 # s a normal process may wait for a CPU, at most
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     unit: s
     read_only: true
@@ -748,7 +749,7 @@ scheduling:
   runaway_startup_window:
     type: double
     default_value: 10.0                 # s: the window until the loop runs (start-up is busy)
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     unit: s
     read_only: true
@@ -761,7 +762,7 @@ scheduling:
   required:
     type: bool
     default_value: false
-    nodes: [plant, trajectory, controller, recorder]
+    nodes: [graph, recorder]
     run_control: true
     read_only: true
     description: >-

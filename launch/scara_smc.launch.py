@@ -1,4 +1,5 @@
-"""The node graph of scara_smc for ``ros2 launch``: plant, trajectory and controller.
+"""The node graph of scara_smc for ``ros2 launch``: plant, trajectory, controller and any node
+registered with scara_smc.registry.
 
     ros2 launch scara_smc scara_smc.launch.py
     ros2 launch scara_smc scara_smc.launch.py params_file:=my_values.yaml composed:=true
@@ -6,7 +7,7 @@
     ros2 launch scara_smc scara_smc.launch.py autostart:=false
 
 Each node reads ``params_file`` (default: the package's config/scara_smc.yaml, the paper's
-experiment); ``composed:=true`` starts the three in one process on one executor (the
+experiment); ``composed:=true`` starts them in one process on one executor (the
 ``composed`` executable); ``namespace`` puts the graph in a namespace of its own (its
 lock-step clock on ``<namespace>/clock``), so that several arms share a domain.
 ``autostart`` (default true) has each node drive its own lifecycle as a lifecycle manager
@@ -25,7 +26,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, Pyth
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-NODES = ('plant', 'trajectory', 'controller')
+from scara_smc import registry
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -35,10 +36,10 @@ def generate_launch_description() -> LaunchDescription:
     # the argument after the file: it overrides the file's autostart
     parameters = [params_file, {'autostart': PythonExpression(
         ["'", LaunchConfiguration('autostart'), "'.lower() == 'true'"])}]
-    separate = [Node(package='scara_smc', executable=name, name=name, namespace=namespace,
-                     output='screen', parameters=parameters,
+    separate = [Node(package=spec.package, executable=spec.name, name=spec.name,
+                     namespace=namespace, output='screen', parameters=parameters,
                      condition=UnlessCondition(composed))
-                for name in NODES]
+                for spec in registry.graph_nodes()]
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -46,7 +47,7 @@ def generate_launch_description() -> LaunchDescription:
                                                 'scara_smc.yaml']),
             description='ROS parameter file read by every node'),
         DeclareLaunchArgument('composed', default_value='false',
-                              description='true: the three nodes in one process'),
+                              description='true: every node in one process'),
         DeclareLaunchArgument('namespace', default_value='',
                               description="the graph's ROS namespace ('': none)"),
         DeclareLaunchArgument('autostart', default_value='true',

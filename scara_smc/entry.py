@@ -29,6 +29,8 @@ import os
 import signal
 import sys
 
+from scara_smc import registry
+
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 # Set (to anything): the entry point returns 0 at once, before the tool's imports, so that
 # the time an executable takes to reach its handler can be measured (the console script
@@ -135,21 +137,8 @@ def _interruption(error: BaseException | None) -> Interrupted | None:
     return None
 
 
-# The tool each executable runs, 'module:function' (one console script of setup.py each).
-TARGETS = {
-    'plant': 'scara_smc.nodes.plant_node:main',
-    'trajectory': 'scara_smc.nodes.trajectory_node:main',
-    'controller': 'scara_smc.nodes.controller_node:main',
-    'composed': 'scara_smc.nodes.composed:main',
-    'simulate': 'scara_smc.tools.simulate_cli:main',
-    'experiment': 'scara_smc.experiment.cli:main',
-    'report': 'scara_smc.tools.report:main',
-    'recorder': 'scara_smc.tools.recorder:main',
-    'compare': 'scara_smc.tools.compare:main',
-    'sweep': 'scara_smc.tools.sweep_cli:main',
-    'bag_recover': 'scara_smc.tools.bag_recover:main',
-    'write_urdf': 'scara_smc.tools.write_urdf:main',
-}
+# The tool each executable runs, 'module:function' (one console script of setup.py each)
+TARGETS = registry.package_targets()
 
 
 def _entry_point(program: str):

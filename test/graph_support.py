@@ -19,6 +19,7 @@ from scara_smc.experiment.observer import (
     wait_until,
 )
 from scara_smc.install import executable
+from scara_smc.names import COMMAND_TOPICS
 from scara_smc.nodes.process_node import SUCCESS
 
 # the package's executables, found as ROS finds them (a colcon install's lib/scara_smc, a
@@ -190,7 +191,7 @@ def run_experiment(executables, params_file: Path, log_dir: Path, samples: int,
     graph = GraphProcesses(executables, params_file, log_dir)
     try:
         start_experiment(observer, connect_timeout=30.0, settle=0.2, alive=graph.check_alive)
-        command_topic = experiment_streams(command_interface, True)[4].topic
+        command_topic = COMMAND_TOPICS[command_interface]
         wait_until(lambda: observer.count(command_topic) >= samples, timeout,
                    lambda: f'{observer.counts} after {timeout} s', alive=graph.check_alive)
         wait_until(lambda: all(n >= samples for n in observer.counts.values()), 10.0,

@@ -2,25 +2,24 @@
 tool's main that exists."""
 import ast
 import importlib
+import importlib.metadata
+import runpy
 import signal
 from pathlib import Path
 
 import pytest
 
 import scara_smc.entry as entry
+from scara_smc import registry
 
 SETUP = Path(__file__).resolve().parents[1] / 'setup.py'
 
 
 def _console_scripts() -> dict[str, str]:
-    tree = ast.parse(SETUP.read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    lines = [element.value for element in value.elts]
-                    return dict(line.replace(' ', '').split('=') for line in lines)
-    raise AssertionError('no console_scripts in setup.py')
+    """The console scripts of the installed package (setup.py's, as it was built)."""
+    return {e.name: e.value.replace(' ', '') for e in
+            importlib.metadata.distribution('scara_smc').entry_points
+            if e.group == 'console_scripts'}
 
 
 def test_every_console_script_goes_through_an_entry_point_of_its_own_name():
@@ -28,18 +27,26 @@ def test_every_console_script_goes_through_an_entry_point_of_its_own_name():
     assert scripts and all(target == f'scara_smc.entry:{name}'
                            for name, target in scripts.items()), scripts
     assert set(entry.TARGETS) == set(scripts)
+    # setup.py reads the registry's file before the package is installed
+    assert "'registry.py'" in SETUP.read_text()
+    assert runpy.run_path(registry.__file__)['package_targets']() == entry.TARGETS
     for name, target in entry.TARGETS.items():
         assert callable(getattr(entry, name)), name
         module_name, _, function = target.partition(':')
         assert callable(getattr(importlib.import_module(module_name), function)), name
 
 
+def _imported(module) -> set[str]:
+    tree = ast.parse(Path(module.__file__).read_text())
+    return {(node.module if isinstance(node, ast.ImportFrom) else alias.name).split('.')[0]
+            for node in ast.walk(tree) if isinstance(node, (ast.Import, ast.ImportFrom))
+            for alias in node.names} - {'__future__'}
+
+
 def test_the_entry_module_imports_only_the_standard_library():
-    imported = {alias.name.split('.')[0]
-                for node in ast.walk(ast.parse(Path(entry.__file__).read_text()))
-                if isinstance(node, (ast.Import, ast.ImportFrom))
-                for alias in node.names}
-    assert imported == {'importlib', 'os', 'signal', 'sys'}
+    # and the registry, which setup.py reads before the package is installed
+    assert _imported(entry) == {'importlib', 'os', 'signal', 'sys', 'scara_smc'}
+    assert _imported(registry) <= {'importlib', 'dataclasses', 'functools', 'typing'}
 
 
 def test_a_signal_turned_into_an_import_error_by_a_c_extension_loader_is_still_one_line(

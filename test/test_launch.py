@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from scara_smc import registry
+
 ROOT = Path(__file__).resolve().parent.parent
 LAUNCH_FILE = ROOT / 'launch' / 'scara_smc.launch.py'
 
@@ -29,15 +31,17 @@ def test_the_launch_file_starts_the_package_s_own_executables_and_is_documented(
     tree = ast.parse(LAUNCH_FILE.read_text())
     scripts = {e.name for e in importlib.metadata.distribution('scara_smc').entry_points
                if e.group == 'console_scripts'}
-    nodes = next(ast.literal_eval(n.value) for n in ast.walk(tree) if isinstance(n, ast.Assign)
-                 and getattr(n.targets[0], 'id', None) == 'NODES')
     started = set()
     for call in _calls(tree, 'Node'):
-        assert ast.literal_eval(_keyword(call, 'package')) == 'scara_smc'
         executable = _keyword(call, 'executable')
-        started |= (set(nodes) if isinstance(executable, ast.Name)
-                    else {ast.literal_eval(executable)})
-        assert _keyword(call, 'condition') is not None  # three processes, or one
+        if isinstance(executable, ast.Attribute):  # spec.name: one per node of the registry
+            assert ast.unparse(_keyword(call, 'package')) == 'spec.package'
+            started |= set(registry.node_names())
+        else:
+            assert ast.literal_eval(_keyword(call, 'package')) == 'scara_smc'
+            started.add(ast.literal_eval(executable))
+        assert _keyword(call, 'condition') is not None  # a process each, or one
+    assert 'registry.graph_nodes()' in ast.unparse(tree)
     assert started == {'plant', 'trajectory', 'controller', 'composed'} and started <= scripts
     arguments = {ast.literal_eval(call.args[0]) for call in _calls(tree, 'DeclareLaunchArgument')}
     readme = (ROOT / 'docs' / 'ros2.md').read_text()  # the ROS 2 usage page

@@ -83,7 +83,7 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument('--runs-dir', type=Path, default=Path('runs'),
                         help='folder of run folders (default: ./runs)')
     parser.add_argument('--composed', action='store_true',
-                        help='run the three nodes in one process on one executor')
+                        help='run every node of the graph in one process on one executor')
     parser.add_argument('--launcher', choices=['auto', 'ros2', 'executables'], default='auto',
                         help='how to start nodes (auto: ros2 run when available)')
     parser.add_argument('--recorder', choices=['auto', 'builtin', 'ros2bag'], default='auto',

@@ -11,44 +11,27 @@ from __future__ import annotations
 import functools
 import threading
 import time
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
 from lifecycle_msgs.msg import State, TransitionEvent
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String, UInt64
+from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import MarkerArray
 
 from scara_smc.names import (
     ALREADY_STARTED,
-    CLOCK,
-    COMMAND_TOPICS,
     CONTROLLER_LOOP,
     DIAGNOSTICS,
-    FORCE,
     JOINT_STATES,
     LOOP_STATUSES,
     PLANT_LOOP,
-    PLANT_MARKERS,
     RECORDER_PROGRESS,
-    ROBOT_DESCRIPTION,
     RUN_COMPLETE,
-    SETPOINT_POSE,
-    SETPOINT_TWIST,
-    SLIDING_SURFACE,
-    TRACKING_ERROR,
-    TRAJECTORY_MARKERS,
-    TRAJECTORY_PATH_MARKERS,
     TRAJECTORY_SETPOINTS,
-    TRUE_JOINT_STATES,
     of_node,
 )
 from scara_smc.nodes.graph import (
@@ -68,57 +51,11 @@ from scara_smc.nodes.qos import (
     recorder_qos,
 )
 from scara_smc.nodes.ros_parameters import apply_time_mode
-
-
-@dataclass(frozen=True)
-class Stream:
-    """A topic of the experiment: name, message type, the node that publishes it, and whether
-    it has one message per sample (``per_period``; on every ``every``-th sample) or a few at
-    its own pace (/diagnostics, every node)."""
-
-    topic: str
-    type: type
-    publisher: str = ''
-    per_period: bool = True
-    every: int = 1
-    latched: bool = False  # transient local: robot_description
-
-    def expected(self, samples: int) -> int:
-        """Messages in a run of ``samples`` samples (samples 0, every, 2 every, ...)."""
-        return -(-samples // self.every)
-
-
-def experiment_streams(command_interface: str, lock_step: bool,
-                       evaluation_every: int = 1, clock_every: int = 1) -> list[Stream]:
-    """Every per-period topic of the graph; the evaluation topics on every
-    ``evaluation_every``-th sample (evaluation_period_samples), /clock on every
-    ``clock_every``-th (clock_period_samples)."""
-    command_type = JointState if command_interface == 'joint_state' else Float64MultiArray
-    n = evaluation_every
-    streams = [Stream(JOINT_STATES, JointState, 'plant'),
-               Stream(TRUE_JOINT_STATES, JointState, 'plant', every=n),
-               Stream(SETPOINT_POSE, PoseStamped, 'trajectory'),
-               Stream(SETPOINT_TWIST, TwistStamped, 'trajectory'),
-               Stream(COMMAND_TOPICS[command_interface], command_type, 'controller'),
-               Stream(FORCE, WrenchStamped, 'controller', every=n),
-               Stream(SLIDING_SURFACE, Vector3Stamped, 'controller', every=n),
-               Stream(TRACKING_ERROR, Vector3Stamped, 'controller', every=n)]
-    if lock_step:
-        streams.append(Stream(CLOCK, Clock, 'plant', every=clock_every))
-    return streams
-
-
-def recorded_streams(command_interface: str, lock_step: bool,
-                     evaluation_every: int = 1, clock_every: int = 1) -> list[Stream]:
-    """Everything an experiment bag holds: the per-period streams, /diagnostics, the robot
-    description and the markers (so that a viewer draws the arm from the bag alone)."""
-    return experiment_streams(command_interface, lock_step, evaluation_every, clock_every) + [
-        Stream(DIAGNOSTICS, DiagnosticArray, per_period=False),
-        Stream(ROBOT_DESCRIPTION, String, 'plant', per_period=False, latched=True),
-        Stream(PLANT_MARKERS, MarkerArray, 'plant', per_period=False),
-        Stream(TRAJECTORY_MARKERS, MarkerArray, 'trajectory', per_period=False),
-        Stream(TRAJECTORY_PATH_MARKERS, MarkerArray, 'trajectory', per_period=False,
-               latched=True)]
+from scara_smc.nodes.streams import (  # noqa: F401 (the observer's streams, as before)
+    Stream,
+    experiment_streams,
+    recorded_streams,
+)
 
 
 class GraphTimeout(RuntimeError):

@@ -11,11 +11,13 @@ from typing import Any
 
 import yaml
 
+from scara_smc import registry
 from scara_smc.params import build, parameters
 from scara_smc.params.node_parameters import PlantNodeParameters
 from scara_smc.rt import process_requests
 
-NODE_EXECUTABLES = ('plant', 'trajectory', 'controller')
+# every node of the graph, one executable each (scara_smc.registry)
+NODE_EXECUTABLES = registry.node_names()
 RECORDER = 'recorder'  # its parameter section (scheduling of the recording threads)
 
 COMPOSED_EXECUTABLE = 'composed'
@@ -154,14 +156,20 @@ class RunPlan:
         return PlantNodeParameters.from_values(self.values['plant']).period
 
     @property
+    def answering_nodes(self) -> list[str]:
+        """The graph's nodes other than the plant, which answer it (the trajectory, the
+        controller and any registered node), by name in the registry's order."""
+        return [node for node in NODE_EXECUTABLES if node != registry.PLANT]
+
+    @property
     def spinning_before_start(self) -> list[str]:
         """The nodes this run starts that must spin before the plant's ~/start: in real
-        time the controller and the trajectory, whose first periods come with the plant's
-        first sample (observer.start_experiment); none in lock-step, where the plant waits
-        for each command."""
+        time the answering nodes, whose first periods come with the plant's first sample
+        (observer.start_experiment); none in lock-step, where the plant waits for each
+        command."""
         if self.lock_step:
             return []
-        return [self.node_name(node) for node in ('controller', 'trajectory')
+        return [self.node_name(node) for node in self.answering_nodes
                 if node not in self.external]
 
     @property

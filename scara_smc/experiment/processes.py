@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 from typing import Iterator
 
+from scara_smc import registry
 from scara_smc.experiment.plan import ExperimentError, RunPlan
 from scara_smc.experiment.recording import Recording
 from scara_smc.names import LOOP_STATUSES, STACKS_SIGNAL
@@ -69,9 +70,12 @@ def interrupts_held() -> Iterator[None]:
 
 
 def node_command(executable: str, use_ros2: bool) -> list[str]:
-    """How to start one of this package's executables."""
+    """How to start one of the executables of the graph (a registered node's with its
+    package's, scara_smc.registry) or of this package."""
     if use_ros2:
-        return ['ros2', 'run', 'scara_smc', executable]
+        package = (registry.node(executable).package if executable in registry.node_names()
+                   else registry.PACKAGE)
+        return ['ros2', 'run', package, executable]
     from scara_smc.install import executable as installed
     try:
         return [str(installed(executable))]

@@ -26,6 +26,7 @@ from scara_smc.experiment.recording import (
 )
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP, TRAJECTORY_SETPOINTS
 from scara_smc.params.node_parameters import PlantNodeParameters
+from scara_smc.registry import PLANT
 
 # Wall-clock limits, s: discovery of the whole graph; the wait before ~/start once every
 # stream has a publisher (none: each node holds its first sample until this process's
@@ -111,11 +112,11 @@ def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) ->
                    + ', '.join(observer.transitions.unmatched())
                    + f' after {CONNECT_TIMEOUT:g} s', alive=alive)
         observer.transitions.watch()
-        # the lifecycle as a manager drives it: the trajectory and the controller active,
-        # the plant configured (activated by ~/start once its graph is connected)
-        for node in ('trajectory', 'controller'):
+        # the lifecycle as a manager drives it: the nodes that answer the plant active, the
+        # plant configured (activated by ~/start once its graph is connected)
+        for node in plan.answering_nodes:
             bring_up(observer, plan.node_name(node), 'active', CONNECT_TIMEOUT, alive)
-        bring_up(observer, plan.node_name('plant'), 'inactive', CONNECT_TIMEOUT, alive)
+        bring_up(observer, plan.node_name(PLANT), 'inactive', CONNECT_TIMEOUT, alive)
         wait_until(lambda: not observer.missing_connections(include_start=False),
                    CONNECT_TIMEOUT, lambda: 'graph not connected after {:g} s; no publisher '
                    'for: {}'.format(CONNECT_TIMEOUT,

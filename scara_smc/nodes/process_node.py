@@ -60,6 +60,7 @@ from scara_smc.nodes.ros_parameters import (
     plain,
 )
 from scara_smc.params import parameters
+from scara_smc.params.node_parameters import GraphNodeParameters
 from scara_smc.params.parameters import ParameterError
 from scara_smc.rt.realtime import DeadlineClock, SchedulingOutcome
 
@@ -84,7 +85,7 @@ class ProcessNode(LifecycleNode):
 
     kind = ''
     default_name = ''
-    parameter_class: Any = None  # its typed parameters (params.node_parameters)
+    parameter_class: Any = GraphNodeParameters  # its typed parameters (params.node_parameters)
     activates_itself = True  # False: the node waits in inactive for its activate
     parameter_values: dict[str, Any]  # those the run was configured with
     guard: InputGuard  # the run's: who may publish on its inputs

@@ -454,3 +454,62 @@ class RecorderNodeParameters:
             time_mode=values['time_mode'],
             scheduling=SchedulingValues.from_values(values),
         )
+
+
+@dataclass(frozen=True)
+class GraphArmValues:
+    """The arm.* parameters of: every node of the graph (scara_smc.registry)."""
+
+    # Length L1 of link 1 (base to elbow). [m]
+    link1_length: float
+    # Length L2 of link 2 (elbow to tip). [m]
+    link2_length: float
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> GraphArmValues:
+        """From resolved values by dotted name (parameters.node_values)."""
+        return cls(
+            link1_length=values['arm.link1_length'],
+            link2_length=values['arm.link2_length'],
+        )
+
+
+@dataclass(frozen=True)
+class GraphNodeParameters:
+    """The parameters of: every node of the graph (scara_smc.registry)."""
+
+    # Servo sample period T. [s]
+    period: float
+    # lock_step: the plant publishes simulated time on /clock and advances a period only when th...
+    time_mode: str
+    # Frame of the setpoints, of the task-space force and of the markers: the arm's base, the ro...
+    frame_id: str
+    # Fully qualified name of a node (a recorder) that must have subscribed to every per-period ...
+    required_subscriber: str
+    graph_nodes: GraphNodesValues
+    # Wall-clock interval at which each node looks for unexpected publishers on its inputs. At l...
+    graph_check_period: float
+    # Wall-clock interval between loop statistics on /diagnostics. At least 10 ms: a shorter one...
+    diagnostics_period: float
+    arm: GraphArmValues
+    path: PathValues
+    # Drive the lifecycle by itself, as a lifecycle manager would: configure at start, then acti...
+    autostart: bool
+    scheduling: SchedulingValues
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> GraphNodeParameters:
+        """From resolved values by dotted name (parameters.node_values)."""
+        return cls(
+            period=values['period'],
+            time_mode=values['time_mode'],
+            frame_id=values['frame_id'],
+            required_subscriber=values['required_subscriber'],
+            graph_nodes=GraphNodesValues.from_values(values),
+            graph_check_period=values['graph_check_period'],
+            diagnostics_period=values['diagnostics_period'],
+            arm=GraphArmValues.from_values(values),
+            path=PathValues.from_values(values),
+            autostart=values['autostart'],
+            scheduling=SchedulingValues.from_values(values),
+        )

@@ -22,13 +22,15 @@ from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
+from scara_smc import registry
 from scara_smc.install import (  # noqa: F401 (parameters.share_path)
     PACKAGE,
     package_yaml,
     share_path,
 )
 
-NODE_NAMES = ('plant', 'trajectory', 'controller')
+# the graph's nodes (scara_smc.registry: the package's and the registered ones)
+NODE_NAMES = registry.node_names()
 DEFAULT_PARAMETER_FILE = 'scara_smc.yaml'
 DEFINITIONS_FILE = 'parameter_definitions.yaml'
 
@@ -438,7 +440,8 @@ def _definitions(tree: Mapping[str, Any], prefix: str):
             yield from _definitions(entry, name + '.')
             continue
         entry = dict(entry)
-        entry['nodes'] = tuple(entry['nodes'])
+        entry['nodes'] = tuple(node for group in entry['nodes'] for node in (
+            NODE_NAMES if group == registry.GRAPH_GROUP else (group,)))
         entry['validation'] = tuple((validator, tuple(args or ()))
                                     for validator, args in entry.get('validation', {}).items())
         yield name, ParameterDefinition(name=name, **entry)

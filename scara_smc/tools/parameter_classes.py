@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from scara_smc import registry
 from scara_smc.core.laws import laws
 from scara_smc.params import parameters
 
@@ -27,11 +28,14 @@ def _camel(parts) -> str:
 
 def _tree(node: str) -> dict:
     """The node's definitions of parameter_definitions.yaml as nested groups: {part: {...} or
-    ParameterDefinition}."""
+    ParameterDefinition}. ``graph``: those every node of the graph declares (what a node
+    added to scara_smc.registry gets: GraphNodeParameters)."""
     tree: dict = {}
     law_names = set(laws())  # a law's gains are read through the law's own Gains
     for name, definition in parameters.definitions().items():
-        if node not in definition.nodes or name.split('.')[0] in law_names:
+        declared = (set(parameters.NODE_NAMES) <= set(definition.nodes)
+                    if node == registry.GRAPH_GROUP else node in definition.nodes)
+        if not declared or name.split('.')[0] in law_names:
             continue
         *groups, leaf = name.split('.')
         branch = tree
@@ -54,6 +58,7 @@ class _Module:
 
     def __init__(self) -> None:
         self.trees = {node: _tree(node) for node in parameters.SECTION_NODES}
+        self.graph_tree = _tree(registry.GRAPH_GROUP)  # not a node: no shape of its own
         self.lines: list[str] = []
         self.written: set[str] = set()
 
@@ -73,7 +78,10 @@ class _Module:
         equals): that class is named after the group alone."""
         shapes = self._shapes(group)
         main = max(shapes, key=lambda shape: (len(shapes[shape]), len(shape)))
-        return node in shapes[main]
+        branch: Any = self.trees.get(node, self.graph_tree)
+        for part in group:
+            branch = branch[part]
+        return _names(branch) == main
 
     def class_name(self, node: str, group: tuple[str, ...]) -> str:
         if not group:
@@ -99,6 +107,8 @@ class _Module:
             value = f"values['{entry.name}']"
             builds.append(f'{key}=tuple({value})' if entry.is_array else f'{key}={value}')
         owners = self._shapes(group).get(_names(tree), [node]) if group else [node]
+        if node == registry.GRAPH_GROUP:
+            owners = ['every node of the graph (scara_smc.registry)']
         what = f"the {'.'.join(group)}.* parameters" if group else 'the parameters'
         self.lines += [
             '', '', '@dataclass(frozen=True)', f'class {name}:',
@@ -121,6 +131,7 @@ def source() -> str:
     module = _Module()
     for node, tree in module.trees.items():
         module.write(node, (), tree)
+    module.write(registry.GRAPH_GROUP, (), module.graph_tree)
     return '\n'.join(lines + module.lines) + '\n'
 
 
