@@ -13,6 +13,7 @@ import time
 from scara_smc.core import dynamics
 from scara_smc.core.dynamics import ArmState
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.sim.simulate import simulate
 
 
@@ -31,9 +32,9 @@ def step_speeds(repeat: int, law_steps: int = 20000, plant_steps: int = 5000
                 ) -> tuple[float, float]:
     """Best time per step of the control law and of the plant (sliding), s."""
     values = parameters.graph_values()
-    law = build.controller(values['controller'])
-    plant = build.plant_parameters(values['plant'])
-    start = build.initial_state(values['plant'])
+    law = build.controller_of(values['controller'])
+    plant = build.plant_parameters(typed('plant', values['plant']))
+    start = build.initial_state(typed('plant', values['plant']))
     moving = ArmState(start.q, (0.8, -0.6))
     setpoint, velocity = (-0.29, 0.31), (0.3, 0.05)
     period = values['plant']['period']
@@ -56,14 +57,14 @@ def main() -> None:
     parser.add_argument('--repeat', type=int, default=5)
     args = parser.parse_args()
     values = parameters.graph_values()
-    law = build.controller(values["controller"])
-    plant = build.plant_parameters(values['plant'])
-    start = build.initial_state(values['plant'])
+    law = build.controller_of(values['controller'])
+    plant = build.plant_parameters(typed('plant', values['plant']))
+    start = build.initial_state(typed('plant', values['plant']))
     period = values['plant']['period']
 
     law_s, plant_s = step_speeds(args.repeat)
     rest_s = best_of(args.repeat, lambda: dynamics.step(plant, start, (1.0, 0.5), period), 5000)
-    duration = build.path(values['trajectory']).duration
+    duration = build.path(typed('trajectory', values['trajectory']).path).duration
     sim_s = best_of(args.repeat, lambda: simulate(values), 1)
 
     print(f'machine: {platform.processor() or platform.machine()}, '

@@ -6,11 +6,12 @@ import pytest
 
 from scara_smc.core import arm as model
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 
 
 @pytest.fixture(scope='module')
 def arm():
-    return build.arm_parameters(parameters.node_values('controller'))
+    return build.arm_parameters(typed('controller', parameters.node_values('controller')).arm)
 
 
 def as_matrix(m):

@@ -8,6 +8,7 @@ from scara_smc.core import dynamics
 from scara_smc.core.arithmetic import ARRAY, COMPILED, SHIFT_SERIES_LIMIT
 from scara_smc.core.dynamics import ArmState
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.sim import compiled
 from scara_smc.sim.sweep import sweep
 from scara_smc.tools import sweep_cli
@@ -16,7 +17,7 @@ pytestmark = pytest.mark.skipif(not compiled.available(), reason='numba is not i
 
 
 def _paper_plant(**changes):
-    plant = build.plant_parameters(parameters.graph_values()['plant'])
+    plant = build.plant_parameters(typed('plant', parameters.graph_values()['plant']))
     return plant if not changes else type(plant)(**{**plant.__dict__, **changes})
 
 

@@ -10,7 +10,7 @@ from scara_smc.params import build, parameters
 
 @pytest.fixture()
 def law():
-    return build.controller(parameters.node_values('controller'))
+    return build.controller_of(parameters.node_values('controller'))
 
 
 def test_first_sample_at_rest_on_the_setpoint_commands_nothing(law):

@@ -4,6 +4,7 @@ import pytest
 
 from scara_smc.core.setpoints import SetpointBuffer
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.rt.controller_loop import ControllerLoop, Verdict
 from scara_smc.rt.realtime import period_ns
 from scara_smc.sim.closed_loop import PlantSide
@@ -16,10 +17,11 @@ def make_loop(lock_step: bool, wall_clock_ns=lambda: 0, **overrides):
     values = parameters.graph_values(overrides={
         'time_mode': 'lock_step' if lock_step else 'real_time', **overrides})
     controller = values['controller']
+    params = typed('controller', controller)
     period = period_ns(controller['period'])
-    samples = build.sample_count(controller['period'], build.path(controller).duration)
-    loop = ControllerLoop(build.controller(controller), period, samples * period, lock_step,
-                          build.evaluation_every(controller),
+    samples = build.sample_count(controller['period'], build.path(params.path).duration)
+    loop = ControllerLoop(build.controller_of(controller), period, samples * period, lock_step,
+                          build.evaluation_every(params),
                           controller['state_timeout_periods'] * controller['period'],
                           wall_clock_ns)
     return loop, values
@@ -39,7 +41,7 @@ def path_period(loop):
 def test_lock_step_loop_answering_the_plant_side_is_the_simulators_run():
     loop, values = make_loop(True, **{'path.hold_duration': 0.1})
     reference = simulate(values)
-    setup = build.experiment_setup(values['plant'])
+    setup = build.experiment_setup(typed('plant', values['plant']))
     plant, torques, evaluated = PlantSide(setup), [], []
     for k in range(setup.samples):
         assert give_setpoint(loop, setup.path, k) is None  # no state waits for it
@@ -52,7 +54,7 @@ def test_lock_step_loop_answering_the_plant_side_is_the_simulators_run():
     assert torques == [tuple(t) for t in reference.torque]
     assert outcome.answer.completes and loop.complete
     assert loop.counters.samples == setup.samples and loop.counters.waited_for_setpoint == 0
-    every = build.evaluation_every(values['controller'])
+    every = build.evaluation_every(typed('controller', values['controller']))
     assert evaluated == [k % every == 0 for k in range(setup.samples)]
     after = loop.on_state((setup.samples + 1) * loop.period_ns, q, qd)
     assert after.verdict is Verdict.AFTER_RUN and loop.counters.states_after_run == 1
@@ -60,7 +62,7 @@ def test_lock_step_loop_answering_the_plant_side_is_the_simulators_run():
 
 def test_lock_step_a_state_before_its_setpoint_waits_and_is_answered_when_it_comes():
     loop, values = make_loop(True)
-    path = build.path(values['trajectory'])
+    path = build.path(typed('trajectory', values['trajectory']).path)
     q, qd = (1.7, 1.6), (0.0, 0.0)
     give_setpoint(loop, path, 0)
     assert loop.on_state(0, q, qd).verdict is Verdict.ANSWERED
@@ -76,7 +78,7 @@ def test_lock_step_a_state_before_its_setpoint_waits_and_is_answered_when_it_com
 @pytest.mark.parametrize('lock_step', [True, False])
 def test_states_stamped_at_or_before_the_last_answered_are_not_answered(lock_step):
     loop, values = make_loop(lock_step, wall_clock_ns=lambda: 10 * PERIOD_NS)
-    path = build.path(values['trajectory'])
+    path = build.path(typed('trajectory', values['trajectory']).path)
     q, qd = (1.7, 1.6), (0.0, 0.0)
     for k in range(3):
         give_setpoint(loop, path, k)
@@ -89,7 +91,7 @@ def test_states_stamped_at_or_before_the_last_answered_are_not_answered(lock_ste
 
 def test_lock_step_a_state_beyond_the_next_sample_was_answered_by_another_node():
     loop, values = make_loop(True)
-    path = build.path(values['trajectory'])
+    path = build.path(typed('trajectory', values['trajectory']).path)
     give_setpoint(loop, path, 0)
     assert loop.on_state(0, (1.7, 1.6), (0.0, 0.0)).verdict is Verdict.ANSWERED
     assert loop.latest_plausible_stamp() == PERIOD_NS
@@ -100,7 +102,7 @@ def test_lock_step_a_state_beyond_the_next_sample_was_answered_by_another_node()
 def test_real_time_interpolates_holds_and_counts_the_periods_since_the_last_answer():
     now = [0]
     loop, values = make_loop(False, wall_clock_ns=lambda: now[0])
-    path = build.path(values['trajectory'])
+    path = build.path(typed('trajectory', values['trajectory']).path)
     q, qd = (1.7, 1.6), (0.0, 0.0)
     assert loop.on_state(0, q, qd).verdict is Verdict.NO_SETPOINT
     for k in (0, 2):

@@ -9,10 +9,11 @@ import pytest
 from scara_smc.core.arm import forward_kinematics, mass_matrix
 from scara_smc.core.description import link_inertias, link_points, lumped_parameters
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 
 ROOT = Path(__file__).resolve().parent.parent
 VALUES = parameters.node_values('plant')
-ARM = build.arm_parameters(VALUES)
+ARM = build.arm_parameters(typed('plant', VALUES).arm)
 
 
 def _transform(xyz, angle):
@@ -41,14 +42,14 @@ def urdf_tip(text: str, q) -> tuple[float, float]:
 @pytest.mark.parametrize('q1', np.linspace(-math.pi, math.pi, 7))
 @pytest.mark.parametrize('q2', np.linspace(-2.5, 2.5, 6))
 def test_urdf_forward_kinematics_equal_the_models(q1, q2):
-    text = build.robot_description(VALUES)
+    text = build.robot_description(typed('plant', VALUES))
     assert urdf_tip(text, (q1, q2)) == pytest.approx(forward_kinematics(ARM, (q1, q2)),
                                                      abs=1e-9)
     assert link_points(ARM, (q1, q2))[2] == pytest.approx(forward_kinematics(ARM, (q1, q2)))
 
 
 def test_urdf_masses_and_inertias_give_the_papers_p1_p2_p3_and_mass_matrix():
-    text = build.robot_description(VALUES)
+    text = build.robot_description(typed('plant', VALUES))
     robot = ElementTree.fromstring(text)
     links = {link.get('name'): link for link in robot.findall('link')}
     m1 = float(links['link_1'].find('inertial/mass').get('value'))
@@ -70,12 +71,13 @@ def test_urdf_masses_and_inertias_give_the_papers_p1_p2_p3_and_mass_matrix():
 
 
 def test_urdf_joints_and_limits_follow_the_parameters():
-    robot = ElementTree.fromstring(build.robot_description(VALUES))
+    robot = ElementTree.fromstring(build.robot_description(typed('plant', VALUES)))
     revolute = [j for j in robot.findall('joint') if j.get('type') == 'revolute']
     assert [j.get('name') for j in revolute] == VALUES['joint_names']
     assert [float(j.find('limit').get('effort')) for j in revolute] == VALUES['torque_limits']
 
 
 def test_the_shipped_urdf_is_the_one_of_the_defaults():
-    assert (ROOT / 'urdf' / 'scara_smc.urdf').read_text() == build.robot_description(VALUES), \
+    shipped = (ROOT / 'urdf' / 'scara_smc.urdf').read_text()
+    assert shipped == build.robot_description(typed('plant', VALUES)), \
         'urdf/scara_smc.urdf is stale: python -m scara_smc.tools.write_urdf > urdf/scara_smc.urdf'

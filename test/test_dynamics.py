@@ -8,11 +8,12 @@ from scara_smc.core import arm as model
 from scara_smc.core import dynamics
 from scara_smc.core.dynamics import ArmState
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 
 
 @pytest.fixture(scope='module')
 def plant():
-    return build.plant_parameters(parameters.node_values('plant'))
+    return build.plant_parameters(typed('plant', parameters.node_values('plant')))
 
 
 @pytest.fixture(scope='module')

@@ -24,6 +24,7 @@ from scara_smc.experiment.run import Progress
 from scara_smc.names import STACKS_SIGNAL
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.records.bag_analysis import (
     assumed_parameters,
     read_record,
@@ -425,7 +426,7 @@ def test_the_bag_draws_the_arm_without_tf(default_run):
         arms = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
                 if c.topic == '/plant/markers']
     assert len(description) == 1
-    assert description[0].data == build.robot_description(values['plant'])
+    assert description[0].data == build.robot_description(typed('plant', values['plant']))
     assert counts['/plant/markers'] == -(-samples // every)
     assert counts['/trajectory/markers'] == -(-samples // every)
     assert counts['/trajectory/path_markers'] == 1
@@ -520,7 +521,7 @@ def test_a_run_that_misses_a_loop_criterion_fails_in_one_line_and_says_why(tmp_p
 
 def inverse_kinematics_of(points: np.ndarray, values) -> np.ndarray:
     """Joint angles (rad) that put the tip on each point (NaN where a point is NaN)."""
-    arm = build.arm_parameters(values['plant'])
+    arm = build.arm_parameters(typed('plant', values['plant']).arm)
     return np.array([inverse_kinematics(arm, (x, y)) if np.isfinite([x, y]).all()
                      else (np.nan, np.nan) for x, y in points])
 

@@ -5,6 +5,7 @@ from graph_support import SEPARATE, joint_arrays, parameter_file, run_experiment
 
 from scara_smc.nodes.messages import to_ns
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.sim.simulate import experiment_metrics, simulate
 
 pytestmark = pytest.mark.usefixtures('ros_context')  # rclpy for the whole module
@@ -61,7 +62,7 @@ def test_separate_processes_reproduce_simulate_sample_by_sample(default_run):
 def test_separate_processes_track_the_line_within_the_torque_limits(default_run):
     messages, _, result = default_run
     true_q = joint_arrays(messages['plant/true_joint_states'], 'position')
-    arm = build.arm_parameters(parameters.node_values('plant'))
+    arm = build.arm_parameters(typed('plant', parameters.node_values('plant')).arm)
     from scara_smc.core.arm import forward_kinematics
     tip = np.array([forward_kinematics(arm, tuple(q)) for q in true_q])
     desired = xy(messages['setpoint/pose'], 'pose.position')

@@ -10,6 +10,7 @@ from graph_support import BIN
 
 from scara_smc.core import arm as model
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.tools import compare
 
@@ -65,7 +66,7 @@ def test_computed_torque_with_an_exact_model_linearises_the_arm():
 
 @pytest.mark.parametrize('q', [(0.3, 1.1), (-1.0, 2.4)])
 def test_tip_payload_adds_a_point_mass_to_the_inertia(q):
-    arm = build.arm_parameters(parameters.node_values('plant'))
+    arm = build.arm_parameters(typed('plant', parameters.node_values('plant')).arm)
     mass = 1.5
     heavy = model.with_tip_payload(arm, mass)
     jac = np.array(model.jacobian(arm, q)).reshape(2, 2)
@@ -78,10 +79,11 @@ def test_a_scenario_changes_the_plant_and_not_the_controller():
     heavy = parameters.graph_values(overrides={'payload_mass': 2.0, 'friction_scale': 1.5})
     assert heavy['controller'] == nominal['controller']
     assert heavy['trajectory'] == nominal['trajectory']
-    plant, base = build.plant_parameters(heavy['plant']), build.plant_parameters(nominal['plant'])
+    plant, base = (build.plant_parameters(typed('plant', heavy['plant'])),
+                   build.plant_parameters(typed('plant', nominal['plant'])))
     assert plant.arm.p1 > base.arm.p1
     assert plant.coulomb_friction[0] == 1.5 * base.coulomb_friction[0]
-    law, base_law = build.control_law(heavy['controller']), build.control_law(nominal['controller'])
+    law, base_law = build.law_of(heavy['controller']), build.law_of(nominal['controller'])
     assert law.model.nominal_inertia == base_law.model.nominal_inertia
     assert not np.array_equal(simulate(heavy).q, simulate(nominal).q)
 
@@ -89,7 +91,7 @@ def test_a_scenario_changes_the_plant_and_not_the_controller():
 def test_measurement_delay_reports_the_encoders_of_earlier_samples():
     delay = 3
     result = run(measurement_delay_samples=delay)
-    enc = build.encoder(parameters.node_values('plant'))
+    enc = build.encoder(typed('plant', parameters.node_values('plant')))
     quantised = np.vectorize(enc.quantise)(result.q)
     assert np.array_equal(result.q_measured[delay:], quantised[:-delay])
     assert np.array_equal(result.q_measured[:delay], np.repeat(quantised[:1], delay, axis=0))

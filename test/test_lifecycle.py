@@ -25,11 +25,12 @@ from scara_smc.experiment.observer import (
 from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 
 SHORT_PATH = {'ramp_up_duration': 0.1, 'cruise_duration': 0.1, 'ramp_down_duration': 0.1,
               'hold_duration': 0.05}
-SAMPLES = build.sample_count(0.001, build.path(parameters.node_values('trajectory', overrides={
-    f'path.{k}': v for k, v in SHORT_PATH.items()})).duration) + 1
+SAMPLES = build.sample_count(0.001, build.path(typed('trajectory', parameters.node_values(
+    'trajectory', overrides={f'path.{k}': v for k, v in SHORT_PATH.items()})).path).duration) + 1
 
 pytestmark = pytest.mark.usefixtures('ros_context')
 

@@ -37,6 +37,7 @@ from scara_smc.experiment.observer import (
 from scara_smc.nodes.messages import to_ns, to_time
 from scara_smc.nodes.qos import stream_qos
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -98,7 +99,7 @@ def test_live_gain_change_takes_effect_and_out_of_bounds_is_refused(tmp_path):
                    and len(probe.forces) == 0 and probe.count_publishers('controller/force'),
                    30.0, lambda: 'controller not connected', alive=graph.check_alive)
         time.sleep(0.3)
-        arm = build.arm_parameters(parameters.node_values('controller'))
+        arm = build.arm_parameters(typed('controller', parameters.node_values('controller')).arm)
         q = (1.7, 1.6)
         x = forward_kinematics(arm, q)
         for k in range(2):
@@ -234,7 +235,8 @@ def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time'},
                             plant={'autostart': False})
     values = parameters.node_values('plant', [params])
-    samples = build.sample_count(values['period'], build.path(values).duration) + 1
+    line = build.path(typed('plant', values).path)
+    samples = build.sample_count(values['period'], line.duration) + 1
     observer = ExperimentObserver(experiment_streams('joint_state', lock_step=False))
     runner = real_time_observer_runner(observer)
     graph = GraphProcesses(['composed'], params, tmp_path)
@@ -274,8 +276,8 @@ def test_real_time_mode_tracks_and_reports_loop_statistics(tmp_path):
         assert key in stats
     assert 0.0 <= float(stats['in_time_share']) <= 1.0
     # the trajectory's t = 0 is the first state's stamp; compare the true tip with the path
-    path = build.path(values)
-    arm = build.arm_parameters(values)
+    path = build.path(typed('plant', values).path)
+    arm = build.arm_parameters(typed('plant', values).arm)
     origin = to_ns(states[0].header.stamp)
     error = []
     for msg in states:

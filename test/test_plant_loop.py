@@ -3,6 +3,7 @@ import pytest
 
 from scara_smc.core.arithmetic import SCALAR
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.rt.plant_loop import Command, PlantLoop
 from scara_smc.sim.closed_loop import ClosedLoop
 from scara_smc.sim.simulate import simulate
@@ -12,7 +13,7 @@ def make_loop(lock_step: bool, **overrides) -> tuple[PlantLoop, dict]:
     values = parameters.graph_values(overrides={
         'time_mode': 'lock_step' if lock_step else 'real_time', **overrides})
     # the tests' deadlines are at made-up instants: a step takes no time on their clock
-    return PlantLoop.from_values(values['plant'], clock_ns=lambda: 0), values
+    return PlantLoop.of(typed('plant', values['plant']), clock_ns=lambda: 0), values
 
 
 class NodeLoopPlant:
@@ -45,7 +46,7 @@ def test_lock_step_loop_driven_by_the_law_is_the_simulators_run():
     loop, values = make_loop(True)
     reference = simulate(values)
     plant = NodeLoopPlant(loop)
-    ClosedLoop(loop.side.setup, build.control_law(values['controller']),
+    ClosedLoop(loop.side.setup, build.law_of(values['controller']),
                values['controller']['control_law'], plant=plant).run()
     assert plant.outcomes == [Command.TAKEN] * loop.last_sample + [Command.LAST]
     assert loop.finished and plant.positions == [tuple(q) for q in reference.q_measured]
@@ -136,9 +137,10 @@ def test_after_a_stall_the_real_time_loop_works_off_the_backlog_a_share_of_each_
     overrides = {'command_timeout_periods': 100000, 'catch_up_share': 0.1}  # torque held
     values = parameters.graph_values(overrides={'time_mode': 'real_time', **overrides})
     clock = StepTimedClock(step_ns)
-    bounded = PlantLoop.from_values(values['plant'], clock_ns=clock)
-    at_once = PlantLoop.from_values(
-        dict(values['plant'], catch_up_share=1.0), clock_ns=lambda: 0)  # steps take no time
+    bounded = PlantLoop.of(typed('plant', values['plant']), clock_ns=clock)
+    at_once = PlantLoop.of(
+        # steps take no time
+        typed('plant', dict(values['plant'], catch_up_share=1.0)), clock_ns=lambda: 0)
     period = bounded.period_ns
     for loop in (bounded, at_once):
         loop.start_deadlines(origin_stamp_ns=5_000_000_000)
@@ -179,7 +181,7 @@ def test_a_catch_up_still_lagging_as_the_schedule_ends_counts_every_sample_once(
     values = parameters.graph_values(overrides={
         'time_mode': 'real_time', 'command_timeout_periods': 100000, 'catch_up_share': 0.1})
     clock = StepTimedClock(25_000)  # 4 steps a period: 3 of the backlog
-    loop = PlantLoop.from_values(values['plant'], clock_ns=clock)
+    loop = PlantLoop.of(typed('plant', values['plant']), clock_ns=clock)
     period, last = loop.period_ns, loop.last_sample
     loop.start_deadlines(origin_stamp_ns=5_000_000_000)
     published = []

@@ -28,6 +28,7 @@ from graph_support import (
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.nodes.runtime import command_line_values
 from scara_smc.params import parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.rt import process_requests, realtime
 from scara_smc.rt.runaway import ProcessThreads
 
@@ -139,18 +140,20 @@ def test_memory_is_locked_once_and_before_the_real_time_policy():
 def test_auto_scheduling_follows_the_time_mode():
     lock_step = parameters.graph_values()
     real_time = parameters.graph_values(overrides={'time_mode': 'real_time'})
+
+    def request(values, node):
+        return process_requests.scheduling_request(typed(node, values[node]), node)
+
     for node in parameters.NODE_NAMES:
-        request = process_requests.scheduling_request(lock_step[node], node)  # left alone
-        assert (request.policy, request.cpus, request.lock_memory, request.idle_poll) == (
+        asked = request(lock_step, node)  # left alone
+        assert (asked.policy, asked.cpus, asked.lock_memory, asked.idle_poll) == (
             'other', (), False, False)
-        request = process_requests.scheduling_request(real_time[node], node)
-        assert request.policy == 'fifo' and request.lock_memory
-    priorities = {n: process_requests.scheduling_request(real_time[n], n).priority
-                  for n in parameters.NODE_NAMES}
+        asked = request(real_time, node)
+        assert asked.policy == 'fifo' and asked.lock_memory
+    priorities = {n: request(real_time, n).priority for n in parameters.NODE_NAMES}
     assert priorities['plant'] > priorities['controller'] > priorities['trajectory']
     if len(realtime.available_cpus()) >= 2:  # plant and controller never share a core
-        assert (process_requests.scheduling_request(real_time['plant'], 'plant').cpus
-                != process_requests.scheduling_request(real_time['controller'], 'controller').cpus)
+        assert request(real_time, 'plant').cpus != request(real_time, 'controller').cpus
 
 
 def test_the_command_line_resolves_as_rcl_does(tmp_path):

@@ -34,12 +34,13 @@ from scara_smc.names import (
 )
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.records.bag_analysis import read_messages, read_record
 
 SHORT_PATH = {'ramp_up_duration': 0.2, 'cruise_duration': 0.2, 'ramp_down_duration': 0.2,
               'hold_duration': 0.1}
-SAMPLES = build.sample_count(0.001, build.path(parameters.node_values('trajectory', overrides={
-    f'path.{k}': v for k, v in SHORT_PATH.items()})).duration) + 1
+SAMPLES = build.sample_count(0.001, build.path(typed('trajectory', parameters.node_values(
+    'trajectory', overrides={f'path.{k}': v for k, v in SHORT_PATH.items()})).path).duration) + 1
 
 
 pytestmark = pytest.mark.usefixtures('ros_context')  # rclpy for the whole module
@@ -385,7 +386,7 @@ def test_experiments_in_namespaces_of_their_own_share_a_domain(tmp_path):
     from scara_smc.nodes.ros_env import claim_domain_id
     domain = claim_domain_id(shared=True)  # free of other sessions' graphs, open to these
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    path = build.path(parameters.node_values('trajectory'))
+    path = build.path(typed('trajectory', parameters.node_values('trajectory')).path)
     samples = build.sample_count(0.001, path.duration) + 1  # the paper's path: tracked
     runs = {arm: subprocess.Popen([str(BIN / 'experiment'), '--runs-dir', str(tmp_path), '--name',
                                    arm, '--namespace', arm, '--no-report', '--quiet'],

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.sim.simulate import experiment_metrics, simulate
 
 
@@ -23,7 +24,8 @@ def test_default_run_tracks_the_line(run):
 
 def test_run_covers_every_sample_and_respects_the_torque_limits(run):
     values = parameters.node_values('plant')
-    assert len(run.t) == build.sample_count(values['period'], build.path(values).duration) + 1
+    line = build.path(typed('plant', values).path)
+    assert len(run.t) == build.sample_count(values['period'], line.duration) + 1
     limits = np.array(values['torque_limits'])
     assert np.all(np.abs(run.applied_torque) <= limits)
     assert np.all(np.abs(run.qd).max(axis=0) > 0.5)  # both joints really move

@@ -30,6 +30,7 @@ from scara_smc.nodes.qos import (
     stream_qos,
 )
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 
 # more samples than a writer's history holds, so that a reader that never acknowledges
 # would fill it
@@ -57,8 +58,8 @@ class Counter(Node):
 
 def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lose(tmp_path):
     path = {'cruise_duration': CRUISE_DURATION}
-    samples = build.sample_count(0.001, build.path(parameters.node_values(
-        'trajectory', overrides={f'path.{k}': v for k, v in path.items()})).duration) + 1
+    samples = build.sample_count(0.001, build.path(typed('trajectory', parameters.node_values(
+        'trajectory', overrides={f'path.{k}': v for k, v in path.items()})).path).duration) + 1
     assert samples > LOCK_STEP_HISTORY_DEPTH
     foreign = {}
     for kind in ('hoard', 'echo'):
@@ -156,8 +157,8 @@ def test_a_reader_that_can_never_be_matched_does_not_hold_the_start_and_is_named
     """A transient-local reader of /joint_states (the plant's writer is volatile: DDS never
     matches them) must not keep the plant's first sample waiting for it: the run goes on and
     the plant's log names the reader it does not wait for."""
-    samples = build.sample_count(0.001, build.path(parameters.node_values(
-        'trajectory')).duration) + 1
+    samples = build.sample_count(0.001, build.path(typed('trajectory', parameters.node_values(
+        'trajectory')).path).duration) + 1
     latched = start_latched_reader()
     observer = ExperimentObserver(experiment_streams('joint_state', lock_step=True))
     runner = ObserverRunner([observer])

@@ -7,11 +7,12 @@ import pytest
 
 from scara_smc.core.trajectory import StraightLinePath, line_reach_problem, point_reach_problem
 from scara_smc.params import build, parameters
+from scara_smc.params.node_parameters import typed
 
 
 @pytest.fixture(scope='module')
 def path():
-    return build.path(parameters.node_values('trajectory'))
+    return build.path(typed('trajectory', parameters.node_values('trajectory')).path)
 
 
 def samples(path, dt=1e-4):

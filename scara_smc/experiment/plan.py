@@ -2,6 +2,7 @@
 the run's nodes get them), its parameter file, the launcher and recorder, its size."""
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import subprocess
@@ -146,14 +147,19 @@ class RunPlan:
         """A graph node's fully qualified name in this run ('/arm1/plant')."""
         return f'{self.namespace}/{node}'
 
+    @functools.cached_property
+    def plant(self) -> PlantNodeParameters:
+        """The plant's typed parameters in this run."""
+        return PlantNodeParameters.from_values(self.values[registry.PLANT])
+
     @property
     def time_mode(self) -> str:
-        return PlantNodeParameters.from_values(self.values['plant']).time_mode
+        return self.plant.time_mode
 
     @property
     def period(self) -> float:
         """The servo period T, s."""
-        return PlantNodeParameters.from_values(self.values['plant']).period
+        return self.plant.period
 
     @property
     def answering_nodes(self) -> list[str]:
@@ -196,9 +202,9 @@ def run_shape(values: dict[str, dict[str, Any]]) -> tuple[float, int, list]:
     """The run's duration (s), its number of samples and the streams its bag holds."""
     from scara_smc.experiment.observer import recorded_streams
     plant = PlantNodeParameters.from_values(values['plant'])
-    duration = build.path(values['trajectory']).duration
+    duration = build.path(plant.path).duration
     streams = recorded_streams(plant.command_interface, plant.time_mode == 'lock_step',
-                               build.evaluation_every(values['plant']),
+                               build.evaluation_every(plant),
                                plant.clock_period_samples)
     return duration, build.sample_count(plant.period, duration) + 1, streams
 

@@ -25,7 +25,6 @@ from scara_smc.experiment.recording import (
     warn_scheduling,
 )
 from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP, TRAJECTORY_SETPOINTS
-from scara_smc.params.node_parameters import PlantNodeParameters
 from scara_smc.registry import PLANT
 
 # Wall-clock limits, s: discovery of the whole graph; the wait before ~/start once every
@@ -141,7 +140,7 @@ def silence_limit(plan: RunPlan) -> float:
     least the real-time limit)."""
     if not plan.lock_step:
         return REAL_TIME_SILENCE_LIMIT
-    timeout = PlantNodeParameters.from_values(plan.values['plant']).lock_step_timeout
+    timeout = plan.plant.lock_step_timeout
     return max(REAL_TIME_SILENCE_LIMIT, LOCK_STEP_SILENCE_FACTOR * timeout)
 
 

@@ -76,9 +76,8 @@ class ControllerNode(ProcessNode):
     kind = default_name = 'controller'
     parameter_class = ControllerNodeParameters
 
-    def configure(self, values: dict) -> None:
-        params = ControllerNodeParameters.from_values(values)
-        self._values = values
+    def configure(self, params: ControllerNodeParameters) -> None:
+        values = self._values = self.parameter_values
         self._law_name = params.control_law
         self._gain_prefix = params.control_law + '.'
         self._joint_names = list(params.joint_names)
@@ -105,9 +104,9 @@ class ControllerNode(ProcessNode):
         # the run: sample 0 is the first setpoint's stamp, the last follows from path.*
         self._period_ns = period_ns(params.period)
         self._loop = ControllerLoop(
-            build.controller(values), self._period_ns,
-            build.sample_count(params.period, build.path(values).duration) * self._period_ns,
-            self.lock_step, build.evaluation_every(values),
+            build.controller(params, build.law_gains(values)), self._period_ns,
+            build.sample_count(params.period, build.path(params.path).duration)
+            * self._period_ns, self.lock_step, build.evaluation_every(params),
             params.state_timeout_periods * params.period)
         self.counters = self._loop.counters
         self._compute_s: list[float] = []  # s per sample answered, since the last report

@@ -121,9 +121,9 @@ class PlantNode(ProcessNode):
         self.create_service(Trigger, '~/start', self._on_start_request)
         self._own = self._entities()
 
-    def configure(self, values: dict) -> None:
-        params = PlantNodeParameters.from_values(values)
-        self._loop = PlantLoop.from_values(values)
+    def configure(self, params: PlantNodeParameters) -> None:
+        values = self.parameter_values
+        self._loop = PlantLoop.of(params)
         setup = self._loop.side.setup
         self._period = setup.period
         self._period_ns = self._loop.period_ns
@@ -134,12 +134,12 @@ class PlantNode(ProcessNode):
         self._hold_period = params.hold_publish_period
         self._spin_margin_ns = round(params.deadline_spin_margin * 1e9)
         self._start_lead_ns = params.start_lead_periods * self._period_ns
-        self._evaluation_every = build.evaluation_every(values)
+        self._evaluation_every = build.evaluation_every(params)
         self._clock_every = params.clock_period_samples
         self._marker_every = params.marker_period_samples
         self._arm = setup.plant.arm  # its geometry, for the markers
         self._frame = params.frame_id
-        self._create_endpoints(params, build.robot_description(values))
+        self._create_endpoints(params, build.robot_description(params))
         self._gate = MatchGate(self, [p for p in (self._state_pub, self._true_pub,
                                                   self._clock_pub) if p],
                                optional=[p for p in (self._marker_pub, self._start_pub) if p],

@@ -87,7 +87,8 @@ class ProcessNode(LifecycleNode):
     default_name = ''
     parameter_class: Any = GraphNodeParameters  # its typed parameters (params.node_parameters)
     activates_itself = True  # False: the node waits in inactive for its activate
-    parameter_values: dict[str, Any]  # those the run was configured with
+    parameter_values: dict[str, Any]  # those the run was configured with, by dotted name
+    parameters: Any  # the same, typed (parameter_class)
     guard: InputGuard  # the run's: who may publish on its inputs
     intruded = False  # an intruder was found in this run: the node stops acting on its inputs
     scheduling: SchedulingOutcome | None = None
@@ -145,8 +146,10 @@ class ProcessNode(LifecycleNode):
 
     # --- what a node implements ---------------------------------------------------------
 
-    def configure(self, values: dict[str, Any]) -> None:
-        """Build the run from the checked parameter ``values``."""
+    def configure(self, params: Any) -> None:
+        """Build the run from the node's checked parameters: ``params``, its typed
+        parameters (``parameter_class``, also ``self.parameters``); ``self.parameter_values``
+        holds them by dotted name."""
 
     def activate(self) -> str | None:
         """Start acting; why not (the transition fails), or None."""
@@ -243,6 +246,7 @@ class ProcessNode(LifecycleNode):
         try:
             values = self.parameter_values = node_parameter_values(self, self.kind)
             common: CommonParameters = self.parameter_class.from_values(values)
+            self.parameters = common
             self.time_mode = common.time_mode
             self.lock_step = self.time_mode == 'lock_step'
             apply_time_mode(self, self.time_mode)
@@ -250,7 +254,7 @@ class ProcessNode(LifecycleNode):
             self.create_timer(common.graph_check_period, self._check_inputs, clock=self.steady)
             self.create_timer(common.diagnostics_period, self.on_diagnostics_timer,
                               clock=self.steady)
-            self.configure(values)
+            self.configure(common)
         except Exception as error:  # noqa: BLE001 (rclpy would swallow it)
             self.configure_error = error
             if self._requester != 'autostart':  # (else the process says it, and exits 2)

@@ -48,6 +48,7 @@ from scara_smc.nodes.ros_env import (
     use_discovery_profile,
 )
 from scara_smc.params import parameters
+from scara_smc.params.node_parameters import typed
 from scara_smc.params.parameters import ParameterError
 from scara_smc.rt import process_requests, realtime
 from scara_smc.rt.runaway import RunawayWatchdog
@@ -267,7 +268,7 @@ def refusal_message(outcome: realtime.SchedulingOutcome) -> str:
 def apply_process_scheduling(kind: str, values: dict[str, Any], threads=None
                              ) -> tuple[realtime.SchedulingRequest, realtime.SchedulingOutcome]:
     """Apply the ``scheduling.*`` request of ``values`` (ParameterError if it is malformed)."""
-    request = process_requests.scheduling_request(values, kind)
+    request = process_requests.scheduling_request(typed(kind, values), kind)
     return request, realtime.apply_scheduling(request, threads)
 
 
@@ -287,7 +288,9 @@ def schedule_worker_threads(kind: str, values: dict[str, Any], report_dir: str |
         try:
             # a recorder with a backlog drains it without blocking, by design: judged by
             # its budget and by normal processes' starvation only
-            budget = dataclasses.replace(process_requests.runaway_budget(values), unblocked=False)
+            budget = dataclasses.replace(
+                process_requests.runaway_budget(typed(kind, values).scheduling),
+                unblocked=False)
             watchdog = RunawayWatchdog.start(kind, budget, report_dir=report_dir)
             watchdog.arm()  # the threads it watches run already
             _worker_watchdogs.append(watchdog)
@@ -354,7 +357,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     try:
         values = command_line_values(kind, argv)
         allowed_cpus = realtime.available_cpus()  # before the loop's thread is pinned
-        request = process_requests.scheduling_request(values, kind)
+        request = process_requests.scheduling_request(typed(kind, values), kind)
         # Applied now to this thread (what is refused is known before anything starts; the
         # memory lock and the CPUs hold for every later thread), then the policy steps down
         # until the nodes are built (below): start-up is CPU-bound work that would otherwise
@@ -382,7 +385,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
         declared = nodes[0].parameter_values
         # every thread that exists now (the BLAS pool, rclpy's and Fast DDS's threads; those
         # started later inherit it from their creator) or, loop only, this one
-        request = process_requests.scheduling_request(declared, kind)
+        request = process_requests.scheduling_request(typed(kind, declared), kind)
         outcome = realtime.apply_scheduling(
             request, [0] if request.loop_thread_only else realtime.thread_ids())
         if request.cpus:  # the loop's thread stays on its CPU; the library's may use any
@@ -426,7 +429,8 @@ def start_watchdog(kind: str, values: dict[str, Any], request: realtime.Scheduli
     if not request.real_time:
         return None
     try:
-        return RunawayWatchdog.start(kind, process_requests.runaway_budget(values))
+        budget = process_requests.runaway_budget(typed(kind, values).scheduling)
+        return RunawayWatchdog.start(kind, budget)
     except OSError as error:
         _log(kind).warning(f'the runaway watchdog did not start: {error}')
         return None

@@ -73,9 +73,9 @@ class TrajectoryNode(ProcessNode):
     kind = default_name = 'trajectory'
     parameter_class = TrajectoryNodeParameters
 
-    def configure(self, values: dict) -> None:
-        params = TrajectoryNodeParameters.from_values(values)
-        self._path = build.path(values)
+    def configure(self, params: TrajectoryNodeParameters) -> None:
+        values = self.parameter_values
+        self._path = build.path(params.path)
         self._period = params.period
         self._period_ns = period_ns(self._period)
         self._last_sample = build.sample_count(self._period, self._path.duration)

@@ -513,3 +513,18 @@ class GraphNodeParameters:
             autostart=values['autostart'],
             scheduling=SchedulingValues.from_values(values),
         )
+
+
+# the typed parameters of each node of the package
+NODE_CLASSES: dict[str, Any] = {
+    'plant': PlantNodeParameters,
+    'trajectory': TrajectoryNodeParameters,
+    'controller': ControllerNodeParameters,
+    'recorder': RecorderNodeParameters,
+}
+
+
+def typed(node: str, values: Mapping[str, Any]) -> Any:
+    """The typed parameters of ``node`` from its resolved values by dotted name
+    (GraphNodeParameters for a node registered by another package)."""
+    return NODE_CLASSES.get(node, GraphNodeParameters).from_values(values)

@@ -32,7 +32,11 @@ from scara_smc.names import (
     TRUE_JOINT_STATES,
 )
 from scara_smc.params import build, parameters
-from scara_smc.params.node_parameters import PlantNodeParameters
+from scara_smc.params.node_parameters import (
+    ControllerNodeParameters,
+    PlantNodeParameters,
+    TrajectoryNodeParameters,
+)
 
 # the message type of each topic the report reads (under any namespace)
 TOPIC_TYPES = {
@@ -434,7 +438,7 @@ def _complete(series: np.ndarray | None) -> TypeGuard[np.ndarray]:
 def tip_positions(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray:
     """Tip positions (m): from the true joint angles if recorded on every sample, else from
     the encoders (evaluation_period_samples.* > 1, or not recorded), within 2 pi / N rad."""
-    arm = build.arm_parameters(values['plant'])
+    arm = build.arm_parameters(PlantNodeParameters.from_values(values['plant']).arm)
     q = record.q_true if _complete(record.q_true) else record.q_measured
     return np.column_stack(forward_kinematics(arm, (q[:, 0], q[:, 1]), ARRAY))
 
@@ -454,7 +458,7 @@ def task_forces(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray
     controller's model of the arm: tau = J^T(q) F (eq. 26), so F = J^-T tau exactly."""
     if _complete(record.force):
         return record.force
-    arm = build.arm_parameters(values['controller'])
+    arm = build.arm_parameters(ControllerNodeParameters.from_values(values['controller']).arm)
     q, tau = record.q_measured, record.torque
     return np.column_stack(solve2(transpose2(jacobian(arm, (q[:, 0], q[:, 1]), ARRAY)),
                                   (tau[:, 0], tau[:, 1])))
@@ -463,7 +467,8 @@ def task_forces(record: ExperimentRecord, values: dict[str, dict]) -> np.ndarray
 def record_metrics(record: ExperimentRecord, values: dict[str, dict],
                    cutoff: float = metrics.DEFAULT_HIGH_FREQUENCY_CUTOFF) -> metrics.RunMetrics:
     """Metrics of a recorded run, computed like experiment_metrics() of the simulator."""
-    cruise = build.cruise_window(values['trajectory'])
+    cruise = build.cruise_window(TrajectoryNodeParameters.from_values(
+        values['trajectory']).path)
     answered = ~np.isnan(record.torque).any(axis=1) & ~np.isnan(record.x_desired).any(axis=1)
     error = record.x_desired - tip_positions(record, values)
     force = task_forces(record, values)

@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import time
-from typing import Any, Callable, Mapping
+from typing import Callable
 
 from scara_smc.core.arm import Vec2
 from scara_smc.params import build
@@ -134,13 +134,12 @@ class PlantLoop:
         self.cpu = CpuPerPeriod()
 
     @classmethod
-    def from_values(cls, values: Mapping[str, Any],
-                    clock_ns: Callable[[], int] = time.monotonic_ns) -> PlantLoop:
-        """The loop of a plant's resolved parameter values: the arm, its amplifiers and its
-        encoders as simulate and the sweep run them (build.experiment_setup), at time_mode;
+    def of(cls, params: PlantNodeParameters,
+           clock_ns: Callable[[], int] = time.monotonic_ns) -> PlantLoop:
+        """The loop of a plant's parameters: the arm, its amplifiers and its encoders as
+        simulate and the sweep run them (build.experiment_setup), at time_mode;
         ``clock_ns``: the monotonic clock a period's catching up is timed on."""
-        setup = build.experiment_setup(values)
-        params = PlantNodeParameters.from_values(values)
+        setup = build.experiment_setup(params)
         period = period_ns(setup.period)
         return cls(PlantSide(setup), period, setup.samples - 1,
                    params.time_mode == 'lock_step', params.command_timeout_periods,

@@ -3,9 +3,15 @@ runaway watchdog allows, from the node's parameters (``scheduling.*``, ``time_mo
 the whole graph's check before any node starts."""
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Mapping, Protocol
 
 from scara_smc.params import build
+from scara_smc.params.node_parameters import (
+    PlantNodeParameters,
+    SchedulingValues,
+    TrajectoryNodeParameters,
+    typed,
+)
 from scara_smc.params.parameters import ParameterError, shown
 from scara_smc.rt.realtime import (
     REAL_TIME_POLICIES,
@@ -27,7 +33,15 @@ Values = Mapping[str, Any]
 PACING_NODE = 'plant'
 
 
-def scheduling_request(values: Values, node: str) -> SchedulingRequest:
+class Scheduled(Protocol):
+    """What the requests read of a node's typed parameters (params.node_parameters): every
+    node's and the recorder's have it."""
+
+    time_mode: str
+    scheduling: SchedulingValues
+
+
+def scheduling_request(params: Scheduled, node: str) -> SchedulingRequest:
     """What the process of ``node`` asks of the kernel, from ``scheduling.*`` and
     ``time_mode``.
 
@@ -35,43 +49,41 @@ def scheduling_request(values: Values, node: str) -> SchedulingRequest:
     polling: on under fifo or rr; ``auto`` CPUs: see PACING_NODE (none under other). CPUs
     must exist here.
     """
-    policy = values['scheduling.policy']
+    scheduling = params.scheduling
+    policy = scheduling.policy
     if policy == 'auto':
-        policy = 'fifo' if values['time_mode'] == 'real_time' else 'other'
+        policy = 'fifo' if params.time_mode == 'real_time' else 'other'
     real_time = policy in REAL_TIME_POLICIES
-    lock = values['scheduling.lock_memory']
-    text = values['scheduling.cpus']
+    lock, text, idle = scheduling.lock_memory, scheduling.cpus, scheduling.cpu_idle
     try:
         cpus = auto_cpus(node) if text == 'auto' and real_time else (
             () if text == 'auto' else parse_cpu_list(text))
     except ValueError as error:
         raise ParameterError(f"parameter 'scheduling.cpus' = {shown(text)}: "
                              f'{error}') from None
-    idle = values['scheduling.cpu_idle']
     request = SchedulingRequest(
-        policy=policy, priority=values['scheduling.priority'], cpus=cpus,
+        policy=policy, priority=scheduling.priority, cpus=cpus,
         lock_memory=lock == 'locked' or (lock == 'auto' and real_time),
         idle_poll=idle == 'poll' or (idle == 'auto' and real_time),
-        cpu_time_limit_s=values['scheduling.cpu_time_limit'],
-        loop_thread_only=values['scheduling.threads'] == 'loop',
-        required=values['scheduling.required'])
+        cpu_time_limit_s=scheduling.cpu_time_limit,
+        loop_thread_only=scheduling.threads == 'loop',
+        required=scheduling.required)
     try:
         check_request(request)
     except RequestError as error:
-        name = f'scheduling.{error.field}'
-        raise ParameterError(f"parameter '{name}' = {shown(values[name])}: "
+        value = getattr(scheduling, error.field)
+        raise ParameterError(f"parameter 'scheduling.{error.field}' = {shown(value)}: "
                              f'{error}') from None
     return request
 
 
-def runaway_budget(values: Values) -> RunawayBudget:
+def runaway_budget(scheduling: SchedulingValues) -> RunawayBudget:
     """What the process's watchdog allows its real-time threads (``scheduling.runaway_*``)."""
-    window = values['scheduling.runaway_window']
-    return RunawayBudget(share=values['scheduling.runaway_budget'], window_s=window,
+    window = scheduling.runaway_window
+    return RunawayBudget(share=scheduling.runaway_budget, window_s=window,
                          check_period_s=window / 10,
-                         startup_window_s=max(values['scheduling.runaway_startup_window'],
-                                              window),
-                         starvation_s=values['scheduling.runaway_starvation'])
+                         startup_window_s=max(scheduling.runaway_startup_window, window),
+                         starvation_s=scheduling.runaway_starvation)
 
 
 def auto_cpus(node: str) -> tuple[int, ...]:
@@ -85,8 +97,8 @@ def auto_cpus(node: str) -> tuple[int, ...]:
 def check_graph(values: Mapping[str, Values]) -> None:
     """Build what each node builds at start from checked ``values`` (node -> values) and
     check each node's scheduling request on this machine, before any node starts."""
-    build.experiment_setup(values['plant'])
-    build.path(values['trajectory'])
-    build.control_law(values['controller'])
+    build.experiment_setup(PlantNodeParameters.from_values(values['plant']))
+    build.path(TrajectoryNodeParameters.from_values(values['trajectory']).path)
+    build.law_of(values['controller'])
     for node, node_values in values.items():
-        scheduling_request(node_values, node)
+        scheduling_request(typed(node, node_values), node)

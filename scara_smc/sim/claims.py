@@ -92,7 +92,7 @@ def references(values: Mapping[str, Mapping[str, Any]],
     limits = limits or bounds()
     from scara_smc.params import build
     plant = PlantNodeParameters.from_values(values['plant'])
-    samples = build.sample_count(plant.period, build.path(values['trajectory']).duration) + 1
+    samples = build.sample_count(plant.period, build.path(plant.path).duration) + 1
     bound = int(limits['references']['max_samples'])
     if samples > bound:
         raise ReferencesRefused(

@@ -15,7 +15,11 @@ import numpy as np
 from scara_smc.core import metrics
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.params import build
-from scara_smc.params.node_parameters import PlantNodeParameters
+from scara_smc.params.node_parameters import (
+    ControllerNodeParameters,
+    PlantNodeParameters,
+    TrajectoryNodeParameters,
+)
 from scara_smc.sim.closed_loop import ClosedLoop, LoopSample
 
 
@@ -54,9 +58,11 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     ``values`` maps 'plant', 'trajectory' and 'controller' to their parameter values, as
     scara_smc.params.parameters.graph_values() returns them.
     """
-    loop = ClosedLoop(build.experiment_setup(values['plant']),
-                      build.control_law(values['controller']),
-                      values['controller']['control_law'])
+    plant = PlantNodeParameters.from_values(values['plant'])
+    controller = ControllerNodeParameters.from_values(values['controller'])
+    loop = ClosedLoop(build.experiment_setup(plant),
+                      build.control_law(controller, build.law_gains(values['controller'])),
+                      controller.control_law)
     recorded = _Recorder(loop.setup.plant.arm)
     loop.run(recorded)
     return recorded.result({n: dict(v) for n, v in values.items()})
@@ -97,7 +103,8 @@ class _Recorder:
 def experiment_metrics(result: SimulationResult,
                        cutoff: float = metrics.DEFAULT_HIGH_FREQUENCY_CUTOFF) -> metrics.RunMetrics:
     """Metrics of a run: true-tip tracking error, commanded force and torque."""
-    cruise = build.cruise_window(result.parameters['trajectory'])
+    cruise = build.cruise_window(TrajectoryNodeParameters.from_values(
+        result.parameters['trajectory']).path)
     return metrics.run_metrics(result.t, result.error, result.force, result.torque, cruise,
                                cutoff, PlantNodeParameters.from_values(
                                    result.parameters['plant']).torque_limits)

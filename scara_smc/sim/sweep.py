@@ -18,6 +18,7 @@ import numpy as np
 from scara_smc.core.arithmetic import ARRAY
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.params import build
+from scara_smc.params.node_parameters import ControllerNodeParameters, PlantNodeParameters
 from scara_smc.sim.closed_loop import ClosedLoop, LoopSample
 
 # plant-side parameters a sweep may vary per run (robustness studies); pairs take one value
@@ -180,9 +181,10 @@ def sweep(values: Mapping[str, Mapping[str, Any]], law: str, gains: Mapping[str,
     runs = run_count(gains, varied)
     base = build.law_gains(controller_values, law)
     g = gain_arrays(base, gains, runs)
-    control = build.control_law(controller_values, law, _as_gains(type(base), g))
-    setup = build.experiment_setup(
-        {**values['plant'], **plant_arrays(values['plant'], varied, runs)})
+    control = build.control_law(ControllerNodeParameters.from_values(controller_values),
+                                _as_gains(type(base), g), law)
+    setup = build.experiment_setup(PlantNodeParameters.from_values(
+        {**values['plant'], **plant_arrays(values['plant'], varied, runs)}))
     loop = ClosedLoop(setup, control, law, runs, compiled)
     measured = _SweepCosts(setup.plant.arm, runs)
     loop.run(measured, progress=progress)

@@ -132,6 +132,14 @@ def source() -> str:
     for node, tree in module.trees.items():
         module.write(node, (), tree)
     module.write(registry.GRAPH_GROUP, (), module.graph_tree)
+    classes = [f"    '{node}': {module.class_name(node, ())}," for node in module.trees]
+    module.lines += [
+        '', '', '# the typed parameters of each node of the package',
+        'NODE_CLASSES: dict[str, Any] = {', *classes, '}', '', '',
+        'def typed(node: str, values: Mapping[str, Any]) -> Any:',
+        '    """The typed parameters of ``node`` from its resolved values by dotted name',
+        '    (GraphNodeParameters for a node registered by another package)."""',
+        '    return NODE_CLASSES.get(node, GraphNodeParameters).from_values(values)']
     return '\n'.join(lines + module.lines) + '\n'
 
 

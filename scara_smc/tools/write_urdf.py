@@ -7,6 +7,7 @@ import sys
 
 from scara_smc.params import build, parameters
 from scara_smc.params.arguments import add_parameter_arguments
+from scara_smc.params.node_parameters import PlantNodeParameters
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -15,7 +16,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         values = parameters.node_values('plant', args.params_file, dict(args.overrides))
-        sys.stdout.write(build.robot_description(values))
+        sys.stdout.write(build.robot_description(PlantNodeParameters.from_values(values)))
     except parameters.ParameterError as error:
         print(f'write_urdf: {error}', file=sys.stderr)
         return 2
