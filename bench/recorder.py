@@ -24,7 +24,8 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
 from scara_smc.experiment.bag import BagRecorder
-from scara_smc.experiment.observer import ExperimentObserver, ObserverRunner, Stream
+from scara_smc.experiment.graph_calls import ObserverRunner
+from scara_smc.experiment.observer import ExperimentObserver, Stream
 
 # the publisher waits for the recorder instead of overwriting what it has not acknowledged
 FLOW_CONTROLLED = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)

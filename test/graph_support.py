@@ -10,14 +10,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from scara_smc.experiment.observer import (
-    ExperimentObserver,
-    GraphTimeout,
-    ObserverRunner,
-    experiment_streams,
-    start_experiment,
-    wait_until,
-)
+from scara_smc.experiment.graph_calls import GraphTimeout, ObserverRunner, wait_until
+from scara_smc.experiment.observer import ExperimentObserver, experiment_streams, start_experiment
 from scara_smc.install import executable
 from scara_smc.names import COMMAND_TOPICS
 from scara_smc.nodes.process_node import SUCCESS

@@ -13,7 +13,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from scara_smc.names import PARAMETERS_KEY
-from scara_smc.params import parameters
+from scara_smc.params import parameter_files
 from scara_smc.records.bag_analysis import read_bag
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -114,7 +114,7 @@ DAMAGED = {
     'metadata an alias bomb': (lambda b: (b / 'metadata.yaml').write_text(ALIAS_BOMB),
                                'aliases'),
     'metadata too large': (lambda b: (b / 'metadata.yaml').write_text(
-        '#' * (parameters.MAX_PARAMETER_FILE_BYTES + 1)), 'bytes'),
+        '#' * (parameter_files.MAX_PARAMETER_FILE_BYTES + 1)), 'bytes'),
     'version 99': (edit_metadata(lambda i: i.update(version=99)), 'version 99'),
     'version a string': (edit_metadata(lambda i: i.update(version='nine')), 'version'),
 }

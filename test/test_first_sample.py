@@ -15,14 +15,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
 
-from scara_smc.experiment.observer import (
-    ExperimentObserver,
-    GraphTimeout,
-    ObserverRunner,
-    experiment_streams,
-    start_experiment,
-    wait_until,
-)
+from scara_smc.experiment.graph_calls import GraphTimeout, ObserverRunner, wait_until
+from scara_smc.experiment.observer import ExperimentObserver, experiment_streams, start_experiment
 from scara_smc.names import CLOCK, JOINT_STATES, RECORDER_PROGRESS, TRUE_JOINT_STATES
 from scara_smc.nodes.plant_node import PlantNode
 from scara_smc.nodes.qos import PROGRESS_QOS, recorder_qos
@@ -73,7 +67,7 @@ def test_a_recorder_that_reports_progress_holds_the_first_sample_until_it_says_r
     recorder = ReadersOnly(progress=True)
     runner = spin_with(plant, recorder)
     try:
-        wait_until(lambda: plant._progress_sub.get_publisher_count() > 0, 30.0,
+        wait_until(lambda: plant._recorder.progress.get_publisher_count() > 0, 30.0,
                    lambda: 'the progress topic never matched')
         # matched on the writers' side and long past start_settle_time: still held
         assert not plant._gate.is_open()  # (the first look starts the settle)
@@ -106,7 +100,7 @@ def test_the_experiment_recorder_says_ready_once_its_readers_count_the_writers(p
     runner = spin_with(plant, recorder)
     try:
         wait_until(plant._gate.is_open, 30.0, lambda: str(plant._gate.waiting_for()))
-        assert plant._recorded == 0
+        assert plant._recorder.recorded == 0
         assert all(recorder._stream_subs[s].get_publisher_count() > 0
                    for s in (JOINT_STATES, CLOCK))
     finally:

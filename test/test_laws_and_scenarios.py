@@ -9,7 +9,7 @@ import pytest
 from graph_support import BIN
 
 from scara_smc.core import arm as model
-from scara_smc.params import build, parameters
+from scara_smc.params import build, definitions, parameters
 from scara_smc.params.node_parameters import typed
 from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.tools import compare
@@ -25,13 +25,13 @@ def by_law():
 
 
 def test_every_law_is_a_choice_bounded_and_documented():
-    assert parameters.definitions()['control_law'].choices == tuple(build.LAWS)
+    assert definitions.definitions()['control_law'].choices == tuple(build.LAWS)
     for name, law in build.LAWS.items():
         rms, peak = law.tracking_bound
         assert 0 < rms < peak, name
         assert sys.modules[law.__module__].__doc__, f'{name}: its module states its equations'
         for gain in fields(law.Gains):
-            assert parameters.definitions()[f'{name}.{gain.name}'].description
+            assert definitions.definitions()[f'{name}.{gain.name}'].description
 
 
 @pytest.mark.parametrize('law', list(build.LAWS))

@@ -17,11 +17,7 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from scara_smc.experiment.observer import (
-    ObserverRunner,
-    set_node_parameters,
-    wait_until,
-)
+from scara_smc.experiment.graph_calls import ObserverRunner, set_node_parameters, wait_until
 from scara_smc.names import COMMAND_TOPICS, DIAGNOSTICS, JOINT_STATES
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
 from scara_smc.params import build, parameters

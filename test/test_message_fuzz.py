@@ -16,8 +16,9 @@ from std_msgs.msg import Float64MultiArray
 
 from scara_smc.core.setpoints import SetpointBuffer
 from scara_smc.nodes import wire
+from scara_smc.nodes.commands import CommandReader
 from scara_smc.nodes.controller_node import ControllerNode
-from scara_smc.nodes.messages import to_time
+from scara_smc.nodes.messages import MessageError, to_time
 from scara_smc.nodes.plant_node import PlantNode
 
 JOINTS = ['base_joint', 'elbow_joint']
@@ -61,7 +62,7 @@ def test_plant_rejects_unusable_joint_state_commands(nodes, joint_names, effort,
     plant, _ = nodes
     loop = plant._loop
     state, rejected = loop.side.state, loop.counters.rejected_commands
-    plant._on_joint_state_command(serialize(JointState(name=joint_names, effort=effort)))
+    plant._on_command_message(serialize(JointState(name=joint_names, effort=effort)))
     # nothing reaches the physics before the experiment starts
     assert loop.side.state == state
     assert loop.counters.rejected_commands == rejected + (not usable(joint_names, effort))
@@ -69,12 +70,16 @@ def test_plant_rejects_unusable_joint_state_commands(nodes, joint_names, effort,
 
 @FUZZ
 @given(data=numbers, serialize=as_sent)
-def test_plant_rejects_unusable_array_commands(nodes, data, serialize):
-    plant, _ = nodes
-    rejected = plant._loop.counters.rejected_commands
-    plant._on_array_command(serialize(Float64MultiArray(data=data)))
+def test_plant_rejects_unusable_array_commands(data, serialize):
+    """(command_interface float64_multi_array: the plant's reader of array commands)"""
+    reader = CommandReader('float64_multi_array', JOINTS)
     good = len(data) == 2 and all(math.isfinite(v) for v in data)
-    assert plant._loop.counters.rejected_commands == rejected + (not good)
+    try:
+        torque, stamp = reader.read(serialize(Float64MultiArray(data=data)))
+    except MessageError:
+        assert not good
+    else:
+        assert good and torque == tuple(data) and stamp is None
 
 
 stamps = iter(range(1, 10 ** 9))

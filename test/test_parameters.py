@@ -3,13 +3,13 @@ import pytest
 import yaml
 from graph_support import BIN, bounded_memory
 
-from scara_smc.params import parameters
+from scara_smc.params import definitions, errors, parameter_files, parameters
 
 
 def test_every_value_of_the_default_file_is_defined_for_its_node():
-    sections = parameters.read_parameter_file(
+    sections = parameter_files.read_parameter_file(
         parameters.share_path(parameters.DEFAULT_PARAMETER_FILE))
-    defined = parameters.definitions()
+    defined = definitions.definitions()
     for section, values in sections.items():
         for name in values:
             assert name in defined, f'{section}: {name} has no definition'
@@ -22,23 +22,23 @@ def test_the_parameter_file_is_the_definitions_defaults_and_current():
     installed = parameters.share_path(parameters.DEFAULT_PARAMETER_FILE)
     assert installed.read_text() == parameter_file.text(), (
         'config/scara_smc.yaml is stale: python -m scara_smc.tools.parameter_file')
-    sections = parameters.read_parameter_file(installed)
-    for node in (*parameters.NODE_NAMES, 'recorder'):
-        declared = parameters.definitions_for(node)
+    sections = parameter_files.read_parameter_file(installed)
+    for node in (*definitions.NODE_NAMES, 'recorder'):
+        declared = definitions.definitions_for(node)
         from_file = {**sections['/**'], **sections.get(node, {})}
         assert {k: v for k, v in from_file.items() if k in declared} == \
-            parameters.default_values(node), node
+            definitions.default_values(node), node
     # a node's own default: the trajectory's and the recorder's scheduling
-    assert parameters.default_values('trajectory')['scheduling.priority'] < \
-        parameters.default_values('plant')['scheduling.priority']
+    assert definitions.default_values('trajectory')['scheduling.priority'] < \
+        definitions.default_values('plant')['scheduling.priority']
     assert sections['recorder']['scheduling.priority'] == \
-        parameters.definitions()['scheduling.priority'].default_for('recorder')
+        definitions.definitions()['scheduling.priority'].default_for('recorder')
 
 
 def _definition(**entry):
     base = dict(name='demo', type='double', nodes=('plant',), description='A demo.',
                 validation=(('gt<>', (0.0,)),))
-    return parameters.ParameterDefinition(**{**base, **entry})
+    return definitions.ParameterDefinition(**{**base, **entry})
 
 
 @pytest.mark.parametrize('entry, named', [
@@ -74,15 +74,15 @@ def test_a_law_section_of_the_definitions_gives_only_values(section, named):
 def test_every_gain_of_every_law_has_its_value_in_the_definitions():
     from scara_smc.core.laws import laws
     for law_name in laws():
-        gains = {n: d for n, d in parameters.definitions().items()
+        gains = {n: d for n, d in definitions.definitions().items()
                  if n.startswith(law_name + '.')}
         assert gains and all(d.default_value is not None for d in gains.values()), law_name
 
 
 def test_every_node_resolves_every_declared_parameter():
     values = parameters.graph_values()
-    for node in parameters.NODE_NAMES:
-        assert set(values[node]) == set(parameters.definitions_for(node))
+    for node in definitions.NODE_NAMES:
+        assert set(values[node]) == set(definitions.definitions_for(node))
 
 
 @pytest.mark.parametrize('override, name', [
@@ -98,7 +98,7 @@ def test_every_node_resolves_every_declared_parameter():
     ({'elbow_sign': 0}, 'elbow_sign'),
 ])
 def test_bad_values_are_refused_naming_the_parameter_and_the_rule(override, name):
-    with pytest.raises(parameters.ParameterError) as error:
+    with pytest.raises(errors.ParameterError) as error:
         parameters.graph_values(overrides=override)
     assert f"parameter '{name}'" in str(error.value)
     assert 'allowed:' in str(error.value)
@@ -111,7 +111,7 @@ def test_bad_values_are_refused_naming_the_parameter_and_the_rule(override, name
     ({'nominal_configuration': [0.0, 0.0]}, 'nominal_configuration'),
 ])
 def test_inconsistent_values_are_refused_by_the_rules(override, message):
-    with pytest.raises(parameters.ParameterError, match=message):
+    with pytest.raises(errors.ParameterError, match=message):
         parameters.graph_values(overrides=override)
 
 
@@ -170,7 +170,7 @@ def test_a_section_given_twice_is_merged_as_rcl_merges_it(tmp_path):
 
     path = tmp_path / 'repeated.yaml'
     path.write_text(REPEATED_SECTIONS)
-    sections = parameters.read_parameter_file(path)
+    sections = parameter_files.read_parameter_file(path)
     assert sections['/**'] == {'period': 0.002, 'scheduling.priority': 50,
                                'scheduling.policy': 'other', 'frame_id': 'map',
                                'lookahead_samples': 70}
@@ -187,8 +187,8 @@ def test_a_value_given_twice_in_one_section_is_refused_naming_both_lines(tmp_pat
     path = tmp_path / 'twice.yaml'
     path.write_text('/**:\n  ros__parameters:\n    lookahead_samples: 60\n    period: 0.001\n'
                     '    lookahead_samples: 70\n')
-    with pytest.raises(parameters.ParameterError) as refused:
-        parameters.read_parameter_file(path)
+    with pytest.raises(errors.ParameterError) as refused:
+        parameter_files.read_parameter_file(path)
     message = str(refused.value)
     assert "'lookahead_samples' is given twice" in message and 'lines 3 and 5' in message
     assert str(path) in message and '\n' not in message
@@ -294,10 +294,10 @@ def test_parameter_files_are_typed_as_rcl_types_them(tmp_path):
     path = tmp_path / 'p.yaml'
     path.write_text('/**:\n  ros__parameters:\n    period: 1e-3\n    frame_id: "1e-3"\n'
                     '    arm:\n      p1: 3.1877e0\n    payload_mass: 1.0e308\n')
-    values = parameters.read_parameter_file(path)['/**']
+    values = parameter_files.read_parameter_file(path)['/**']
     assert values['period'] == 0.001 and values['frame_id'] == '1e-3'
     assert values['arm.p1'] == 3.1877 and values['payload_mass'] == 1.0e308
-    with pytest.raises(parameters.ParameterError, match="'payload_mass' = 1e\\+308"):
+    with pytest.raises(errors.ParameterError, match="'payload_mass' = 1e\\+308"):
         parameters.node_values('plant', [path])  # a double, out of its range, not a string
 
 
@@ -392,7 +392,7 @@ def test_an_unwritable_run_folder_is_one_line(tmp_path):
 
 def test_every_rule_reads_defined_parameters_and_names_one_of_them():
     from scara_smc.params.rules import RULES
-    known = parameters.definitions()
+    known = definitions.definitions()
     for rule in RULES:
         assert rule.parameter in rule.reads, rule
         assert set(rule.reads) <= set(known), rule
@@ -402,12 +402,12 @@ def test_every_rule_reads_defined_parameters_and_names_one_of_them():
 
 def test_definitions_speak_generate_parameter_librarys_validators_only():
     with pytest.raises(ValueError, match="unknown validator 'greater_than'"):
-        parameters.ParameterDefinition('x', 'double', ('plant',), 'x',
+        definitions.ParameterDefinition('x', 'double', ('plant',), 'x',
                                        validation=(('greater_than', (0.0,)),))
-    definition = parameters.definitions()['period']
+    definition = definitions.definitions()['period']
     assert definition.validation == (('gt<>', (0.0,)), ('lt_eq<>', (0.1,)))
     assert definition.range() == (0.0, 0.1) and definition.read_only
-    assert not parameters.definitions()['chattering_free_smc.update_gain'].read_only
+    assert not definitions.definitions()['chattering_free_smc.update_gain'].read_only
 
 
 @pytest.mark.parametrize('name, value, named', [
@@ -417,6 +417,6 @@ def test_definitions_speak_generate_parameter_librarys_validators_only():
     ('hold_publish_period', 0.0, 'below 0.01'),
 ])
 def test_timers_and_spins_that_would_keep_a_thread_busy_are_refused(name, value, named):
-    with pytest.raises(parameters.ParameterError, match=named) as error:
+    with pytest.raises(errors.ParameterError, match=named) as error:
         parameters.graph_values(overrides={name: value})
     assert name in str(error.value)

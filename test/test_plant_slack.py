@@ -35,20 +35,20 @@ def test_diagnostics_go_out_in_a_slack_that_holds_them_else_after_the_next_sampl
     node._first_sample()  # the real-time clock starts: sample 0 at once (no lead)
     run_period(node, 0)
     # a publish that took longer than any period: no slack holds it
-    node._diagnostics_cost_ns = 10 * node._period_ns
+    node._slack._cost_ns = 10 * node._period_ns
     node.on_diagnostics_timer()
-    assert node._diagnostics_due
+    assert node._slack.due
     run_period(node, 1)
-    assert node._diagnostics_due  # not in the slack after the answer
+    assert node._slack.due  # not in the slack after the answer
     run_period(node, 2)  # waited a period: right after sample 2, before its answer
-    assert not node._diagnostics_due
-    assert node._diagnostics_cost_ns < 10 * node._period_ns  # what this publish took
+    assert not node._slack.due
+    assert node._slack._cost_ns < 10 * node._period_ns  # what this publish took
     # a publish that takes nothing fits any slack: out at the answer
-    node._diagnostics_cost_ns = 0
+    node._slack._cost_ns = 0
     node.on_diagnostics_timer()
     node.on_deadline(node.deadline_clock.deadline_ns())
     node.deadline_clock.origin_ns += 10 ** 9  # the next deadline well ahead, however slow
     # this host runs the test
-    assert node._diagnostics_due
+    assert node._slack.due
     node._on_command((0.0, 0.0), node._loop.stamp_ns(3))
-    assert not node._diagnostics_due
+    assert not node._slack.due

@@ -27,7 +27,7 @@ from graph_support import (
 
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.nodes.runtime import command_line_values
-from scara_smc.params import parameters
+from scara_smc.params import definitions, parameters
 from scara_smc.params.node_parameters import typed
 from scara_smc.rt import process_requests, realtime
 from scara_smc.rt.runaway import ProcessThreads
@@ -144,13 +144,13 @@ def test_auto_scheduling_follows_the_time_mode():
     def request(values, node):
         return process_requests.scheduling_request(typed(node, values[node]), node)
 
-    for node in parameters.NODE_NAMES:
+    for node in definitions.NODE_NAMES:
         asked = request(lock_step, node)  # left alone
         assert (asked.policy, asked.cpus, asked.lock_memory, asked.idle_poll) == (
             'other', (), False, False)
         asked = request(real_time, node)
         assert asked.policy == 'fifo' and asked.lock_memory
-    priorities = {n: request(real_time, n).priority for n in parameters.NODE_NAMES}
+    priorities = {n: request(real_time, n).priority for n in definitions.NODE_NAMES}
     assert priorities['plant'] > priorities['controller'] > priorities['trajectory']
     if len(realtime.available_cpus()) >= 2:  # plant and controller never share a core
         assert request(real_time, 'plant').cpus != request(real_time, 'controller').cpus
@@ -263,7 +263,8 @@ def test_a_refused_request_with_required_is_an_error_with_exit_code_2(tmp_path):
 def test_the_scheduling_a_node_reports_is_what_the_kernel_has(tmp_path):
     import rclpy
 
-    from scara_smc.experiment.observer import ExperimentObserver, ObserverRunner, wait_until
+    from scara_smc.experiment.graph_calls import ObserverRunner, wait_until
+    from scara_smc.experiment.observer import ExperimentObserver
     cpu = realtime.available_cpus()[-1]
     proc, log, graph = _start_plant(tmp_path, **{'scheduling.priority': 33,
                                           'scheduling.cpus': str(cpu)})
@@ -368,7 +369,7 @@ def test_a_loop_whose_work_leaves_no_time_to_wait_still_answers_its_services():
     import rclpy
     from rclpy.node import Node
 
-    from scara_smc.experiment.observer import ObserverRunner, node_parameters
+    from scara_smc.experiment.graph_calls import ObserverRunner, node_parameters
     loop = subprocess.Popen([sys.executable, str(HELPERS / 'overrunning_loop.py'), '60'],
                             stdout=subprocess.PIPE, text=True)
     rclpy.init()

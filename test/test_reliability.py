@@ -21,7 +21,7 @@ from graph_support import (
 )
 
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.params import parameters
+from scara_smc.params import errors, parameters
 from scara_smc.records import bag_analysis
 from scara_smc.rt import process_requests
 
@@ -82,7 +82,7 @@ def test_there_are_at_least_thirty_distinct_bad_cases():
 @pytest.mark.parametrize('override, name', BAD, ids=[f'{n}={list(o.values())[0]!r}'
                                                      for o, n in BAD])
 def test_bad_parameter_is_refused_in_one_line_naming_it(override, name):
-    with pytest.raises(parameters.ParameterError) as error:
+    with pytest.raises(errors.ParameterError) as error:
         process_requests.check_graph(parameters.graph_values(overrides=override))
     message = str(error.value)
     assert '\n' not in message
@@ -210,11 +210,11 @@ def test_the_uplink_count_sees_an_experiment_that_sends_off_loopback(tmp_path):
 def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     import rclpy
 
+    from scara_smc.experiment.graph_calls import wait_until
     from scara_smc.experiment.observer import (
         ExperimentObserver,
         experiment_streams,
         start_experiment,
-        wait_until,
     )
 
     # a timeout of 50 periods: on this shared machine commands are now and then a few

@@ -16,13 +16,13 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from scara_smc.experiment.observer import (
+from scara_smc.experiment.graph_calls import (
     ObserverRunner,
-    bring_up,
     call_service,
     set_node_parameters,
     wait_until,
 )
+from scara_smc.experiment.lifecycle_watch import bring_up
 from scara_smc.names import (
     ALREADY_STARTED,
     CLOCK,

@@ -14,14 +14,9 @@ from graph_support import SEPARATE, GraphProcesses, parameter_file
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from scara_smc.experiment.observer import (
-    ExperimentObserver,
-    ObserverRunner,
-    bring_up,
-    experiment_streams,
-    start_experiment,
-    wait_until,
-)
+from scara_smc.experiment.graph_calls import ObserverRunner, wait_until
+from scara_smc.experiment.lifecycle_watch import bring_up
+from scara_smc.experiment.observer import ExperimentObserver, experiment_streams, start_experiment
 from scara_smc.names import JOINT_STATES
 from scara_smc.nodes.qos import (
     LOCK_STEP_HISTORY_DEPTH,

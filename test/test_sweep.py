@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from scara_smc.params import build, parameters
+from scara_smc.params import build, definitions, parameters
 from scara_smc.sim import compiled
 from scara_smc.sim.simulate import experiment_metrics, simulate
 from scara_smc.sim.sweep import pareto_front, sweep, sweep_runs
@@ -30,7 +30,7 @@ def test_a_swept_run_is_the_simulators_run(law, dynamics_compiled):
     # the law's first per-axis gain other than the saturation, doubled in the second run
     other = next(gain.name for gain in fields(build.LAWS[law].Gains)
                  if gain.name != 'force_limit'
-                 and parameters.definitions()[f'{law}.{gain.name}'].is_array)
+                 and definitions.definitions()[f'{law}.{gain.name}'].is_array)
     base = np.array(values['controller'][f'{law}.{other}'])
     result = sweep(values, law, {other: np.vstack([base, 2 * base, base])},
                    compiled=dynamics_compiled)

@@ -116,11 +116,11 @@ def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_
         runaway_text,
     )
 
+    from scara_smc.experiment.graph_calls import wait_until
     from scara_smc.experiment.observer import (
         ExperimentObserver,
         experiment_streams,
         start_experiment,
-        wait_until,
     )
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.1,

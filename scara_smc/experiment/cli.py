@@ -53,7 +53,7 @@ from scara_smc.nodes.ros_env import (
     use_discovery_profile,
     use_localhost_ros,
 )
-from scara_smc.params import parameters
+from scara_smc.params import errors
 from scara_smc.params.arguments import add_parameter_arguments, at_least
 from scara_smc.params.node_parameters import PlantNodeParameters
 from scara_smc.records.files import WriteFailed, write_text_atomically
@@ -139,7 +139,7 @@ def _prepare(args) -> tuple[dict[str, dict[str, Any]], Path]:
     try:
         values = as_run(resolve(args.params_file, dict(args.overrides), args.namespace),
                         args.namespace)
-    except (parameters.ParameterError, FileNotFoundError) as error:
+    except (errors.ParameterError, FileNotFoundError) as error:
         raise Refused(str(error)) from None
     if args.namespace and args.recorder == 'ros2bag' and PlantNodeParameters.from_values(
             values['plant']).time_mode == 'lock_step':

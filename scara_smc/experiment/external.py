@@ -6,7 +6,7 @@ from typing import Any, Callable
 
 from scara_smc.experiment.plan import ExperimentError, RunPlan, discovery_settings
 from scara_smc.experiment.recording import Recording
-from scara_smc.params import parameters
+from scara_smc.params import definitions
 
 
 class ParameterMismatch(ExperimentError):
@@ -20,7 +20,7 @@ def await_external(plan: RunPlan, recording: Recording, alive: Callable[[], None
     (ParameterMismatch naming the differences), then set the run control this run needs:
     required_subscriber (this run's recorder) and autostart false (this run drives the
     lifecycle)."""
-    from scara_smc.experiment.observer import GraphTimeout, set_node_parameters, wait_until
+    from scara_smc.experiment.graph_calls import GraphTimeout, set_node_parameters, wait_until
     observer = recording.observer
     names = {plan.node_name(node) for node in plan.external}
 
@@ -34,7 +34,7 @@ def await_external(plan: RunPlan, recording: Recording, alive: Callable[[], None
                    + ', '.join(sorted(names - present())) + f' ({discovery_settings()})',
                    alive=alive)
         for node in plan.external:
-            declared = parameters.definitions_for(node)
+            declared = definitions.definitions_for(node)
             defining = {name: value for name, value in plan.values[node].items()
                         if not declared[name].run_control}
             differences = parameter_differences(observer, plan.node_name(node), defining,
@@ -59,7 +59,7 @@ def parameter_differences(observer, node: str, expected: dict[str, Any], timeout
                           alive) -> list[str]:
     """'name = value where the run has value' for each parameter of ``node`` (through its
     ~/get_parameters service) that differs from ``expected``."""
-    from scara_smc.experiment.observer import node_parameters
+    from scara_smc.experiment.graph_calls import node_parameters
     from scara_smc.nodes.ros_parameters import plain
     got = node_parameters(observer, node, list(expected), timeout, alive)
     return [f'{name} = {got.get(name)!r} where the run has {expected[name]!r}'

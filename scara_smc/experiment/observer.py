@@ -8,20 +8,21 @@ every message however far behind it falls.
 """
 from __future__ import annotations
 
-import functools
 import threading
 import time
 from typing import Any, Callable, Sequence
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from lifecycle_msgs.msg import State, TransitionEvent
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
 
+from scara_smc.experiment.graph_calls import (
+    GraphTimeout,
+    call_service,
+    wait_until,
+)
+from scara_smc.experiment.lifecycle_watch import TransitionWatch, bring_up, node_state
 from scara_smc.names import (
     ALREADY_STARTED,
     CONTROLLER_LOOP,
@@ -37,7 +38,6 @@ from scara_smc.names import (
 from scara_smc.nodes.graph import (
     InputGuard,
     Writers,
-    service_clients,
     steady_clock,
     unnamed_endpoints,
 )
@@ -56,10 +56,6 @@ from scara_smc.nodes.streams import (  # noqa: F401 (the observer's streams, as 
     experiment_streams,
     recorded_streams,
 )
-
-
-class GraphTimeout(RuntimeError):
-    """The graph did not connect, start or finish in time; the text says what is missing."""
 
 
 class ExperimentObserver(Node):
@@ -244,249 +240,6 @@ class ExperimentObserver(Node):
         with self._lock:
             return all(self.counts[s.topic] >= s.expected(samples)
                        for s in self.streams if s.per_period)
-
-
-# The states a transition that a run never makes goes through (rcl's events name no
-# transition, only the states): deactivate, cleanup and shutdown, and an error
-REQUESTER_WAIT = 5.0  # s
-_FOREIGN_STATES = {State.TRANSITION_STATE_DEACTIVATING: 'deactivate',
-                   State.TRANSITION_STATE_CLEANINGUP: 'cleanup',
-                   State.TRANSITION_STATE_SHUTTINGDOWN: 'shutdown',
-                   State.TRANSITION_STATE_ERRORPROCESSING: 'an error',
-                   State.PRIMARY_STATE_FINALIZED: 'shutdown'}
-
-
-class TransitionWatch:
-    """The standard ``~/transition_event`` of each of the run's lifecycle nodes: a transition
-    that the run does not make itself (configure and activate) is foreign, whoever asked
-    for it. Events are taken from ``watch()`` on; before it, a node started by hand may
-    have configured itself."""
-
-    def __init__(self, node: Node, targets: Sequence[str]) -> None:
-        self._node = node
-        self._lock = threading.Lock()
-        self._watching = False
-        self._foreign: list[tuple[str, str]] = []  # (node, what it did)
-        self.events: list[tuple[str, str, str]] = []  # (node, start state, goal state)
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self._subs = {target: node.create_subscription(
-            TransitionEvent, f"{target.rstrip('/')}/transition_event",
-            functools.partial(self._on_event, target), qos)
-            for target in targets}
-
-    def unmatched(self) -> list[str]:
-        """The nodes whose transition events this watch does not receive yet."""
-        return [target for target, sub in self._subs.items() if sub.get_publisher_count() < 1]
-
-    def watch(self) -> None:
-        """From now on, a transition the run did not make is foreign."""
-        with self._lock:
-            self._watching = True
-
-    def _on_event(self, target: str, msg: TransitionEvent) -> None:
-        start, goal = msg.start_state.label, msg.goal_state.label
-        transition = _FOREIGN_STATES.get(msg.goal_state.id)
-        with self._lock:
-            self.events.append((target, start, goal))
-            # (once per transition: its start, not its completion too)
-            if transition is not None and self._watching and not any(
-                    seen == target for seen, _ in self._foreign):
-                self._foreign.append((target, f'{target}: {transition} ({start} -> {goal}), '
-                                      'which this run did not request'))
-
-    def _requesters(self, target: str) -> str:
-        """The nodes other than this one with a client of ``target``'s ~/change_state (the
-        event does not say who asked; the node's log says what it knows). A requester's
-        name may reach this process's graph after its request: looked for up to
-        REQUESTER_WAIT s."""
-        service = f"{target.rstrip('/')}/change_state"
-        names: list[str] = []
-
-        def found() -> bool:
-            names[:] = service_clients(self._node, service,
-                                       self._node.get_fully_qualified_name())
-            return bool(names)
-        try:
-            wait_until(found, REQUESTER_WAIT, lambda: '', poll=0.05)
-        except GraphTimeout:
-            return f'no other client of {service} on the graph'
-        return 'clients of ' + service + ': ' + ', '.join(names)
-
-    def seen_foreign(self, wait: float = 0.0) -> bool:
-        """Whether a foreign transition has been seen, waiting up to ``wait`` s for one."""
-        def seen() -> bool:
-            with self._lock:
-                return bool(self._foreign)
-        try:
-            wait_until(seen, wait, lambda: '', poll=0.05)
-        except GraphTimeout:
-            return False
-        return True
-
-    def foreign(self) -> list[str]:
-        """One line per foreign transition seen so far, with who may have asked for it."""
-        with self._lock:
-            found = list(self._foreign)
-        return [f'{line} ({self._requesters(target)})' for target, line in found]
-
-
-def node_state(node: Node, target: str, timeout: float,
-               alive: Callable[[], None] | None = None) -> str:
-    """The lifecycle state of node ``target`` (a fully qualified name): 'unconfigured',
-    'inactive', 'active', ... (``node`` spun by another thread)."""
-    from lifecycle_msgs.srv import GetState
-    return _call_service(node, GetState, target, 'get_state', GetState.Request(), timeout,
-                         alive).current_state.label
-
-
-def change_node_state(node: Node, target: str, transition: str, timeout: float,
-                      alive: Callable[[], None] | None = None) -> bool:
-    """Ask node ``target`` for ``transition`` ('configure', 'activate', ...) through its
-    ~/change_state; whether it succeeded."""
-    from lifecycle_msgs.srv import ChangeState
-    request = ChangeState.Request()
-    request.transition.label = transition
-    return _call_service(node, ChangeState, target, 'change_state', request, timeout,
-                         alive).success
-
-
-def bring_up(node: Node, target: str, goal: str, timeout: float,
-             alive: Callable[[], None] | None = None) -> None:
-    """Drive node ``target`` to ``goal`` ('inactive': configured, or 'active') through the
-    standard transitions, as a lifecycle manager does; GraphTimeout when a transition is
-    refused (the node's log says why) or the node does not answer."""
-    path = {'unconfigured': 'configure', 'inactive': 'activate'}
-    for _ in range(len(path) + 1):
-        state = node_state(node, target, timeout, alive)
-        if state == goal or (goal == 'inactive' and state == 'active'):
-            return
-        transition = path.get(state)
-        if transition is None:
-            raise GraphTimeout(f'{target} is {state}: it cannot be brought to {goal}')
-        # a request sent again after a lost answer is refused once carried out: the state
-        # read again says
-        if not change_node_state(node, target, transition, timeout, alive) and \
-                node_state(node, target, timeout, alive) == state:
-            raise GraphTimeout(f'{target} refused {transition} (in {state}; its log says why)')
-    raise GraphTimeout(f'{target} did not reach {goal}')
-
-
-class ObserverRunner:
-    """Spins an observer (and any other nodes) in a background thread."""
-
-    def __init__(self, nodes: list[Node], spin_timeout: float = 0.05) -> None:
-        from rclpy.experimental import EventsExecutor
-        self._executor = EventsExecutor()
-        for node in nodes:
-            self._executor.add_node(node)
-        self._stop = threading.Event()
-        self._spin_timeout = spin_timeout
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        try:
-            while not self._stop.is_set() and rclpy.ok():
-                self._executor.spin_once(timeout_sec=self._spin_timeout)
-        except ExternalShutdownException:  # rclpy shut down (Ctrl-C): the thread ends
-            pass
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-
-
-def wait_until(condition: Callable[[], bool], timeout: float, what: Callable[[], str],
-               poll: float = 0.02, alive: Callable[[], None] | None = None) -> None:
-    """Poll ``condition`` until true; GraphTimeout with ``what()`` after ``timeout`` s.
-
-    ``alive`` is called on every poll and may raise to abort the wait (a dead process).
-    """
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if alive is not None:
-            alive()
-        if time.monotonic() > deadline:
-            raise GraphTimeout(what())
-        time.sleep(poll)
-
-
-# s: a service call still unanswered after this is sent again. service_is_ready() shows
-# that the service's request reader has matched the client, not that its response writer
-# has matched the client's reader; a response it cannot deliver yet, rmw_fastrtps drops
-# ("failed to send response (timeout)"), and the call would wait for ever.
-CALL_RESEND_AFTER = 1.0
-
-
-def call_service(client, request, timeout: float, what: Callable[[], str],
-                 alive: Callable[[], None] | None = None) -> tuple[Any, bool]:
-    """``client``'s response to ``request`` (its node spun by another thread), sent again
-    every CALL_RESEND_AFTER s while unanswered, and whether it was sent again (an earlier
-    request may then have been carried out, its answer lost); GraphTimeout with ``what()``
-    after ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    resent = False
-    while True:
-        future = client.call_async(request)
-        left = deadline - time.monotonic()
-        try:
-            wait_until(future.done, max(min(CALL_RESEND_AFTER, left), 0.0), what, alive=alive)
-            return future.result(), resent
-        except GraphTimeout:
-            client.remove_pending_request(future)
-            if left <= CALL_RESEND_AFTER:
-                raise
-        resent = True
-
-
-def _call_service(node: Node, service_type, target: str, service: str, request,
-                  timeout: float, alive: Callable[[], None] | None):
-    """The response of ``target``'s (a fully qualified name) ~/``service`` to ``request``,
-    called from ``node`` (spun by another thread); GraphTimeout when there is no service or
-    no answer within ``timeout`` s."""
-    client = node.create_client(service_type, f"{target.rstrip('/')}/{service}")
-    try:
-        wait_until(lambda: client.service_is_ready(), timeout,
-                   lambda: f'{target}: no ~/{service} service', alive=alive)
-        return call_service(client, request, timeout,
-                            lambda: f'{target}: no answer from {service}', alive)[0]
-    finally:
-        node.destroy_client(client)
-
-
-def node_parameters(node: Node, target: str, names: list[str], timeout: float,
-                    alive: Callable[[], None] | None = None) -> dict[str, Any]:
-    """The values of ``names`` that node ``target`` (a fully qualified name) holds, through
-    its ~/get_parameters service, as plain Python values; names it does not declare are left
-    out. GraphTimeout when it does not answer within ``timeout`` s. ``node`` makes the call
-    and must be spun by another thread (ObserverRunner)."""
-    from rcl_interfaces.msg import ParameterType
-    from rcl_interfaces.srv import GetParameters
-    from rclpy.parameter import parameter_value_to_python
-
-    from scara_smc.nodes.ros_parameters import plain
-    names = sorted(names)
-    response = _call_service(node, GetParameters, target, 'get_parameters',
-                             GetParameters.Request(names=names), timeout, alive)
-    return {name: plain(parameter_value_to_python(value))
-            for name, value in zip(names, response.values)
-            if value.type != ParameterType.PARAMETER_NOT_SET}
-
-
-def set_node_parameters(node: Node, target: str, values: dict[str, Any], timeout: float,
-                        alive: Callable[[], None] | None = None) -> list[str]:
-    """Set ``values`` on node ``target`` (a fully qualified name) through its
-    ~/set_parameters service; 'name: reason' of each one it refused. GraphTimeout when it
-    does not answer within ``timeout`` s (``node`` spun by another thread)."""
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-    names = sorted(values)
-    request = SetParameters.Request(parameters=[
-        Parameter(name, value=values[name]).to_parameter_msg() for name in names])
-    response = _call_service(node, SetParameters, target, 'set_parameters', request, timeout,
-                             alive)
-    return [f'{name}: {result.reason}' for name, result in zip(names, response.results)
-            if not result.successful]
 
 
 def start_experiment(observer: ExperimentObserver, connect_timeout: float, settle: float,

@@ -14,7 +14,7 @@ import yaml
 
 from scara_smc import registry
 from scara_smc.params import build, parameters
-from scara_smc.params.node_parameters import PlantNodeParameters
+from scara_smc.params.node_parameters import PlantNodeParameters, typed
 from scara_smc.rt import process_requests
 
 # every node of the graph, one executable each (scara_smc.registry)
@@ -202,7 +202,7 @@ def run_shape(values: dict[str, dict[str, Any]]) -> tuple[float, int, list]:
     """The run's duration (s), its number of samples and the streams its bag holds."""
     from scara_smc.experiment.observer import recorded_streams
     plant = PlantNodeParameters.from_values(values['plant'])
-    duration = build.path(plant.path).duration
+    duration = build.path(typed('trajectory', values['trajectory']).path).duration
     streams = recorded_streams(plant.command_interface, plant.time_mode == 'lock_step',
                                build.evaluation_every(plant),
                                plant.clock_period_samples)

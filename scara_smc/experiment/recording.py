@@ -52,7 +52,8 @@ class Recording:
         from rclpy.signals import SignalHandlerOptions
 
         from scara_smc.experiment.bag import BagRecorder
-        from scara_smc.experiment.observer import ExperimentObserver, ObserverRunner
+        from scara_smc.experiment.graph_calls import ObserverRunner
+        from scara_smc.experiment.observer import ExperimentObserver
         from scara_smc.nodes.runtime import refusal_message, schedule_worker_threads
         self.plan = plan
         self.recorder = None

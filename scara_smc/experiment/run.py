@@ -96,12 +96,9 @@ class Progress:
 
 def connect_and_start(plan: RunPlan, recording: Recording, alive: Supervisor) -> None:
     """Wait for the graph and the recorder to be connected, then start the plant."""
-    from scara_smc.experiment.observer import (
-        GraphTimeout,
-        bring_up,
-        start_experiment,
-        wait_until,
-    )
+    from scara_smc.experiment.graph_calls import GraphTimeout, wait_until
+    from scara_smc.experiment.lifecycle_watch import bring_up
+    from scara_smc.experiment.observer import start_experiment
     observer = recording.observer
     try:
         # every node's transitions are watched before the run makes any: one it does not
@@ -175,7 +172,7 @@ def wait_for_completion(plan: RunPlan, recording: Recording, alive: Supervisor,
                         timeout: float, quiet: bool) -> float:
     """Show progress until the plant says the run is over (its latched ~/run_complete) and,
     in lock-step, every sample of every stream is in; the wall time it took, s."""
-    from scara_smc.experiment.observer import GraphTimeout, wait_until
+    from scara_smc.experiment.graph_calls import GraphTimeout, wait_until
     observer = recording.observer
     state_topic = plan.streams[0].topic
     started = time.monotonic()

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -92,3 +92,42 @@ class RateLimitedLog:
             self._logger.warning(text)
         else:
             self._logger.error(text)
+
+
+# real_time: diagnostics go out in a period's slack only when at least this many times what
+# the last publish took is left before the next deadline's guard band (else at the next
+# deadline, after its sample: a publish begun late would make the node wake late)
+SLACK_FACTOR = 2
+
+
+class SlackPublication:
+    """When a real-time loop publishes its diagnostics: in a period's slack once they are
+    due (``due``), or after the next deadline's sample when no slack came (``at_deadline``);
+    ``publishing(publish)`` times what a publish takes (CLOCK_MONOTONIC)."""
+
+    def __init__(self) -> None:
+        self.due = False
+        self._waited = False
+        self._cost_ns = 0
+
+    def fits(self, clock) -> bool:
+        """Due, and the time left before ``clock``'s guard band (a DeadlineClock; None: no
+        loop) holds a publish (SLACK_FACTOR times the last one)."""
+        return self.due and (clock is None or clock.guard_ns() - time.monotonic_ns()
+                             >= SLACK_FACTOR * self._cost_ns)
+
+    def at_deadline(self) -> bool:
+        """After a deadline's sample: whether to publish now (due since the period before
+        and no slack came)."""
+        if not self.due:
+            return False
+        if self._waited:
+            return True
+        self._waited = True
+        return False
+
+    def publishing(self, publish: Callable[[], None]) -> None:
+        self.due = self._waited = False
+        started = time.monotonic_ns()
+        publish()
+        self._cost_ns = time.monotonic_ns() - started

@@ -59,9 +59,9 @@ from scara_smc.nodes.ros_parameters import (
     node_parameter_values,
     plain,
 )
-from scara_smc.params import parameters
+from scara_smc.params import definitions
+from scara_smc.params.errors import ParameterError
 from scara_smc.params.node_parameters import GraphNodeParameters
-from scara_smc.params.parameters import ParameterError
 from scara_smc.rt.realtime import DeadlineClock, SchedulingOutcome
 
 # (level, message, key-values) of a diagnostic task
@@ -224,7 +224,7 @@ class ProcessNode(LifecycleNode):
         """``ros2 param set`` by state: while unconfigured every declared parameter may
         change (checked as at start: definitions, then rules); from configure to cleanup
         those that a run fixes are refused (the node's own callbacks check the rest)."""
-        declared = parameters.definitions_for(self.kind)
+        declared = definitions.definitions_for(self.kind)
         names = [c.name for c in changes if c.name in declared]
         if self.lifecycle_state == 'unconfigured':
             current = {name: plain(self.get_parameter(name).value) for name in declared}

@@ -15,8 +15,9 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from scara_smc.params import parameters
-from scara_smc.params.parameters import ParameterDefinition, ParameterError
+from scara_smc.params import definitions, parameters
+from scara_smc.params.definitions import ParameterDefinition
+from scara_smc.params.errors import ParameterError
 
 _ROS_TYPES = {
     'double': ParameterType.PARAMETER_DOUBLE, 'int': ParameterType.PARAMETER_INTEGER,
@@ -57,13 +58,13 @@ def plain(value: Any) -> Any:
 def declare_node_parameters(node: Node, kind: str) -> dict[str, Any]:
     """Declare the parameters of node ``kind`` from the definitions and return their values.
 
-    Defaults: parameters.default_values (the definitions' default_value and node_defaults);
+    Defaults: definitions.default_values (the definitions' default_value and node_defaults);
     --params-file and -p overrides apply on top, as usual in ROS. Every value is checked
     against its definition before it is used (ParameterError names the first bad one); then
     each parameter gets its typed, ranged, descriptor.
     """
-    defaults = parameters.default_values(kind)
-    declared = parameters.definitions_for(kind)
+    defaults = definitions.default_values(kind)
+    declared = definitions.definitions_for(kind)
     for name, definition in declared.items():
         if name not in defaults:
             raise ParameterError(f"parameter '{name}': no default_value in its definition "
@@ -79,7 +80,7 @@ def node_parameter_values(node: Node, kind: str) -> dict[str, Any]:
     """The current values of the declared parameters of node ``kind``, checked
     (parameters.check_values: ParameterError names the first bad one)."""
     values = {name: plain(node.get_parameter(name).value)
-              for name in parameters.definitions_for(kind)}
+              for name in definitions.definitions_for(kind)}
     parameters.check_values(kind, values)
     return values
 
@@ -88,7 +89,7 @@ def check_parameter_changes(kind: str, current: dict[str, Any],
                             changes: Iterable[Parameter]) -> SetParametersResult:
     """on-set-parameters check: the ``current`` values with the changes, as at start
     (parameters.check_values: definitions, then rules)."""
-    declared = parameters.definitions_for(kind)
+    declared = definitions.definitions_for(kind)
     changed = {c.name: plain(c.value) for c in changes if c.name in declared}
     try:
         parameters.check_values(kind, {**current, **changed})

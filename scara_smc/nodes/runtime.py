@@ -47,9 +47,9 @@ from scara_smc.nodes.ros_env import (
     remove_stale_shm_segments,
     use_discovery_profile,
 )
-from scara_smc.params import parameters
+from scara_smc.params import definitions, parameter_files, parameters
+from scara_smc.params.errors import ParameterError
 from scara_smc.params.node_parameters import typed
-from scara_smc.params.parameters import ParameterError
 from scara_smc.rt import process_requests, realtime
 from scara_smc.rt.runaway import RunawayWatchdog
 from scara_smc.rt.runaway import describe as describe_runaway
@@ -159,8 +159,8 @@ def _resolve_command_line(kind: str, argv: list[str]
     args = _ros_arguments(argv)
     name, namespace = _node_name_remaps(args, kind)
     full_name = '/' + f'{namespace}/{name}'.strip('/')
-    values = parameters.default_values(kind)
-    declared = parameters.definitions_for(kind)
+    values = definitions.default_values(kind)
+    declared = definitions.definitions_for(kind)
     known = set(declared) | set(parameters.ROS_PARAMETERS)
 
     def own_name(key: str) -> bool:
@@ -174,7 +174,7 @@ def _resolve_command_line(kind: str, argv: list[str]
                 raise ParameterError(f"-p {value}: expected name:=value")
             if not own_name(key):
                 raise ParameterError(parameters.unknown_name(key, f' (-p) for {kind}', kind))
-            cli[key] = parameters.load_yaml(raw, f'-p {value}')
+            cli[key] = parameter_files.load_yaml(raw, f'-p {value}')
             entries.add('/**', {key: cli[key]}, '-p')
         elif flag == '--params-file':
             for section, body in entries.add_file(value).items():

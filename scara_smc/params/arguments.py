@@ -7,18 +7,18 @@ import os
 from pathlib import Path
 from typing import Any, Callable
 
-from scara_smc.params import parameters
+from scara_smc.params import errors, parameter_files
 
 
 def parse_override(text: str) -> tuple[str, Any]:
     """'name=value' or 'node:name=value' to (key, value); the value is read as rcl reads a
-    YAML value (parameters.load_yaml)."""
+    YAML value (parameter_files.load_yaml)."""
     key, sep, raw = text.partition('=')
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"expected name=value, got '{text}'")
     try:
-        return key.strip(), parameters.load_yaml(raw, f'--set {text}')
-    except parameters.ParameterError as error:
+        return key.strip(), parameter_files.load_yaml(raw, f'--set {text}')
+    except errors.ParameterError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 

@@ -24,14 +24,14 @@ from scara_smc.core.encoder import Encoder
 from scara_smc.core.laws import ControlLaw, Controller, LawModel, laws
 from scara_smc.core.setup import ExperimentSetup
 from scara_smc.core.trajectory import StraightLinePath, whole_periods
-from scara_smc.params import parameters
+from scara_smc.params import errors
+from scara_smc.params.errors import ParameterError
 from scara_smc.params.node_parameters import (
     ArmValues,
     ControllerNodeParameters,
     PathValues,
     PlantNodeParameters,
 )
-from scara_smc.params.parameters import ParameterError
 
 Values = Mapping[str, Any]
 
@@ -128,7 +128,7 @@ def law_gains(values: Values, law: str | None = None):
     """Gains of ``law`` (default: the selected ``control_law``) from ``<law>.*``."""
     law = law or values['control_law']
     if law not in LAWS:
-        raise ParameterError(f"parameter 'control_law' = {parameters.shown(law)}: unknown; "
+        raise ParameterError(f"parameter 'control_law' = {errors.shown(law)}: unknown; "
                              'allowed: ' + ', '.join(LAWS))
     gains_type = LAWS[law].Gains
     return gains_type(**{f.name: _gain(values[f'{law}.{f.name}']) for f in fields(gains_type)})

@@ -31,7 +31,7 @@ from scara_smc.names import (
     TRACKING_ERROR,
     TRUE_JOINT_STATES,
 )
-from scara_smc.params import build, parameters
+from scara_smc.params import build, definitions, errors, parameter_files, parameters
 from scara_smc.params.node_parameters import (
     ControllerNodeParameters,
     PlantNodeParameters,
@@ -54,7 +54,7 @@ TOPIC_TYPES = {
 # rosbag2 metadata versions the reader (rosbags) knows: 1 (the first) to 9 (Jazzy)
 BAG_VERSIONS = range(1, 10)
 # a metadata.yaml is a few kB (the run's parameters included); a larger one is no bag's
-MAX_METADATA_BYTES = parameters.MAX_PARAMETER_FILE_BYTES
+MAX_METADATA_BYTES = parameter_files.MAX_PARAMETER_FILE_BYTES
 
 
 class BagError(ValueError):
@@ -118,7 +118,7 @@ def _ordered(msg, field_name: str, joint_names: list[str]) -> list[float]:
 
 def checked_metadata(bag: Path) -> dict[str, Any]:
     """The rosbag2_bagfile_information of ``bag``'s metadata.yaml, checked before the reader
-    opens it: a regular file of bounded size, YAML without aliases (parameters.load_yaml),
+    opens it: a regular file of bounded size, YAML without aliases (parameter_files.load_yaml),
     a version the reader knows, and storage files that are regular, non-empty files of the
     bag folder. BagError naming what is wrong."""
     path = bag / 'metadata.yaml'
@@ -132,8 +132,8 @@ def checked_metadata(bag: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as error:
         raise BagError(f'{path}: cannot be read: {error}') from None
     try:
-        document = parameters.load_yaml(text, str(path))
-    except parameters.ParameterError as error:
+        document = parameter_files.load_yaml(text, str(path))
+    except errors.ParameterError as error:
         raise BagError(str(error)) from None
     info = (document or {}).get('rosbag2_bagfile_information') if isinstance(
         document, dict) else None
@@ -141,7 +141,7 @@ def checked_metadata(bag: Path) -> dict[str, Any]:
         raise BagError(f'{path}: no rosbag2_bagfile_information mapping')
     version = info.get('version')
     if not isinstance(version, int) or version not in BAG_VERSIONS:
-        raise BagError(f'{path}: rosbag2 version {parameters.shown(version)}, not one of '
+        raise BagError(f'{path}: rosbag2 version {errors.shown(version)}, not one of '
                        f'{BAG_VERSIONS.start}-{BAG_VERSIONS.stop - 1}')
     files = info.get('relative_file_paths')
     if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
@@ -150,10 +150,10 @@ def checked_metadata(bag: Path) -> dict[str, Any]:
         try:
             target = (bag / Path(name).name).resolve(strict=True)
         except (OSError, RuntimeError) as error:  # missing, or a symlink loop
-            raise BagError(f'{bag}: storage file {parameters.shown(name)} cannot be opened: '
+            raise BagError(f'{bag}: storage file {errors.shown(name)} cannot be opened: '
                            f'{error}') from None
         if not target.is_file() or target.stat().st_size == 0:
-            raise BagError(f'{bag}: storage file {parameters.shown(name)} is '
+            raise BagError(f'{bag}: storage file {errors.shown(name)} is '
                            + ('empty' if target.is_file() else 'not a regular file'))
     return info
 
@@ -166,8 +166,8 @@ def _run_parameters(info: dict[str, Any], problems: list[str]) -> dict[str, dict
     if not isinstance(custom, dict) or not isinstance(custom.get(PARAMETERS_KEY), str):
         return None
     try:
-        stored = parameters.load_yaml(custom[PARAMETERS_KEY], PARAMETERS_KEY)
-    except parameters.ParameterError as error:
+        stored = parameter_files.load_yaml(custom[PARAMETERS_KEY], PARAMETERS_KEY)
+    except errors.ParameterError as error:
         problems.append(f'the run parameters in the bag are unusable ({error}): not used')
         return None
     if not isinstance(stored, dict):
@@ -176,13 +176,13 @@ def _run_parameters(info: dict[str, Any], problems: list[str]) -> dict[str, dict
         return None
     usable = {}
     for node, values in stored.items():
-        if node not in parameters.NODE_NAMES:
+        if node not in definitions.NODE_NAMES:
             continue
         try:
             if not isinstance(values, dict):
-                raise parameters.ParameterError('not a mapping of parameters')
+                raise errors.ParameterError('not a mapping of parameters')
             parameters.check_values(node, values)
-        except parameters.ParameterError as error:
+        except errors.ParameterError as error:
             problems.append(f'the {node} parameters in the bag are unusable ({error}): not '
                             'used')
             continue
@@ -233,7 +233,7 @@ def read_bag(bag: Path) -> BagContents:
         raise BagError(f'{bag}: cannot be read: {" ".join(str(error).split())}') from None
     except Exception as error:  # noqa: BLE001 (a message whose bytes are not its type's)
         raise BagError(f'{bag}: a message cannot be read ({type(error).__name__}: '
-                       f'{parameters.shown(str(error))})') from None
+                       f'{errors.shown(str(error))})') from None
     return BagContents(topics, run_parameters, problems)
 
 
@@ -396,8 +396,8 @@ def _run_problems(run_parameters, samples: int, plant: dict[str, str],
     problems = []
     if run_parameters and run_parameters.get('plant') and run_parameters.get('trajectory'):
         period = PlantNodeParameters.from_values(run_parameters['plant']).period
-        expected = build.sample_count(period, build.path(
-            run_parameters['trajectory']).duration) + 1
+        expected = build.sample_count(period, build.path(TrajectoryNodeParameters.from_values(
+            run_parameters['trajectory']).path).duration) + 1
         if samples != expected:
             problems.append(f'{samples} of the run\'s {expected} samples recorded')
     if plant:
@@ -428,7 +428,7 @@ def record_parameters(record: ExperimentRecord,
 def assumed_parameters(record: ExperimentRecord) -> list[str]:
     """The nodes whose parameters the bag does not hold (record_parameters assumes them)."""
     stored = record.parameters or {}
-    return [node for node in parameters.NODE_NAMES if not stored.get(node)]
+    return [node for node in definitions.NODE_NAMES if not stored.get(node)]
 
 
 def _complete(series: np.ndarray | None) -> TypeGuard[np.ndarray]:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from scara_smc.params import build
+from scara_smc.params.node_parameters import typed
 from scara_smc.records.bag_analysis import (
     ExperimentRecord,
     task_forces,
@@ -188,7 +189,7 @@ def write_animation(record: ExperimentRecord, values: dict, path: Path, speed: f
     from PIL import Image
 
     from scara_smc.core.description import link_points
-    arm = build.arm_parameters(values['plant'])
+    arm = build.arm_parameters(typed('plant', values['plant']).arm)
     q = record.q_true if record.q_true is not None and not np.isnan(record.q_true).any() \
         else record.q_measured
     tip = tip_positions(record, values)

@@ -146,6 +146,26 @@ class PlantLoop:
                    round(params.late_period_tolerance * period),
                    round(params.catch_up_share * period), clock_ns)
 
+    def lock_step_stall(self, now_s: float, timeout_s: float, command_topic: str
+                        ) -> str | None:
+        """lock_step: why the run stops, once the awaited command has not come for
+        ``timeout_s`` (lock_step_timeout) since the sample was read at ``published_at``
+        (``now_s``, monotonic); None while it may still come."""
+        if self.finished or self.sample < 0 or self.awaiting_stamp is None:
+            return None
+        if now_s - self.published_at <= timeout_s:
+            return None
+        t = self.sample * self.side.setup.period
+        count, newest = self.out_of_step
+        if count:
+            cause = (f'{count} command(s) for other samples arrived meanwhile (the newest '
+                     f'for t = {(newest or 0) * 1e-9:.3f} s): plant and controller are out '
+                     'of step (a restarted node, or forged joint states or commands)')
+        else:
+            cause = f'is the controller running and publishing on {command_topic}?'
+        return (f'no command for sample {self.sample} (t = {t:.3f} s) within '
+                f'lock_step_timeout = {timeout_s:g} s: {cause}')
+
     # --- samples ----------------------------------------------------------------------
 
     def stamp_ns(self, index: int) -> int:

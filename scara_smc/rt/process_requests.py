@@ -6,13 +6,13 @@ from __future__ import annotations
 from typing import Any, Mapping, Protocol
 
 from scara_smc.params import build
+from scara_smc.params.errors import ParameterError, shown
 from scara_smc.params.node_parameters import (
     PlantNodeParameters,
     SchedulingValues,
     TrajectoryNodeParameters,
     typed,
 )
-from scara_smc.params.parameters import ParameterError, shown
 from scara_smc.rt.realtime import (
     REAL_TIME_POLICIES,
     RequestError,

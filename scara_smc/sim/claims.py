@@ -27,8 +27,12 @@ from typing import IO, Any, Mapping
 
 from scara_smc.core.laws import LawFailure
 from scara_smc.install import package_yaml
-from scara_smc.params.node_parameters import ControllerNodeParameters, PlantNodeParameters
-from scara_smc.params.parameters import NODE_NAMES
+from scara_smc.params.definitions import NODE_NAMES
+from scara_smc.params.node_parameters import (
+    ControllerNodeParameters,
+    PlantNodeParameters,
+    TrajectoryNodeParameters,
+)
 
 CLAIMS_FILE = 'claims.yaml'
 REFERENCE_LAW = 'sign_smc'
@@ -92,7 +96,8 @@ def references(values: Mapping[str, Mapping[str, Any]],
     limits = limits or bounds()
     from scara_smc.params import build
     plant = PlantNodeParameters.from_values(values['plant'])
-    samples = build.sample_count(plant.period, build.path(plant.path).duration) + 1
+    trajectory = TrajectoryNodeParameters.from_values(values['trajectory'])
+    samples = build.sample_count(plant.period, build.path(trajectory.path).duration) + 1
     bound = int(limits['references']['max_samples'])
     if samples > bound:
         raise ReferencesRefused(

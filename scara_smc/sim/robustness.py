@@ -13,7 +13,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from scara_smc.params import parameters
+from scara_smc.params import definitions, errors, parameters
 from scara_smc.sim.sweep import VARIABLE_PLANT_PARAMETERS, SweepResult, sweep_runs
 
 INTEGER_PARAMETERS = ('encoder_counts_per_revolution', 'measurement_delay_samples')
@@ -34,19 +34,19 @@ def parse_variation(text: str) -> Variation:
     name, sep, bounds = text.partition('=')
     low, colon, high = bounds.partition(':')
     if not (sep and colon):
-        raise parameters.ParameterError(f"--vary {text}: expected NAME=LOW:HIGH")
+        raise errors.ParameterError(f"--vary {text}: expected NAME=LOW:HIGH")
     if name not in VARIABLE_PLANT_PARAMETERS:
-        raise parameters.ParameterError(
+        raise errors.ParameterError(
             f"--vary {text}: '{name}' cannot vary; these can: "
             + ', '.join(VARIABLE_PLANT_PARAMETERS) + parameters.closest(
                 name, VARIABLE_PLANT_PARAMETERS))
     try:
         variation = Variation(name, float(low), float(high))
     except ValueError:
-        raise parameters.ParameterError(f'--vary {text}: LOW and HIGH must be numbers') from None
+        raise errors.ParameterError(f'--vary {text}: LOW and HIGH must be numbers') from None
     if variation.low > variation.high:
-        raise parameters.ParameterError(f'--vary {text}: LOW is above HIGH')
-    definition = parameters.definitions()[name]
+        raise errors.ParameterError(f'--vary {text}: LOW is above HIGH')
+    definition = definitions.definitions()[name]
     for end in (variation.low, variation.high):
         value = _typed(name, end)
         value = np.asarray(value).item()

@@ -33,7 +33,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from scara_smc.experiment.bag import BAG_VERSION
 from scara_smc.names import PARAMETERS_KEY
-from scara_smc.params import parameters
+from scara_smc.params import errors, parameter_files
 
 RUN_PARAMETERS_FILE = 'parameters.yaml'  # written by experiment beside bag/
 # The largest chunk a recording's file may declare, uncompressed, bytes: the recorder
@@ -94,7 +94,7 @@ def run_parameters(bag: Path) -> dict | None:
         return None
     # a run in a namespace names its sections '/arm1/plant'
     return {section.rsplit('/', 1)[-1]: values
-            for section, values in parameters.read_parameter_file(path).items()}
+            for section, values in parameter_files.read_parameter_file(path).items()}
 
 
 def recover(bag: Path, output: Path) -> Recovery:
@@ -241,9 +241,9 @@ def _connection(writer: Writer, channel: Channel, schemas: dict[int, Schema], ty
                                      rihs01=typestore.hash_rihs01(schema.name),
                                      offered_qos_profiles=qos)
     except Exception as error:  # noqa: BLE001 (not UTF-8, or a definition rosbags refuses)
-        result.left_out.append(f"topic '{channel.topic}' ({parameters.shown(schema.name)}): "
+        result.left_out.append(f"topic '{channel.topic}' ({errors.shown(schema.name)}): "
                                f'its message definition cannot be used ({type(error).__name__}'
-                               f': {parameters.shown(str(error))}); its messages are left out')
+                               f': {errors.shown(str(error))}); its messages are left out')
         return None
 
 

@@ -25,7 +25,7 @@ import yaml
 from scara_smc.core.laws import LawFailure
 from scara_smc.install import executable
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.params import build, parameters
+from scara_smc.params import build, errors, parameters
 from scara_smc.params.arguments import add_parameter_arguments, name_list
 from scara_smc.records.files import (
     WriteFailed,
@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for scenario in chosen:  # every combination is checked before anything runs
             parameters.graph_values(args.params_file, {**base, **(all_scenarios[scenario] or {})})
-    except parameters.ParameterError as error:
+    except errors.ParameterError as error:
         print(f'compare: {error}', file=sys.stderr)
         return 2
     try:

@@ -14,7 +14,7 @@ from typing import Any
 
 from scara_smc import registry
 from scara_smc.core.laws import laws
-from scara_smc.params import parameters
+from scara_smc.params import definitions, parameters
 
 TARGET = Path(__file__).resolve().parent.parent / 'params' / 'node_parameters.py'
 PYTHON_TYPES = {'double': 'float', 'int': 'int', 'bool': 'bool', 'string': 'str',
@@ -32,8 +32,8 @@ def _tree(node: str) -> dict:
     added to scara_smc.registry gets: GraphNodeParameters)."""
     tree: dict = {}
     law_names = set(laws())  # a law's gains are read through the law's own Gains
-    for name, definition in parameters.definitions().items():
-        declared = (set(parameters.NODE_NAMES) <= set(definition.nodes)
+    for name, definition in definitions.definitions().items():
+        declared = (set(definitions.NODE_NAMES) <= set(definition.nodes)
                     if node == registry.GRAPH_GROUP else node in definition.nodes)
         if not declared or name.split('.')[0] in law_names:
             continue

@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from scara_smc.params import parameters
+from scara_smc.params import definitions, parameters
 
 HEADER = """\
 # scara_smc: the experiment of Erbatur, Sabanovic and Kaynak (1996), "Robot Trajectory
@@ -61,10 +61,10 @@ def _section(name: str, entries: dict[str, tuple[Any, str]]) -> list[str]:
 
 
 def text() -> str:
-    """The file's text, from parameters.definitions()."""
+    """The file's text, from definitions.definitions()."""
     shared: dict[str, tuple[Any, str]] = {}
     per_node: dict[str, dict[str, tuple[Any, str]]] = {}
-    for name, definition in parameters.definitions().items():
+    for name, definition in definitions.definitions().items():
         if definition.default_value is None:
             continue
         choices = definition.choices

@@ -9,7 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from scara_smc.params import parameters
+from scara_smc.params import definitions
 
 PAGE = Path(__file__).resolve().parents[2] / 'docs' / 'parameters.md'
 
@@ -42,7 +42,7 @@ def table() -> str:
     differ), allowed values, meaning."""
     lines = ['| parameter | nodes | default | allowed | description |',
              '|---|---|---|---|---|']
-    for name, d in parameters.definitions().items():
+    for name, d in definitions.definitions().items():
         values = ([f'`{d.default_value}`'] if d.default_value is not None else []) + [
             f"{node}: `{value!s}`" if value != '' else f"{node}: `''`"
             for node, value in d.node_defaults.items()]

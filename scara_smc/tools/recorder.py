@@ -47,14 +47,15 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signum, lambda *_: stop.set())
     if entry.signal_received():  # taken before, its exception swallowed on the way
         stop.set()
-    from scara_smc.experiment.observer import ExperimentObserver, ObserverRunner, recorded_streams
+    from scara_smc.experiment.graph_calls import ObserverRunner
+    from scara_smc.experiment.observer import ExperimentObserver, recorded_streams
     from scara_smc.nodes.ros_env import rcl_domain_id, use_discovery_profile, use_localhost_ros
     from scara_smc.nodes.runtime import (
         command_line_values,
         refusal_message,
         schedule_worker_threads,
     )
-    from scara_smc.params.parameters import ParameterError
+    from scara_smc.params.errors import ParameterError
     args, ros_args = _arguments(list(sys.argv[1:] if argv is None else argv))
     # the recording threads below the loop in real time (the recorder section; the files and
     # -p values of --ros-args apply), as inside experiment; checked before anything starts
@@ -181,9 +182,9 @@ def read_graph_parameters(observer: Node, into: dict[str, dict],
     parameter_definitions.yaml declares them) through its parameter service, into ``into``
     by node kind, as experiment stores the run's in the bag; the nodes that did not answer,
     with why."""
-    from scara_smc.experiment.observer import GraphTimeout, node_parameters
+    from scara_smc.experiment.graph_calls import GraphTimeout, node_parameters
     from scara_smc.nodes.graph import graph_node_name
-    from scara_smc.params.parameters import NODE_NAMES, definitions_for
+    from scara_smc.params.definitions import NODE_NAMES, definitions_for
     unread = {}
     for kind in NODE_NAMES:
         if kind in into:

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from scara_smc.core.laws import LawFailure
-from scara_smc.params import parameters
+from scara_smc.params import errors, parameters
 from scara_smc.params.arguments import add_parameter_arguments
 from scara_smc.records.files import write_text_atomically
 from scara_smc.sim.simulate import experiment_metrics, simulate
@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         values = parameters.graph_values(args.params_file, dict(args.overrides))
-    except (parameters.ParameterError, FileNotFoundError) as error:
+    except (errors.ParameterError, FileNotFoundError) as error:
         print(f'simulate: {error}', file=sys.stderr)
         return 2
     started = time.perf_counter()

@@ -28,8 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from scara_smc.core.laws import LawFailure
-from scara_smc.params import build, parameters
+from scara_smc.params import build, definitions, errors, parameters
 from scara_smc.params.arguments import add_parameter_arguments, at_least, name_list
+from scara_smc.params.node_parameters import typed
 from scara_smc.records.files import (
     WriteFailed,
     pyplot,
@@ -274,12 +275,12 @@ def check_grid(law: str, base, names, factors) -> str | None:
         return (f'--factors: {len(factors)} factors over {len(names)} gains make {runs:.3g} '
                 f'runs, more than {MAX_RUNS} (about {MAX_RUNS / 300 / 3600:.0f} h here)')
     for name in names:
-        definition = parameters.definitions()[f'{law}.{name}']
+        definition = definitions.definitions()[f'{law}.{name}']
         for factor in (factors.min(), factors.max()):
             value = np.multiply(factor, getattr(base, name)).tolist()
             try:
                 definition.check(value)
-            except parameters.ParameterError as error:
+            except errors.ParameterError as error:
                 return f'--factors {factor:g} x {law}.{name}: {error}'
     return None
 
@@ -315,7 +316,7 @@ def _gain_grid(args, values, base, names, client) -> int:
                             + [result.rms_error[i], result.max_error[i],
                                result.torque_variation[i], int(front[i])])
     write_figure(args.output / 'pareto.png', costs, front, finite, args.law)
-    duration = build.path(values['trajectory']).duration
+    duration = build.path(typed('trajectory', values['trajectory']).path).duration
     print(f'sweep: {len(grid)} runs of the {duration:g} s experiment in {elapsed:.1f} s '
           f'({len(grid) / elapsed:.0f} runs/s) {_where(args, client)}, {dynamics}')
     print(f'  configured gains: RMS error {result.rms_error[0] * 1e3:.3f} mm, torque variation '

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from scara_smc.params import build, parameters
+from scara_smc.params import build, errors, parameters
 from scara_smc.params.arguments import add_parameter_arguments
 from scara_smc.params.node_parameters import PlantNodeParameters
 
@@ -17,7 +17,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         values = parameters.node_values('plant', args.params_file, dict(args.overrides))
         sys.stdout.write(build.robot_description(PlantNodeParameters.from_values(values)))
-    except parameters.ParameterError as error:
+    except errors.ParameterError as error:
         print(f'write_urdf: {error}', file=sys.stderr)
         return 2
     return 0
