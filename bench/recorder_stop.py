@@ -23,7 +23,7 @@ from pathlib import Path
 import benchlib
 
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.rt.runaway import ProcessThreads
+from scara_smc.rt.process_threads import ProcessThreads
 
 SAMPLE_S = 0.5
 

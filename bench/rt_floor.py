@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from scara_smc.nodes.ros_env import use_localhost_ros  # noqa: E402
-from scara_smc.rt import process_requests, realtime
+from scara_smc.rt import loop_statistics, process_requests, realtime
 
 PERIOD_NS = 1_000_000
 SPIN_MARGIN_NS = 150_000
@@ -88,8 +88,8 @@ def pacer(args) -> dict:
     pub = node.create_publisher(JointState, 'floor/state', qos)
     sent = {'index': -1, 'at': 0, 'answered': True}
     counts = {'in_time': 0, 'late': 0}
-    rtt = realtime.Histogram()
-    wake = realtime.Histogram()
+    rtt = loop_statistics.Histogram()
+    wake = loop_statistics.Histogram()
 
     def on_command(msg):
         index = msg.header.stamp.sec * 1000 + msg.header.stamp.nanosec // 1_000_000

@@ -34,7 +34,7 @@ import benchlib
 from slow_host import SlowHost
 
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.rt.runaway import real_time_threads
+from scara_smc.rt.process_threads import real_time_threads
 
 ACTIONS = ('kill-controller', 'stop-recorder', 'kill-trajectory', 'none')
 PROBE = textwrap.dedent('''

@@ -35,7 +35,7 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 from scara_smc.nodes.runtime import SUPERVISOR_ENV  # noqa: E402
-from scara_smc.rt.runaway import real_time_threads  # noqa: E402
+from scara_smc.rt.process_threads import real_time_threads  # noqa: E402
 
 # Every process this session starts carries this mark in its environment, whatever domain id
 # it chooses itself: a real-time thread of a marked process still running after a test is a

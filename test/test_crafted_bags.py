@@ -14,7 +14,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from scara_smc.names import PARAMETERS_KEY
 from scara_smc.params import parameter_files
-from scara_smc.records.bag_analysis import read_bag
+from scara_smc.records.bag_reading import read_bag
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -193,7 +193,8 @@ def test_reading_a_bag_leaves_the_garbage_collector_as_it_found_it(tmp_path, ena
     when the bag is refused."""
     import gc
 
-    from scara_smc.records.bag_analysis import BagError, read_record
+    from scara_smc.records.bag_analysis import read_record
+    from scara_smc.records.bag_reading import BagError
     good = write_bag(tmp_path / 'good')
     damaged = write_bag(tmp_path / 'damaged')
     storage_file(damaged).write_bytes(b'not an mcap file')

@@ -67,7 +67,7 @@ def test_a_law_section_of_the_definitions_gives_only_values(section, named):
     from scara_smc.core.laws.gains import gain_definitions
     declared = gain_definitions('chattering_free_smc', laws()['chattering_free_smc'].Gains)
     with pytest.raises(ValueError) as error:
-        parameters._law_values('chattering_free_smc', section, declared)
+        definitions._law_values('chattering_free_smc', section, declared)
     assert f'chattering_free_smc.{named}' in str(error.value), str(error.value)
 
 
@@ -228,7 +228,7 @@ def test_wildcard_sections_apply_in_file_order_as_rcl_applies_them(tmp_path, nam
     import subprocess
     import sys
 
-    from scara_smc.nodes.runtime import command_line_values
+    from scara_smc.nodes.command_line import command_line_values
     path = tmp_path / 'wildcards.yaml'
     path.write_text(WILDCARD_SECTIONS)
     rclpy_values = json.loads(subprocess.run(
@@ -258,7 +258,7 @@ def test_two_files_apply_as_rcl_merges_their_sections(tmp_path):
     import subprocess
     import sys
 
-    from scara_smc.nodes.runtime import command_line_values
+    from scara_smc.nodes.command_line import command_line_values
     first, second = tmp_path / 'first.yaml', tmp_path / 'second.yaml'
     first.write_text('/controller:\n  ros__parameters:\n    state_timeout_periods: 7\n'
                      '/**:\n  ros__parameters:\n    state_timeout_periods: 8\n')

@@ -25,12 +25,12 @@ from graph_support import (
     runaway_text,
 )
 
+from scara_smc.nodes.command_line import command_line_values
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.nodes.runtime import command_line_values
 from scara_smc.params import definitions, parameters
 from scara_smc.params.node_parameters import typed
-from scara_smc.rt import process_requests, realtime
-from scara_smc.rt.runaway import ProcessThreads
+from scara_smc.rt import loop_statistics, process_requests, realtime
+from scara_smc.rt.process_threads import ProcessThreads
 
 CAN_SET_FIFO = True
 try:
@@ -91,7 +91,7 @@ def test_waiting_sleeps_to_the_guard_band_and_returns_at_the_deadline():
 def test_histogram_percentiles_bound_the_exact_ones_within_a_bin():
     rng = random.Random(3)
     values = [rng.expovariate(1 / 300.0) for _ in range(20000)]
-    histogram = realtime.Histogram(bin_width=5.0, limit=5000.0)
+    histogram = loop_statistics.Histogram(bin_width=5.0, limit=5000.0)
     for v in values:
         histogram.record(v)
     for p in (50, 99, 99.9):
@@ -104,7 +104,7 @@ def test_histogram_percentiles_bound_the_exact_ones_within_a_bin():
 
 _LOCK_ORDER = """
 import os
-from scara_smc.rt import process_requests, realtime
+from scara_smc.rt import realtime
 policies = []
 class Libc:  # mlockall stands in: the order and the count are what is checked
     def mlockall(self, flags):

@@ -22,7 +22,7 @@ from graph_support import (
 
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import errors, parameters
-from scara_smc.records import bag_analysis
+from scara_smc.records import bag_analysis, bag_reading
 from scara_smc.rt import process_requests
 
 ENV = without_domain_id()
@@ -124,7 +124,7 @@ def test_a_killed_experiment_leaves_no_node_behind_and_its_bag_is_recovered(tmp_
     # Nothing lost before the cut: every per-period topic holds samples 0, 1, 2, ... without
     # a gap. (Topics stop at different samples: the recorder takes each writer's messages
     # in its own order, so a chunk boundary cuts them at different places.)
-    topics, run_parameters = bag_analysis.read_messages(recovered)
+    topics, run_parameters = bag_reading.read_messages(recovered)
     for topic, messages in topics.items():
         if topic in ('/diagnostics', '/robot_description', '/plant/markers',
                      '/trajectory/markers', '/trajectory/path_markers'):  # not per period

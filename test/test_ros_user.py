@@ -35,7 +35,8 @@ from scara_smc.names import (
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, LATCHED_QOS, MARKER_QOS, stream_qos
 from scara_smc.params import build, parameters
 from scara_smc.params.node_parameters import typed
-from scara_smc.records.bag_analysis import read_messages, read_record
+from scara_smc.records.bag_analysis import read_record
+from scara_smc.records.bag_reading import read_messages
 
 SHORT_PATH = {'ramp_up_duration': 0.2, 'cruise_duration': 0.2, 'ramp_down_duration': 0.2,
               'hold_duration': 0.1}

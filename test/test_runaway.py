@@ -12,7 +12,9 @@ import pytest
 from graph_support import BIN
 
 from scara_smc.nodes.ros_env import without_domain_id
-from scara_smc.rt.runaway import ProcessThreads, RealTimeMeter, RunawayBudget, ThreadSample
+from scara_smc.rt.process_threads import ProcessThreads, ThreadSample
+from scara_smc.rt.runaway import RunawayBudget
+from scara_smc.rt.thread_meters import RealTimeMeter
 
 try:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))

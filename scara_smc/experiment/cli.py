@@ -183,7 +183,8 @@ def loop_verdict(values: dict[str, dict[str, Any]], facts: dict[str, Any],
 def _read_run_record(run_dir: Path):
     """The run's bag, read once for the verdict and the report; None (with a line saying
     why) when it cannot be read."""
-    from scara_smc.records.bag_analysis import BagError, read_record
+    from scara_smc.records.bag_analysis import read_record
+    from scara_smc.records.bag_reading import BagError
     try:
         return read_record(run_dir / 'bag')
     except (BagError, OSError, ValueError) as error:

@@ -65,7 +65,8 @@ from scara_smc.nodes.runtime import run_nodes
 from scara_smc.params import build
 from scara_smc.params.node_parameters import ControllerNodeParameters
 from scara_smc.rt.controller_loop import Answer, ControllerLoop, StateOutcome, Verdict
-from scara_smc.rt.realtime import CpuPerPeriod, period_ns
+from scara_smc.rt.loop_statistics import CpuPerPeriod
+from scara_smc.rt.realtime import period_ns
 
 
 class ControllerNode(ProcessNode):

@@ -131,3 +131,8 @@ class SlackPublication:
         started = time.monotonic_ns()
         publish()
         self._cost_ns = time.monotonic_ns() - started
+
+
+def with_response(text: str, response: str) -> str:
+    """A status message and what the node does about it ('intruder: ...; not commanding')."""
+    return f'{text}; {response}' if response else text

@@ -41,14 +41,10 @@ from std_srvs.srv import Trigger
 from scara_smc.names import ALREADY_STARTED, COMMAND_TOPICS, LOOP_TASK
 from scara_smc.nodes.commands import CommandReader
 from scara_smc.nodes.diagnostics import OK, WARN, RateLimitedLog, SlackPublication
-from scara_smc.nodes.graph import (
-    ConnectedStart,
-    MatchGate,
-    graph_node_name,
-    plant_missing_links,
-)
+from scara_smc.nodes.graph import MatchGate, graph_node_name
 from scara_smc.nodes.messages import MessageError
 from scara_smc.nodes.plant_outputs import PlantOutputs
+from scara_smc.nodes.plant_start import ConnectedStart, plant_missing_links
 from scara_smc.nodes.process_node import SUCCESS, ProcessNode, Status
 from scara_smc.nodes.recorder_pacing import RecorderPacing
 from scara_smc.nodes.ros_parameters import watch_start_parameters
@@ -138,7 +134,7 @@ class PlantNode(ProcessNode):
             self._autostart.enable(bool(changed['autostart']))
 
     def missing_links(self) -> list[str]:
-        """What the plant still waits for before it can start (graph.plant_missing_links):
+        """What the plant still waits for before it can start (plant_start.plant_missing_links):
         no intruder, and its controller and trajectory connected."""
         if self.intruded:
             return ['no intruder: ' + self.guard.describe()]

@@ -32,15 +32,13 @@ status, published together with the process's scheduling), and the input guard w
 response to an intruder or to the process's runaway watchdog, written once here; a node
 says what it does then (``respond_to_intruder``, ``respond_to_runaway``).
 
-Read by the runtime (scara_smc.nodes.runtime): ``parameter_values`` (the checked values),
-``scheduling`` (set by the runtime: what the process got from the kernel),
-``deadline_clock`` (while it runs, it paces the process: the runtime calls
-``on_deadline(now_ns)`` at each deadline), ``exit_code`` (the process's, once the node stops
-it), ``finalized`` (shut down: the process exits) and ``on_runaway(text)``.
+The runtime (scara_smc.nodes.runtime) reads ``parameter_values``, sets ``scheduling``, calls
+``on_deadline(now_ns)`` while ``deadline_clock`` runs and ``on_runaway(text)``, and ends the
+process with ``exit_code`` once ``finalized``.
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -49,7 +47,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.lifecycle.publisher import LifecyclePublisher
 
 from scara_smc.names import DIAGNOSTICS
-from scara_smc.nodes.diagnostics import ERROR, diagnostic_array, scheduling_status
+from scara_smc.nodes.diagnostics import ERROR, diagnostic_array, scheduling_status, with_response
 from scara_smc.nodes.graph import InputGuard, service_clients, steady_clock
 from scara_smc.nodes.qos import DIAGNOSTICS_QOS, stream_qos
 from scara_smc.nodes.ros_parameters import (
@@ -68,14 +66,6 @@ from scara_smc.rt.realtime import DeadlineClock, SchedulingOutcome
 Status = tuple[int, str, dict[str, Any]]
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
-
-
-class CommonParameters(Protocol):
-    """What the base reads of every node's typed parameters (params.node_parameters)."""
-
-    time_mode: str
-    graph_check_period: float
-    diagnostics_period: float
 
 
 class ProcessNode(LifecycleNode):
@@ -245,7 +235,8 @@ class ProcessNode(LifecycleNode):
         self._configuring = True
         try:
             values = self.parameter_values = node_parameter_values(self, self.kind)
-            common: CommonParameters = self.parameter_class.from_values(values)
+            # the base reads time_mode, graph_check_period and diagnostics_period of them
+            common = self.parameter_class.from_values(values)
             self.parameters = common
             self.time_mode = common.time_mode
             self.lock_step = self.time_mode == 'lock_step'
@@ -362,19 +353,15 @@ class ProcessNode(LifecycleNode):
                 if level is not None:
                     task_level, task_message = level, message
                 elif self.intruded:
-                    task_level, task_message = ERROR, self._with_response(
+                    task_level, task_message = ERROR, with_response(
                         'intruder: ' + self.guard.describe(), self._intruder_response)
                 elif self.runaway:
-                    task_level, task_message = ERROR, self._with_response(
+                    task_level, task_message = ERROR, with_response(
                         self.runaway, self._runaway_response)
             statuses.append((task, task_level, task_message, values))
         statuses.append(scheduling_status(self))
         self._diagnostics_pub.publish(diagnostic_array(self, self.get_clock().now().to_msg(),
                                                        statuses))
-
-    @staticmethod
-    def _with_response(text: str, response: str) -> str:
-        return f'{text}; {response}' if response else text
 
     # --- intruders and runaway: the response, once ---------------------------------------
 
@@ -392,7 +379,7 @@ class ProcessNode(LifecycleNode):
         if self.must_stop_the_run():
             self.abort(text + '; the run is stopped')
             return
-        self.get_logger().error(self._with_response(text, self._intruder_response))
+        self.get_logger().error(with_response(text, self._intruder_response))
         self.publish_diagnostics()
 
     def on_runaway(self, text: str) -> None:

@@ -138,7 +138,7 @@ def apply_time_mode(node: Node, time_mode: str) -> None:
 
     ``use_sim_time`` follows time_mode and cannot be changed; one given on the command line
     or in a file that says otherwise is not applied (the process says so when it starts:
-    runtime.command_line_warnings)."""
+    command_line.command_line_warnings)."""
     sim_time = time_mode == 'lock_step'
     node.set_parameters([Parameter('use_sim_time', value=sim_time)])
 

@@ -62,7 +62,8 @@ from scara_smc.nodes.ros_parameters import (
 from scara_smc.nodes.runtime import run_nodes
 from scara_smc.params import build
 from scara_smc.params.node_parameters import TrajectoryNodeParameters
-from scara_smc.rt.realtime import CpuPerPeriod, DeadlineClock, catch_up_spent, period_ns
+from scara_smc.rt.loop_statistics import CpuPerPeriod
+from scara_smc.rt.realtime import DeadlineClock, catch_up_spent, period_ns
 
 
 class TrajectoryNode(ProcessNode):

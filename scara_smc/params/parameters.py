@@ -107,7 +107,7 @@ class ParameterEntries:
     in the order of the arguments: one entry per section name, in the order each name first
     appears, a later value in the same section replacing an earlier one (``-p`` values go
     under ``/**``). rclpy then applies, in that order, every entry whose section names the
-    node (section_names_node). The one resolver of the nodes (runtime.command_line_values)
+    node (section_names_node). The one resolver of the nodes (command_line.command_line_values)
     and of the tools (node_values)."""
 
     def __init__(self) -> None:

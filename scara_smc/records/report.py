@@ -13,7 +13,6 @@ from scara_smc.names import CONTROLLER_LOOP, PLANT_LOOP
 from scara_smc.params import parameters
 from scara_smc.params.node_parameters import PlantNodeParameters
 from scara_smc.records.bag_analysis import (
-    BagError,
     ExperimentRecord,
     assumed_parameters,
     read_record,
@@ -21,6 +20,7 @@ from scara_smc.records.bag_analysis import (
     record_parameters,
     tracking_error_max,
 )
+from scara_smc.records.bag_reading import BagError
 from scara_smc.records.figures import (
     ANIMATION,
     FIGURES,

@@ -36,7 +36,8 @@ from typing import Callable
 from scara_smc.core.arm import Vec2
 from scara_smc.params import build
 from scara_smc.params.node_parameters import PlantNodeParameters
-from scara_smc.rt.realtime import CpuPerPeriod, Histogram, catch_up_spent, period_ns
+from scara_smc.rt.loop_statistics import CpuPerPeriod, Histogram
+from scara_smc.rt.realtime import catch_up_spent, period_ns
 from scara_smc.sim.closed_loop import PlantSide
 
 # loop counters that count deadlines: real_time only
@@ -314,7 +315,7 @@ class PlantLoop:
     def statistics(self) -> dict:
         """Counters and timing of the loop so far (published on /diagnostics).
 
-        Percentiles are upper bin edges of 5 us bins (realtime.Histogram). in_time_share:
+        Percentiles are upper bin edges of 5 us bins (loop_statistics.Histogram). in_time_share:
         commands that answered the latest sample before the next deadline, per period
         (missed periods count as not in time).
         """

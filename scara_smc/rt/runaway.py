@@ -40,12 +40,12 @@ import signal
 import struct
 import sys
 import time
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
-_RESET_ON_FORK = getattr(os, 'SCHED_RESET_ON_FORK', 0)
-_REAL_TIME = {os.SCHED_FIFO, os.SCHED_RR}
+from scara_smc.rt.process_threads import ProcessThreads, ThreadSample, demote_real_time_threads
+from scara_smc.rt.thread_meters import RealTimeMeter, UnblockedThreads
+
 _PR_SET_PDEATHSIG = 1
 # environment variable naming the folder where a tripped watchdog leaves its report
 REPORT_DIR_ENV = 'SCARA_SMC_RUNAWAY_DIR'
@@ -88,182 +88,6 @@ class RunawayBudget:
         if not 0.0 < self.check_period_s <= self.window_s:
             raise ValueError(f'check_period_s ({self.check_period_s}) must be > 0 and at most '
                              f'window_s ({self.window_s})')
-
-
-@dataclass(frozen=True)
-class ThreadSample:
-    tid: int
-    real_time: bool
-    cpu_ns: int
-
-
-class ProcessThreads:
-    """The threads of one process, sampled cheaply: the watchdog runs above the loop, so
-    whatever a look costs delays the loop. Each thread's schedstat stays open and is re-read
-    with pread (about 2 us a thread here, against 60 us for opening and parsing its /proc
-    files every time); the list of threads and their policies (a directory listing and one
-    system call a thread) are looked up again every ``refresh_every`` samples, and whenever
-    ``sample(refresh=True)`` asks for it."""
-
-    def __init__(self, pid: int, refresh_every: int = 5) -> None:
-        self.pid = pid
-        self._task = f'/proc/{pid}/task'
-        self._open: dict[int, int] = {}  # tid -> descriptor of its schedstat
-        self._status: dict[int, int] = {}  # tid -> descriptor of its status (busy threads)
-        self._real_time: dict[int, bool] = {}  # tid -> its policy is fifo or rr
-        self._refresh_every = refresh_every
-        self._since_refresh = refresh_every  # the first sample looks everything up
-
-    def sample(self, refresh: bool = False) -> list[ThreadSample]:
-        """CPU time so far (ns) and policy of every thread (those that end meanwhile are left
-        out); OSError at the first refresh after the process is gone."""
-        self._since_refresh += 1
-        if refresh or self._since_refresh >= self._refresh_every:
-            self._refresh()
-        samples = []
-        for tid, descriptor in list(self._open.items()):
-            try:
-                cpu_ns = int(os.pread(descriptor, 64, 0).split(None, 1)[0])
-            except (OSError, ValueError, IndexError):  # ended: dropped at the next refresh
-                continue
-            samples.append(ThreadSample(tid, self._real_time[tid], cpu_ns))
-        return samples
-
-    def _refresh(self) -> None:
-        self._since_refresh = 0
-        tids = {int(t) for t in os.listdir(self._task)}
-        for tid in set(self._open) - tids:
-            os.close(self._open.pop(tid))
-            self._real_time.pop(tid, None)
-        for tid in set(self._status) - tids:
-            os.close(self._status.pop(tid))
-        for tid in tids:
-            try:
-                if tid not in self._open:
-                    self._open[tid] = os.open(f'{self._task}/{tid}/schedstat', os.O_RDONLY)
-                policy = os.sched_getscheduler(tid) & ~_RESET_ON_FORK
-            except OSError:  # ended meanwhile
-                if tid in self._open:
-                    os.close(self._open.pop(tid))
-                self._real_time.pop(tid, None)
-                continue
-            self._real_time[tid] = policy in _REAL_TIME
-
-    def name(self, tid: int) -> str:
-        """'name[tid]' of a thread (its comm), or '[tid]' once it is gone."""
-        try:
-            with open(f'{self._task}/{tid}/comm') as comm:
-                return f'{comm.read().strip()}[{tid}]'
-        except OSError:
-            return f'[{tid}]'
-
-    def voluntary_switches(self, tid: int) -> int | None:
-        """How often the thread has blocked so far (voluntary_ctxt_switches), None if gone."""
-        try:
-            if tid not in self._status:
-                self._status[tid] = os.open(f'{self._task}/{tid}/status', os.O_RDONLY)
-            text = os.pread(self._status[tid], 4096, 0)
-        except OSError:
-            return None
-        start = text.find(b'voluntary_ctxt_switches:')
-        return int(text[start:].split(None, 2)[1]) if start >= 0 else None
-
-    def close(self) -> None:
-        for descriptor in [*self._open.values(), *self._status.values()]:
-            os.close(descriptor)
-        self._open.clear()
-        self._status.clear()
-        self._real_time.clear()
-
-
-def real_time_threads(pid: int) -> list[str]:
-    """'name[tid]' of each real-time thread of ``pid`` now; OSError once it is gone."""
-    threads = ProcessThreads(pid)
-    try:
-        return [threads.name(t.tid) for t in threads.sample() if t.real_time]
-    finally:
-        threads.close()
-
-
-def demote_real_time_threads(threads: ProcessThreads) -> list[str]:
-    """Set every real-time thread of the process to SCHED_OTHER; 'name[tid]' of each."""
-    demoted = []
-    for thread in threads.sample(refresh=True):
-        if thread.real_time:
-            try:
-                os.sched_setscheduler(thread.tid, os.SCHED_OTHER, os.sched_param(0))
-                demoted.append(threads.name(thread.tid))
-            except OSError:  # ended meanwhile
-                pass
-    return demoted
-
-
-class RealTimeMeter:
-    """Real-time CPU time of a process over a sliding window, from successive samples."""
-
-    def __init__(self, window_ns: int) -> None:
-        self._window_ns = window_ns
-        self._history: deque[tuple[int, dict[int, int]]] = deque()
-
-    def add(self, now_ns: int, samples: list[ThreadSample]) -> tuple[float, dict[int, float]]:
-        """Record ``samples`` taken at ``now_ns``; (real-time CPUs used over the window, the
-        same per thread id) once a whole window is covered, else (0, {})."""
-        self._history.append((now_ns, {s.tid: s.cpu_ns for s in samples if s.real_time}))
-        while len(self._history) > 2 and now_ns - self._history[1][0] >= self._window_ns:
-            self._history.popleft()
-        start_ns, start = self._history[0]
-        span = now_ns - start_ns
-        if span < self._window_ns:
-            return 0.0, {}
-        per_thread = {}
-        for sample in samples:
-            if sample.real_time and sample.tid in start:
-                per_thread[sample.tid] = (sample.cpu_ns - start[sample.tid]) / span
-        return sum(per_thread.values()), per_thread
-
-
-class UnblockedThreads:
-    """Real-time threads that keep running without ever blocking.
-
-    A thread whose share of a CPU between two looks is at least ``min_share`` is read for its
-    voluntary context switches (it blocked: slept, waited); ``add`` returns a thread that
-    stayed that busy for a whole window without one. A loop that fits its period blocks
-    every period; one spinning in a library, or whose work no longer fits, never does. This
-    holds whatever share of the CPU the thread gets (on a host where other real-time work
-    takes most of each CPU the thread's share of wall time can stay far below a budget
-    while it still never lets a normal process run).
-    """
-
-    def __init__(self, window_ns: int, min_share: float = 0.2) -> None:
-        self._window_ns = window_ns
-        self._min_share = min_share
-        self._last: dict[int, tuple[int, int]] = {}  # tid -> (time, cpu ns) at the last look
-        self._since: dict[int, tuple[int, int]] = {}  # tid -> (time, switches) busy since
-
-    def add(self, now_ns: int, samples: list[ThreadSample], threads: ProcessThreads
-            ) -> tuple[int, float] | None:
-        """(tid, s it ran unblocked) of a thread busy and unblocked for a window, or None."""
-        found = None
-        for sample in samples:
-            if not sample.real_time:
-                continue
-            previous = self._last.get(sample.tid)
-            self._last[sample.tid] = (now_ns, sample.cpu_ns)
-            if previous is None:
-                continue
-            share = (sample.cpu_ns - previous[1]) / max(now_ns - previous[0], 1)
-            if share < self._min_share:
-                self._since.pop(sample.tid, None)
-                continue
-            switches = threads.voluntary_switches(sample.tid)
-            since = self._since.get(sample.tid)
-            if switches is None:
-                continue
-            if since is None or since[1] != switches:
-                self._since[sample.tid] = (now_ns, switches)
-            elif now_ns - since[0] >= self._window_ns and found is None:
-                found = (sample.tid, (now_ns - since[0]) * 1e-9)
-        return found
 
 
 # the canary's sleep, s: how often a normal process that wants the CPU asks for it here

@@ -199,11 +199,11 @@ def _remove(output: Path) -> None:
 
 def is_complete(bag: Path) -> bool:
     """True if ``bag`` is a closed bag: a metadata.yaml that the reader can use
-    (bag_analysis.read_bag's checks) and an MCAP file whose summary (written last, on
+    (bag_reading.read_bag's checks) and an MCAP file whose summary (written last, on
     close) reads back."""
     from mcap.reader import make_reader
 
-    from scara_smc.records.bag_analysis import BagError, checked_metadata
+    from scara_smc.records.bag_reading import BagError, checked_metadata
     try:
         checked_metadata(Path(bag))
         with mcap_file(bag).open('rb') as stream:
