@@ -15,9 +15,9 @@ TOPIC = 'beacon/hello'
 class BeaconNode(ProcessNode):
     kind = default_name = 'beacon'
 
-    def configure(self, values):
+    def configure(self, params):
         self._hello = self.create_lifecycle_publisher(String, '~/hello', LATCHED_QOS)
-        self._period = self.parameter_class.from_values(values).period
+        self._period = params.period  # its GraphNodeParameters
 
     def on_active(self):
         self._hello.publish(String(data=f'beacon active: {self.time_mode}, T = '
