@@ -105,7 +105,7 @@ class ControllerNode(ProcessNode):
         # the run: sample 0 is the first setpoint's stamp, the last follows from path.*
         self._period_ns = period_ns(params.period)
         self._loop = ControllerLoop(
-            build.controller(params, build.law_gains(values)), self._period_ns,
+            build.controller(params, build.law_gains(values, params.control_law)), self._period_ns,
             build.sample_count(params.period, build.path(params.path).duration)
             * self._period_ns, self.lock_step, build.evaluation_every(params),
             params.state_timeout_periods * params.period)
@@ -186,7 +186,7 @@ class ControllerNode(ProcessNode):
         changed = {p.name: plain(p.value) for p in changes}
         self._values = {**self._values, **changed}
         if any(name.startswith(self._gain_prefix) for name in changed):
-            self._loop.law.gains = build.law_gains(self._values)
+            self._loop.law.gains = build.law_gains(self._values, self._law_name)
             self.counters.gain_changes += 1
             self.get_logger().info(f'gains changed: {changed}')
 

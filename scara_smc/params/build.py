@@ -124,9 +124,9 @@ def initial_state(plant: PlantNodeParameters) -> ArmState:
     return ArmState(q, (0.0, 0.0))
 
 
-def law_gains(values: Values, law: str | None = None):
-    """Gains of ``law`` (default: the selected ``control_law``) from ``<law>.*``."""
-    law = law or values['control_law']
+def law_gains(values: Values, law: str):
+    """Gains of ``law`` from ``<law>.*`` of the controller's resolved ``values``, read
+    through the law's Gains fields (the law's own definitions of its parameters)."""
     if law not in LAWS:
         raise ParameterError(f"parameter 'control_law' = {errors.shown(law)}: unknown; "
                              'allowed: ' + ', '.join(LAWS))
@@ -171,10 +171,10 @@ def law_of(values: Values, law: str | None = None) -> ControlLaw:
     """The law (default: the selected ``control_law``) of the controller's resolved
     ``values``, with its gains from them."""
     params = ControllerNodeParameters.from_values(values)
-    return control_law(params, law_gains(values, law), law)
+    return control_law(params, law_gains(values, law or params.control_law), law)
 
 
 def controller_of(values: Values) -> Controller:
     """The controller's law with its state from the controller's resolved ``values``."""
     params = ControllerNodeParameters.from_values(values)
-    return controller(params, law_gains(values))
+    return controller(params, law_gains(values, params.control_law))

@@ -59,10 +59,8 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     scara_smc.params.parameters.graph_values() returns them.
     """
     plant = PlantNodeParameters.from_values(values['plant'])
-    controller = ControllerNodeParameters.from_values(values['controller'])
-    loop = ClosedLoop(build.experiment_setup(plant),
-                      build.control_law(controller, build.law_gains(values['controller'])),
-                      controller.control_law)
+    law = ControllerNodeParameters.from_values(values['controller']).control_law
+    loop = ClosedLoop(build.experiment_setup(plant), build.law_of(values['controller']), law)
     recorded = _Recorder(loop.setup.plant.arm)
     loop.run(recorded)
     return recorded.result({n: dict(v) for n, v in values.items()})
