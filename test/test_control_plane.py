@@ -55,8 +55,8 @@ def test_a_transition_the_run_did_not_request_fails_it_at_once_naming_it(tmp_pat
     code, err, said, took = _run_with_rogue(tmp_path, target)
     assert said.strip() == 'deactivated: True', said
     assert code == 1, err
-    line = next(line for line in err.splitlines() if 'did not request' in line)
-    assert f'{target}: deactivate (active -> deactivating)' in line, line
+    line = next((line for line in err.splitlines() if 'did not request' in line), '')
+    assert f'{target}: deactivate (active -> deactivating)' in line, err
     assert 'rogue_manager' in line, line  # who holds a client of its ~/change_state
     assert took < STOPPED_WITHIN_S, err
     run = (tmp_path / 'r' / 'run.json').read_text()

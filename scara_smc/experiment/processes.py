@@ -210,8 +210,10 @@ class GraphChildren:
         self.stop(failing=exc_type not in (None, Interrupted))
 
 
-# s a failing run waits for a lifecycle event that would explain its failure
-FOREIGN_EVENT_WAIT = 1.0
+# s a failing run waits for a lifecycle event that would explain its failure: on a host
+# three times slower with a busy process per core, a foreign deactivation's event came more
+# than 1 s after the intruder it let in
+FOREIGN_EVENT_WAIT = 3.0
 
 
 class Supervisor:

@@ -4,12 +4,8 @@ Works on a bag recorded by the experiment tool (which stores the run's parameter
 bag's metadata) or by ``ros2 bag record`` (pass the parameter files the run used with
 --params-file, else the package defaults are assumed).
 
-Figures (PNG), in the paper's order:
-  fig4_path.png               reference and actual tip path in the x-y plane, mm
-  fig5_velocity_references.png   x and y velocity references, m/s
-  fig6_control_forces.png     task-space forces Fx, Fy, N
-  fig7_joint_torques.png      base and elbow torque commands, N m
-  fig8_position_errors.png    position errors e_x, e_y of the true tip, mm
+The figures (PNG, the paper's Figs. 4-8 in its order) are scara_smc.records.figures';
+metrics.json and report.md scara_smc.records.report's.
 """
 from __future__ import annotations
 
