@@ -11,14 +11,15 @@ entry point group ``scara_smc.nodes`` (name = module:SPEC, a NodeSpec); it decla
 parameters every graph node declares (``nodes: [graph]`` in parameter_definitions.yaml) and
 those the definitions give its own name.
 
-Standard library only: setup.py reads this file before the package is installed.
+Standard library only, and only what an interpreter has loaded at start (collections,
+functools, importlib): setup.py reads this file before the package is installed, and every
+executable imports it before its signal handlers are in place (scara_smc.entry).
 """
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from collections import namedtuple
 from functools import lru_cache
-from typing import Any
 
 PACKAGE = 'scara_smc'
 # the node that paces the run and starts it (~/start): the other nodes answer it
@@ -28,16 +29,13 @@ GRAPH_GROUP = 'graph'
 ENTRY_POINT_GROUP = 'scara_smc.nodes'
 
 
-@dataclass(frozen=True)
-class NodeSpec:
-    """One node of the graph (see the module docstring). ``node_class`` and ``streams`` are
-    'module:attribute' (imported when used); the class's module has the executable's
-    ``main``."""
+class NodeSpec(namedtuple('NodeSpec', 'name node_class streams package',
+                          defaults=('', PACKAGE))):
+    """One node of the graph (see the module docstring): ``name``, ``node_class`` and
+    ``streams`` ('module:attribute', imported when used; the class's module has the
+    executable's ``main``), ``package`` (default: this one). Immutable."""
 
-    name: str
-    node_class: str
-    streams: str = ''
-    package: str = PACKAGE
+    __slots__ = ()
 
     @property
     def module(self) -> str:
@@ -48,16 +46,16 @@ class NodeSpec:
         """What the executable runs ('module:main')."""
         return f'{self.module}:main'
 
-    def load(self) -> Any:
+    def load(self) -> type:
         """The node's class."""
         return _attribute(self.node_class)
 
-    def recorded_streams(self, shape: Any) -> list:
+    def recorded_streams(self, shape: object) -> list:
         """The topics of this node an experiment records, for a run of ``shape``."""
         return list(_attribute(self.streams)(shape)) if self.streams else []
 
 
-def _attribute(path: str) -> Any:
+def _attribute(path: str):
     module, _, name = path.partition(':')
     return getattr(importlib.import_module(module), name)
 

@@ -46,7 +46,8 @@ def _imported(module) -> set[str]:
 def test_the_entry_module_imports_only_the_standard_library():
     # and the registry, which setup.py reads before the package is installed
     assert _imported(entry) == {'importlib', 'os', 'signal', 'sys', 'scara_smc'}
-    assert _imported(registry) <= {'importlib', 'dataclasses', 'functools', 'typing'}
+    # (only modules every interpreter has loaded before it runs a script: no start-up cost)
+    assert _imported(registry) <= {'importlib', 'collections', 'functools'}
 
 
 def test_a_signal_turned_into_an_import_error_by_a_c_extension_loader_is_still_one_line(
