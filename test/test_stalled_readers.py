@@ -122,7 +122,9 @@ def test_suspended_and_hoarding_readers_cannot_stop_the_loop_nor_the_recorder_lo
         observer.destroy_node()
         counter.destroy_node()
         for proc in foreign.values():
-            proc.send_signal(signal.SIGCONT)
+            # killed as it is, suspended or not: a reader let run again before the kill may
+            # start opening a shared-memory port and die half-way through, and a participant
+            # created later that opens that port waits for its initialisation for ever
             proc.kill()
             proc.wait()
 
