@@ -25,7 +25,8 @@ from sensor_msgs.msg import JointState
 
 from scara_smc.experiment.bag import BagRecorder
 from scara_smc.experiment.graph_calls import ObserverRunner
-from scara_smc.experiment.observer import ExperimentObserver, Stream
+from scara_smc.experiment.observer import ExperimentObserver
+from scara_smc.nodes.streams import Stream
 
 # the publisher waits for the recorder instead of overwriting what it has not acknowledged
 FLOW_CONTROLLED = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)

@@ -88,9 +88,11 @@ def package_targets() -> dict[str, str]:
     return {**{spec.name: spec.target for spec in BUILT_IN}, **TOOLS}
 
 
-def _entry_points() -> list:
+@lru_cache(maxsize=None)
+def _entry_points() -> tuple:
     import importlib.metadata  # noqa: PLC0415 (the entry points only: not at the executables' start)
-    return sorted(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name)
+    return tuple(sorted(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP),
+                        key=lambda e: e.name))
 
 
 @lru_cache(maxsize=None)

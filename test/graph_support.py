@@ -11,14 +11,33 @@ import numpy as np
 import yaml
 
 from scara_smc.experiment.graph_calls import GraphTimeout, ObserverRunner, wait_until
-from scara_smc.experiment.observer import ExperimentObserver, experiment_streams, start_experiment
+from scara_smc.experiment.observer import ExperimentObserver, start_experiment
 from scara_smc.install import executable
 from scara_smc.names import COMMAND_TOPICS
 from scara_smc.nodes.process_node import SUCCESS
+from scara_smc.nodes.streams import experiment_streams
 
 # the package's executables, found as ROS finds them (a colcon install's lib/scara_smc, a
 # virtual environment's bin)
 BIN = executable('experiment').parent
+HELPERS = Path(__file__).resolve().parent / 'helpers'
+
+
+def installed_distribution(site: Path, name: str, modules, entry_points: str,
+                           env: dict[str, str]) -> dict[str, str]:
+    """``env`` with ``modules`` (files of test/helpers) installed in ``site`` as the
+    distribution ``name`` would leave them: beside its dist-info, whose entry_points.txt is
+    ``entry_points``, on PYTHONPATH."""
+    import shutil
+    for module in modules:
+        shutil.copy(HELPERS / module, site)
+    info = site / f'{name}-0.1.dist-info'
+    info.mkdir()
+    (info / 'METADATA').write_text(f'Metadata-Version: 2.1\nName: {name.replace("_", "-")}\n'
+                                   'Version: 0.1\n')
+    (info / 'entry_points.txt').write_text(entry_points)
+    return {**env, 'PYTHONPATH': os.pathsep.join(filter(None, [str(site),
+                                                               env.get('PYTHONPATH')]))}
 
 
 # a tool refusing a short input must not need more than this (the imports of numpy,

@@ -61,5 +61,5 @@ def test_the_law_is_stepped_in_one_place_for_every_run():
                 if 'checked_step(' in path.read_text()}
     assert stepping == {'sim/closed_loop.py', 'core/laws/__init__.py'}, stepping
     updating = {str(path.relative_to(PACKAGE)) for path in PACKAGE.rglob('*.py')
-                if '.law.update(' in path.read_text() or 'law.update(' in path.read_text()}
+                if 'law.update(' in path.read_text()}
     assert updating <= {'rt/controller_loop.py'}, updating

@@ -10,7 +10,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from scara_smc.experiment.bag import BagRecorder
-from scara_smc.experiment.observer import Stream
 from scara_smc.experiment.processes import Interrupted, interrupts_held, raise_interrupted
 from scara_smc.experiment.recording import (
     DRAIN_AFTER_STOP,
@@ -18,6 +17,7 @@ from scara_smc.experiment.recording import (
     DRAIN_TIMEOUT,
     drain,
 )
+from scara_smc.nodes.streams import Stream
 
 pytestmark = pytest.mark.usefixtures('ros_context')
 

@@ -2,20 +2,24 @@
 each input below, run through the real executable under an address-space limit, gives one
 line and the documented exit code (2: refused before any work, 1: a run that failed)."""
 import json
-import os
 import resource
 import shutil
 import subprocess
 import time
-from pathlib import Path
 
 import pytest
 import yaml
-from graph_support import BIN, CHILD_MEMORY_LIMIT_BYTES, SEPARATE, GraphProcesses, parameter_file
+from graph_support import (
+    BIN,
+    CHILD_MEMORY_LIMIT_BYTES,
+    SEPARATE,
+    GraphProcesses,
+    installed_distribution,
+    parameter_file,
+)
 
 from scara_smc.nodes.ros_env import without_domain_id
 
-HELPERS = Path(__file__).resolve().parent / 'helpers'
 ENV = without_domain_id()
 # the laws of test/helpers/misbehaving_law.py, as entry points of another package
 MISBEHAVING = {'nan_force': ('NanForce', 'force is not finite'),
@@ -51,17 +55,10 @@ def one_line(proc: subprocess.CompletedProcess, code: int, *says: str) -> str:
 @pytest.fixture(scope='module')
 def law_env(tmp_path_factory):
     """An environment in which each misbehaving law is an installed package's entry point."""
-    site = tmp_path_factory.mktemp('site')
-    for module in ('throwaway_law.py', 'misbehaving_law.py'):
-        shutil.copy(HELPERS / module, site)
-    info = site / 'misbehaving_laws-0.1.dist-info'
-    info.mkdir()
-    (info / 'METADATA').write_text('Metadata-Version: 2.1\nName: misbehaving-laws\n'
-                                   'Version: 0.1\n')
-    (info / 'entry_points.txt').write_text('[scara_smc.laws]\n' + ''.join(
-        f'{law} = misbehaving_law:{cls}\n' for law, (cls, _) in MISBEHAVING.items()))
-    return {**ENV, 'PYTHONPATH': os.pathsep.join(filter(None, [str(site),
-                                                               ENV.get('PYTHONPATH')]))}
+    return installed_distribution(
+        tmp_path_factory.mktemp('site'), 'misbehaving_laws',
+        ['throwaway_law.py', 'misbehaving_law.py'], '[scara_smc.laws]\n' + ''.join(
+            f'{law} = misbehaving_law:{cls}\n' for law, (cls, _) in MISBEHAVING.items()), ENV)
 
 
 # --- parameters every ROS node has -----------------------------------------------------------

@@ -16,10 +16,11 @@ from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
 
 from scara_smc.experiment.graph_calls import GraphTimeout, ObserverRunner, wait_until
-from scara_smc.experiment.observer import ExperimentObserver, experiment_streams, start_experiment
+from scara_smc.experiment.observer import ExperimentObserver, start_experiment
 from scara_smc.names import CLOCK, JOINT_STATES, RECORDER_PROGRESS, TRUE_JOINT_STATES
 from scara_smc.nodes.plant_node import PlantNode
 from scara_smc.nodes.qos import PROGRESS_QOS, recorder_qos
+from scara_smc.nodes.streams import experiment_streams
 
 RECORDER = 'first_sample_recorder'
 

@@ -2,34 +2,24 @@
 runs through simulate, the sweep and the node graph with its own gains' definitions."""
 import csv
 import json
-import os
-import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
 import yaml
-from graph_support import BIN
+from graph_support import BIN, installed_distribution
 
 from scara_smc.nodes.ros_env import without_domain_id
 
-HELPERS = Path(__file__).resolve().parent / 'helpers'
 LAW = 'throwaway_pd'
 
 
 @pytest.fixture(scope='module')
 def plugin_env(tmp_path_factory):
     """An environment in which the helper law is an installed distribution's entry point."""
-    site = tmp_path_factory.mktemp('site')
-    shutil.copy(HELPERS / 'throwaway_law.py', site)
-    info = site / 'throwaway_law-0.1.dist-info'
-    info.mkdir()
-    (info / 'METADATA').write_text('Metadata-Version: 2.1\nName: throwaway-law\nVersion: 0.1\n')
-    (info / 'entry_points.txt').write_text(
-        f'[scara_smc.laws]\n{LAW} = throwaway_law:ThrowawayPd\n')
-    env = without_domain_id()
-    env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(site), env.get('PYTHONPATH')]))
-    return env
+    return installed_distribution(tmp_path_factory.mktemp('site'), 'throwaway_law',
+                                  ['throwaway_law.py'],
+                                  f'[scara_smc.laws]\n{LAW} = throwaway_law:ThrowawayPd\n',
+                                  without_domain_id())
 
 
 def run(command, env, timeout=300):

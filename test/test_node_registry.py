@@ -3,14 +3,13 @@ to it through its entry point and nothing else, is started, driven and recorded 
 ``experiment`` (a process of its own, or in ``composed``) and started by the launch file."""
 import json
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
 import pytest
-from graph_support import BIN
+from graph_support import BIN, installed_distribution
 from rosbags.highlevel import AnyReader
 
 from scara_smc import registry
@@ -26,21 +25,16 @@ def plugin_env(tmp_path_factory):
     """An environment in which the helper node is an installed distribution's: its entry
     point in the registry's group and its console script on PATH, as pip would leave them."""
     site = tmp_path_factory.mktemp('site')
-    shutil.copy(HELPERS / 'throwaway_node.py', site)
-    info = site / 'throwaway_node-0.1.dist-info'
-    info.mkdir()
-    (info / 'METADATA').write_text('Metadata-Version: 2.1\nName: throwaway-node\nVersion: 0.1\n')
-    (info / 'entry_points.txt').write_text(
-        f'[{registry.ENTRY_POINT_GROUP}]\nbeacon = throwaway_node:SPEC\n\n'
-        '[console_scripts]\nbeacon = throwaway_node:main\n')
+    env = installed_distribution(site, 'throwaway_node', ['throwaway_node.py'],
+                                 f'[{registry.ENTRY_POINT_GROUP}]\nbeacon = throwaway_node:SPEC\n'
+                                 '\n[console_scripts]\nbeacon = throwaway_node:main\n',
+                                 without_domain_id())
     scripts = site / 'bin'
     scripts.mkdir()
     script = scripts / 'beacon'
     script.write_text(f'#!{sys.executable}\nimport sys\nfrom scara_smc.entry import run\n'
                       "sys.exit(run('beacon', 'throwaway_node:main'))\n")
     script.chmod(0o755)
-    env = without_domain_id()
-    env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(site), env.get('PYTHONPATH')]))
     env['PATH'] = os.pathsep.join([str(scripts), env['PATH']])
     return env
 

@@ -27,9 +27,10 @@ from sensor_msgs.msg import JointState
 
 from scara_smc.core.arm import forward_kinematics
 from scara_smc.experiment.graph_calls import GraphTimeout, ObserverRunner, wait_until
-from scara_smc.experiment.observer import ExperimentObserver, experiment_streams, start_experiment
+from scara_smc.experiment.observer import ExperimentObserver, start_experiment
 from scara_smc.nodes.messages import to_ns, to_time
 from scara_smc.nodes.qos import stream_qos
+from scara_smc.nodes.streams import experiment_streams
 from scara_smc.params import build, parameters
 from scara_smc.params.node_parameters import typed
 

@@ -308,11 +308,8 @@ def test_a_real_time_plant_never_takes_a_whole_core(tmp_path):
     loop running, the plant's CPU time stays well below the one core it is pinned to."""
     import rclpy
 
-    from scara_smc.experiment.observer import (
-        ExperimentObserver,
-        experiment_streams,
-        start_experiment,
-    )
+    from scara_smc.experiment.observer import ExperimentObserver, start_experiment
+    from scara_smc.nodes.streams import experiment_streams
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.2,
                                                   'path.hold_duration': 30.0},

@@ -211,11 +211,8 @@ def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     import rclpy
 
     from scara_smc.experiment.graph_calls import wait_until
-    from scara_smc.experiment.observer import (
-        ExperimentObserver,
-        experiment_streams,
-        start_experiment,
-    )
+    from scara_smc.experiment.observer import ExperimentObserver, start_experiment
+    from scara_smc.nodes.streams import experiment_streams
 
     # a timeout of 50 periods: on this shared machine commands are now and then a few
     # periods late, and the test is about a controller that is gone, not a late one
@@ -429,8 +426,8 @@ def test_a_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_timeout(
     run fails within seconds (in lock-step: twice the plant's lock_step_timeout, which it
     could not act on), naming the streams on which nothing was received, instead of waiting
     for its --timeout; no node is left behind."""
-    from scara_smc.experiment.observer import experiment_streams
     from scara_smc.experiment.run import LOCK_STEP_SILENCE_FACTOR, REAL_TIME_SILENCE_LIMIT
+    from scara_smc.nodes.streams import experiment_streams
     lock_step_timeout = 3.0
     limit = (REAL_TIME_SILENCE_LIMIT if time_mode == 'real_time' else
              max(REAL_TIME_SILENCE_LIMIT, LOCK_STEP_SILENCE_FACTOR * lock_step_timeout))
@@ -493,8 +490,8 @@ class _Counts:
 
 
 def test_silence_names_the_quiet_stream_and_restarts_after_this_process_was_stopped():
-    from scara_smc.experiment.observer import Stream
     from scara_smc.experiment.run import REAL_TIME_SILENCE_LIMIT, SILENCE_LOOK_GAP, Silence
+    from scara_smc.nodes.streams import Stream
     observer = _Counts(['flowing', 'quiet', 'occasional'])
     streams = [Stream('flowing', object), Stream('quiet', object),
                Stream('occasional', object, per_period=False)]

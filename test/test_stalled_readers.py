@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 
 from scara_smc.experiment.graph_calls import ObserverRunner, wait_until
 from scara_smc.experiment.lifecycle_watch import bring_up
-from scara_smc.experiment.observer import ExperimentObserver, experiment_streams, start_experiment
+from scara_smc.experiment.observer import ExperimentObserver, start_experiment
 from scara_smc.names import JOINT_STATES
 from scara_smc.nodes.qos import (
     LOCK_STEP_HISTORY_DEPTH,
@@ -24,6 +24,7 @@ from scara_smc.nodes.qos import (
     RECORDER_PROGRESS_EVERY,
     stream_qos,
 )
+from scara_smc.nodes.streams import experiment_streams
 from scara_smc.params import build, parameters
 from scara_smc.params.node_parameters import typed
 

@@ -117,11 +117,8 @@ def test_the_real_time_plant_goes_safe_by_itself_when_another_node_commands(tmp_
     )
 
     from scara_smc.experiment.graph_calls import wait_until
-    from scara_smc.experiment.observer import (
-        ExperimentObserver,
-        experiment_streams,
-        start_experiment,
-    )
+    from scara_smc.experiment.observer import ExperimentObserver, start_experiment
+    from scara_smc.nodes.streams import experiment_streams
     params = parameter_file(tmp_path / 'p.yaml', {'time_mode': 'real_time',
                                                   'diagnostics_period': 0.1,
                                                   'path': {'hold_duration': 20.0}},

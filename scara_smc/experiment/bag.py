@@ -32,7 +32,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from scara_smc.experiment.observer import Stream
+from scara_smc.nodes.streams import Stream
 from scara_smc.records.files import write_text_atomically
 
 BAG_VERSION: Literal[9] = 9  # rosbag2 0.26 (Jazzy)

@@ -51,11 +51,7 @@ from scara_smc.nodes.qos import (
     recorder_qos,
 )
 from scara_smc.nodes.ros_parameters import apply_time_mode
-from scara_smc.nodes.streams import (  # noqa: F401 (the observer's streams, as before)
-    Stream,
-    experiment_streams,
-    recorded_streams,
-)
+from scara_smc.nodes.streams import Stream
 
 
 class ExperimentObserver(Node):

@@ -200,7 +200,7 @@ LARGE_BAG_BYTES = 1 << 30
 
 def run_shape(values: dict[str, dict[str, Any]]) -> tuple[float, int, list]:
     """The run's duration (s), its number of samples and the streams its bag holds."""
-    from scara_smc.experiment.observer import recorded_streams
+    from scara_smc.nodes.streams import recorded_streams
     plant = PlantNodeParameters.from_values(values['plant'])
     duration = build.path(typed('trajectory', values['trajectory']).path).duration
     streams = recorded_streams(plant.command_interface, plant.time_mode == 'lock_step',

@@ -22,7 +22,7 @@ import dataclasses
 import enum
 import math
 import time
-from typing import Callable
+from typing import Callable, NamedTuple
 
 from scara_smc.core.arm import Vec2
 from scara_smc.core.laws import Controller, ControlOutput
@@ -63,12 +63,12 @@ class Verdict(enum.Enum):
     AHEAD = 'ahead of the schedule'  # real time: beyond the wall clock + state_timeout
 
 
-@dataclasses.dataclass(frozen=True)
-class Answer:
+class Answer(NamedTuple):
     """The law's answer to the joint state stamped ``stamp_ns``: ``output`` (its torque is
     the command); ``periods``: periods since the previous state answered (1 in lock-step);
     ``evaluate``: this sample's F, sigma and e are published (every
-    evaluation_period_samples); ``completes``: it is the run's last sample."""
+    evaluation_period_samples); ``completes``: it is the run's last sample. (Named tuples,
+    as StateOutcome: one of each per sample answered, a third of a frozen dataclass's cost.)"""
 
     stamp_ns: int
     output: ControlOutput
@@ -77,8 +77,7 @@ class Answer:
     completes: bool
 
 
-@dataclasses.dataclass(frozen=True)
-class StateOutcome:
+class StateOutcome(NamedTuple):
     verdict: Verdict
     stamp_ns: int
     answer: Answer | None = None

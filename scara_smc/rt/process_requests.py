@@ -8,9 +8,7 @@ from typing import Any, Mapping, Protocol
 from scara_smc.params import build
 from scara_smc.params.errors import ParameterError, shown
 from scara_smc.params.node_parameters import (
-    PlantNodeParameters,
     SchedulingValues,
-    TrajectoryNodeParameters,
     typed,
 )
 from scara_smc.rt.realtime import (
@@ -97,8 +95,10 @@ def auto_cpus(node: str) -> tuple[int, ...]:
 def check_graph(values: Mapping[str, Values]) -> None:
     """Build what each node builds at start from checked ``values`` (node -> values) and
     check each node's scheduling request on this machine, before any node starts."""
-    build.experiment_setup(PlantNodeParameters.from_values(values['plant']))
-    build.path(TrajectoryNodeParameters.from_values(values['trajectory']).path)
-    build.law_of(values['controller'])
-    for node, node_values in values.items():
-        scheduling_request(typed(node, node_values), node)
+    params = {node: typed(node, node_values) for node, node_values in values.items()}
+    build.experiment_setup(params['plant'])
+    build.path(params['trajectory'].path)
+    build.control_law(params['controller'],
+                      build.law_gains(values['controller'], params['controller'].control_law))
+    for node, node_params in params.items():
+        scheduling_request(node_params, node)

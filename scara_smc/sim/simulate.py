@@ -59,8 +59,10 @@ def simulate(values: Mapping[str, Mapping[str, Any]]) -> SimulationResult:
     scara_smc.params.parameters.graph_values() returns them.
     """
     plant = PlantNodeParameters.from_values(values['plant'])
-    law = ControllerNodeParameters.from_values(values['controller']).control_law
-    loop = ClosedLoop(build.experiment_setup(plant), build.law_of(values['controller']), law)
+    controller = ControllerNodeParameters.from_values(values['controller'])
+    gains = build.law_gains(values['controller'], controller.control_law)
+    loop = ClosedLoop(build.experiment_setup(plant), build.control_law(controller, gains),
+                      controller.control_law)
     recorded = _Recorder(loop.setup.plant.arm)
     loop.run(recorded)
     return recorded.result({n: dict(v) for n, v in values.items()})

@@ -48,10 +48,11 @@ def main(argv: list[str] | None = None) -> int:
     if entry.signal_received():  # taken before, its exception swallowed on the way
         stop.set()
     from scara_smc.experiment.graph_calls import ObserverRunner
-    from scara_smc.experiment.observer import ExperimentObserver, recorded_streams
+    from scara_smc.experiment.observer import ExperimentObserver
     from scara_smc.nodes.command_line import command_line_values
     from scara_smc.nodes.ros_env import rcl_domain_id, use_discovery_profile, use_localhost_ros
     from scara_smc.nodes.runtime import refusal_message, schedule_worker_threads
+    from scara_smc.nodes.streams import recorded_streams
     from scara_smc.params.errors import ParameterError
     args, ros_args = _arguments(list(sys.argv[1:] if argv is None else argv))
     # the recording threads below the loop in real time (the recorder section; the files and
