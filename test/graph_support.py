@@ -101,9 +101,14 @@ def executable_name(pid: int) -> str:
 
 def node_processes(pid: int, names=('plant', 'trajectory', 'controller')) -> dict[str, int]:
     """name -> pid of the processes below ``pid`` that run one of the node executables
-    ``names`` (started directly or through ``ros2 run``, whose own process is not one)."""
-    return {name: child for child in descendants_of(pid)
-            if (name := executable_name(child)) in names}
+    ``names`` (started directly or through ``ros2 run``, whose own process is not one). A
+    real-time node's own forks (its runaway watchdog and the watchdog's canary) run the same
+    executable one level below it: the node is the one nearest ``pid``."""
+    found: dict[str, int] = {}
+    for child in descendants_of(pid):  # nearest first
+        if (name := executable_name(child)) in names:
+            found.setdefault(name, child)
+    return found
 
 
 def alive(pid: int) -> bool:

@@ -162,6 +162,47 @@ def test_the_start_waits_until_each_named_node_spins_and_names_one_that_does_not
         rclpy.try_shutdown()
 
 
+class StartsWithoutAnswering(LifecycleNode):
+    """A plant whose ~/start activates it but whose answer comes only once ``answer`` is set
+    (as rmw drops a response whose reader it has not matched yet, on a loaded host for
+    longer than the caller waits)."""
+
+    def __init__(self) -> None:
+        super().__init__('lost_answer_plant')
+        self.answer = threading.Event()
+        self.create_service(Trigger, '~/start', self._start)
+
+    def _start(self, request, response):
+        threading.Thread(target=self.trigger_activate, daemon=True).start()
+        self.answer.wait(60.0)
+        response.success = True
+        return response
+
+
+def test_a_plant_that_starts_without_its_answer_arriving_starts_the_run():
+    """start_experiment takes the plant's own transition to active for its answer: the run
+    starts, where waiting for the lost answer would fail it ('plant did not answer')."""
+    rclpy.init()
+    plant = StartsWithoutAnswering()
+    observer = ExperimentObserver([], plant_name='/lost_answer_plant', name='lost_answer',
+                                  lifecycle_nodes=['/lost_answer_plant'])
+    # the plant's callback blocks its executor: the observer is spun by a thread of its own
+    runners = [ObserverRunner([plant]), ObserverRunner([observer])]
+    try:
+        wait_until(lambda: not observer.transitions.unmatched(), 30.0,
+                   lambda: 'the transition events never matched')
+        start_experiment(observer, 10.0, 0.0)  # the answer held for longer than this
+        assert not plant.answer.is_set()
+        assert observer.transitions.reached('/lost_answer_plant', 'active')
+    finally:
+        plant.answer.set()
+        for runner in runners:
+            runner.stop()
+        for node in (plant, observer):
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def test_the_observer_keeps_the_newest_status_of_each_name_not_every_array():
     """/diagnostics comes every second from each node for as long as a run lasts: what the
     observer holds of it must not grow with the run."""

@@ -20,6 +20,7 @@ from graph_support import (
     runaway_text,
 )
 
+from scara_smc.experiment.graph_calls import wait_until
 from scara_smc.nodes.ros_env import without_domain_id
 from scara_smc.params import errors, parameters
 from scara_smc.records import bag_analysis, bag_reading
@@ -210,7 +211,6 @@ def test_the_uplink_count_sees_an_experiment_that_sends_off_loopback(tmp_path):
 def test_watchdogs_torque_off_on_a_killed_controller_and_recover(tmp_path):
     import rclpy
 
-    from scara_smc.experiment.graph_calls import wait_until
     from scara_smc.experiment.observer import ExperimentObserver, start_experiment
     from scara_smc.nodes.streams import experiment_streams
 
@@ -446,8 +446,10 @@ def test_a_run_that_falls_silent_is_stopped_naming_it_not_left_to_its_timeout(
                 break
         assert proc.poll() is None, ''.join(lines)
         time.sleep(0.5)  # the loop runs
+        # (a process's /proc entry can lag on a loaded host: looked at until all three show)
+        wait_until(lambda: len(node_processes(proc.pid)) == 3, 30.0,
+                   lambda: f'not every node found: {node_processes(proc.pid)}')
         nodes = list(node_processes(proc.pid).values())
-        assert len(nodes) == 3, nodes
         for pid in nodes:
             os.kill(pid, signal.SIGSTOP)
         stopped = time.monotonic()

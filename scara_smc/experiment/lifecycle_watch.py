@@ -93,6 +93,12 @@ class TransitionWatch:
             return f'no other client of {service} on the graph'
         return 'clients of ' + service + ': ' + ', '.join(names)
 
+    def reached(self, target: str, goal: str) -> bool:
+        """Whether ``target`` has announced a transition ending in state ``goal`` (a label:
+        'active') since this watch matched its events."""
+        with self._lock:
+            return any(node == target and reached == goal for node, _, reached in self.events)
+
     def seen_foreign(self, wait: float = 0.0) -> bool:
         """Whether a foreign transition has been seen, waiting up to ``wait`` s for one."""
         def seen() -> bool:

@@ -18,6 +18,7 @@ from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
 
 from scara_smc.experiment.graph_calls import (
+    CALL_RESEND_AFTER,
     GraphTimeout,
     call_service,
     wait_until,
@@ -249,7 +250,9 @@ def start_experiment(observer: ExperimentObserver, connect_timeout: float, settl
     that does not spin yet leaves the first periods after ~/start unanswered. That a node
     answers its lifecycle ~/get_state shows it spins. The plant refuses ~/start until its
     own controller and trajectory links are matched; the request is repeated until it is
-    accepted or ``connect_timeout`` runs out.
+    accepted or ``connect_timeout`` runs out. An answer can be lost (rmw drops a response
+    whose reader it has not matched yet, which on a loaded host can last): the plant's own
+    transition to active, announced on its ~/transition_event, says that it started too.
     """
     # a plant that waits unconfigured (autostart false) is configured first: its streams
     # exist from then on
@@ -264,12 +267,22 @@ def start_experiment(observer: ExperimentObserver, connect_timeout: float, settl
         node_state(observer, target, connect_timeout, alive)
     time.sleep(settle)
     deadline = time.monotonic() + connect_timeout
+    sent_before = False  # a request unanswered: it may have started the plant
     while True:
-        response, resent = call_service(observer._start_client, Trigger.Request(),
-                                        connect_timeout, lambda: 'plant did not answer ~/start',
-                                        alive)
-        # (an unanswered request sent again: the first may have started the plant)
-        if response.success or (resent and response.message == ALREADY_STARTED):
+        if observer.transitions.reached(observer.plant_name, 'active'):
+            return
+        try:
+            response, resent = call_service(
+                observer._start_client, Trigger.Request(),
+                max(min(CALL_RESEND_AFTER, deadline - time.monotonic()), 0.0),
+                lambda: 'plant did not answer ~/start', alive)
+        except GraphTimeout:
+            if time.monotonic() >= deadline:
+                raise
+            sent_before = True
+            continue
+        if response.success or (
+                (resent or sent_before) and response.message == ALREADY_STARTED):
             return
         if time.monotonic() > deadline:
             raise GraphTimeout(f'plant refused to start: {response.message}')
