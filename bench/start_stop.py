@@ -5,8 +5,10 @@ executables side by side as a user would in three terminals (through `ros2 run` 
 is on PATH, and --ros2-run is given), waits a random time from the exec of each program
 (--max-delay: from the interpreter's start to well into the run), sends SIGINT to each and
 its children, as Ctrl-C does, and measures the time to exit. A process still running after
---bound s is a hang: its threads' stacks are written to its log (the nodes' stack signal),
-kept in the trial's folder, and it is killed.
+--bound s is a hang: its threads' stacks are written to its log (the nodes' stack signal;
+with gdb on PATH, every native thread's too, into NAME-PID.gdb.txt: a process already past
+its Python shutdown writes nothing on the signal), kept in the trial's folder, and it is
+killed.
 
 Prints one line per hang, then per kind: trials, hangs, the largest and the median exit time,
 and the exit codes seen.
@@ -76,6 +78,16 @@ def _descendants(pid: int) -> list[int]:
     return found
 
 
+def _native_stacks(pid: int, folder: Path, name: str) -> None:
+    """Every thread's native stack of ``pid`` into the trial's folder, if gdb is here."""
+    gdb = shutil.which('gdb')
+    if gdb is None:
+        return
+    with (folder / f'{name}-{pid}.gdb.txt').open('w') as out:
+        subprocess.run([gdb, '-p', str(pid), '-batch', '-ex', 'thread apply all bt'],
+                       stdout=out, stderr=subprocess.STDOUT, timeout=120, check=False)
+
+
 def _stop(processes: dict[str, tuple[subprocess.Popen, Path]], bound: float
           ) -> dict[str, tuple[float, int | None]]:
     """SIGINT to each process (and its descendants: a terminal's Ctrl-C reaches the whole
@@ -98,6 +110,8 @@ def _stop(processes: dict[str, tuple[subprocess.Popen, Path]], bound: float
     for name, (_, code) in result.items():
         if code is None:  # a hang: its stacks (and its children's) into the log, then kill
             pids = [processes[name][0].pid, *_descendants(processes[name][0].pid)]
+            for pid in pids:
+                _native_stacks(pid, processes[name][1].parent, name)
             for pid in pids:
                 try:
                     os.kill(pid, STACKS_SIGNAL)
