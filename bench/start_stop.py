@@ -3,8 +3,8 @@
 Each trial starts either `experiment` (lock-step or real time, alternately) or the three node
 executables side by side as a user would in three terminals (through `ros2 run` when ros2cli
 is on PATH, and --ros2-run is given), waits a random time from the exec of each program
-(--max-delay: from the interpreter's start to well into the run), sends SIGINT to each and
-its children, as Ctrl-C does, and measures the time to exit. A process still running after
+(--max-delay: from the interpreter's start to well into the run), sends SIGINT to the process
+group of each, as Ctrl-C does, and measures the time to exit. A process still running after
 --bound s is a hang: its threads' stacks are written to its log (the nodes' stack signal;
 with gdb on PATH, every native thread's too, into NAME-PID.gdb.txt: a process already past
 its Python shutdown writes nothing on the signal), kept in the trial's folder, and it is
@@ -57,7 +57,7 @@ def _start(kind: str, trial: int, folder: Path, ros2_run: bool
             [*_command('experiment', ros2_run), '--runs-dir', str(folder), '--name', 'run',
              '--no-report', '--quiet', '--set', f'time_mode={time_mode}',
              '--set', 'path.hold_duration=5.0'],
-            stdout=log.open('w'), stderr=subprocess.STDOUT, env=env), log)
+            stdout=log.open('w'), stderr=subprocess.STDOUT, env=env, process_group=0), log)
         return started
     env['ROS_DOMAIN_ID'] = str(150 + trial % 50)
     for name in NODES:
@@ -65,7 +65,7 @@ def _start(kind: str, trial: int, folder: Path, ros2_run: bool
         started[name] = (subprocess.Popen(
             [*_command(name, ros2_run), '--ros-args', '-p', f'time_mode:={time_mode}',
              '-p', "required_subscriber:=''", '-p', 'path.hold_duration:=5.0'],
-            stdout=log.open('w'), stderr=subprocess.STDOUT, env=env), log)
+            stdout=log.open('w'), stderr=subprocess.STDOUT, env=env, process_group=0), log)
     return started
 
 
@@ -90,16 +90,16 @@ def _native_stacks(pid: int, folder: Path, name: str) -> None:
 
 def _stop(processes: dict[str, tuple[subprocess.Popen, Path]], bound: float
           ) -> dict[str, tuple[float, int | None]]:
-    """SIGINT to each process (and its descendants: a terminal's Ctrl-C reaches the whole
-    foreground group); (s to exit, exit code or None for a hang) by name."""
-    family = {name: [proc.pid, *_descendants(proc.pid)] for name, (proc, _) in processes.items()}
+    """SIGINT to each process's group (each was started in a group of its own), as a
+    terminal's Ctrl-C reaches its whole foreground group at once: a child that `ros2 run` has
+    just forked gets it with its parent, which only waits for the child and never passes the
+    signal on; (s to exit, exit code or None for a hang) by name."""
     sent = time.monotonic()
-    for pids in family.values():
-        for pid in pids:
-            try:
-                os.kill(pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
+    for proc, _ in processes.values():
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+        except ProcessLookupError:
+            pass
     result = {}
     for name, (proc, _) in processes.items():
         try:
