@@ -3,6 +3,7 @@ that are sent again while unanswered, the nodes' parameters, and the thread that
 tool's nodes."""
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from typing import Any, Callable
@@ -69,19 +70,29 @@ def wait_until(condition: Callable[[], bool], timeout: float, what: Callable[[],
 CALL_RESEND_AFTER = 1.0
 
 
+def _answered_or(future, settled: Callable[[], bool] | None) -> bool:
+    return future.done() or (settled is not None and settled())
+
+
 def call_service(client, request, timeout: float, what: Callable[[], str],
-                 alive: Callable[[], None] | None = None) -> tuple[Any, bool]:
+                 alive: Callable[[], None] | None = None,
+                 settled: Callable[[], bool] | None = None) -> tuple[Any, bool]:
     """``client``'s response to ``request`` (its node spun by another thread), sent again
     every CALL_RESEND_AFTER s while unanswered, and whether it was sent again (an earlier
     request may then have been carried out, its answer lost); GraphTimeout with ``what()``
-    after ``timeout`` s."""
+    after ``timeout`` s. ``settled``: another sign that the request was carried out (the
+    node's own event): once it holds, the wait ends without the answer (response None)."""
     deadline = time.monotonic() + timeout
     resent = False
     while True:
         future = client.call_async(request)
         left = deadline - time.monotonic()
         try:
-            wait_until(future.done, max(min(CALL_RESEND_AFTER, left), 0.0), what, alive=alive)
+            wait_until(functools.partial(_answered_or, future, settled),
+                       max(min(CALL_RESEND_AFTER, left), 0.0), what, alive=alive)
+            if not future.done():  # settled: the answer is not waited for
+                client.remove_pending_request(future)
+                return None, resent
             return future.result(), resent
         except GraphTimeout:
             client.remove_pending_request(future)

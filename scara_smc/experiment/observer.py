@@ -18,7 +18,6 @@ from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
 
 from scara_smc.experiment.graph_calls import (
-    CALL_RESEND_AFTER,
     GraphTimeout,
     call_service,
     wait_until,
@@ -267,22 +266,14 @@ def start_experiment(observer: ExperimentObserver, connect_timeout: float, settl
         node_state(observer, target, connect_timeout, alive)
     time.sleep(settle)
     deadline = time.monotonic() + connect_timeout
-    sent_before = False  # a request unanswered: it may have started the plant
     while True:
-        if observer.transitions.reached(observer.plant_name, 'active'):
-            return
-        try:
-            response, resent = call_service(
-                observer._start_client, Trigger.Request(),
-                max(min(CALL_RESEND_AFTER, deadline - time.monotonic()), 0.0),
-                lambda: 'plant did not answer ~/start', alive)
-        except GraphTimeout:
-            if time.monotonic() >= deadline:
-                raise
-            sent_before = True
-            continue
-        if response.success or (
-                (resent or sent_before) and response.message == ALREADY_STARTED):
+        response, resent = call_service(
+            observer._start_client, Trigger.Request(), connect_timeout,
+            lambda: 'plant did not answer ~/start', alive,
+            settled=lambda: observer.transitions.reached(observer.plant_name, 'active'))
+        # (an unanswered request sent again: the first may have started the plant)
+        if response is None or response.success or (
+                resent and response.message == ALREADY_STARTED):
             return
         if time.monotonic() > deadline:
             raise GraphTimeout(f'plant refused to start: {response.message}')
