@@ -108,8 +108,12 @@ def run(program: str, target: str) -> int:
         return main()
     except Exception as error:
         # rclpy's loader of its C extension (rpyutils) turns any exception raised while the
-        # extension initialises, a signal's too, into an ImportError: its cause says which
+        # extension initialises, a signal's too, into an ImportError: its cause says which.
+        # A C extension that swallows it and fails on its own (numpy's PyCapsule_Import of
+        # datetime) leaves no cause: a signal taken before the failure is the failure's.
         interrupted = _interruption(error)
+        if interrupted is None and _received:
+            interrupted = Interrupted(_received[0])
         if interrupted is None:
             raise
     except Interrupted as signalled:

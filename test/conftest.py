@@ -47,7 +47,7 @@ os.environ[SESSION_MARK] = str(os.getpid())
 # session may claim.
 os.environ.setdefault(SUPERVISOR_ENV, str(os.getpid()))
 _MARK = f'{SESSION_MARK}={os.getpid()}'.encode()
-# a test's processes may take this long to end after it (nodes flush for up to 10 s)
+# a test's processes may take this long to end after it (nodes flush for up to 3 s)
 _LEFT_BEHIND_GRACE_S = 20.0
 
 

@@ -170,7 +170,7 @@ class GraphProcesses:
         return (self.log_dir / f'{name}.log').read_text()
 
     def stop(self, timeout: float = 15.0) -> dict:
-        """SIGINT, then SIGKILL after ``timeout`` s: more than a node's flush at exit (10 s),
+        """SIGINT, then SIGKILL after ``timeout`` s: more than a node's flush at exit (3 s),
         so that a node still waiting for an acknowledgement is not counted as failed. A node
         that has not exited by then first gets the signal on which it writes its threads'
         stacks to its log (as ``experiment`` does), so that its log says where it hung."""

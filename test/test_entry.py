@@ -62,6 +62,7 @@ def test_a_signal_turned_into_an_import_error_by_a_c_extension_loader_is_still_o
         "    raise ImportError('initialization failed') from error\n")
     (tmp_path / 'fails_to_import.py').write_text("raise ImportError('no such thing')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(entry, '_received', [])  # (no signal taken before)
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         assert entry.run('tool', 'loads_an_extension:main') == 130
@@ -69,6 +70,28 @@ def test_a_signal_turned_into_an_import_error_by_a_c_extension_loader_is_still_o
                                            'nothing was started\n')
         with pytest.raises(ImportError, match='no such thing'):  # a real failure stays one
             entry.run('tool', 'fails_to_import:main')
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def test_a_failure_that_follows_a_swallowed_signal_is_the_signal(tmp_path, monkeypatch, capsys):
+    """A C extension that swallows the signal's exception and fails with an error of its own
+    and no cause (numpy: 'PyCapsule_Import could not import module "datetime"')."""
+    (tmp_path / 'swallows_the_signal.py').write_text(
+        'import signal\n'
+        'try:\n'
+        '    signal.raise_signal(signal.SIGTERM)\n'
+        'except BaseException:\n'
+        '    pass\n'
+        'raise ImportError(\'PyCapsule_Import could not import module "datetime"\')\n')
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(entry, '_received', [])
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        assert entry.run('tool', 'swallows_the_signal:main') == 143
+        assert capsys.readouterr().err == ('tool: interrupted (SIGTERM) while starting; '
+                                           'nothing was started\n')
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)

@@ -29,6 +29,7 @@ class ObserverRunner:
     def __init__(self, nodes: list[Node], spin_timeout: float = 0.05) -> None:
         from rclpy.experimental import EventsExecutor
         self._executor = EventsExecutor()
+        self._nodes = list(nodes)
         for node in nodes:
             self._executor.add_node(node)
         self._stop = threading.Event()
@@ -44,8 +45,16 @@ class ObserverRunner:
             pass
 
     def stop(self) -> None:
+        """Stop spinning (the nodes stay, for what is still read from them)."""
         self._stop.set()
         self._thread.join(timeout=5.0)
+
+    def release(self) -> None:
+        """Stop, destroy the nodes and shut rclpy down (scara_smc.nodes.teardown: no DDS
+        participant is left for the process's exit)."""
+        from scara_smc.nodes.teardown import release_ros
+        self.stop()
+        release_ros(self._nodes, self._executor)
 
 
 def wait_until(condition: Callable[[], bool], timeout: float, what: Callable[[], str],

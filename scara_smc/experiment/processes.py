@@ -3,6 +3,7 @@ stopped, and what the runaway watchdogs reported."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import signal
@@ -10,15 +11,18 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 from scara_smc import registry
 from scara_smc.experiment.plan import ExperimentError, RunPlan
 from scara_smc.experiment.recording import Recording
 from scara_smc.names import LOOP_STATUSES, STACKS_SIGNAL
 
-STOP_TIMEOUT = 20.0  # > the nodes flush timeout (10 s)
-ABORT_STOP_TIMEOUT = 2.0  # after a failure: what is still unsent no longer matters
+# s each stop (the plant's, then the others') may take before SIGKILL: at the end of a run,
+# more than the nodes' flush at exit (scara_smc.nodes.runtime); after a failure or Ctrl-C
+# what is still unsent no longer matters, and the whole stop fits in the 5 s a user waits
+STOP_TIMEOUT = 20.0
+ABORT_STOP_TIMEOUT = 2.0
 STACKS_WAIT = 0.5  # s for a node that has not exited to write its stacks, before SIGKILL
 # s between the orchestrator's looks at the graph for publishers that are not the graph's
 GRAPH_CHECK_PERIOD = 0.2
@@ -193,12 +197,21 @@ class GraphChildren:
         for child in self.children:
             child.check()
 
-    def stop(self, failing: bool) -> None:
+    def stop(self, failing: bool, interrupted: bool = False) -> None:
+        """Stop the children: at the end of a run (both false), after a failure
+        (``failing``), or on Ctrl-C or SIGTERM (``interrupted``: within ABORT_STOP_TIMEOUT
+        s of each stop and STOPPED_RUN_DRAIN_TIMEOUT s of drain, killed lines printed)."""
+        from scara_smc.experiment.recording import STOPPED_RUN_DRAIN_TIMEOUT
         # the drain between the plant and the rest is for the answers still on their way; a
         # lock-step run that completed has every sample of every stream in the recorder
-        drain = None if self.all_answered and not failing else self.recording.drain
+        stopped_early = failing or interrupted
+        drain: Callable[[], None] | None = None
+        if stopped_early:
+            drain = functools.partial(self.recording.drain, STOPPED_RUN_DRAIN_TIMEOUT)
+        elif not self.all_answered:
+            drain = self.recording.drain
         self.codes = stop_children(self.children, drain,
-                                   ABORT_STOP_TIMEOUT if failing else STOP_TIMEOUT)
+                                   ABORT_STOP_TIMEOUT if stopped_early else STOP_TIMEOUT)
         for child in self.children:
             if child.killed_after is not None and not failing:  # (after a failure: expected)
                 print(killed_line(child), file=sys.stderr, flush=True)
@@ -207,7 +220,8 @@ class GraphChildren:
         return self
 
     def __exit__(self, exc_type, *exc) -> None:
-        self.stop(failing=exc_type not in (None, Interrupted))
+        self.stop(failing=exc_type not in (None, Interrupted),
+                  interrupted=exc_type is Interrupted)
 
 
 # s a failing run waits for a lifecycle event that would explain its failure: on a host

@@ -31,6 +31,10 @@ SCHEDULING_KEY = 'scara_smc.scheduling'  # custom_data entry: what each process 
 DRAIN_QUIET = 0.3
 DRAIN_AFTER_STOP = 0.1
 DRAIN_TIMEOUT = 10.0
+# After Ctrl-C or a failure, between the plant's stop and the others': what answers the
+# plant's last samples is on its way within milliseconds, while a real-time trajectory goes
+# on publishing its setpoints on schedule, so no quiet would come before its path ends.
+STOPPED_RUN_DRAIN_TIMEOUT = 0.5
 
 
 def add_custom_data(bag: Path, custom: dict[str, str]) -> None:
@@ -93,9 +97,9 @@ class Recording:
         assert self.recorder is not None
         self.recorder.write(topic, data, self.observer.receive_time_ns())
 
-    def drain(self) -> None:
+    def drain(self, timeout: float = DRAIN_TIMEOUT) -> None:
         if self.recorder is not None:
-            drain(self.recorder)
+            drain(self.recorder, timeout=timeout)
 
     def check(self) -> None:
         """ExperimentError once writing the bag failed (a full disk)."""
@@ -108,13 +112,17 @@ class Recording:
             self.recorder.set_custom_data(key, value)
 
     def close(self) -> None:
-        import rclpy
+        from scara_smc.nodes.teardown import release_ros
         self.drain()
         if self.runner is not None:
             self.runner.stop()
         if self.recorder is not None:
             self.recorder.close()
-        rclpy.try_shutdown()
+        if self.runner is not None:
+            self.runner.release()
+        else:  # it was not made: the observer failed, or what came after it
+            observer = getattr(self, 'observer', None)
+            release_ros([observer] if observer is not None else [])
 
     def __enter__(self) -> Recording:
         return self
@@ -212,12 +220,12 @@ def status_values(status: dict | None) -> dict:
 
 
 def drain(recorder, clock: Callable[[], float] = time.monotonic,
-          sleep: Callable[[float], None] = time.sleep) -> None:
+          sleep: Callable[[float], None] = time.sleep, timeout: float = DRAIN_TIMEOUT) -> None:
     """Keep recording until what is already on its way has arrived (writers are gone): no
     message for DRAIN_QUIET s since ``recorder.last_message_time`` (``clock``'s time), and
-    DRAIN_AFTER_STOP s at least; DRAIN_TIMEOUT s at most."""
+    DRAIN_AFTER_STOP s at least; ``timeout`` s at most."""
     start = clock()
-    while (now := clock()) - start < DRAIN_TIMEOUT:
+    while (now := clock()) - start < timeout:
         if now - start >= DRAIN_AFTER_STOP and now - recorder.last_message_time > DRAIN_QUIET:
             return
         sleep(0.02)

@@ -27,14 +27,12 @@ lifecycle set``, launch, ``experiment``). Every transition is logged with who as
 and published on the standard ``~/transition_event``.
 
 The base owns what every node has: the parameters, the time mode and stream QoS, the
-/diagnostics publisher and its tasks (diagnostic_updater's shape: each task returns a
-status, published together with the process's scheduling), and the input guard with the
-response to an intruder or to the process's runaway watchdog, written once here; a node
-says what it does then (``respond_to_intruder``, ``respond_to_runaway``).
+/diagnostics publisher and its tasks (diagnostic_updater's: each task returns a status,
+sent with the process's scheduling), and the response to an intruder or to the runaway
+watchdog (``respond_to_intruder``, ``respond_to_runaway`` say what a node does then).
 
 The runtime (scara_smc.nodes.runtime) reads ``parameter_values``, sets ``scheduling``, calls
-``on_deadline(now_ns)`` while ``deadline_clock`` runs and ``on_runaway(text)``, and ends the
-process with ``exit_code`` once ``finalized``.
+``on_deadline(now_ns)`` and ``on_runaway(text)``, and exits with ``exit_code`` once ``finalized``.
 """
 from __future__ import annotations
 
@@ -137,9 +135,8 @@ class ProcessNode(LifecycleNode):
     # --- what a node implements ---------------------------------------------------------
 
     def configure(self, params: Any) -> None:
-        """Build the run from the node's checked parameters: ``params``, its typed
-        parameters (``parameter_class``, also ``self.parameters``); ``self.parameter_values``
-        holds them by dotted name."""
+        """Build the run from the checked parameters: ``params`` (typed, ``parameter_class``; also
+        ``self.parameters``); ``self.parameter_values`` holds them by dotted name."""
 
     def activate(self) -> str | None:
         """Start acting; why not (the transition fails), or None."""
@@ -153,13 +150,11 @@ class ProcessNode(LifecycleNode):
         """Stop acting (the plant: safe torque off)."""
 
     def respond_to_intruder(self) -> str:
-        """An intruder was found (``intruded`` is set): act on it; what the node does now
-        ('not commanding')."""
+        """An intruder was found (``intruded`` is set): act; what it does now ('not commanding')."""
         return ''
 
     def respond_to_runaway(self) -> str:
-        """The process's watchdog demoted its real-time threads (``runaway`` is set): act on
-        it; what the node does now."""
+        """The watchdog demoted real-time threads (``runaway`` is set): act; what it does then."""
         return ''
 
     def must_stop_the_run(self) -> bool:
@@ -290,10 +285,15 @@ class ProcessNode(LifecycleNode):
         if self.lifecycle_state == 'active':
             self.deactivate()
         self.lifecycle_state = 'finalized'
-        # the runtime ends the process once this transition is answered (its event
-        # published, the service's response sent): shutting rclpy down here would lose both
+        # the runtime ends the process once this is answered (event published, response sent)
         self.finalized = True
         return SUCCESS
+
+    def destroy_node(self) -> None:
+        """(rclpy's, and the state machine's handle, which holds the node's and so the DDS
+        participant until collected: see scara_smc.nodes.teardown)"""
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
 
     def add_on_set_parameters_callback(self, callback):
         """(rclpy's, and remembered: a callback added by configure goes with cleanup)"""

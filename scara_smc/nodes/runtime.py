@@ -54,6 +54,7 @@ from scara_smc.nodes.ros_env import (
     remove_stale_shm_segments,
     use_discovery_profile,
 )
+from scara_smc.nodes.teardown import release_ros
 from scara_smc.params.errors import ParameterError
 from scara_smc.params.node_parameters import typed
 from scara_smc.rt import process_requests, realtime
@@ -66,9 +67,11 @@ from scara_smc.rt.runaway import describe as describe_runaway
 _EVENTS_PER_FULL_PERIOD = 2
 # Longest wait inside one spin_once, s: bounds how late a shutdown is noticed.
 _SPIN_TIMEOUT = 0.1
-# At exit, longest wait for subscribers to acknowledge the last messages, s; shorter when
-# the supervising process (and the recorder inside it) is gone.
-_FLUSH_TIMEOUT = 10.0
+# At exit, longest wait for subscribers to acknowledge the last messages, s (a reader that
+# is gone without its participant's goodbye, SIGKILLed, would hold it for the whole lease):
+# within the 5 s a Ctrl-C may take; shorter when the supervising process (and the recorder
+# inside it) is gone.
+_FLUSH_TIMEOUT = 3.0
 _ORPHAN_FLUSH_TIMEOUT = 1.0
 # Set by the experiment tool: nodes stop when that process is gone (even after a SIGKILL).
 SUPERVISOR_ENV = 'SCARA_SMC_SUPERVISOR_PID'
@@ -220,9 +223,7 @@ def run_nodes(factories: list[Callable[[], ProcessNode]], args: list[str] | None
     except ParameterError as error:
         name = getattr(factory, 'default_name', 'scara_smc')
         _log(name).error(str(error))
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        release_ros(nodes)
         if watchdog is not None:
             watchdog.stop()
         return 2
@@ -330,9 +331,7 @@ def _spin(nodes: list[ProcessNode], stop: threading.Event,
         code = max((node.exit_code for node in nodes), default=0)
         if rclpy.ok():
             flush_publishers(nodes, flush_timeout)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        release_ros(nodes, executor)
     return code
 
 

@@ -118,8 +118,7 @@ def main(argv: list[str] | None = None) -> int:
                   'the plant started before this recorder was connected; for a bag from '
                   f'sample 0 start the nodes with -p required_subscriber:=/{RECORDER_NODE}',
                   file=sys.stderr, flush=True)
-        observer.destroy_node()
-        rclpy.try_shutdown()
+        runner.release()
     if recorder.failure is not None:
         print(f'recorder: {recording_failed(recorder)}', file=sys.stderr, flush=True)
         return 1
