@@ -66,3 +66,31 @@ def test_an_experiment_has_no_dds_participant_left_when_its_main_returns(tmp_pat
     code, text = _finish(proc, log)
     assert code == 0, text
     assert f'{AFTER_MAIN}[]' in text, text
+
+
+STUCK = '''
+import time
+import rclpy
+from scara_smc.nodes.teardown import release_ros
+
+
+class StuckNode:
+    """Stands for a node whose destruction never returns (Fast DDS spinning on a lock)."""
+
+    def destroy_node(self):
+        time.sleep(600)
+
+
+rclpy.init()
+release_ros([StuckNode()])
+print('released', flush=True)
+'''
+
+
+def test_an_end_of_the_ros_side_that_never_returns_still_ends_the_process(tmp_path):
+    proc = subprocess.run([sys.executable, '-c', STUCK], capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert 'released' not in proc.stdout
+    # every thread's stack, the stuck one's naming where it was
+    assert 'in destroy_node' in proc.stderr and 'in release_ros' in proc.stderr, proc.stderr
