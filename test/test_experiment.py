@@ -285,6 +285,28 @@ def test_interrupting_the_experiment_stops_every_child_and_closes_the_bag(tmp_pa
     assert 0 <= counts['/joint_states'] - counts['/joint_commands'] <= 1
 
 
+def test_interrupting_a_real_time_run_does_not_wait_for_the_rest_of_the_path(tmp_path):
+    """After the plant stops, a real-time trajectory goes on publishing its path on schedule:
+    the drain before the others are stopped takes what answers the plant's last samples and
+    does not wait for a quiet that would come only at the path's end."""
+    proc = start_experiment_process(tmp_path, 'rt', '--set', 'time_mode=real_time',
+                                    '--set', 'path.hold_duration=30.0')
+    deadline = time.monotonic() + 60
+    while 'experiment: started' not in (proc.stderr.readline() if proc.poll() is None
+                                        else 'experiment: started'):
+        assert time.monotonic() < deadline
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    with AnyReader([tmp_path / 'rt' / 'bag']) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    # a setpoint a millisecond: the trajectory stopped within seconds of the plant (each stop
+    # takes 2 s at most, the drain between them 0.5 s), not with its path 30 s later
+    assert counts['/joint_states'] > 0, counts
+    assert counts['/setpoint/pose'] - counts['/joint_states'] < 10_000, counts
+
+
 USAGE_METAVAR = 'Call \\`ros2 <command> -h\\` for more detailed usage.'  # ros2cli's verb metavar
 
 
