@@ -15,7 +15,7 @@ from typing import Callable, Iterator
 
 from scara_smc import registry
 from scara_smc.experiment.plan import ExperimentError, RunPlan
-from scara_smc.experiment.recording import Recording
+from scara_smc.experiment.recording import STOPPED_RUN_DRAIN_TIMEOUT, Recording
 from scara_smc.names import LOOP_STATUSES, STACKS_SIGNAL
 
 # s each stop (the plant's, then the others') may take before SIGKILL: at the end of a run,
@@ -201,7 +201,6 @@ class GraphChildren:
         """Stop the children: at the end of a run (both false), after a failure
         (``failing``), or on Ctrl-C or SIGTERM (``interrupted``: within ABORT_STOP_TIMEOUT
         s of each stop and STOPPED_RUN_DRAIN_TIMEOUT s of drain, killed lines printed)."""
-        from scara_smc.experiment.recording import STOPPED_RUN_DRAIN_TIMEOUT
         # the drain between the plant and the rest is for the answers still on their way; a
         # lock-step run that completed has every sample of every stream in the recorder
         stopped_early = failing or interrupted

@@ -53,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     from scara_smc.nodes.ros_env import rcl_domain_id, use_discovery_profile, use_localhost_ros
     from scara_smc.nodes.runtime import refusal_message, schedule_worker_threads
     from scara_smc.nodes.streams import recorded_streams
+    from scara_smc.nodes.teardown import release_ros
     from scara_smc.params.errors import ParameterError
     args, ros_args = _arguments(list(sys.argv[1:] if argv is None else argv))
     # the recording threads below the loop in real time (the recorder section; the files and
@@ -88,8 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, WriterError) as error:  # checked above; this is what the disk said
         print(f'recorder: cannot create {args.output}: '
               f'{getattr(error, "strerror", None) or error}', file=sys.stderr, flush=True)
-        observer.destroy_node()
-        rclpy.try_shutdown()
+        release_ros([observer])
         return 2
     runner = ObserverRunner([observer])
     scheduling = schedule_worker_threads('recorder', values)
